@@ -1,0 +1,135 @@
+//! `beadmill bench`: particle-steps per second on a dense packing (box-settle after settling),
+//! dry and with lubrication at 1 Pa s, with the per-stage breakdown.
+
+use anyhow::Result;
+use beadmill::dem::{self, LubricationModel, Stage, World};
+use beadmill::scene::{self, SceneSource};
+use serde::Serialize;
+use std::time::Instant;
+
+#[derive(Serialize)]
+struct Case {
+    case: String,
+    beads: usize,
+    steps: u64,
+    dt: f64,
+    wall_s: f64,
+    particle_steps_per_s: f64,
+    neighbour_pairs: usize,
+    contacts: u64,
+    lubricated_pairs: u64,
+    stages: Vec<(String, f64)>,
+}
+
+#[derive(Serialize)]
+struct Report {
+    cpu: String,
+    threads: usize,
+    cases: Vec<Case>,
+}
+
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into())
+}
+
+fn measure(name: &str, mut world: World, steps: u64) -> Result<Case> {
+    world.timers.reset();
+    let t = Instant::now();
+    for _ in 0..steps {
+        world.step()?;
+    }
+    let wall = t.elapsed().as_secs_f64();
+    let total = world.timers.total_seconds().max(1e-300);
+    Ok(Case {
+        case: name.to_string(),
+        beads: world.beads.len(),
+        steps,
+        dt: world.dt,
+        wall_s: wall,
+        particle_steps_per_s: world.beads.len() as f64 * steps as f64 / wall,
+        neighbour_pairs: world.neighbour_pairs(),
+        contacts: world.last.contacts + world.last.wall_contacts,
+        lubricated_pairs: world.last.lubricated_pairs,
+        stages: Stage::ALL
+            .iter()
+            .map(|&s| (s.name().to_string(), world.timers.seconds(s) / total))
+            .collect(),
+    })
+}
+
+pub fn run(quick: bool, json: bool) -> Result<()> {
+    let source = SceneSource::resolve("box-settle")?;
+    let overrides: Vec<String> = if quick {
+        vec!["beads.count=1500".into()]
+    } else {
+        vec![]
+    };
+    let sc = scene::load(&source, &overrides)?;
+    let built = sc.build(&source)?;
+    let mut world = built.world;
+    // Settle until the packing is dense: the column falls and comes to rest.
+    let settle = (if quick { 0.04 } else { 0.1 } / world.dt).ceil() as u64;
+    if !json {
+        eprintln!("settling {} beads for {settle} steps …", world.beads.len());
+    }
+    for _ in 0..settle {
+        world.step()?;
+    }
+    let steps = if quick { 300 } else { 3000 };
+    let dry = World::new(
+        world.beads.clone(),
+        world.walls.clone(),
+        world.effects.clone(),
+        world.numerics,
+        world.dt,
+    );
+    let mut wet_effects = world.effects.clone();
+    wet_effects.lubrication = Some(LubricationModel {
+        viscosity: 1.0,
+        inner_cutoff: 0.001,
+        outer_cutoff: 0.05,
+        walls: false,
+    });
+    let bounds = dem::stability_bounds(&world.beads, true, &wet_effects, &world.numerics);
+    let wet_dt = dem::tightest(&bounds).map_or(world.dt, |b| b.dt());
+    let wet = World::new(
+        world.beads.clone(),
+        world.walls.clone(),
+        wet_effects,
+        world.numerics,
+        wet_dt,
+    );
+    let report = Report {
+        cpu: cpu_model(),
+        threads: rayon::current_num_threads(),
+        cases: vec![
+            measure("box-settle dense, dry (contact + friction)", dry, steps)?,
+            measure("box-settle dense, wet (+ lubrication 1 Pa s)", wet, steps)?,
+        ],
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    println!("cpu: {}, threads: {}", report.cpu, report.threads);
+    for c in &report.cases {
+        println!(
+            "{:<48} {:>6} beads {:>6} steps  {:>10.3e} particle-steps/s  ({} pairs listed, {} contacts, {} lubricated)",
+            c.case, c.beads, c.steps, c.particle_steps_per_s, c.neighbour_pairs, c.contacts, c.lubricated_pairs
+        );
+        let parts: Vec<String> = c
+            .stages
+            .iter()
+            .map(|(n, s)| format!("{n} {:.0}%", 100.0 * s))
+            .collect();
+        println!("    {}", parts.join(", "));
+    }
+    Ok(())
+}

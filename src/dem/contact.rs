@@ -1,0 +1,252 @@
+//! Linear spring–dashpot contact with tangential history and a Coulomb cap (physics.md §1).
+//!
+//! The normal force is clipped at zero: a contact pushes, it never pulls. The closed-form
+//! damping γ_n = −2 ln e √(m* k_n)/√(π² + ln² e) assumes a dashpot that may pull at the end of
+//! the contact and gives too high a restitution once clipped, so the damping ratio is solved
+//! here numerically from the exact clipped oscillator ([`damping_ratio_for_restitution`]).
+//! Clipping also makes the friction impulse μ ∫F_n dt equal μ(1+e) m v_n exactly in gross
+//! sliding, which a pulling dashpot (|F_n| > 0 while F_n < 0) would not.
+
+use glam::DVec3;
+
+/// How the normal stiffness is obtained.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Stiffness {
+    /// k_n given directly (N/m), the same for every pair and for walls.
+    Fixed { kn: f64 },
+    /// LIGGGHTS "hooke" rule from Young's modulus, Poisson ratio and a characteristic
+    /// impact velocity V_c: k_n = (16/15) √R* Y* (15 m* V_c² / (16 √R* Y*))^(1/5).
+    Hooke {
+        youngs_modulus: f64,
+        poisson: f64,
+        characteristic_velocity: f64,
+    },
+}
+
+/// Material constants of the contact law, shared by all bead–bead and bead–wall contacts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactMaterial {
+    pub stiffness: Stiffness,
+    /// k_t / k_n (default 2/7).
+    pub kt_ratio: f64,
+    /// γ_t / γ_n (default 1).
+    pub gamma_t_ratio: f64,
+    /// Target coefficient of restitution of a head-on collision.
+    pub restitution: f64,
+    /// Coulomb friction coefficient μ.
+    pub friction: f64,
+}
+
+/// Coefficients of one contact: stiffnesses (N/m) and dashpots (kg/s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairCoeffs {
+    pub kn: f64,
+    pub kt: f64,
+    pub gn: f64,
+    pub gt: f64,
+    pub mu: f64,
+}
+
+/// The contact model as the pair kernels use it: the material plus the damping ratio solved
+/// from the restitution, and a cached set of coefficients when every bead is the same.
+#[derive(Clone, Copy, Debug)]
+pub struct ContactModel {
+    pub material: ContactMaterial,
+    /// Damping ratio ζ = γ_n / (2 √(m* k_n)) that gives the target restitution with clipping.
+    pub zeta: f64,
+    uniform_pair: Option<PairCoeffs>,
+    uniform_wall: Option<PairCoeffs>,
+}
+
+impl ContactModel {
+    /// `uniform` = Some((radius, mass)) when all beads are equal: the coefficients are then
+    /// computed once instead of per contact.
+    pub fn new(material: ContactMaterial, uniform: Option<(f64, f64)>) -> Self {
+        let zeta = damping_ratio_for_restitution(material.restitution);
+        let mut m = Self {
+            material,
+            zeta,
+            uniform_pair: None,
+            uniform_wall: None,
+        };
+        if let Some((a, mass)) = uniform {
+            m.uniform_pair = Some(m.coeffs_raw(0.5 * a, 0.5 * mass, false));
+            m.uniform_wall = Some(m.coeffs_raw(a, mass, true));
+        }
+        m
+    }
+
+    /// Bead–bead coefficients for radii a_i, a_j and masses m_i, m_j.
+    #[inline]
+    pub fn pair(&self, ai: f64, aj: f64, mi: f64, mj: f64) -> PairCoeffs {
+        match self.uniform_pair {
+            Some(c) => c,
+            None => self.coeffs_raw(ai * aj / (ai + aj), mi * mj / (mi + mj), false),
+        }
+    }
+
+    /// Bead–wall coefficients (the wall has infinite mass and radius).
+    #[inline]
+    pub fn wall(&self, a: f64, m: f64) -> PairCoeffs {
+        match self.uniform_wall {
+            Some(c) => c,
+            None => self.coeffs_raw(a, m, true),
+        }
+    }
+
+    /// Coefficients for effective radius R* and effective mass m*.
+    pub fn coeffs_raw(&self, r_eff: f64, m_eff: f64, wall: bool) -> PairCoeffs {
+        let mat = &self.material;
+        let kn = match mat.stiffness {
+            Stiffness::Fixed { kn } => kn,
+            Stiffness::Hooke {
+                youngs_modulus,
+                poisson,
+                characteristic_velocity,
+            } => {
+                let y = if wall {
+                    youngs_modulus / (1.0 - poisson * poisson)
+                } else {
+                    youngs_modulus / (2.0 * (1.0 - poisson * poisson))
+                };
+                let sr = r_eff.sqrt();
+                let vc = characteristic_velocity;
+                16.0 / 15.0 * sr * y * (15.0 * m_eff * vc * vc / (16.0 * sr * y)).powf(0.2)
+            }
+        };
+        let gn = 2.0 * self.zeta * (m_eff * kn).sqrt();
+        PairCoeffs {
+            kn,
+            kt: mat.kt_ratio * kn,
+            gn,
+            gt: mat.gamma_t_ratio * gn,
+            mu: mat.friction,
+        }
+    }
+
+    /// Duration of a head-on contact with effective mass m* (s): the time during which the
+    /// clipped normal force is non-zero.
+    pub fn contact_duration(&self, kn: f64, m_eff: f64) -> f64 {
+        (m_eff / kn).sqrt() * clipped_contact(self.zeta).1
+    }
+
+    /// The contact time of the undamped-clip closed form, t_c = π / √(k/m* − (γ/2m*)²),
+    /// the time scale the automatic time step is taken from.
+    pub fn oscillator_period_half(&self, kn: f64, m_eff: f64) -> f64 {
+        let w0 = (kn / m_eff).sqrt();
+        std::f64::consts::PI / (w0 * (1.0 - self.zeta * self.zeta).sqrt())
+    }
+}
+
+/// Restitution and contact duration (in units of √(m*/k)) of the clipped linear
+/// spring–dashpot with damping ratio ζ < 1: the overlap follows
+/// x(t) = v₀/ω_d e^{−ζt} sin ω_d t until k x + γ ẋ = 0, i.e. tan ω_d t* = −2ζ ω_d/(1 − 2ζ²).
+pub fn clipped_contact(zeta: f64) -> (f64, f64) {
+    let wd = (1.0 - zeta * zeta).sqrt();
+    let theta = std::f64::consts::PI - (2.0 * zeta * wd).atan2(1.0 - 2.0 * zeta * zeta);
+    let ts = theta / wd;
+    let e = -(-zeta * ts).exp() * (theta.cos() - zeta / wd * theta.sin());
+    (e, ts)
+}
+
+/// Smallest restitution reachable by an underdamped clipped contact (ζ → 1).
+pub const MIN_RESTITUTION: f64 = 0.04;
+
+/// Damping ratio ζ whose clipped contact rebounds with restitution `e` (bisection; e(ζ) is
+/// monotone decreasing on [0, 1)).
+pub fn damping_ratio_for_restitution(e: f64) -> f64 {
+    if e >= 1.0 {
+        return 0.0;
+    }
+    let (mut lo, mut hi) = (0.0f64, 0.999_999f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if clipped_contact(mid).0 > e {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// What a contact does in one step to the bead on the `n` side (bead i) and to its partner.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ContactOut {
+    /// Force on i (the partner gets −force).
+    pub force: DVec3,
+    /// Torque on i.
+    pub torque_i: DVec3,
+    /// Torque on j (or on the wall, unused).
+    pub torque_j: DVec3,
+    /// Normal force magnitude (≥ 0).
+    pub normal: f64,
+    /// Energy dissipated in this step by the normal dashpot (and the clip), J.
+    pub dissipated_normal: f64,
+    /// Energy dissipated in this step by tangential slip and the tangential dashpot, J.
+    pub dissipated_tangential: f64,
+    /// Elastic energy stored in the contact after the step, J.
+    pub elastic: f64,
+}
+
+/// One contact step for overlap `delta` > 0 along unit normal `n` (pointing from j to i).
+/// `v_rel` = v_i − v_j, `w_arm` = a_i ω_i + a_j ω_j (for a wall: a_i ω_i), `ai`, `aj` the lever
+/// arms of the torques. With `FRICTION`, `hist` is the tangential spring displacement, updated
+/// in place (rotated into the current tangent plane, incremented, and capped by Coulomb).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn contact<const FRICTION: bool>(
+    c: &PairCoeffs,
+    n: DVec3,
+    delta: f64,
+    v_rel: DVec3,
+    w_arm: DVec3,
+    ai: f64,
+    aj: f64,
+    dt: f64,
+    hist: &mut DVec3,
+) -> ContactOut {
+    let vn = v_rel.dot(n);
+    let fn_trial = c.kn * delta - c.gn * vn;
+    let fnorm = fn_trial.max(0.0);
+    // Power balance of the normal part: d(KE)/dt = F_n v_n, dU/dt = −k δ v_n.
+    let dissipated_normal = dt * vn * (c.kn * delta - fnorm);
+    let mut out = ContactOut {
+        force: n * fnorm,
+        normal: fnorm,
+        dissipated_normal,
+        elastic: 0.5 * c.kn * delta * delta,
+        ..Default::default()
+    };
+    if FRICTION {
+        let vt = v_rel - n * vn - w_arm.cross(n);
+        // Keep the history in the tangent plane, preserving its length.
+        let mut u = *hist;
+        let u2_old = u.length_squared();
+        let e_old = 0.5 * c.kt * u2_old;
+        if u2_old > 0.0 {
+            u -= n * u.dot(n);
+            let u2 = u.length_squared();
+            if u2 > 0.0 {
+                u *= (u2_old / u2).sqrt();
+            }
+        }
+        u += vt * dt;
+        let mut ft = -(u * c.kt) - vt * c.gt;
+        let cap = c.mu * fnorm;
+        let ft2 = ft.length_squared();
+        if ft2 > cap * cap {
+            let s = if ft2 > 0.0 { cap / ft2.sqrt() } else { 0.0 };
+            ft *= s;
+            u = -(ft + vt * c.gt) / c.kt;
+        }
+        let e_new = 0.5 * c.kt * u.length_squared();
+        *hist = u;
+        out.force += ft;
+        out.torque_i = (-n * ai).cross(ft);
+        out.torque_j = (-n * aj).cross(ft);
+        out.dissipated_tangential = -ft.dot(vt) * dt - (e_new - e_old);
+        out.elastic += e_new;
+    }
+    out
+}

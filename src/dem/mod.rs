@@ -1,0 +1,21 @@
+//! The discrete-element core: bead state, neighbour search, contact, lubrication, walls and
+//! the integrator. Knows nothing of scenes files, windows or recordings.
+
+pub mod contact;
+pub mod lubrication;
+pub mod neighbour;
+pub mod params;
+pub mod state;
+pub mod timing;
+pub mod walls;
+pub mod world;
+
+pub use contact::{ContactMaterial, ContactModel, Stiffness};
+pub use lubrication::LubricationModel;
+pub use params::Numerics;
+pub use state::Beads;
+pub use timing::{Stage, StageTimers};
+pub use walls::Wall;
+pub use world::{
+    stability_bounds, tightest, DtBound, Effects, EnergyLedger, StepError, Tally, World,
+};

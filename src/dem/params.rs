@@ -1,0 +1,32 @@
+//! Every knob that trades accuracy for speed, in one place, with what it buys and costs.
+
+/// Numerical parameters of a world. Defaults are those of a scene that does not name them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Numerics {
+    /// Automatic Δt = t_c / `steps_per_contact`, t_c the shortest head-on contact time
+    /// (bead–bead or bead–wall). Default 50: restitution within 0.3% of its target and the
+    /// friction impulse within 0.5%; 20 is the usual DEM minimum (about 1% error) at 2.5× less
+    /// cost. Larger values cost proportionally more steps.
+    pub steps_per_contact: f64,
+    /// Verlet skin as a fraction of the largest bead diameter. Default 0.1. A larger skin
+    /// rebuilds the list less often but scans more pairs every step.
+    pub skin: f64,
+    /// Coordination assumed by the explicit lubrication time-step bound: Δt ≤ 2 m*/(z c), with
+    /// c = η X11A(h_in) the squeeze damping of one pair at the inner cut-off. With z = 12 (the
+    /// kissing number of equal spheres) the bound holds for any packing by Gershgorin's theorem
+    /// on the damping matrix; a smaller z risks instability in dense packs at high viscosity.
+    pub lubrication_coordination: f64,
+    /// Initial overlaps deeper than this fraction of a_i + a_j are refused. Default 0.02.
+    pub max_initial_overlap: f64,
+}
+
+impl Default for Numerics {
+    fn default() -> Self {
+        Self {
+            steps_per_contact: 50.0,
+            skin: 0.1,
+            lubrication_coordination: 12.0,
+            max_initial_overlap: 0.02,
+        }
+    }
+}

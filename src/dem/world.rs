@@ -1,0 +1,816 @@
+//! The world and its step: named stages in a fixed order over plainly borrowed state.
+//!
+//! Velocity Verlet with rotation: half kick, drift, forces at the new positions (dissipative
+//! terms see the half-step velocities), half kick. The pair stage is monomorphised over the
+//! declared effects, so an effect the scene lacks costs no branch in the pair loop.
+
+use super::contact::{self, ContactModel};
+use super::lubrication::{self, LubricationModel, PairFactors};
+use super::neighbour::{NeighbourList, CHUNK};
+use super::params::Numerics;
+use super::state::Beads;
+use super::timing::{Stage, StageTimers};
+use super::walls::Wall;
+use glam::DVec3;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// The effects a world computes, resolved from a scene. What is `None`/false is not built.
+#[derive(Clone, Debug, Default)]
+pub struct Effects {
+    pub gravity: Option<DVec3>,
+    pub contact: Option<ContactModel>,
+    /// Tangential history and Coulomb cap (requires `contact`).
+    pub friction: bool,
+    pub lubrication: Option<LubricationModel>,
+}
+
+impl Effects {
+    /// Names of the effects computed, in a fixed order.
+    pub fn names(&self, walls: bool) -> Vec<&'static str> {
+        let mut v = Vec::new();
+        if self.gravity.is_some() {
+            v.push("gravity");
+        }
+        if self.contact.is_some() {
+            v.push("contact");
+        }
+        if self.friction {
+            v.push("friction");
+        }
+        if let Some(l) = &self.lubrication {
+            v.push("lubrication");
+            if l.walls && walls {
+                v.push("wall_lubrication");
+            }
+        }
+        if walls {
+            v.push("walls");
+        }
+        v
+    }
+}
+
+/// Which stability bound sets the automatic time step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DtBound {
+    /// Δt = t_c / steps_per_contact.
+    Contact { t_c: f64, steps_per_contact: f64 },
+    /// Δt = 2 m*/(z η X11A(h_in)).
+    Lubrication {
+        m_eff: f64,
+        damping: f64,
+        coordination: f64,
+    },
+}
+
+impl DtBound {
+    pub fn dt(&self) -> f64 {
+        match *self {
+            DtBound::Contact {
+                t_c,
+                steps_per_contact,
+            } => t_c / steps_per_contact,
+            DtBound::Lubrication {
+                m_eff,
+                damping,
+                coordination,
+            } => 2.0 * m_eff / (coordination * damping),
+        }
+    }
+
+    pub fn describe(&self) -> String {
+        match *self {
+            DtBound::Contact {
+                t_c,
+                steps_per_contact,
+            } => format!(
+                "contact: t_c / {steps_per_contact} with head-on contact time t_c = {t_c:.4e} s"
+            ),
+            DtBound::Lubrication {
+                m_eff,
+                damping,
+                coordination,
+            } => format!(
+                "lubrication: 2 m*/(z c) with m* = {m_eff:.4e} kg, squeeze damping at the inner \
+                 cut-off c = {damping:.4e} kg/s, z = {coordination}"
+            ),
+        }
+    }
+}
+
+/// The stability bounds of a world; the time step must not exceed the smallest.
+pub fn stability_bounds(
+    beads: &Beads,
+    walls: bool,
+    effects: &Effects,
+    numerics: &Numerics,
+) -> Vec<DtBound> {
+    let mut out = Vec::new();
+    if beads.is_empty() {
+        return out;
+    }
+    let (a, m) = lightest(beads);
+    if let Some(cm) = &effects.contact {
+        // Shortest contact: the lightest, softest-is-not-guaranteed, so take the minimum over
+        // the smallest bead against itself and against a wall.
+        let pair = cm.coeffs_raw(0.5 * a, 0.5 * m, false);
+        let mut t_c = cm.oscillator_period_half(pair.kn, 0.5 * m);
+        if walls {
+            let wc = cm.coeffs_raw(a, m, true);
+            t_c = t_c.min(cm.oscillator_period_half(wc.kn, m));
+        }
+        out.push(DtBound::Contact {
+            t_c,
+            steps_per_contact: numerics.steps_per_contact,
+        });
+    }
+    if let Some(lm) = &effects.lubrication {
+        let c = lubrication::squeeze_damping_at_inner(lm, a, a);
+        let mut bound = DtBound::Lubrication {
+            m_eff: 0.5 * m,
+            damping: c,
+            coordination: numerics.lubrication_coordination,
+        };
+        if lm.walls && walls {
+            let cw = lubrication::wall_squeeze_damping_at_inner(lm, a);
+            let wb = DtBound::Lubrication {
+                m_eff: m,
+                damping: cw,
+                coordination: numerics.lubrication_coordination,
+            };
+            if wb.dt() < bound.dt() {
+                bound = wb;
+            }
+        }
+        out.push(bound);
+    }
+    out
+}
+
+/// The bound with the smallest time step.
+pub fn tightest(bounds: &[DtBound]) -> Option<DtBound> {
+    bounds
+        .iter()
+        .copied()
+        .min_by(|a, b| a.dt().total_cmp(&b.dt()))
+}
+
+fn lightest(beads: &Beads) -> (f64, f64) {
+    let i = (0..beads.len())
+        .min_by(|&i, &j| beads.mass[i].total_cmp(&beads.mass[j]))
+        .unwrap();
+    (beads.radius[i], beads.mass[i])
+}
+
+/// Cumulative energy exchanges since the start, J.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EnergyLedger {
+    pub dissipated_contact: f64,
+    pub dissipated_friction: f64,
+    pub dissipated_lubrication: f64,
+    /// Work done on the beads by moving walls.
+    pub work_walls: f64,
+}
+
+impl EnergyLedger {
+    pub fn dissipated(&self) -> f64 {
+        self.dissipated_contact + self.dissipated_friction + self.dissipated_lubrication
+    }
+}
+
+/// Per-step tallies, summed over chunks in a fixed order.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Tally {
+    pub dissipated_contact: f64,
+    pub dissipated_friction: f64,
+    pub dissipated_lubrication: f64,
+    pub work_walls: f64,
+    /// Elastic energy stored in normal and tangential springs (pairs and walls).
+    pub elastic: f64,
+    /// Torque exerted by the beads on the walls about the x axis through the origin, N m.
+    pub wall_torque: f64,
+    pub contacts: u64,
+    pub wall_contacts: u64,
+    pub lubricated_pairs: u64,
+    /// Pairs whose centres (nearly) coincide, given an arbitrary normal.
+    pub coincident: u64,
+}
+
+impl Tally {
+    fn add(&mut self, o: &Tally) {
+        self.dissipated_contact += o.dissipated_contact;
+        self.dissipated_friction += o.dissipated_friction;
+        self.dissipated_lubrication += o.dissipated_lubrication;
+        self.work_walls += o.work_walls;
+        self.elastic += o.elastic;
+        self.wall_torque += o.wall_torque;
+        self.contacts += o.contacts;
+        self.wall_contacts += o.wall_contacts;
+        self.lubricated_pairs += o.lubricated_pairs;
+        self.coincident += o.coincident;
+    }
+}
+
+/// A step that could not be completed.
+#[derive(Debug, thiserror::Error)]
+pub enum StepError {
+    #[error(
+        "bead {bead} has a non-finite {what} at step {step} (t = {time:.6e} s); the run is \
+         stopped. Likely causes: a time step above the stability bound, or overlapping beads."
+    )]
+    NonFinite {
+        bead: usize,
+        what: &'static str,
+        step: u64,
+        time: f64,
+    },
+}
+
+/// Guards that fired, counted over the whole run.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Guards {
+    /// Pairs whose centres coincided (normal chosen arbitrarily), counted per pair-step.
+    pub coincident_centres: u64,
+}
+
+/// A simulated system: beads, walls, the declared effects and the integrator state.
+pub struct World {
+    pub beads: Beads,
+    pub walls: Vec<Wall>,
+    pub effects: Effects,
+    pub numerics: Numerics,
+    pub dt: f64,
+    pub time: f64,
+    pub steps: u64,
+    pub energy: EnergyLedger,
+    /// Tallies of the last force evaluation.
+    pub last: Tally,
+    pub guards: Guards,
+    pub timers: StageTimers,
+    neighbours: NeighbourList,
+    uniform_lub: Option<PairFactors>,
+    pair_force: Vec<DVec3>,
+    pair_torque: Vec<DVec3>,
+    wall_hist: Vec<DVec3>,
+}
+
+impl World {
+    /// Builds a world and evaluates the forces at t = 0.
+    pub fn new(
+        beads: Beads,
+        walls: Vec<Wall>,
+        effects: Effects,
+        numerics: Numerics,
+        dt: f64,
+    ) -> Self {
+        let range = effects.lubrication.map_or(0.0, |l| l.outer_cutoff);
+        let skin = numerics.skin * 2.0 * beads.max_radius();
+        let uniform_lub = (!beads.is_empty() && beads.monodisperse())
+            .then(|| PairFactors::new(beads.radius[0], beads.radius[0]));
+        let wall_hist = if effects.friction {
+            vec![DVec3::ZERO; beads.len() * walls.len()]
+        } else {
+            vec![]
+        };
+        let mut w = Self {
+            beads,
+            walls,
+            effects,
+            numerics,
+            dt,
+            time: 0.0,
+            steps: 0,
+            energy: EnergyLedger::default(),
+            last: Tally::default(),
+            guards: Guards::default(),
+            timers: StageTimers::default(),
+            neighbours: NeighbourList::new(range, skin),
+            uniform_lub,
+            pair_force: Vec::new(),
+            pair_torque: Vec::new(),
+            wall_hist,
+        };
+        w.neighbours
+            .build(&w.beads.x, &w.beads.radius, w.effects.friction);
+        w.compute_forces(Instant::now(), false);
+        w
+    }
+
+    /// Range beyond contact that the neighbour list covers, as a fraction of a_i + a_j.
+    pub fn interaction_range_factor(&self) -> f64 {
+        self.neighbours.range_factor
+    }
+
+    /// Absolute Verlet skin, m.
+    pub fn skin(&self) -> f64 {
+        self.neighbours.skin
+    }
+
+    pub fn neighbour_pairs(&self) -> usize {
+        self.neighbours.pairs()
+    }
+
+    pub fn neighbour_builds(&self) -> u64 {
+        self.neighbours.builds
+    }
+
+    /// Tangential history of the pair (i, j), when listed and friction is on.
+    pub fn pair_history(&self, i: usize, j: usize) -> Option<DVec3> {
+        let (i, j) = if i < j { (i, j) } else { (j, i) };
+        self.neighbours.history(i, j)
+    }
+
+    /// Mechanical energy: kinetic + rotational + gravitational + elastic, J.
+    pub fn mechanical_energy(&self) -> f64 {
+        self.beads.kinetic_energy()
+            + self.beads.rotational_energy()
+            + self.potential_energy()
+            + self.last.elastic
+    }
+
+    /// Gravitational potential energy −Σ m g·x, J (zero without gravity).
+    pub fn potential_energy(&self) -> f64 {
+        match self.effects.gravity {
+            Some(g) => -self
+                .beads
+                .x
+                .iter()
+                .zip(&self.beads.mass)
+                .map(|(x, m)| m * g.dot(*x))
+                .sum::<f64>(),
+            None => 0.0,
+        }
+    }
+
+    /// Sets the viscosity of a running world (0 keeps the liquid but no force; the range of
+    /// the neighbour list is fixed when the world is built).
+    pub fn set_viscosity(&mut self, eta: f64) {
+        if let Some(l) = &mut self.effects.lubrication {
+            l.viscosity = eta;
+        }
+    }
+
+    /// Advances one time step.
+    pub fn step(&mut self) -> Result<(), StepError> {
+        let dt = self.dt;
+        let mut t0 = Instant::now();
+        {
+            let b = &mut self.beads;
+            b.x.par_chunks_mut(CHUNK)
+                .zip(b.v.par_chunks_mut(CHUNK))
+                .zip(b.w.par_chunks_mut(CHUNK))
+                .zip(b.f.par_chunks(CHUNK))
+                .zip(b.t.par_chunks(CHUNK))
+                .zip(b.inv_mass.par_chunks(CHUNK))
+                .zip(b.inv_inertia.par_chunks(CHUNK))
+                .for_each(|((((((x, v), w), f), t), im), ii)| {
+                    for k in 0..x.len() {
+                        v[k] += f[k] * (0.5 * dt * im[k]);
+                        w[k] += t[k] * (0.5 * dt * ii[k]);
+                        x[k] += v[k] * dt;
+                    }
+                });
+        }
+        t0 = self.timers.add(Stage::Drift, t0);
+        self.time += dt;
+        self.steps += 1;
+        self.compute_forces(t0, true);
+        let t0 = Instant::now();
+        let bad = {
+            let b = &mut self.beads;
+            let bad: Vec<Option<(usize, &'static str)>> =
+                b.v.par_chunks_mut(CHUNK)
+                    .zip(b.w.par_chunks_mut(CHUNK))
+                    .zip(b.f.par_chunks(CHUNK))
+                    .zip(b.t.par_chunks(CHUNK))
+                    .zip(b.inv_mass.par_chunks(CHUNK))
+                    .zip(b.inv_inertia.par_chunks(CHUNK))
+                    .zip(b.x.par_chunks(CHUNK))
+                    .enumerate()
+                    .map(|(c, ((((((v, w), f), t), im), ii), x))| {
+                        let mut bad = None;
+                        for k in 0..v.len() {
+                            v[k] += f[k] * (0.5 * dt * im[k]);
+                            w[k] += t[k] * (0.5 * dt * ii[k]);
+                            if bad.is_none() {
+                                if !x[k].is_finite() {
+                                    bad = Some((c * CHUNK + k, "position"));
+                                } else if !(v[k].is_finite() && w[k].is_finite()) {
+                                    bad = Some((c * CHUNK + k, "velocity"));
+                                }
+                            }
+                        }
+                        bad
+                    })
+                    .collect();
+            bad.into_iter().flatten().next()
+        };
+        self.timers.add(Stage::Kick, t0);
+        if let Some((bead, what)) = bad {
+            return Err(StepError::NonFinite {
+                bead,
+                what,
+                step: self.steps,
+                time: self.time,
+            });
+        }
+        Ok(())
+    }
+
+    /// Neighbours (if `rebuild_check`), pairs, gather, walls and body forces at the current
+    /// positions; updates the energy ledger.
+    fn compute_forces(&mut self, mut t0: Instant, rebuild_check: bool) {
+        if rebuild_check && self.neighbours.needs_rebuild(&self.beads.x) {
+            self.neighbours
+                .build(&self.beads.x, &self.beads.radius, self.effects.friction);
+        }
+        let npairs = self.neighbours.pairs();
+        self.pair_force.resize(npairs, DVec3::ZERO);
+        self.pair_torque.resize(npairs, DVec3::ZERO);
+        t0 = self.timers.add(Stage::Neighbours, t0);
+
+        let c = self.effects.contact.is_some();
+        let f = self.effects.friction;
+        let l = self.effects.lubrication.is_some();
+        let mut tally = match (c, f, l) {
+            (true, true, true) => self.pairs::<true, true, true>(),
+            (true, true, false) => self.pairs::<true, true, false>(),
+            (true, false, true) => self.pairs::<true, false, true>(),
+            (true, false, false) => self.pairs::<true, false, false>(),
+            (false, _, true) => self.pairs::<false, false, true>(),
+            (false, _, false) => Tally::default(),
+        };
+        t0 = self.timers.add(Stage::Pairs, t0);
+
+        self.gather();
+        t0 = self.timers.add(Stage::Gather, t0);
+
+        if !self.walls.is_empty() {
+            let lw = self.effects.lubrication.is_some_and(|l| l.walls);
+            let wt = match (c, f, lw) {
+                (true, true, true) => self.walls::<true, true, true>(),
+                (true, true, false) => self.walls::<true, true, false>(),
+                (true, false, true) => self.walls::<true, false, true>(),
+                (true, false, false) => self.walls::<true, false, false>(),
+                (false, _, true) => self.walls::<false, false, true>(),
+                (false, _, false) => Tally::default(),
+            };
+            tally.add(&wt);
+        }
+        t0 = self.timers.add(Stage::Walls, t0);
+
+        if let Some(g) = self.effects.gravity {
+            let b = &mut self.beads;
+            b.f.par_chunks_mut(CHUNK)
+                .zip(b.mass.par_chunks(CHUNK))
+                .for_each(|(f, m)| {
+                    for k in 0..f.len() {
+                        f[k] += g * m[k];
+                    }
+                });
+        }
+        self.timers.add(Stage::BodyForces, t0);
+
+        self.energy.dissipated_contact += tally.dissipated_contact;
+        self.energy.dissipated_friction += tally.dissipated_friction;
+        self.energy.dissipated_lubrication += tally.dissipated_lubrication;
+        self.energy.work_walls += tally.work_walls;
+        self.guards.coincident_centres += tally.coincident;
+        self.last = tally;
+    }
+
+    /// Pair stage: each bead i evaluates its listed pairs (i < j), keeps the force and torque
+    /// on itself and stores those on j per pair for [`World::gather`].
+    fn pairs<const C: bool, const F: bool, const L: bool>(&mut self) -> Tally {
+        let Beads {
+            x,
+            v,
+            w,
+            f,
+            t,
+            radius,
+            mass,
+            ..
+        } = &mut self.beads;
+        let n = x.len();
+        let nl = &mut self.neighbours;
+        let ctx = PairCtx {
+            x,
+            v,
+            w,
+            radius,
+            mass,
+            start: &nl.start,
+            j: &nl.j,
+            contact: self.effects.contact,
+            lub: self.effects.lubrication,
+            uniform_lub: self.uniform_lub,
+            dt: self.dt,
+        };
+        let nchunks = n.div_ceil(CHUNK);
+        let bead_sizes = || (0..nchunks).map(|c| CHUNK.min(n - c * CHUNK));
+        let pair_sizes: Vec<usize> = (0..nchunks)
+            .map(|c| ctx.start[((c + 1) * CHUNK).min(n)] - ctx.start[c * CHUNK])
+            .collect();
+        let fs = split_mut(f, bead_sizes());
+        let ts = split_mut(t, bead_sizes());
+        let pfs = split_mut(&mut self.pair_force, pair_sizes.iter().copied());
+        let pts = split_mut(&mut self.pair_torque, pair_sizes.iter().copied());
+        let hs: Vec<&mut [DVec3]> = if F {
+            split_mut(&mut nl.hist, pair_sizes.iter().copied())
+        } else {
+            (0..nchunks).map(|_| <&mut [DVec3]>::default()).collect()
+        };
+        let tallies: Vec<Tally> = fs
+            .into_par_iter()
+            .zip(ts)
+            .zip(pfs)
+            .zip(pts)
+            .zip(hs)
+            .enumerate()
+            .map(|(c, ((((f, t), pf), pt), h))| ctx.chunk::<C, F, L>(c * CHUNK, f, t, pf, pt, h))
+            .collect();
+        let mut sum = Tally::default();
+        for t in &tallies {
+            sum.add(t);
+        }
+        sum
+    }
+
+    /// Adds to each bead the forces and torques stored for it as the j side of its pairs.
+    fn gather(&mut self) {
+        let Beads { f, t, .. } = &mut self.beads;
+        let nl = &self.neighbours;
+        let (pf, pt) = (&self.pair_force, &self.pair_torque);
+        f.par_chunks_mut(CHUNK)
+            .zip(t.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (f, t))| {
+                for k in 0..f.len() {
+                    let j = c * CHUNK + k;
+                    let (mut fj, mut tj) = (DVec3::ZERO, DVec3::ZERO);
+                    for &p in &nl.rpair[nl.rstart[j]..nl.rstart[j + 1]] {
+                        fj += pf[p as usize];
+                        tj += pt[p as usize];
+                    }
+                    f[k] += fj;
+                    t[k] += tj;
+                }
+            });
+    }
+
+    /// Wall stage: contact (and lubrication, if declared for walls) of every bead with every
+    /// wall.
+    fn walls<const C: bool, const F: bool, const LW: bool>(&mut self) -> Tally {
+        let Beads {
+            x,
+            v,
+            w,
+            f,
+            t,
+            radius,
+            mass,
+            ..
+        } = &mut self.beads;
+        let (x, v, w, radius, mass) = (&*x, &*v, &*w, &*radius, &*mass);
+        let walls = &self.walls;
+        let nw = walls.len();
+        let cm = self.effects.contact;
+        let lm = self.effects.lubrication;
+        let dt = self.dt;
+        let hist_chunks: Vec<&mut [DVec3]> = if F {
+            self.wall_hist.chunks_mut(CHUNK * nw).collect()
+        } else {
+            (0..x.len().div_ceil(CHUNK))
+                .map(|_| <&mut [DVec3]>::default())
+                .collect()
+        };
+        let tallies: Vec<Tally> = f
+            .par_chunks_mut(CHUNK)
+            .zip(t.par_chunks_mut(CHUNK))
+            .zip(hist_chunks)
+            .enumerate()
+            .map(|(c, ((f, t), hist))| {
+                let mut tally = Tally::default();
+                for k in 0..f.len() {
+                    let i = c * CHUNK + k;
+                    let (xi, vi, wi, ai) = (x[i], v[i], w[i], radius[i]);
+                    let (mut fi, mut ti) = (DVec3::ZERO, DVec3::ZERO);
+                    for (wi_idx, wall) in walls.iter().enumerate() {
+                        let q = wall.query(xi);
+                        let h = q.distance - ai;
+                        let mut fw = DVec3::ZERO;
+                        if C {
+                            let cm = cm.as_ref().unwrap();
+                            let hk = if F {
+                                &mut hist[k * nw + wi_idx]
+                            } else {
+                                &mut DVec3::ZERO.clone()
+                            };
+                            if h < 0.0 {
+                                let co = cm.wall(ai, mass[i]);
+                                let out = contact::contact::<F>(
+                                    &co,
+                                    q.normal,
+                                    -h,
+                                    vi - q.velocity,
+                                    wi * ai,
+                                    ai,
+                                    0.0,
+                                    dt,
+                                    hk,
+                                );
+                                fw += out.force;
+                                ti += out.torque_i;
+                                tally.dissipated_contact += out.dissipated_normal;
+                                tally.dissipated_friction += out.dissipated_tangential;
+                                tally.elastic += out.elastic;
+                                tally.wall_contacts += 1;
+                            } else if F && *hk != DVec3::ZERO {
+                                let co = cm.wall(ai, mass[i]);
+                                tally.dissipated_friction += 0.5 * co.kt * hk.length_squared();
+                                *hk = DVec3::ZERO;
+                            }
+                        }
+                        if LW {
+                            let lm = lm.as_ref().unwrap();
+                            let d = 2.0 * ai;
+                            if h < lm.outer_cutoff * d {
+                                let out = lubrication::wall(
+                                    lm.viscosity,
+                                    h,
+                                    lm.inner_cutoff * d,
+                                    ai,
+                                    q.normal,
+                                    vi,
+                                    q.velocity,
+                                    wi,
+                                );
+                                fw += out.force_i;
+                                ti += out.torque_i;
+                                tally.dissipated_lubrication += out.power * dt;
+                            }
+                        }
+                        if fw != DVec3::ZERO {
+                            fi += fw;
+                            tally.work_walls += fw.dot(q.velocity) * dt;
+                            let p = xi - q.normal * q.distance;
+                            tally.wall_torque += p.cross(-fw).x;
+                        }
+                    }
+                    f[k] += fi;
+                    t[k] += ti;
+                }
+                tally
+            })
+            .collect();
+        let mut sum = Tally::default();
+        for t in &tallies {
+            sum.add(t);
+        }
+        sum
+    }
+}
+
+/// Read-only inputs of the pair stage.
+struct PairCtx<'a> {
+    x: &'a [DVec3],
+    v: &'a [DVec3],
+    w: &'a [DVec3],
+    radius: &'a [f64],
+    mass: &'a [f64],
+    start: &'a [usize],
+    j: &'a [u32],
+    contact: Option<ContactModel>,
+    lub: Option<LubricationModel>,
+    uniform_lub: Option<PairFactors>,
+    dt: f64,
+}
+
+impl PairCtx<'_> {
+    /// The pairs of beads `i0..i0 + f.len()`; `pf`, `pt`, `hist` are that range's pair slots.
+    #[inline(never)]
+    fn chunk<const C: bool, const F: bool, const L: bool>(
+        &self,
+        i0: usize,
+        f: &mut [DVec3],
+        t: &mut [DVec3],
+        pf: &mut [DVec3],
+        pt: &mut [DVec3],
+        hist: &mut [DVec3],
+    ) -> Tally {
+        let mut tally = Tally::default();
+        let k0 = self.start[i0];
+        let (outer, inner, eta) = match &self.lub {
+            Some(l) if L => (l.outer_cutoff, l.inner_cutoff, l.viscosity),
+            _ => (0.0, 0.0, 0.0),
+        };
+        let reach_factor = 1.0 + outer;
+        let mut scratch = DVec3::ZERO;
+        for k in 0..f.len() {
+            let i = i0 + k;
+            let (xi, vi, wi, ai) = (self.x[i], self.v[i], self.w[i], self.radius[i]);
+            let (mut fi, mut ti) = (DVec3::ZERO, DVec3::ZERO);
+            for p in self.start[i]..self.start[i + 1] {
+                let j = self.j[p] as usize;
+                let s = p - k0;
+                let d = xi - self.x[j];
+                let r2 = d.length_squared();
+                let aj = self.radius[j];
+                let aij = ai + aj;
+                let reach = if L { aij * reach_factor } else { aij };
+                let (mut fp, mut tip, mut tjp) = (DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
+                let hk = if F { &mut hist[s] } else { &mut scratch };
+                if r2 < reach * reach {
+                    let r = r2.sqrt();
+                    let n = if r > 1e-12 * aij {
+                        d / r
+                    } else {
+                        tally.coincident += 1;
+                        DVec3::X
+                    };
+                    let h = r - aij;
+                    if C {
+                        let cm = self.contact.as_ref().unwrap();
+                        if h < 0.0 {
+                            let co = cm.pair(ai, aj, self.mass[i], self.mass[j]);
+                            let out = contact::contact::<F>(
+                                &co,
+                                n,
+                                -h,
+                                vi - self.v[j],
+                                wi * ai + self.w[j] * aj,
+                                ai,
+                                aj,
+                                self.dt,
+                                hk,
+                            );
+                            fp += out.force;
+                            tip += out.torque_i;
+                            tjp += out.torque_j;
+                            tally.dissipated_contact += out.dissipated_normal;
+                            tally.dissipated_friction += out.dissipated_tangential;
+                            tally.elastic += out.elastic;
+                            tally.contacts += 1;
+                        } else if F && *hk != DVec3::ZERO {
+                            self.forget(cm, i, j, hk, &mut tally);
+                        }
+                    }
+                    if L && h < outer * aij {
+                        let factors = match self.uniform_lub {
+                            Some(u) => u,
+                            None => PairFactors::new(ai, aj),
+                        };
+                        let out = lubrication::pair(
+                            &factors,
+                            eta,
+                            h,
+                            inner * aij,
+                            ai,
+                            aj,
+                            n,
+                            vi,
+                            self.v[j],
+                            wi,
+                            self.w[j],
+                        );
+                        fp += out.force_i;
+                        tip += out.torque_i;
+                        tjp += out.torque_j;
+                        tally.dissipated_lubrication += out.power * self.dt;
+                        tally.lubricated_pairs += 1;
+                    }
+                } else if C && F && *hk != DVec3::ZERO {
+                    self.forget(self.contact.as_ref().unwrap(), i, j, hk, &mut tally);
+                }
+                fi += fp;
+                ti += tip;
+                pf[s] = -fp;
+                pt[s] = tjp;
+            }
+            f[k] = fi;
+            t[k] = ti;
+        }
+        tally
+    }
+
+    /// A contact has opened: its stored tangential spring energy is lost.
+    #[cold]
+    fn forget(&self, cm: &ContactModel, i: usize, j: usize, hk: &mut DVec3, tally: &mut Tally) {
+        let co = cm.pair(self.radius[i], self.radius[j], self.mass[i], self.mass[j]);
+        tally.dissipated_friction += 0.5 * co.kt * hk.length_squared();
+        *hk = DVec3::ZERO;
+    }
+}
+
+/// Splits `s` into consecutive pieces of the given sizes.
+fn split_mut<T>(mut s: &mut [T], sizes: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
+    let mut out = Vec::new();
+    for n in sizes {
+        let (a, b) = std::mem::take(&mut s).split_at_mut(n);
+        out.push(a);
+        s = b;
+    }
+    out
+}

@@ -1,0 +1,10 @@
+//! beadmill: a discrete-element simulator of wet stirred bead mills.
+//!
+//! Data flows one way: a [`scene::Scene`] (TOML) builds a [`dem::World`], which steps; the
+//! [`run`] driver samples it into the outputs.
+
+pub mod dem;
+pub mod output;
+pub mod rng;
+pub mod run;
+pub mod scene;

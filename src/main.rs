@@ -1,0 +1,173 @@
+//! The `beadmill` command line: run, check, presets, bench.
+
+mod bench;
+
+use anyhow::{bail, Context, Result};
+use beadmill::scene::{self, SceneSource};
+use clap::{Parser, Subcommand};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "beadmill",
+    version,
+    about = "Discrete-element simulation of wet stirred bead mills",
+    long_about = "Discrete-element simulation of wet stirred bead mills: spring–dashpot contacts \
+with Coulomb friction, pairwise hydrodynamic lubrication between near-touching beads, analytic \
+walls.\n\nA scene is a TOML file (see the README) or the name of a built-in preset \
+(`beadmill presets`). Only the effects a scene declares are computed.",
+    after_help = "Examples:\n  beadmill presets\n  beadmill check box-settle\n  beadmill run box-settle --out runs/box\n  \
+beadmill run two-beads --out runs/wet --set effects.lubrication.viscosity=0.5\n  beadmill bench --quick"
+)]
+struct Cli {
+    /// Worker threads for the force computation (default: all cores). Results are identical
+    /// for any thread count.
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene and write summary.json, timeseries.csv and beads.csv into --out.
+    Run {
+        /// Scene file or preset name.
+        scene: String,
+        /// Output folder (created; files in it are replaced atomically).
+        #[arg(long)]
+        out: PathBuf,
+        /// Override a scene value by its dotted TOML path, e.g.
+        /// --set effects.lubrication.viscosity=0.5 (repeatable). May add a table the scene
+        /// lacks; a misspelt key is an error.
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
+        /// No progress bar.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Validate a scene and print what a run would compute: effects, time step and the bound
+    /// that set it, neighbour range, memory.
+    Check {
+        scene: String,
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
+    },
+    /// List the built-in scenes.
+    Presets,
+    /// Measure particle-steps per second on a settled box-settle packing, dry and wet.
+    Bench {
+        /// A smaller, shorter measurement (seconds instead of a minute).
+        #[arg(long)]
+        quick: bool,
+        /// Print the results as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(e) = real_main(cli) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn real_main(cli: Cli) -> Result<()> {
+    if let Some(n) = cli.threads {
+        if n == 0 {
+            bail!("--threads must be at least 1");
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("thread pool")?;
+    }
+    match cli.command {
+        Command::Run {
+            scene,
+            out,
+            set,
+            quiet,
+        } => {
+            let source = SceneSource::resolve(&scene)?;
+            let sc = scene::load(&source, &set)?;
+            let built = sc.build(&source)?;
+            for n in &built.notes {
+                eprintln!("note: {n}");
+            }
+            let progress = !quiet && std::io::stderr().is_terminal();
+            let s = beadmill::run::run(&sc, &source.origin, built, &out, progress)?;
+            println!(
+                "{}: {} beads, {} steps of {:.4e} s, {:.3} s wall, {:.3e} particle-steps/s, energy balance error {:.2e}",
+                s.scene, s.beads, s.steps, s.dt, s.wall_time_s, s.particle_steps_per_s, s.energy_balance_error
+            );
+            println!(
+                "wrote {}/{{summary.json,timeseries.csv,beads.csv}}",
+                out.display()
+            );
+        }
+        Command::Check { scene, set } => {
+            let source = SceneSource::resolve(&scene)?;
+            let sc = scene::load(&source, &set)?;
+            let built = sc.build(&source)?;
+            print_check(&sc, &source, &built);
+        }
+        Command::Presets => {
+            for p in scene::presets::ALL {
+                let sc = scene::load(
+                    &SceneSource {
+                        origin: p.name.into(),
+                        text: p.text.into(),
+                    },
+                    &[],
+                )?;
+                println!("{:<12} {}", p.name, sc.description);
+            }
+        }
+        Command::Bench { quick, json } => bench::run(quick, json)?,
+    }
+    Ok(())
+}
+
+fn print_check(sc: &scene::Scene, source: &SceneSource, built: &scene::Built) {
+    let w = &built.world;
+    println!("scene      {} ({})", sc.name, source.origin);
+    println!("beads      {}", w.beads.len());
+    println!("walls      {}", w.walls.len());
+    println!(
+        "effects    {}",
+        w.effects.names(!w.walls.is_empty()).join(", ")
+    );
+    for n in &built.notes {
+        println!("note       {n}");
+    }
+    match (&built.dt_bound, built.dt_auto) {
+        (Some(b), true) => println!("dt         {:.4e} s (auto, set by {})", w.dt, b.describe()),
+        (None, true) => println!(
+            "dt         {:.4e} s (auto: no force law bounds it; sample_every / 10)",
+            w.dt
+        ),
+        (_, false) => println!("dt         {:.4e} s (from the scene)", w.dt),
+    }
+    for b in &built.bounds {
+        println!("  bound    {:.4e} s  {}", b.dt(), b.describe());
+    }
+    let steps = (sc.run.duration / w.dt).ceil();
+    println!("steps      {steps:.0} for {} s simulated", sc.run.duration);
+    println!(
+        "neighbours pairs listed when r < (a_i + a_j)(1 + {}) + skin, skin = {:.4e} m; {} pairs now",
+        w.interaction_range_factor(),
+        w.skin(),
+        w.neighbour_pairs()
+    );
+    let per_bead = 6 * 24 + 4 * 8;
+    let per_pair = 4 + 4 + 24 + 24 + if w.effects.friction { 24 } else { 0 };
+    let bytes = w.beads.len() * per_bead + w.neighbour_pairs() * per_pair;
+    println!(
+        "memory     about {:.1} MiB (state and neighbour list)",
+        bytes as f64 / (1024.0 * 1024.0)
+    );
+}

@@ -1,0 +1,293 @@
+//! The batch driver: steps a built scene for its duration, samples it, and writes
+//! `timeseries.csv`, `beads.csv` and `summary.json` (scene.md) atomically.
+
+use crate::dem::{Stage, StepError, World};
+use crate::output::{write_atomic, AtomicFile};
+use crate::scene::{Built, Scene};
+use anyhow::Context;
+use serde::Serialize;
+use std::io::Write;
+use std::path::Path;
+use std::time::Instant;
+
+/// Header of `timeseries.csv`. Work and dissipation are cumulative, in J.
+pub const TIMESERIES_HEADER: &str =
+    "t,kinetic_energy,rotational_energy,stirrer_torque,stirrer_power,\
+wall_torque,contacts,lubricated_pairs,work_stirrer,dissipated_contact,dissipated_friction,\
+dissipated_lubrication,mechanical_energy";
+
+/// One row of `timeseries.csv`.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Sample {
+    pub t: f64,
+    pub kinetic_energy: f64,
+    pub rotational_energy: f64,
+    pub stirrer_torque: f64,
+    pub stirrer_power: f64,
+    pub wall_torque: f64,
+    pub contacts: u64,
+    pub lubricated_pairs: u64,
+    pub work_stirrer: f64,
+    pub dissipated_contact: f64,
+    pub dissipated_friction: f64,
+    pub dissipated_lubrication: f64,
+    pub mechanical_energy: f64,
+}
+
+impl Sample {
+    pub fn of(world: &World) -> Self {
+        let b = &world.beads;
+        let e = &world.energy;
+        Self {
+            t: world.time,
+            kinetic_energy: b.kinetic_energy(),
+            rotational_energy: b.rotational_energy(),
+            stirrer_torque: 0.0,
+            stirrer_power: 0.0,
+            wall_torque: world.last.wall_torque,
+            contacts: world.last.contacts + world.last.wall_contacts,
+            lubricated_pairs: world.last.lubricated_pairs,
+            work_stirrer: e.work_walls,
+            dissipated_contact: e.dissipated_contact,
+            dissipated_friction: e.dissipated_friction,
+            dissipated_lubrication: e.dissipated_lubrication,
+            mechanical_energy: world.mechanical_energy(),
+        }
+    }
+
+    fn csv_row(&self) -> String {
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            self.t,
+            self.kinetic_energy,
+            self.rotational_energy,
+            self.stirrer_torque,
+            self.stirrer_power,
+            self.wall_torque,
+            self.contacts,
+            self.lubricated_pairs,
+            self.work_stirrer,
+            self.dissipated_contact,
+            self.dissipated_friction,
+            self.dissipated_lubrication,
+            self.mechanical_energy
+        )
+    }
+}
+
+/// Relative energy balance error between two samples: |ΔE_mech + D − W| / max(D + |W|, |ΔE|),
+/// with D the energy dissipated and W the work done by moving walls in between.
+pub fn energy_balance_error(a: &Sample, b: &Sample) -> f64 {
+    let d = (b.dissipated_contact - a.dissipated_contact)
+        + (b.dissipated_friction - a.dissipated_friction)
+        + (b.dissipated_lubrication - a.dissipated_lubrication);
+    let w = b.work_stirrer - a.work_stirrer;
+    let de = b.mechanical_energy - a.mechanical_energy;
+    let scale = (d + w.abs())
+        .max(de.abs())
+        .max(a.mechanical_energy.abs() * 1e-12);
+    if scale == 0.0 {
+        0.0
+    } else {
+        (de + d - w).abs() / scale
+    }
+}
+
+/// Wall time of one stage and its share of the step.
+#[derive(Clone, Debug, Serialize)]
+pub struct StageTime {
+    pub stage: &'static str,
+    pub seconds: f64,
+    pub share: f64,
+    /// The effects this stage computes.
+    pub effects: Vec<&'static str>,
+}
+
+/// `summary.json`. Field names carry their SI unit (`_Nm`, `_W`, `_J`) as the contract spells them.
+#[derive(Clone, Debug, Serialize)]
+#[allow(non_snake_case)]
+pub struct Summary {
+    pub scene: String,
+    pub origin: String,
+    pub beads: usize,
+    pub steps: u64,
+    pub dt: f64,
+    pub dt_auto: bool,
+    pub dt_bound: Option<String>,
+    pub simulated_time: f64,
+    pub wall_time_s: f64,
+    pub particle_steps_per_s: f64,
+    pub threads: usize,
+    pub effects: Vec<&'static str>,
+    /// [t0, t1] of the window the means are taken over; null without a stirrer.
+    pub steady_window: Option<[f64; 2]>,
+    pub stirrer_torque_Nm: Option<f64>,
+    pub stirrer_power_W: Option<f64>,
+    pub energy_balance_error: f64,
+    pub kinetic_energy_J: f64,
+    pub dissipated_contact_J: f64,
+    pub dissipated_friction_J: f64,
+    pub dissipated_lubrication_J: f64,
+    pub work_walls_J: f64,
+    pub neighbour_pairs: usize,
+    pub neighbour_builds: u64,
+    pub guards: Guards,
+    pub stages: Vec<StageTime>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Guards {
+    pub coincident_centres: u64,
+}
+
+/// The effects each stage evaluates, for the timing table.
+pub fn stage_effects(world: &World, stage: Stage) -> Vec<&'static str> {
+    let names = world.effects.names(!world.walls.is_empty());
+    let has = |n: &str| names.contains(&n);
+    let pick = |list: &[&'static str]| list.iter().copied().filter(|n| has(n)).collect();
+    match stage {
+        Stage::Pairs => pick(&["contact", "friction", "lubrication"]),
+        Stage::Walls => pick(&["walls", "wall_lubrication"]),
+        Stage::BodyForces => pick(&["gravity"]),
+        _ => vec![],
+    }
+}
+
+pub fn stage_times(world: &World) -> Vec<StageTime> {
+    let total = world.timers.total_seconds().max(1e-300);
+    Stage::ALL
+        .iter()
+        .map(|&s| StageTime {
+            stage: s.name(),
+            seconds: world.timers.seconds(s),
+            share: world.timers.seconds(s) / total,
+            effects: stage_effects(world, s),
+        })
+        .collect()
+}
+
+/// Writes `beads.csv`: `id,x,y,z,vx,vy,vz,wx,wy,wz,diameter`.
+pub fn beads_csv(world: &World) -> String {
+    let b = &world.beads;
+    let mut s = String::with_capacity(b.len() * 200);
+    s.push_str("id,x,y,z,vx,vy,vz,wx,wy,wz,diameter\n");
+    for i in 0..b.len() {
+        let (x, v, w) = (b.x[i], b.v[i], b.w[i]);
+        s.push_str(&format!(
+            "{i},{},{},{},{},{},{},{},{},{},{}\n",
+            x.x,
+            x.y,
+            x.z,
+            v.x,
+            v.y,
+            v.z,
+            w.x,
+            w.y,
+            w.z,
+            2.0 * b.radius[i]
+        ));
+    }
+    s
+}
+
+/// Runs a built scene to its duration and writes its outputs into `out` (created if needed).
+/// Nothing is written under a final name unless the run completes.
+pub fn run(
+    scene: &Scene,
+    origin: &str,
+    built: Built,
+    out: &Path,
+    progress: bool,
+) -> anyhow::Result<Summary> {
+    let mut world = built.world;
+    let duration = scene.run.duration;
+    let every = scene.run.sample_every;
+    let steps = (duration / world.dt).ceil() as u64;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let mut ts = AtomicFile::create(&out.join("timeseries.csv"))
+        .with_context(|| format!("cannot write into {}", out.display()))?;
+    writeln!(ts, "{TIMESERIES_HEADER}")?;
+    let first = Sample::of(&world);
+    ts.write_all(first.csv_row().as_bytes())?;
+    let mut next_sample = every;
+
+    let bar = progress.then(|| {
+        let bar = indicatif::ProgressBar::new(steps);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} {elapsed_precise} [{bar:40}] {percent:>3}% t={msg} ETA {eta}",
+            )
+            .unwrap()
+            .progress_chars("=> "),
+        );
+        bar
+    });
+    world.timers.reset();
+    let t_wall = Instant::now();
+    let mut last = first;
+    for k in 0..steps {
+        if let Err(e) = world.step() {
+            if let Some(b) = &bar {
+                b.abandon();
+            }
+            return Err(run_failed(e, out));
+        }
+        if world.time + 1e-9 * world.dt >= next_sample || k + 1 == steps {
+            last = Sample::of(&world);
+            ts.write_all(last.csv_row().as_bytes())?;
+            while next_sample <= world.time + 1e-9 * world.dt {
+                next_sample += every;
+            }
+        }
+        if let Some(b) = &bar {
+            if k % 64 == 0 {
+                b.set_position(k);
+                b.set_message(format!("{:.4e} s", world.time));
+            }
+        }
+    }
+    let wall = t_wall.elapsed().as_secs_f64();
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    ts.commit()?;
+    write_atomic(&out.join("beads.csv"), beads_csv(&world).as_bytes())?;
+    let summary = Summary {
+        scene: scene.name.clone(),
+        origin: origin.to_string(),
+        beads: world.beads.len(),
+        steps: world.steps,
+        dt: world.dt,
+        dt_auto: built.dt_auto,
+        dt_bound: built.dt_bound.map(|b| b.describe()),
+        simulated_time: world.time,
+        wall_time_s: wall,
+        particle_steps_per_s: world.beads.len() as f64 * world.steps as f64 / wall.max(1e-12),
+        threads: rayon::current_num_threads(),
+        effects: world.effects.names(!world.walls.is_empty()),
+        steady_window: None,
+        stirrer_torque_Nm: None,
+        stirrer_power_W: None,
+        energy_balance_error: energy_balance_error(&first, &last),
+        kinetic_energy_J: last.kinetic_energy + last.rotational_energy,
+        dissipated_contact_J: world.energy.dissipated_contact,
+        dissipated_friction_J: world.energy.dissipated_friction,
+        dissipated_lubrication_J: world.energy.dissipated_lubrication,
+        work_walls_J: world.energy.work_walls,
+        neighbour_pairs: world.neighbour_pairs(),
+        neighbour_builds: world.neighbour_builds(),
+        guards: Guards {
+            coincident_centres: world.guards.coincident_centres,
+        },
+        stages: stage_times(&world),
+    };
+    write_atomic(
+        &out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    Ok(summary)
+}
+
+fn run_failed(e: StepError, out: &Path) -> anyhow::Error {
+    anyhow::anyhow!("{e}\nno outputs were written to {}", out.display())
+}

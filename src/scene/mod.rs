@@ -1,0 +1,749 @@
+//! The scene contract (scene.md): a TOML file naming everything a run computes. Parsing
+//! refuses unknown keys and wrong types; validation refuses what cannot run (non-positive
+//! sizes, NaN, overlapping beads, beads outside the walls, fills that do not fit, a time step
+//! above the stability bound), naming the file, the key and the line.
+
+mod locate;
+pub mod presets;
+mod spec;
+
+pub use spec::*;
+
+use crate::dem::{
+    self, Beads, ContactMaterial, ContactModel, DtBound, Effects, LubricationModel, Numerics,
+    Stiffness, Wall, World,
+};
+use crate::rng::SplitMix64;
+use glam::DVec3;
+use std::fmt;
+
+/// Where a scene's text came from, for messages.
+#[derive(Clone, Debug)]
+pub struct SceneSource {
+    /// A file path, or `preset NAME`.
+    pub origin: String,
+    pub text: String,
+}
+
+impl SceneSource {
+    /// A file on disk, or a built-in preset of that name when no such file exists.
+    pub fn resolve(name: &str) -> Result<Self, SceneError> {
+        let path = std::path::Path::new(name);
+        if path.is_file() {
+            return match std::fs::read_to_string(path) {
+                Ok(text) => Ok(Self {
+                    origin: name.to_string(),
+                    text,
+                }),
+                Err(e) => Err(SceneError::single(
+                    name,
+                    None,
+                    None,
+                    format!("cannot read: {e}"),
+                )),
+            };
+        }
+        if let Some(p) = presets::find(name) {
+            return Ok(Self {
+                origin: format!("preset {}", p.name),
+                text: p.text.to_string(),
+            });
+        }
+        let names: Vec<&str> = presets::ALL.iter().map(|p| p.name).collect();
+        Err(SceneError::single(
+            name,
+            None,
+            None,
+            format!(
+                "no such scene file or preset (presets: {})",
+                names.join(", ")
+            ),
+        ))
+    }
+}
+
+/// One thing wrong with a scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Problem {
+    /// Dotted key path, e.g. `effects.lubrication.viscosity`.
+    pub key: Option<String>,
+    /// 1-based line in the scene file, when known.
+    pub line: Option<usize>,
+    pub message: String,
+}
+
+/// A scene that cannot run, with every problem found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneError {
+    pub origin: String,
+    pub problems: Vec<Problem>,
+}
+
+impl SceneError {
+    fn single(origin: &str, key: Option<&str>, line: Option<usize>, message: String) -> Self {
+        Self {
+            origin: origin.to_string(),
+            problems: vec![Problem {
+                key: key.map(str::to_string),
+                line,
+                message,
+            }],
+        }
+    }
+}
+
+impl fmt::Display for SceneError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (k, p) in self.problems.iter().enumerate() {
+            if k > 0 {
+                writeln!(f)?;
+            }
+            write!(f, "{}", self.origin)?;
+            if let Some(l) = p.line {
+                write!(f, ":{l}")?;
+            }
+            write!(f, ": ")?;
+            if let Some(key) = &p.key {
+                write!(f, "`{key}`: ")?;
+            }
+            write!(f, "{}", p.message)?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+/// Parses a scene, applying `--set key.path=value` overrides first.
+pub fn load(source: &SceneSource, overrides: &[String]) -> Result<Scene, SceneError> {
+    let origin = &source.origin;
+    let text = &source.text;
+    let mut table: toml::Table = toml::from_str(text).map_err(|e| toml_error(source, &e, false))?;
+    for o in overrides {
+        apply_override(&mut table, o).map_err(|m| SceneError::single(origin, None, None, m))?;
+    }
+    if let Some((key, what)) = first_non_finite(&toml::Value::Table(table.clone()), "") {
+        let line = locate::line_of(text, &key);
+        return Err(SceneError::single(
+            origin,
+            Some(&key),
+            line,
+            format!("{what} is not allowed"),
+        ));
+    }
+    let scene: Scene = if overrides.is_empty() {
+        toml::from_str(text).map_err(|e| toml_error(source, &e, false))?
+    } else {
+        table.try_into().map_err(|e| toml_error(source, &e, true))?
+    };
+    Ok(scene)
+}
+
+fn toml_error(source: &SceneSource, e: &toml::de::Error, overridden: bool) -> SceneError {
+    let line = e.span().map(|s| {
+        source.text[..s.start.min(source.text.len())]
+            .lines()
+            .count()
+            .max(1)
+    });
+    let mut msg = e.message().trim().to_string();
+    if overridden {
+        msg.push_str(" (after applying --set)");
+    }
+    SceneError::single(&source.origin, None, line, msg)
+}
+
+/// Sets the value at a dotted path, creating tables on the way. The value is parsed as TOML
+/// (numbers, booleans, arrays, quoted strings) and taken as a bare string otherwise.
+pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
+    let Some((path, raw)) = assignment.split_once('=') else {
+        return Err(format!("--set `{assignment}`: expected KEY.PATH=VALUE"));
+    };
+    let path = path.trim();
+    let raw = raw.trim();
+    let keys: Vec<&str> = path.split('.').collect();
+    if keys.iter().any(|k| k.is_empty()) {
+        return Err(format!("--set `{assignment}`: empty key in `{path}`"));
+    }
+    let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) => t.remove("v").unwrap(),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    let mut cur = table;
+    for (depth, k) in keys[..keys.len() - 1].iter().enumerate() {
+        let entry = cur
+            .entry(k.to_string())
+            .or_insert_with(|| toml::Value::Table(Default::default()));
+        cur = match entry {
+            toml::Value::Table(t) => t,
+            _ => {
+                return Err(format!(
+                    "--set `{assignment}`: `{}` is a value, not a table",
+                    keys[..=depth].join(".")
+                ))
+            }
+        };
+    }
+    cur.insert(keys[keys.len() - 1].to_string(), value);
+    Ok(())
+}
+
+fn first_non_finite(v: &toml::Value, path: &str) -> Option<(String, &'static str)> {
+    match v {
+        toml::Value::Float(f) if f.is_nan() => Some((path.to_string(), "NaN")),
+        toml::Value::Float(f) if f.is_infinite() => Some((path.to_string(), "an infinite value")),
+        toml::Value::Table(t) => t.iter().find_map(|(k, v)| {
+            let p = if path.is_empty() {
+                k.clone()
+            } else {
+                format!("{path}.{k}")
+            };
+            first_non_finite(v, &p)
+        }),
+        toml::Value::Array(a) => a.iter().enumerate().find_map(|(i, v)| match v {
+            toml::Value::Table(_) => first_non_finite(v, &format!("{path}[{i}]")),
+            _ => first_non_finite(v, path),
+        }),
+        _ => None,
+    }
+}
+
+/// A scene turned into a world, with what was decided on the way.
+pub struct Built {
+    pub world: World,
+    /// The stability bounds of the declared effects.
+    pub bounds: Vec<DtBound>,
+    /// The bound that set the automatic time step (None for a user time step or no bound).
+    pub dt_bound: Option<DtBound>,
+    pub dt_auto: bool,
+    /// Notes worth printing (e.g. an effect dropped because it does nothing).
+    pub notes: Vec<String>,
+}
+
+struct Check<'a> {
+    source: &'a SceneSource,
+    problems: Vec<Problem>,
+}
+
+impl Check<'_> {
+    fn fail(&mut self, key: &str, message: impl Into<String>) {
+        let line = locate::line_of(&self.source.text, key);
+        self.problems.push(Problem {
+            key: Some(key.to_string()),
+            line,
+            message: message.into(),
+        });
+    }
+
+    fn positive(&mut self, key: &str, v: f64) {
+        if v <= 0.0 {
+            self.fail(key, format!("must be positive, got {v}"));
+        }
+    }
+
+    fn done(self) -> Result<(), SceneError> {
+        if self.problems.is_empty() {
+            Ok(())
+        } else {
+            Err(SceneError {
+                origin: self.source.origin.clone(),
+                problems: self.problems,
+            })
+        }
+    }
+}
+
+impl Scene {
+    /// Validates the scene and builds its world. Nothing is stepped.
+    pub fn build(&self, source: &SceneSource) -> Result<Built, SceneError> {
+        let mut ck = Check {
+            source,
+            problems: Vec::new(),
+        };
+        let mut notes = Vec::new();
+        self.check_values(&mut ck);
+        ck.done()?;
+        let mut ck = Check {
+            source,
+            problems: Vec::new(),
+        };
+
+        let numerics = self.numerics.resolve();
+        let walls = self.walls();
+        let beads = self.beads(&mut ck);
+        ck.done()?;
+        let mut ck = Check {
+            source,
+            problems: Vec::new(),
+        };
+        if beads.is_empty() {
+            ck.fail("beads", "the scene has no beads");
+            return Err(ck.problems_err());
+        }
+        self.check_placement(&mut ck, &beads, &walls, &numerics);
+        ck.done()?;
+
+        let uniform = beads
+            .monodisperse()
+            .then(|| (beads.radius[0], beads.mass[0]));
+        let contact = self
+            .effects
+            .contact
+            .then(|| ContactModel::new(self.material_law(), uniform));
+        let mut lubrication = self.effects.lubrication.as_ref().map(|l| LubricationModel {
+            viscosity: l.viscosity,
+            inner_cutoff: l.inner_cutoff,
+            outer_cutoff: l.outer_cutoff,
+            walls: l.walls,
+        });
+        if lubrication.is_some_and(|l| l.viscosity == 0.0) {
+            lubrication = None;
+            notes.push("lubrication dropped: viscosity is 0 (a dry run)".to_string());
+        }
+        let effects = Effects {
+            gravity: self.effects.gravity.map(DVec3::from_array),
+            contact,
+            friction: self.effects.friction && self.material.friction > 0.0,
+            lubrication,
+        };
+        if self.effects.friction && self.material.friction == 0.0 {
+            notes.push("friction dropped: material.friction is 0".to_string());
+        }
+
+        let bounds = dem::stability_bounds(&beads, !walls.is_empty(), &effects, &numerics);
+        let tight = dem::tightest(&bounds);
+        let (dt, dt_bound, dt_auto) = match (self.run.dt.clone(), tight) {
+            (DtSpec::Word(ref w), _) if w != "auto" => {
+                let mut ck = Check {
+                    source,
+                    problems: Vec::new(),
+                };
+                ck.fail(
+                    "run.dt",
+                    format!("expected a time step in seconds or \"auto\", got \"{w}\""),
+                );
+                return Err(ck.problems_err());
+            }
+            (DtSpec::Word(_), Some(b)) => (b.dt(), Some(b), true),
+            (DtSpec::Word(_), None) => (
+                self.run.sample_every.min(self.run.duration) / 10.0,
+                None,
+                true,
+            ),
+            (DtSpec::Seconds(dt), b) => {
+                let mut ck = Check {
+                    source,
+                    problems: Vec::new(),
+                };
+                ck.positive("run.dt", dt);
+                if let Some(b) = b {
+                    if dt > b.dt() {
+                        ck.fail(
+                            "run.dt",
+                            format!(
+                                "{dt:e} s is above the stability bound {:.4e} s ({}); use dt = \"auto\" or a \
+                                 smaller step",
+                                b.dt(),
+                                b.describe()
+                            ),
+                        );
+                    }
+                }
+                ck.done()?;
+                (dt, None, false)
+            }
+        };
+        let world = World::new(beads, walls, effects, numerics, dt);
+        Ok(Built {
+            world,
+            bounds,
+            dt_bound,
+            dt_auto,
+            notes,
+        })
+    }
+
+    fn check_values(&self, ck: &mut Check) {
+        ck.positive("run.duration", self.run.duration);
+        ck.positive("run.sample_every", self.run.sample_every);
+        let m = &self.material;
+        ck.positive("material.density", m.density);
+        match (m.youngs_modulus, m.kn) {
+            (Some(_), Some(_)) => {
+                ck.fail("material.kn", "give either youngs_modulus or kn, not both")
+            }
+            (None, None) if self.effects.contact => ck.fail(
+                "material",
+                "contact needs youngs_modulus (with poisson) or kn",
+            ),
+            (Some(e), None) => {
+                ck.positive("material.youngs_modulus", e);
+                match m.poisson {
+                    None => ck.fail("material.poisson", "youngs_modulus needs poisson"),
+                    Some(p) if !(p > -1.0 && p < 0.5) => {
+                        ck.fail("material.poisson", format!("must be in (-1, 0.5), got {p}"))
+                    }
+                    _ => {}
+                }
+                ck.positive(
+                    "material.characteristic_velocity",
+                    m.characteristic_velocity,
+                );
+            }
+            (None, Some(kn)) => ck.positive("material.kn", kn),
+            _ => {}
+        }
+        if let Some(kt) = m.kt {
+            ck.positive("material.kt", kt);
+        }
+        if !(m.restitution >= dem::contact::MIN_RESTITUTION && m.restitution <= 1.0) {
+            ck.fail(
+                "material.restitution",
+                format!(
+                    "must be in [{}, 1], got {}",
+                    dem::contact::MIN_RESTITUTION,
+                    m.restitution
+                ),
+            );
+        }
+        if m.friction < 0.0 {
+            ck.fail(
+                "material.friction",
+                format!("must be ≥ 0, got {}", m.friction),
+            );
+        }
+        if self.effects.friction && !self.effects.contact {
+            ck.fail("effects.friction", "friction needs contact = true");
+        }
+        if let Some(l) = &self.effects.lubrication {
+            if l.viscosity < 0.0 {
+                ck.fail(
+                    "effects.lubrication.viscosity",
+                    format!("must be ≥ 0, got {}", l.viscosity),
+                );
+            }
+            ck.positive("effects.lubrication.inner_cutoff", l.inner_cutoff);
+            if !(l.outer_cutoff > l.inner_cutoff && l.outer_cutoff < 0.5) {
+                ck.fail(
+                    "effects.lubrication.outer_cutoff",
+                    format!(
+                        "must lie between inner_cutoff ({}) and 0.5 (where the near-contact forms \
+                         lose meaning), got {}",
+                        l.inner_cutoff, l.outer_cutoff
+                    ),
+                );
+            }
+        }
+        if let Some(g) = &self.geometry.min.zip(self.geometry.max) {
+            for k in 0..3 {
+                if g.1[k] <= g.0[k] {
+                    ck.fail(
+                        "geometry.max",
+                        format!("must exceed geometry.min on every axis (axis {k})"),
+                    );
+                }
+            }
+        }
+        if self.geometry.kind == GeometryKind::Box
+            && (self.geometry.min.is_none() || self.geometry.max.is_none())
+        {
+            ck.fail(
+                "geometry",
+                "kind = \"box\" needs min = [x, y, z] and max = [x, y, z]",
+            );
+        }
+        for (k, p) in self.geometry.planes.iter().enumerate() {
+            if DVec3::from_array(p.normal).length() == 0.0 {
+                ck.fail(&format!("geometry.planes[{k}].normal"), "must not be zero");
+            }
+        }
+        let b = &self.beads;
+        match (&b.list, b.diameter, b.diameter_range) {
+            (Some(_), _, _) => {
+                if b.count.is_some() || b.solid_fraction.is_some() {
+                    ck.fail(
+                        "beads.list",
+                        "give either a list of beads or a fill (count / solid_fraction), not both",
+                    );
+                }
+            }
+            (None, Some(_), Some(_)) => ck.fail(
+                "beads.diameter_range",
+                "give either diameter or diameter_range",
+            ),
+            (None, None, None) => ck.fail(
+                "beads",
+                "give diameter (or diameter_range) and count (or solid_fraction), or a list",
+            ),
+            (None, Some(d), None) => ck.positive("beads.diameter", d),
+            (None, None, Some([lo, hi])) => {
+                ck.positive("beads.diameter_range", lo);
+                if hi < lo {
+                    ck.fail("beads.diameter_range", "must be [smallest, largest]");
+                }
+            }
+        }
+        if b.list.is_none() {
+            match (b.count, b.solid_fraction) {
+                (Some(_), Some(_)) => ck.fail(
+                    "beads.solid_fraction",
+                    "give either count or solid_fraction",
+                ),
+                (None, None) => ck.fail("beads", "a fill needs count or solid_fraction"),
+                (Some(0), _) => ck.fail("beads.count", "must be positive"),
+                (_, Some(f)) if !(f > 0.0 && f < 0.74) => ck.fail(
+                    "beads.solid_fraction",
+                    format!("must be in (0, 0.74), got {f}"),
+                ),
+                _ => {}
+            }
+        }
+        for (k, bead) in b.list.iter().flatten().enumerate() {
+            ck.positive(&format!("beads.list[{k}].diameter"), bead.diameter);
+        }
+        if let Some(r) = &b.region {
+            for k in 0..3 {
+                if r.max[k] <= r.min[k] {
+                    ck.fail(
+                        "beads.region.max",
+                        format!("must exceed beads.region.min on every axis (axis {k})"),
+                    );
+                }
+            }
+        }
+        let n = &self.numerics;
+        for (key, v) in [
+            ("numerics.steps_per_contact", n.steps_per_contact),
+            ("numerics.skin", n.skin),
+            (
+                "numerics.lubrication_coordination",
+                n.lubrication_coordination,
+            ),
+            ("numerics.max_initial_overlap", n.max_initial_overlap),
+        ] {
+            if let Some(v) = v {
+                ck.positive(key, v);
+            }
+        }
+    }
+
+    fn material_law(&self) -> ContactMaterial {
+        let m = &self.material;
+        let stiffness = match (m.youngs_modulus, m.kn) {
+            (Some(e), _) => Stiffness::Hooke {
+                youngs_modulus: e,
+                poisson: m.poisson.unwrap_or(0.45),
+                characteristic_velocity: m.characteristic_velocity,
+            },
+            (None, Some(kn)) => Stiffness::Fixed { kn },
+            (None, None) => Stiffness::Fixed { kn: 0.0 },
+        };
+        let kt_ratio = match (m.kt, m.kn) {
+            (Some(kt), Some(kn)) => kt / kn,
+            _ => 2.0 / 7.0,
+        };
+        ContactMaterial {
+            stiffness,
+            kt_ratio,
+            gamma_t_ratio: m.tangential_damping_ratio,
+            restitution: m.restitution,
+            friction: m.friction,
+        }
+    }
+
+    /// The walls the geometry declares.
+    pub fn walls(&self) -> Vec<Wall> {
+        let g = &self.geometry;
+        let mut w = match (g.kind, g.min, g.max) {
+            (GeometryKind::Box, Some(lo), Some(hi)) => {
+                Wall::boxed(DVec3::from_array(lo), DVec3::from_array(hi))
+            }
+            _ => Vec::new(),
+        };
+        for p in &g.planes {
+            w.push(Wall::plane(
+                DVec3::from_array(p.point),
+                DVec3::from_array(p.normal),
+            ));
+        }
+        w
+    }
+
+    /// The beads: the explicit list, or a fill of the region on a jittered lattice.
+    fn beads(&self, ck: &mut Check) -> Beads {
+        let spec = &self.beads;
+        let rho = self.material.density;
+        let mut beads = Beads::default();
+        if let Some(list) = &spec.list {
+            for b in list {
+                beads.push(
+                    DVec3::from_array(b.position),
+                    DVec3::from_array(b.velocity),
+                    DVec3::from_array(b.angular_velocity),
+                    b.diameter,
+                    rho,
+                );
+            }
+            return beads;
+        }
+        let region = match (
+            &spec.region,
+            self.geometry.kind,
+            self.geometry.min,
+            self.geometry.max,
+        ) {
+            (Some(r), _, _, _) => (DVec3::from_array(r.min), DVec3::from_array(r.max)),
+            (None, GeometryKind::Box, Some(lo), Some(hi)) => {
+                (DVec3::from_array(lo), DVec3::from_array(hi))
+            }
+            _ => {
+                ck.fail(
+                    "beads.region",
+                    "a fill without a box geometry needs region = { min = [..], max = [..] }",
+                );
+                return beads;
+            }
+        };
+        let (dmin, dmax) = match (spec.diameter, spec.diameter_range) {
+            (Some(d), _) => (d, d),
+            (None, Some([a, b])) => (a, b),
+            _ => return beads,
+        };
+        let ext = region.1 - region.0;
+        let count = match (spec.count, spec.solid_fraction) {
+            (Some(c), _) => c,
+            (None, Some(phi)) => {
+                let dm = 0.5 * (dmin + dmax);
+                let vb = std::f64::consts::PI / 6.0 * dm * dm * dm;
+                (phi * ext.x * ext.y * ext.z / vb).round() as usize
+            }
+            _ => return beads,
+        };
+        // Lattice spacing: the largest diameter plus 5% room for the jitter.
+        let s = dmax * 1.05;
+        let dims = (ext / s).floor();
+        let sites = if dims.min_element() < 1.0 {
+            0
+        } else {
+            (dims.x * dims.y * dims.z) as usize
+        };
+        if count > sites {
+            let key = if spec.count.is_some() {
+                "beads.count"
+            } else {
+                "beads.solid_fraction"
+            };
+            ck.fail(
+                key,
+                format!(
+                    "{count} beads cannot fit: the fill region {:.4} × {:.4} × {:.4} m holds at most {sites} \
+                     beads of {dmax} m on a lattice of spacing {s:.4e} m",
+                    ext.x, ext.y, ext.z
+                ),
+            );
+            return beads;
+        }
+        let mut rng = SplitMix64::new(self.run.seed);
+        let (nx, ny) = (dims.x as usize, dims.y as usize);
+        let margin = (ext - dims * s) * 0.5;
+        let v0 = DVec3::from_array(spec.velocity);
+        for k in 0..count {
+            // Fill from the lowest layer (z) upwards, row by row.
+            let (ix, iy, iz) = (k % nx, (k / nx) % ny, k / (nx * ny));
+            let d = rng.range(dmin, dmax);
+            let jit = 0.5 * (s - d);
+            let c = region.0
+                + margin
+                + DVec3::new(ix as f64 + 0.5, iy as f64 + 0.5, iz as f64 + 0.5) * s;
+            let j = DVec3::new(
+                rng.range(-jit, jit),
+                rng.range(-jit, jit),
+                rng.range(-jit, jit),
+            );
+            beads.push(c + j, v0, DVec3::ZERO, d, rho);
+        }
+        beads
+    }
+
+    /// Overlaps between beads and with walls beyond the tolerance, and beads outside walls.
+    fn check_placement(&self, ck: &mut Check, beads: &Beads, walls: &[Wall], numerics: &Numerics) {
+        let tol = numerics.max_initial_overlap;
+        let key = if self.beads.list.is_some() {
+            "beads.list"
+        } else {
+            "beads"
+        };
+        let mut nl = dem::neighbour::NeighbourList::new(0.0, 0.0);
+        nl.build(&beads.x, &beads.radius, false);
+        let mut shown = 0;
+        let mut total = 0usize;
+        for i in 0..beads.len() {
+            for p in nl.start[i]..nl.start[i + 1] {
+                let j = nl.j[p] as usize;
+                let aij = beads.radius[i] + beads.radius[j];
+                let delta = aij - (beads.x[i] - beads.x[j]).length();
+                if delta > tol * aij {
+                    total += 1;
+                    if shown < 5 {
+                        shown += 1;
+                        ck.fail(
+                            key,
+                            format!(
+                                "beads {i} and {j} overlap by {:.3}% of a_i + a_j (more than the \
+                                 tolerance numerics.max_initial_overlap = {tol})",
+                                100.0 * delta / aij
+                            ),
+                        );
+                    }
+                }
+            }
+        }
+        if total > shown {
+            ck.fail(
+                key,
+                format!("… and {} more overlapping pairs", total - shown),
+            );
+        }
+        let mut outside = 0usize;
+        for i in 0..beads.len() {
+            for (w, wall) in walls.iter().enumerate() {
+                let q = wall.query(beads.x[i]);
+                let a = beads.radius[i];
+                let msg = if q.distance < 0.0 {
+                    Some(format!(
+                        "bead {i} at {:?} lies outside wall {w}",
+                        beads.x[i].to_array()
+                    ))
+                } else if a - q.distance > tol * 2.0 * a {
+                    Some(format!(
+                        "bead {i} overlaps wall {w} by {:.3}% of its diameter (tolerance {tol})",
+                        100.0 * (a - q.distance) / (2.0 * a)
+                    ))
+                } else {
+                    None
+                };
+                if let Some(m) = msg {
+                    outside += 1;
+                    if outside <= 5 {
+                        ck.fail(key, m);
+                    }
+                }
+            }
+        }
+        if outside > 5 {
+            ck.fail(
+                key,
+                format!("… and {} more beads outside or into walls", outside - 5),
+            );
+        }
+    }
+}
+
+impl Check<'_> {
+    fn problems_err(self) -> SceneError {
+        SceneError {
+            origin: self.source.origin.clone(),
+            problems: self.problems,
+        }
+    }
+}

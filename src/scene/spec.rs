@@ -1,0 +1,200 @@
+//! The TOML schema of a scene (scene.md). Unknown keys are refused everywhere.
+
+use crate::dem::Numerics;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    pub name: String,
+    /// One line shown by `beadmill presets`.
+    #[serde(default)]
+    pub description: String,
+    pub run: RunSpec,
+    pub material: MaterialSpec,
+    #[serde(default)]
+    pub effects: EffectsSpec,
+    pub beads: BeadsSpec,
+    #[serde(default)]
+    pub geometry: GeometrySpec,
+    #[serde(default)]
+    pub numerics: NumericsSpec,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    /// Simulated seconds.
+    pub duration: f64,
+    /// Seconds, or "auto".
+    #[serde(default)]
+    pub dt: DtSpec,
+    /// Simulated seconds between samples.
+    pub sample_every: f64,
+    #[serde(default = "one")]
+    pub seed: u64,
+}
+
+fn one() -> u64 {
+    1
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum DtSpec {
+    Seconds(f64),
+    Word(String),
+}
+
+impl Default for DtSpec {
+    fn default() -> Self {
+        DtSpec::Word("auto".into())
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSpec {
+    /// kg/m³
+    pub density: f64,
+    /// Pa; with `poisson`, sets k_n by the hooke rule.
+    pub youngs_modulus: Option<f64>,
+    /// N/m, in place of `youngs_modulus`.
+    pub kn: Option<f64>,
+    /// N/m; default (2/7) k_n.
+    pub kt: Option<f64>,
+    pub poisson: Option<f64>,
+    pub restitution: f64,
+    /// Coulomb μ; 0 = frictionless.
+    #[serde(default)]
+    pub friction: f64,
+    /// m/s, for the E → k_n rule. Default 1 m/s.
+    #[serde(default = "unit")]
+    pub characteristic_velocity: f64,
+    /// γ_t / γ_n. Default 1.
+    #[serde(default = "unit")]
+    pub tangential_damping_ratio: f64,
+}
+
+fn unit() -> f64 {
+    1.0
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct EffectsSpec {
+    /// m/s²; absent = no gravity.
+    pub gravity: Option<[f64; 3]>,
+    #[serde(default)]
+    pub contact: bool,
+    #[serde(default)]
+    pub friction: bool,
+    pub lubrication: Option<LubricationSpec>,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LubricationSpec {
+    /// Pa s.
+    pub viscosity: f64,
+    /// × (a_i + a_j).
+    #[serde(default = "default_inner")]
+    pub inner_cutoff: f64,
+    /// × (a_i + a_j).
+    #[serde(default = "default_outer")]
+    pub outer_cutoff: f64,
+    #[serde(default)]
+    pub walls: bool,
+}
+
+fn default_inner() -> f64 {
+    0.001
+}
+
+fn default_outer() -> f64 {
+    0.05
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct BeadsSpec {
+    pub diameter: Option<f64>,
+    pub diameter_range: Option<[f64; 2]>,
+    pub count: Option<usize>,
+    pub solid_fraction: Option<f64>,
+    /// Fill region; default: the box of the geometry.
+    pub region: Option<RegionSpec>,
+    /// Initial velocity of filled beads, m/s.
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    pub list: Option<Vec<BeadSpec>>,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegionSpec {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct BeadSpec {
+    pub position: [f64; 3],
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    #[serde(default)]
+    pub angular_velocity: [f64; 3],
+    pub diameter: f64,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GeometryKind {
+    Box,
+    #[default]
+    None,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct GeometrySpec {
+    #[serde(default)]
+    pub kind: GeometryKind,
+    pub min: Option<[f64; 3]>,
+    pub max: Option<[f64; 3]>,
+    #[serde(default)]
+    pub planes: Vec<PlaneSpec>,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlaneSpec {
+    pub point: [f64; 3],
+    /// Points into the domain.
+    pub normal: [f64; 3],
+}
+
+/// Overrides of [`Numerics`]; absent keys keep the defaults.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct NumericsSpec {
+    pub steps_per_contact: Option<f64>,
+    pub skin: Option<f64>,
+    pub lubrication_coordination: Option<f64>,
+    pub max_initial_overlap: Option<f64>,
+}
+
+impl NumericsSpec {
+    pub fn resolve(&self) -> Numerics {
+        let d = Numerics::default();
+        Numerics {
+            steps_per_contact: self.steps_per_contact.unwrap_or(d.steps_per_contact),
+            skin: self.skin.unwrap_or(d.skin),
+            lubrication_coordination: self
+                .lubrication_coordination
+                .unwrap_or(d.lubrication_coordination),
+            max_initial_overlap: self.max_initial_overlap.unwrap_or(d.max_initial_overlap),
+        }
+    }
+}
