@@ -149,8 +149,8 @@ pub fn clipped_contact(zeta: f64) -> (f64, f64) {
     (e, ts)
 }
 
-/// Smallest restitution reachable by an underdamped clipped contact (ζ → 1).
-pub const MIN_RESTITUTION: f64 = 0.04;
+/// Smallest restitution an underdamped clipped contact reaches: e → e⁻² ≈ 0.1353 as ζ → 1.
+pub const MIN_RESTITUTION: f64 = 0.136;
 
 /// Damping ratio ζ whose clipped contact rebounds with restitution `e` (bisection; e(ζ) is
 /// monotone decreasing on [0, 1)).
@@ -189,25 +189,51 @@ pub struct ContactOut {
     pub elastic: f64,
 }
 
+/// Relative motion of the two surfaces at a contact: `v` = v_i − v_j and
+/// `w_arm` = a_i ω_i + a_j ω_j (for a wall: a_i ω_i, with v_j the wall velocity).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RelativeMotion {
+    pub v: DVec3,
+    pub w_arm: DVec3,
+}
+
+impl RelativeMotion {
+    /// Tangential slip velocity of the contact points for unit normal `n`.
+    #[inline(always)]
+    pub fn slip(&self, n: DVec3) -> DVec3 {
+        self.v - n * self.v.dot(n) - self.w_arm.cross(n)
+    }
+}
+
 /// One contact step for overlap `delta` > 0 along unit normal `n` (pointing from j to i).
-/// `v_rel` = v_i − v_j, `w_arm` = a_i ω_i + a_j ω_j (for a wall: a_i ω_i), `ai`, `aj` the lever
-/// arms of the torques. With `FRICTION`, `hist` is the tangential spring displacement, updated
-/// in place (rotated into the current tangent plane, incremented, and capped by Coulomb).
+/// `now` is the relative motion at the end of the step (the dashpots see it); `half` the
+/// mid-step motion, whose slip times Δt is the exact tangential displacement of the step.
+/// `ai`, `aj` are the lever arms of the torques. With `FRICTION`, `hist` is the tangential
+/// spring displacement, updated in place (rotated into the current tangent plane,
+/// incremented, and capped by Coulomb).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn contact<const FRICTION: bool>(
     c: &PairCoeffs,
     n: DVec3,
     delta: f64,
-    v_rel: DVec3,
-    w_arm: DVec3,
+    now: RelativeMotion,
+    half: RelativeMotion,
     ai: f64,
     aj: f64,
     dt: f64,
     hist: &mut DVec3,
 ) -> ContactOut {
-    let vn = v_rel.dot(n);
-    let fn_trial = c.kn * delta - c.gn * vn;
+    let vn = now.v.dot(n);
+    // Contact onset. The force of this step acts as the impulse F Δt over [t − Δt/2, t + Δt/2].
+    // A contact that began within the last step (δ < |v_n| Δt), δ/|v_n| before t, has had its
+    // dashpot working from then to t + Δt/2 with nothing applied yet, so this step applies the
+    // dashpot impulse γ(δ + |v_n| Δt/2) of that whole interval. Without this the first step's
+    // dashpot impulse depends on where the contact began within the step, an O(Δt) error that
+    // dominates strongly damped contacts (e = 0.2 is off by up to 7% at Δt = t_c/50).
+    let approach = -vn * dt;
+    let onset = if delta < approach { delta / approach + 0.5 } else { 1.0 };
+    let fn_trial = c.kn * delta - c.gn * vn * onset;
     let fnorm = fn_trial.max(0.0);
     // Power balance of the normal part: d(KE)/dt = F_n v_n, dU/dt = −k δ v_n.
     let dissipated_normal = dt * vn * (c.kn * delta - fnorm);
@@ -219,7 +245,7 @@ pub fn contact<const FRICTION: bool>(
         ..Default::default()
     };
     if FRICTION {
-        let vt = v_rel - n * vn - w_arm.cross(n);
+        let vt = now.slip(n);
         // Keep the history in the tangent plane, preserving its length.
         let mut u = *hist;
         let u2_old = u.length_squared();
@@ -231,7 +257,7 @@ pub fn contact<const FRICTION: bool>(
                 u *= (u2_old / u2).sqrt();
             }
         }
-        u += vt * dt;
+        u += half.slip(n) * dt;
         let mut ft = -(u * c.kt) - vt * c.gt;
         let cap = c.mu * fnorm;
         let ft2 = ft.length_squared();

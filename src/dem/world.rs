@@ -4,7 +4,7 @@
 //! terms see the half-step velocities), half kick. The pair stage is monomorphised over the
 //! declared effects, so an effect the scene lacks costs no branch in the pair loop.
 
-use super::contact::{self, ContactModel};
+use super::contact::{self, ContactModel, RelativeMotion};
 use super::lubrication::{self, LubricationModel, PairFactors};
 use super::neighbour::{NeighbourList, CHUNK};
 use super::params::Numerics;
@@ -253,6 +253,10 @@ pub struct World {
     pair_force: Vec<DVec3>,
     pair_torque: Vec<DVec3>,
     wall_hist: Vec<DVec3>,
+    /// Velocities and angular velocities predicted at the end of the step,
+    /// v(t+Δt) ≈ v(t+Δt/2) + Δt/2 · F(t)/m, seen by the dashpots and the lubrication.
+    v_end: Vec<DVec3>,
+    w_end: Vec<DVec3>,
 }
 
 impl World {
@@ -290,7 +294,11 @@ impl World {
             pair_force: Vec::new(),
             pair_torque: Vec::new(),
             wall_hist,
+            v_end: Vec::new(),
+            w_end: Vec::new(),
         };
+        w.v_end = w.beads.v.clone();
+        w.w_end = w.beads.w.clone();
         w.neighbours
             .build(&w.beads.x, &w.beads.radius, w.effects.friction);
         w.compute_forces(Instant::now(), false);
@@ -360,15 +368,21 @@ impl World {
             b.x.par_chunks_mut(CHUNK)
                 .zip(b.v.par_chunks_mut(CHUNK))
                 .zip(b.w.par_chunks_mut(CHUNK))
+                .zip(self.v_end.par_chunks_mut(CHUNK))
+                .zip(self.w_end.par_chunks_mut(CHUNK))
                 .zip(b.f.par_chunks(CHUNK))
                 .zip(b.t.par_chunks(CHUNK))
                 .zip(b.inv_mass.par_chunks(CHUNK))
                 .zip(b.inv_inertia.par_chunks(CHUNK))
-                .for_each(|((((((x, v), w), f), t), im), ii)| {
+                .for_each(|((((((((x, v), w), ve), we), f), t), im), ii)| {
                     for k in 0..x.len() {
-                        v[k] += f[k] * (0.5 * dt * im[k]);
-                        w[k] += t[k] * (0.5 * dt * ii[k]);
+                        let dv = f[k] * (0.5 * dt * im[k]);
+                        let dw = t[k] * (0.5 * dt * ii[k]);
+                        v[k] += dv;
+                        w[k] += dw;
                         x[k] += v[k] * dt;
+                        ve[k] = v[k] + dv;
+                        we[k] = w[k] + dw;
                     }
                 });
         }
@@ -497,8 +511,10 @@ impl World {
         let nl = &mut self.neighbours;
         let ctx = PairCtx {
             x,
-            v,
-            w,
+            v_half: v,
+            w_half: w,
+            v: &self.v_end,
+            w: &self.w_end,
             radius,
             mass,
             start: &nl.start,
@@ -573,7 +589,8 @@ impl World {
             mass,
             ..
         } = &mut self.beads;
-        let (x, v, w, radius, mass) = (&*x, &*v, &*w, &*radius, &*mass);
+        let (x, v_half, w_half, radius, mass) = (&*x, &*v, &*w, &*radius, &*mass);
+        let (v, w) = (&self.v_end, &self.w_end);
         let walls = &self.walls;
         let nw = walls.len();
         let cm = self.effects.contact;
@@ -610,12 +627,14 @@ impl World {
                             };
                             if h < 0.0 {
                                 let co = cm.wall(ai, mass[i]);
+                                let now = RelativeMotion { v: vi - q.velocity, w_arm: wi * ai };
+                                let half = RelativeMotion { v: v_half[i] - q.velocity, w_arm: w_half[i] * ai };
                                 let out = contact::contact::<F>(
                                     &co,
                                     q.normal,
                                     -h,
-                                    vi - q.velocity,
-                                    wi * ai,
+                                    now,
+                                    half,
                                     ai,
                                     0.0,
                                     dt,
@@ -676,6 +695,10 @@ impl World {
 /// Read-only inputs of the pair stage.
 struct PairCtx<'a> {
     x: &'a [DVec3],
+    /// Mid-step velocities (tangential displacement increments).
+    v_half: &'a [DVec3],
+    w_half: &'a [DVec3],
+    /// End-of-step velocities (dashpots, lubrication).
     v: &'a [DVec3],
     w: &'a [DVec3],
     radius: &'a [f64],
@@ -735,12 +758,21 @@ impl PairCtx<'_> {
                         let cm = self.contact.as_ref().unwrap();
                         if h < 0.0 {
                             let co = cm.pair(ai, aj, self.mass[i], self.mass[j]);
+                            let now = RelativeMotion { v: vi - self.v[j], w_arm: wi * ai + self.w[j] * aj };
+                            let half = if F {
+                                RelativeMotion {
+                                    v: self.v_half[i] - self.v_half[j],
+                                    w_arm: self.w_half[i] * ai + self.w_half[j] * aj,
+                                }
+                            } else {
+                                now
+                            };
                             let out = contact::contact::<F>(
                                 &co,
                                 n,
                                 -h,
-                                vi - self.v[j],
-                                wi * ai + self.w[j] * aj,
+                                now,
+                                half,
                                 ai,
                                 aj,
                                 self.dt,
