@@ -210,7 +210,7 @@ impl RelativeMotion {
 /// mid-step motion, whose slip times Δt is the exact tangential displacement of the step.
 /// `ai`, `aj` are the lever arms of the torques. With `FRICTION`, `hist` is the tangential
 /// spring displacement, updated in place (rotated into the current tangent plane,
-/// incremented, and capped by Coulomb).
+/// incremented, and reset to −F_t/k_t when Coulomb caps the force).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn contact<const FRICTION: bool>(
@@ -264,7 +264,11 @@ pub fn contact<const FRICTION: bool>(
         if ft2 > cap * cap {
             let s = if ft2 > 0.0 { cap / ft2.sqrt() } else { 0.0 };
             ft *= s;
-            u = -(ft + vt * c.gt) / c.kt;
+            // The spring alone carries the capped force. (Resetting it to −(F_t + γ_t v_t)/k_t,
+            // as LAMMPS does, stretches it backwards by γ_t v_t/k_t when the dashpot dominates;
+            // as the slip then slows, that stored stretch pulls the force below the cap in
+            // mid-slide and the friction impulse falls short of μ ∫F_n dt.)
+            u = -ft / c.kt;
         }
         let e_new = 0.5 * c.kt * u.length_squared();
         *hist = u;
