@@ -210,7 +210,7 @@ impl RelativeMotion {
 /// mid-step motion, whose slip times Δt is the exact tangential displacement of the step.
 /// `ai`, `aj` are the lever arms of the torques. With `FRICTION`, `hist` is the tangential
 /// spring displacement, updated in place (rotated into the current tangent plane,
-/// incremented, and reset to −F_t/k_t when Coulomb caps the force).
+/// incremented, and scaled with the force when Coulomb caps it).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn contact<const FRICTION: bool>(
@@ -249,7 +249,6 @@ pub fn contact<const FRICTION: bool>(
         // Keep the history in the tangent plane, preserving its length.
         let mut u = *hist;
         let u2_old = u.length_squared();
-        let e_old = 0.5 * c.kt * u2_old;
         if u2_old > 0.0 {
             u -= n * u.dot(n);
             let u2 = u.length_squared();
@@ -257,26 +256,31 @@ pub fn contact<const FRICTION: bool>(
                 u *= (u2_old / u2).sqrt();
             }
         }
-        u += half.slip(n) * dt;
-        let mut ft = -(u * c.kt) - vt * c.gt;
+        let u_old = u;
+        let slip_half = half.slip(n);
+        u += slip_half * dt;
+        let ft = -(u * c.kt) - vt * c.gt;
         let cap = c.mu * fnorm;
         let ft2 = ft.length_squared();
-        if ft2 > cap * cap {
-            let s = if ft2 > 0.0 { cap / ft2.sqrt() } else { 0.0 };
-            ft *= s;
-            // The spring alone carries the capped force. (Resetting it to −(F_t + γ_t v_t)/k_t,
-            // as LAMMPS does, stretches it backwards by γ_t v_t/k_t when the dashpot dominates;
-            // as the slip then slows, that stored stretch pulls the force below the cap in
-            // mid-slide and the friction impulse falls short of μ ∫F_n dt.)
-            u = -ft / c.kt;
-        }
-        let e_new = 0.5 * c.kt * u.length_squared();
-        *hist = u;
+        // Coulomb: scale spring and dashpot parts alike, so the spring keeps only the stretch
+        // the slip gave it. (Resetting it to −(F_t + γ_t v_t)/k_t, as LAMMPS does, stretches it
+        // backwards by γ_t v_t/k_t when the dashpot dominates, and as the slip slows that
+        // stretch pulls the force below the cap in mid-slide: the friction impulse then falls
+        // short of μ ∫F_n dt by 15% for e = 0.2.)
+        let s = if ft2 > cap * cap { cap / ft2.sqrt() } else { 1.0 };
+        let u_new = u * s;
+        let ft = ft * s;
+        *hist = u_new;
         out.force += ft;
         out.torque_i = (-n * ai).cross(ft);
         out.torque_j = (-n * aj).cross(ft);
-        out.dissipated_tangential = -ft.dot(vt) * dt - (e_new - e_old);
-        out.elastic += e_new;
+        // Dissipated: the dashpot's s γ_t |v_t|² Δt, plus the work the scaled spring force did
+        // over the step's slip minus the energy it kept. With u = u_old + slip Δt and s ≤ 1 the
+        // latter is a positive-definite form in (u_old, slip Δt), so the ledger never decreases.
+        let spring_work = s * c.kt * u.dot(slip_half) * dt;
+        let kept = 0.5 * c.kt * (u_new.length_squared() - u_old.length_squared());
+        out.dissipated_tangential = s * c.gt * vt.length_squared() * dt + (spring_work - kept);
+        out.elastic += 0.5 * c.kt * u_new.length_squared();
     }
     out
 }

@@ -1,0 +1,113 @@
+//! Invariants of the integrator: linear momentum is conserved without walls and gravity,
+//! energy is conserved when nothing dissipates, and otherwise every dissipation channel only
+//! grows and the energy balance (E_mech + dissipated = E_0) closes.
+//!
+//! Sign check: if the gather stage added +F instead of −F on the j side of a pair (in
+//! `PairCtx::chunk`, `pf[s] = fp`), momentum is no longer conserved and
+//! `momentum_is_conserved` fails; with the dashpot sign flipped, dissipation turns negative
+//! and `dissipation_only_grows_and_the_balance_closes` fails.
+
+mod common;
+use beadmill::dem::{Beads, Effects, Wall, World};
+use beadmill::rng::SplitMix64;
+use common::*;
+use glam::DVec3;
+
+/// `n` beads on a jittered cubic lattice of spacing `s`, random velocities of size `speed`
+/// around a mean drift, and random spins.
+fn cloud(n: usize, s: f64, speed: f64, drift: DVec3, seed: u64, origin: DVec3) -> Beads {
+    let mut rng = SplitMix64::new(seed);
+    let side = (n as f64).cbrt().ceil() as usize;
+    let mut beads = Beads::default();
+    for k in 0..n {
+        let (i, j, l) = (k % side, (k / side) % side, k / (side * side));
+        let jit = 0.5 * (s - D) * 0.9;
+        let x = origin
+            + DVec3::new(i as f64 + 0.5, j as f64 + 0.5, l as f64 + 0.5) * s
+            + DVec3::new(rng.range(-jit, jit), rng.range(-jit, jit), rng.range(-jit, jit));
+        let v = drift + DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)) * speed;
+        let w = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)) * 200.0;
+        beads.push(x, v, w, D * rng.range(0.9, 1.1), DENSITY);
+    }
+    beads
+}
+
+#[test]
+fn momentum_is_conserved() {
+    let beads = cloud(1000, 1.05 * D * 1.1, 0.5, DVec3::new(0.3, -0.1, 0.2), 21, DVec3::ZERO);
+    let effects = Effects {
+        contact: Some(contact_model(&beads, 0.5, 0.3)),
+        friction: true,
+        lubrication: Some(lubrication(0.1)),
+        ..Default::default()
+    };
+    let mut w = world(beads, vec![], effects, None);
+    let p0 = w.beads.momentum();
+    let scale: f64 = w.beads.v.iter().zip(&w.beads.mass).map(|(v, m)| m * v.length()).sum();
+    let mut max_contacts = 0;
+    for _ in 0..10_000 {
+        w.step().unwrap();
+        max_contacts = max_contacts.max(w.last.contacts);
+    }
+    let dp = (w.beads.momentum() - p0).length() / scale;
+    assert!(max_contacts > 50, "the beads must collide ({max_contacts} contacts)");
+    assert!(w.last.lubricated_pairs > 0);
+    assert!(w.energy.dissipated() > 0.0);
+    assert!(dp < 1e-10, "momentum drifted by {dp:e} (relative)");
+}
+
+fn settle_box(n: usize, e: f64, mu: f64, eta: Option<f64>) -> World {
+    let side = (n as f64).cbrt().ceil();
+    let s = 1.3 * D;
+    let beads = cloud(n, s, 0.5, DVec3::ZERO, 5, DVec3::ZERO);
+    let hi = DVec3::splat(side * s);
+    let effects = Effects {
+        gravity: Some(DVec3::new(0.0, 0.0, -9.81)),
+        contact: Some(contact_model(&beads, e, mu)),
+        friction: mu > 0.0,
+        lubrication: eta.map(lubrication),
+    };
+    world(beads, Wall::boxed(DVec3::ZERO, hi), effects, None)
+}
+
+#[test]
+fn energy_is_conserved_without_dissipation() {
+    let mut w = settle_box(300, 1.0, 0.0, None);
+    let e0 = w.mechanical_energy();
+    let mut worst = 0.0f64;
+    let mut contacts = 0;
+    for _ in 0..100_000 {
+        w.step().unwrap();
+        contacts = contacts.max(w.last.contacts + w.last.wall_contacts);
+        worst = worst.max((w.mechanical_energy() - e0).abs() / e0);
+    }
+    assert!(contacts > 50, "the beads must collide ({contacts} contacts at most)");
+    assert_eq!(w.energy.dissipated(), 0.0);
+    // Drift: the secular change over the run. During a contact the velocity-Verlet energy
+    // also oscillates by O((ω Δt)²) around its shadow value; that bounded wobble is checked
+    // separately.
+    let drift = (w.mechanical_energy() - e0).abs() / e0;
+    eprintln!("energy drift {drift:e}, largest excursion {worst:e}");
+    assert!(drift < 1e-4, "energy drifted by {drift:e} (relative)");
+    assert!(worst < 1e-3, "energy excursion {worst:e} (relative)");
+}
+
+#[test]
+fn dissipation_only_grows_and_the_balance_closes() {
+    let mut w = settle_box(400, 0.5, 0.3, Some(0.05));
+    let e0 = w.mechanical_energy();
+    let mut prev = w.energy;
+    for _ in 0..20_000 {
+        w.step().unwrap();
+        let e = w.energy;
+        assert!(e.dissipated_contact >= prev.dissipated_contact);
+        assert!(e.dissipated_friction >= prev.dissipated_friction);
+        assert!(e.dissipated_lubrication >= prev.dissipated_lubrication);
+        prev = e;
+    }
+    let e = w.energy;
+    assert!(e.dissipated_contact > 0.0 && e.dissipated_friction > 0.0 && e.dissipated_lubrication > 0.0);
+    let balance = (w.mechanical_energy() + e.dissipated() - e0).abs() / e.dissipated();
+    assert!(balance < 0.01, "energy balance error {balance:e}");
+}
+
