@@ -61,6 +61,28 @@ pub fn line_of(text: &str, path: &str) -> Option<usize> {
     line_of(text, parent)
 }
 
+/// Dotted key assigned on 1-based `line` of `text` (the inverse of [`line_of`]), if that line
+/// is a `key = value` line.
+pub fn key_of_line(text: &str, line: usize) -> Option<String> {
+    let mut header = String::new();
+    for (n, raw) in text.lines().enumerate() {
+        let l = raw.split('#').next().unwrap_or("").trim();
+        if let Some(h) = l.strip_prefix("[[").and_then(|l| l.strip_suffix("]]")) {
+            header = h.trim().to_string();
+        } else if let Some(h) = l.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+            header = h.trim().to_string();
+        } else if n + 1 == line {
+            let (key, _) = l.split_once('=')?;
+            let key = key.trim().trim_matches('"');
+            return Some(if header.is_empty() { key.to_string() } else { format!("{header}.{key}") });
+        }
+        if n + 1 == line {
+            return None;
+        }
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::line_of;
@@ -76,5 +98,8 @@ mod tests {
         assert_eq!(line_of(t, "beads.list[1].diameter"), Some(10));
         assert_eq!(line_of(t, "beads.list[0].diameter"), Some(7));
         assert_eq!(line_of(t, "run.missing"), Some(2));
+        assert_eq!(super::key_of_line(t, 5).as_deref(), Some("effects.lubrication.viscosity"));
+        assert_eq!(super::key_of_line(t, 10).as_deref(), Some("beads.list.diameter"));
+        assert_eq!(super::key_of_line(t, 4), None);
     }
 }

@@ -140,17 +140,17 @@ pub fn load(source: &SceneSource, overrides: &[String]) -> Result<Scene, SceneEr
 }
 
 fn toml_error(source: &SceneSource, e: &toml::de::Error, overridden: bool) -> SceneError {
-    let line = e.span().map(|s| {
-        source.text[..s.start.min(source.text.len())]
-            .lines()
-            .count()
-            .max(1)
+    // A span into the text only means something when the text itself was parsed.
+    let line = e.span().filter(|_| !overridden).map(|s| {
+        let at = s.start.min(source.text.len());
+        source.text[..at].matches('\n').count() + 1
     });
+    let key = line.and_then(|l| locate::key_of_line(&source.text, l));
     let mut msg = e.message().trim().to_string();
     if overridden {
         msg.push_str(" (after applying --set)");
     }
-    SceneError::single(&source.origin, None, line, msg)
+    SceneError::single(&source.origin, key.as_deref(), line, msg)
 }
 
 /// Sets the value at a dotted path, creating tables on the way. The value is parsed as TOML
