@@ -24,9 +24,22 @@ fn cloud(n: usize, s: f64, speed: f64, drift: DVec3, seed: u64, origin: DVec3) -
         let jit = 0.5 * (s - D) * 0.9;
         let x = origin
             + DVec3::new(i as f64 + 0.5, j as f64 + 0.5, l as f64 + 0.5) * s
-            + DVec3::new(rng.range(-jit, jit), rng.range(-jit, jit), rng.range(-jit, jit));
-        let v = drift + DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)) * speed;
-        let w = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)) * 200.0;
+            + DVec3::new(
+                rng.range(-jit, jit),
+                rng.range(-jit, jit),
+                rng.range(-jit, jit),
+            );
+        let v = drift
+            + DVec3::new(
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+            ) * speed;
+        let w = DVec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        ) * 200.0;
         beads.push(x, v, w, D * rng.range(0.9, 1.1), DENSITY);
     }
     beads
@@ -34,7 +47,14 @@ fn cloud(n: usize, s: f64, speed: f64, drift: DVec3, seed: u64, origin: DVec3) -
 
 #[test]
 fn momentum_is_conserved() {
-    let beads = cloud(1000, 1.05 * D * 1.1, 0.5, DVec3::new(0.3, -0.1, 0.2), 21, DVec3::ZERO);
+    let beads = cloud(
+        1000,
+        1.05 * D * 1.1,
+        0.5,
+        DVec3::new(0.3, -0.1, 0.2),
+        21,
+        DVec3::ZERO,
+    );
     let effects = Effects {
         contact: Some(contact_model(&beads, 0.5, 0.3)),
         friction: true,
@@ -43,14 +63,23 @@ fn momentum_is_conserved() {
     };
     let mut w = world(beads, vec![], effects, None);
     let p0 = w.beads.momentum();
-    let scale: f64 = w.beads.v.iter().zip(&w.beads.mass).map(|(v, m)| m * v.length()).sum();
+    let scale: f64 = w
+        .beads
+        .v
+        .iter()
+        .zip(&w.beads.mass)
+        .map(|(v, m)| m * v.length())
+        .sum();
     let mut max_contacts = 0;
     for _ in 0..10_000 {
         w.step().unwrap();
         max_contacts = max_contacts.max(w.last.contacts);
     }
     let dp = (w.beads.momentum() - p0).length() / scale;
-    assert!(max_contacts > 50, "the beads must collide ({max_contacts} contacts)");
+    assert!(
+        max_contacts > 50,
+        "the beads must collide ({max_contacts} contacts)"
+    );
     assert!(w.last.lubricated_pairs > 0);
     assert!(w.energy.dissipated() > 0.0);
     assert!(dp < 1e-10, "momentum drifted by {dp:e} (relative)");
@@ -81,7 +110,10 @@ fn energy_is_conserved_without_dissipation() {
         contacts = contacts.max(w.last.contacts + w.last.wall_contacts);
         worst = worst.max((w.mechanical_energy() - e0).abs() / e0);
     }
-    assert!(contacts > 50, "the beads must collide ({contacts} contacts at most)");
+    assert!(
+        contacts > 50,
+        "the beads must collide ({contacts} contacts at most)"
+    );
     assert_eq!(w.energy.dissipated(), 0.0);
     // Drift: the secular change over the run. During a contact the velocity-Verlet energy
     // also oscillates by O((ω Δt)²) around its shadow value; that bounded wobble is checked
@@ -106,8 +138,9 @@ fn dissipation_only_grows_and_the_balance_closes() {
         prev = e;
     }
     let e = w.energy;
-    assert!(e.dissipated_contact > 0.0 && e.dissipated_friction > 0.0 && e.dissipated_lubrication > 0.0);
+    assert!(
+        e.dissipated_contact > 0.0 && e.dissipated_friction > 0.0 && e.dissipated_lubrication > 0.0
+    );
     let balance = (w.mechanical_energy() + e.dissipated() - e0).abs() / e.dissipated();
     assert!(balance < 0.01, "energy balance error {balance:e}");
 }
-

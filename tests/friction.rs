@@ -14,7 +14,11 @@ use glam::DVec3;
 
 #[test]
 fn normal_force_matches_reference() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/reference/contact.json")).unwrap();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/reference/contact.json"
+    ))
+    .unwrap();
     let json: serde_json::Value = serde_json::from_str(&text).unwrap();
     for c in json["cases"].as_array().unwrap() {
         let g = |k: &str| c[k].as_f64().unwrap();
@@ -23,10 +27,18 @@ fn normal_force_matches_reference() {
         let cm = ContactModel::new(material(g("restitution"), 0.0), None);
         let co = cm.pair(a, a, m, m);
         assert!(rel(co.kn, g("kn")) < 1e-10, "kn {} vs {}", co.kn, g("kn"));
-        assert!(rel(co.gn, g("gamma_n")) < 1e-8, "gamma_n {} vs {}", co.gn, g("gamma_n"));
+        assert!(
+            rel(co.gn, g("gamma_n")) < 1e-8,
+            "gamma_n {} vs {}",
+            co.gn,
+            g("gamma_n")
+        );
         // A step deep inside a contact (no onset correction): F = k δ − γ v_n, clipped at 0.
         let n = DVec3::X;
-        let rm = contact::RelativeMotion { v: n * g("normal_velocity"), w_arm: DVec3::ZERO };
+        let rm = contact::RelativeMotion {
+            v: n * g("normal_velocity"),
+            w_arm: DVec3::ZERO,
+        };
         let mut h = DVec3::ZERO;
         let out = contact::contact::<false>(&co, n, g("overlap"), rm, rm, a, a, 1e-9, &mut h);
         assert!((out.normal - g("normal_force")).abs() <= 1e-10 * g("normal_force").max(1e-12));
@@ -37,9 +49,24 @@ fn normal_force_matches_reference() {
 /// A bead striking the plane z = 0 with normal speed `vn` and tangential speed `vt`.
 fn impact(e: f64, mu: f64, vn: f64, vt: f64) -> (DVec3, DVec3) {
     let mut beads = Beads::default();
-    beads.push(DVec3::new(0.0, 0.0, A + 1.3e-5), DVec3::new(vt, 0.0, -vn), DVec3::ZERO, D, DENSITY);
-    let effects = Effects { contact: Some(contact_model(&beads, e, mu)), friction: true, ..Default::default() };
-    let mut w = world(beads, vec![Wall::plane(DVec3::ZERO, DVec3::Z)], effects, None);
+    beads.push(
+        DVec3::new(0.0, 0.0, A + 1.3e-5),
+        DVec3::new(vt, 0.0, -vn),
+        DVec3::ZERO,
+        D,
+        DENSITY,
+    );
+    let effects = Effects {
+        contact: Some(contact_model(&beads, e, mu)),
+        friction: true,
+        ..Default::default()
+    };
+    let mut w = world(
+        beads,
+        vec![Wall::plane(DVec3::ZERO, DVec3::Z)],
+        effects,
+        None,
+    );
     for _ in 0..100_000 {
         w.step().unwrap();
         if w.beads.v[0].z > 0.0 && w.beads.x[0].z > A + 1e-5 {
@@ -56,9 +83,16 @@ fn oblique_impact_in_gross_sliding() {
         let (v, w) = impact(e, mu, vn, vt);
         let dvt = v.x - vt;
         let expect_dvt = -mu * (1.0 + e) * vn;
-        assert!(rel(dvt, expect_dvt) < 0.01, "e = {e}, μ = {mu}: Δv_t = {dvt}, expected {expect_dvt}");
+        assert!(
+            rel(dvt, expect_dvt) < 0.01,
+            "e = {e}, μ = {mu}: Δv_t = {dvt}, expected {expect_dvt}"
+        );
         let expect_spin = 2.5 * mu * (1.0 + e) * vn / A;
-        assert!(rel(w.y, expect_spin) < 0.01, "spin {} vs {expect_spin}", w.y);
+        assert!(
+            rel(w.y, expect_spin) < 0.01,
+            "spin {} vs {expect_spin}",
+            w.y
+        );
         assert!(rel(v.z, e * vn) < 0.01, "rebound {} vs {}", v.z, e * vn);
     }
 }

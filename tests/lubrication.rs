@@ -21,46 +21,115 @@ fn close(a: DVec3, b: DVec3, tol: f64, scale: f64) -> bool {
 
 /// Forces on bead i at `xi` (radius a) from bead j at `xj` (radius b), through the kernel.
 #[allow(clippy::too_many_arguments)]
-fn lub(a: f64, b: f64, xi: DVec3, xj: DVec3, eta: f64, vi: DVec3, vj: DVec3, wi: DVec3, wj: DVec3) -> lubrication::LubOut {
+fn lub(
+    a: f64,
+    b: f64,
+    xi: DVec3,
+    xj: DVec3,
+    eta: f64,
+    vi: DVec3,
+    vj: DVec3,
+    wi: DVec3,
+    wj: DVec3,
+) -> lubrication::LubOut {
     lub_clamped(0.001, a, b, xi, xj, eta, vi, vj, wi, wj)
 }
 
 /// The same with inner cut-off `inner` × (a + b).
 #[allow(clippy::too_many_arguments)]
-fn lub_clamped(inner: f64, a: f64, b: f64, xi: DVec3, xj: DVec3, eta: f64, vi: DVec3, vj: DVec3, wi: DVec3, wj: DVec3) -> lubrication::LubOut {
+fn lub_clamped(
+    inner: f64,
+    a: f64,
+    b: f64,
+    xi: DVec3,
+    xj: DVec3,
+    eta: f64,
+    vi: DVec3,
+    vj: DVec3,
+    wi: DVec3,
+    wj: DVec3,
+) -> lubrication::LubOut {
     let d = xi - xj;
     let r = d.length();
     let n = d / r;
     let h = r - a - b;
-    lubrication::pair(&PairFactors::new(a, b), eta, h, inner * (a + b), a, b, n, vi, vj, wi, wj)
+    lubrication::pair(
+        &PairFactors::new(a, b),
+        eta,
+        h,
+        inner * (a + b),
+        a,
+        b,
+        n,
+        vi,
+        vj,
+        wi,
+        wj,
+    )
 }
 
 #[test]
 fn matches_reference_forces_from_the_resistance_matrix() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/reference/lubrication.json")).unwrap();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/reference/lubrication.json"
+    ))
+    .unwrap();
     let json: serde_json::Value = serde_json::from_str(&text).unwrap();
     let v = |c: &serde_json::Value, k: &str| {
         let a = c[k].as_array().unwrap();
-        DVec3::new(a[0].as_f64().unwrap(), a[1].as_f64().unwrap(), a[2].as_f64().unwrap())
+        DVec3::new(
+            a[0].as_f64().unwrap(),
+            a[1].as_f64().unwrap(),
+            a[2].as_f64().unwrap(),
+        )
     };
     let cases = json["cases"].as_array().unwrap();
     assert!(cases.len() >= 5);
     for c in cases {
-        let (a, b, eta) = (c["a"].as_f64().unwrap(), c["b"].as_f64().unwrap(), c["eta"].as_f64().unwrap());
+        let (a, b, eta) = (
+            c["a"].as_f64().unwrap(),
+            c["b"].as_f64().unwrap(),
+            c["eta"].as_f64().unwrap(),
+        );
         let h_in = c["h_in"].as_f64().unwrap();
         // The reference labels 1 = i, 2 = j; the kernel wants n from j to i.
         let (x1, x2) = (v(c, "x1"), v(c, "x2"));
         let d = x1 - x2;
         let r = d.length();
         let out = lubrication::pair(
-            &PairFactors::new(a, b), eta, r - a - b, h_in, a, b, d / r,
-            v(c, "v1"), v(c, "v2"), v(c, "w1"), v(c, "w2"),
+            &PairFactors::new(a, b),
+            eta,
+            r - a - b,
+            h_in,
+            a,
+            b,
+            d / r,
+            v(c, "v1"),
+            v(c, "v2"),
+            v(c, "w1"),
+            v(c, "w2"),
         );
         let (f1, t1, t2) = (v(c, "f1"), v(c, "t1"), v(c, "t2"));
-        assert!(close(out.force_i, f1, 1e-9, f1.length()), "force {:?} vs {:?}", out.force_i, f1);
+        assert!(
+            close(out.force_i, f1, 1e-9, f1.length()),
+            "force {:?} vs {:?}",
+            out.force_i,
+            f1
+        );
         assert!(close(-out.force_i, v(c, "f2"), 1e-9, f1.length()));
-        assert!(close(out.torque_i, t1, 1e-9, t1.length()), "torque i {:?} vs {:?}", out.torque_i, t1);
-        assert!(close(out.torque_j, t2, 1e-9, t2.length()), "torque j {:?} vs {:?}", out.torque_j, t2);
+        assert!(
+            close(out.torque_i, t1, 1e-9, t1.length()),
+            "torque i {:?} vs {:?}",
+            out.torque_i,
+            t1
+        );
+        assert!(
+            close(out.torque_j, t2, 1e-9, t2.length()),
+            "torque j {:?} vs {:?}",
+            out.torque_j,
+            t2
+        );
     }
 }
 
@@ -72,24 +141,59 @@ fn invariant1_equal_bead_closed_forms() {
         let l = (1.0 / xi).ln();
         let xi_ = DVec3::ZERO;
         let xj = DVec3::new(2.0 * a + h, 0.0, 0.0); // n = −x
-        // Pure approach: i moves towards j.
-        let o = lub(a, a, xi_, xj, eta, DVec3::new(u, 0.0, 0.0), DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
+                                                    // Pure approach: i moves towards j.
+        let o = lub(
+            a,
+            a,
+            xi_,
+            xj,
+            eta,
+            DVec3::new(u, 0.0, 0.0),
+            DVec3::ZERO,
+            DVec3::ZERO,
+            DVec3::ZERO,
+        );
         let expect = 6.0 * PI * eta * a * (1.0 / (4.0 * xi) + 9.0 / 40.0 * l) * u;
         assert!(rel(o.force_i.length(), expect) < 1e-12);
         assert!(o.force_i.x < 0.0, "the squeeze force opposes the approach");
         // Pure sliding.
-        let o = lub(a, a, xi_, xj, eta, DVec3::new(0.0, u, 0.0), DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
+        let o = lub(
+            a,
+            a,
+            xi_,
+            xj,
+            eta,
+            DVec3::new(0.0, u, 0.0),
+            DVec3::ZERO,
+            DVec3::ZERO,
+            DVec3::ZERO,
+        );
         assert!(rel(o.force_i.length(), PI * eta * a * l * u) < 1e-12);
         assert!(o.force_i.y < 0.0);
         // Co-rotation, beads at rest.
         let w = DVec3::new(0.0, 0.0, 40.0);
         let o = lub(a, a, xi_, xj, eta, DVec3::ZERO, DVec3::ZERO, w, w);
-        assert!(close(o.torque_i, -2.0 * PI * eta * a.powi(3) * l * w, 1e-12, o.torque_i.length()));
-        assert!(close(o.torque_j, -2.0 * PI * eta * a.powi(3) * l * w, 1e-12, o.torque_j.length()));
+        assert!(close(
+            o.torque_i,
+            -2.0 * PI * eta * a.powi(3) * l * w,
+            1e-12,
+            o.torque_i.length()
+        ));
+        assert!(close(
+            o.torque_j,
+            -2.0 * PI * eta * a.powi(3) * l * w,
+            1e-12,
+            o.torque_j.length()
+        ));
         assert!(rel(o.force_i.length(), 2.0 * PI * eta * a * a * l * w.length()) < 1e-12);
         // Counter-rotation: torque −(6/5)πηa³ L ω_i, no force.
         let o = lub(a, a, xi_, xj, eta, DVec3::ZERO, DVec3::ZERO, w, -w);
-        assert!(close(o.torque_i, -1.2 * PI * eta * a.powi(3) * l * w, 1e-12, o.torque_i.length()));
+        assert!(close(
+            o.torque_i,
+            -1.2 * PI * eta * a.powi(3) * l * w,
+            1e-12,
+            o.torque_i.length()
+        ));
         assert!(o.force_i.length() < 1e-12 * (PI * eta * a * a * l * w.length()));
     }
 }
@@ -99,7 +203,11 @@ fn random_pair(rng: &mut SplitMix64) -> (f64, f64, DVec3, DVec3, [DVec3; 4]) {
     let a = A;
     let b = a * rng.range(0.5, 2.0);
     let dir = loop {
-        let d = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+        let d = DVec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        );
         if d.length() > 0.1 && d.length() < 1.0 {
             break d.normalize();
         }
@@ -107,7 +215,13 @@ fn random_pair(rng: &mut SplitMix64) -> (f64, f64, DVec3, DVec3, [DVec3; 4]) {
     let h = (a + b) * rng.range(0.0005, 0.05);
     let xi = DVec3::new(rng.range(-1e-3, 1e-3), 0.0, 0.0);
     let xj = xi - dir * (a + b + h);
-    let mut r = || DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+    let mut r = || {
+        DVec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        )
+    };
     let m = [r(), r(), r() * 500.0, r() * 500.0];
     (a, b, xi, xj, m)
 }
@@ -120,7 +234,10 @@ fn invariant2_forces_cancel_in_the_world() {
         let mut beads = Beads::default();
         beads.push(xi, vi, wi, 2.0 * a, DENSITY);
         beads.push(xj, vj, wj, 2.0 * b, DENSITY);
-        let effects = Effects { lubrication: Some(lubrication(0.5)), ..Default::default() };
+        let effects = Effects {
+            lubrication: Some(lubrication(0.5)),
+            ..Default::default()
+        };
         let w = world(beads, vec![], effects, None);
         let (f0, f1) = (w.beads.f[0], w.beads.f[1]);
         assert!(f0.length() > 0.0);
@@ -135,15 +252,39 @@ fn invariant2_forces_cancel_in_the_world() {
 /// bead i alone moves with its share of that motion.
 fn rigid_residual(lam: f64, h_over_a: f64, rng: &mut SplitMix64) -> f64 {
     let (a, b) = (A, A * lam);
-    let dir = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)).normalize();
+    let dir = DVec3::new(
+        rng.range(-1.0, 1.0),
+        rng.range(-1.0, 1.0),
+        rng.range(-1.0, 1.0),
+    )
+    .normalize();
     let xi = DVec3::new(1e-3, -2e-3, 5e-4);
     let xj = xi - dir * (a + b + h_over_a * a);
-    let vel = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
-    let omega = DVec3::new(rng.range(-300.0, 300.0), rng.range(-300.0, 300.0), rng.range(-300.0, 300.0));
+    let vel = DVec3::new(
+        rng.range(-1.0, 1.0),
+        rng.range(-1.0, 1.0),
+        rng.range(-1.0, 1.0),
+    );
+    let omega = DVec3::new(
+        rng.range(-300.0, 300.0),
+        rng.range(-300.0, 300.0),
+        rng.range(-300.0, 300.0),
+    );
     let (vi, vj) = (vel + omega.cross(xi), vel + omega.cross(xj));
     // The resistance functions themselves, not the clamp: an inner cut-off far below h.
     let rigid = lub_clamped(1e-9, a, b, xi, xj, 1.0, vi, vj, omega, omega);
-    let alone = lub_clamped(1e-9, a, b, xi, xj, 1.0, vi - vj, DVec3::ZERO, omega, DVec3::ZERO);
+    let alone = lub_clamped(
+        1e-9,
+        a,
+        b,
+        xi,
+        xj,
+        1.0,
+        vi - vj,
+        DVec3::ZERO,
+        omega,
+        DVec3::ZERO,
+    );
     let f = rigid.force_i.length() / alone.force_i.length();
     let torque_scale = alone.torque_i.length().max(alone.torque_j.length());
     let t = rigid.torque_i.length().max(rigid.torque_j.length()) / torque_scale;
@@ -159,7 +300,10 @@ fn invariant3_rigid_body_motion_gives_almost_nothing() {
             let far = rigid_residual(lam, 0.01, &mut rng);
             assert!(near < 4e-3, "λ = {lam}: residual {near} at h = 0.001 a");
             // O((h/a) L): a tenfold smaller gap shrinks it at least fourfold.
-            assert!(near < 0.25 * far, "λ = {lam}: {near} at h = 0.001 a vs {far} at 0.01 a");
+            assert!(
+                near < 0.25 * far,
+                "λ = {lam}: {near} at h = 0.001 a vs {far} at 0.01 a"
+            );
         }
     }
 }
@@ -171,7 +315,9 @@ fn invariant4_dissipation_is_never_negative() {
         let (a, b, xi, xj, [vi, vj, wi, wj]) = random_pair(&mut rng);
         let o = lub(a, b, xi, xj, 1.0, vi, vj, wi, wj);
         let p = -(o.force_i.dot(vi) - o.force_i.dot(vj) + o.torque_i.dot(wi) + o.torque_j.dot(wj));
-        let scale = o.force_i.length() * (vi - vj).length() + o.torque_i.length() * wi.length() + o.torque_j.length() * wj.length();
+        let scale = o.force_i.length() * (vi - vj).length()
+            + o.torque_i.length() * wi.length()
+            + o.torque_j.length() * wj.length();
         assert!(p >= -1e-12 * scale, "dissipation {p} < 0");
         assert!((p - o.power).abs() <= 1e-9 * scale);
     }
@@ -186,14 +332,44 @@ fn invariant5_unequal_reduces_to_equal_and_labels_swap() {
         let o = lub(a, b, xi, xj, 1.0, vi, vj, wi, wj);
         let s = lub(b, a, xj, xi, 1.0, vj, vi, wj, wi);
         let sc = o.force_i.length();
-        assert!(close(s.force_i, -o.force_i, 1e-10, sc), "{:?} vs {:?}", s.force_i, -o.force_i);
+        assert!(
+            close(s.force_i, -o.force_i, 1e-10, sc),
+            "{:?} vs {:?}",
+            s.force_i,
+            -o.force_i
+        );
         assert!(close(s.torque_i, o.torque_j, 1e-10, o.torque_j.length()));
         assert!(close(s.torque_j, o.torque_i, 1e-10, o.torque_i.length()));
         // λ → 1: a pair of radii a and a(1 + ε) approaches the equal-bead law.
-        let eq = lub(a, a, xi, xi - (xi - xj).normalize() * (2.0 * a + 0.01 * a), 1.0, vi, vj, wi, wj);
-        let near = lub(a, a * (1.0 + 1e-7), xi, xi - (xi - xj).normalize() * (2.0 * a + 1e-7 * a + 0.01 * a), 1.0, vi, vj, wi, wj);
+        let eq = lub(
+            a,
+            a,
+            xi,
+            xi - (xi - xj).normalize() * (2.0 * a + 0.01 * a),
+            1.0,
+            vi,
+            vj,
+            wi,
+            wj,
+        );
+        let near = lub(
+            a,
+            a * (1.0 + 1e-7),
+            xi,
+            xi - (xi - xj).normalize() * (2.0 * a + 1e-7 * a + 0.01 * a),
+            1.0,
+            vi,
+            vj,
+            wi,
+            wj,
+        );
         assert!(close(near.force_i, eq.force_i, 1e-5, eq.force_i.length()));
-        assert!(close(near.torque_i, eq.torque_i, 1e-5, eq.torque_i.length()));
+        assert!(close(
+            near.torque_i,
+            eq.torque_i,
+            1e-5,
+            eq.torque_i.length()
+        ));
     }
 }
 
@@ -202,7 +378,16 @@ fn wall_squeeze_matches_its_closed_form() {
     let (a, eta, u) = (A, 0.3, 0.2);
     for h_over_a in [0.002, 0.02, 0.08] {
         let h = h_over_a * a;
-        let o = lubrication::wall(eta, h, 0.002 * a, a, DVec3::Z, DVec3::new(0.0, 0.0, -u), DVec3::ZERO, DVec3::ZERO);
+        let o = lubrication::wall(
+            eta,
+            h,
+            0.002 * a,
+            a,
+            DVec3::Z,
+            DVec3::new(0.0, 0.0, -u),
+            DVec3::ZERO,
+            DVec3::ZERO,
+        );
         let r = 1.0 / h_over_a;
         let expect = 6.0 * PI * eta * a * (r + 0.2 * r.ln()) * u;
         assert!(rel(o.force_i.z, expect) < 1e-12 && o.force_i.z > 0.0);
@@ -215,7 +400,7 @@ fn wall_squeeze_matches_its_closed_form() {
 fn stopping_gap(a: f64, b: f64, eta: f64, m_eff: f64, h0: f64, u0: f64) -> f64 {
     let p = PairFactors::new(a, b);
     let c = 0.5 * (a + b); // ξ = h/c
-    // ∫ X dh = xa_sing c ln h − xa_log (h ln(h/c) − h)   (X = xa_sing c/h + xa_log ln(c/h))
+                           // ∫ X dh = xa_sing c ln h − xa_log (h ln(h/c) − h)   (X = xa_sing c/h + xa_log ln(c/h))
     let prim = |h: f64| p.xa_sing * c * h.ln() - p.xa_log * (h * (h / c).ln() - h);
     let target = m_eff * u0 / eta;
     let (mut lo, mut hi) = (1e-12 * c, h0);
@@ -237,8 +422,20 @@ fn invariant6_squeeze_trajectory_stops_at_the_analytic_gap() {
         let h0 = 0.04 * (a + b);
         let u0 = 0.05;
         let mut beads = Beads::default();
-        beads.push(DVec3::ZERO, DVec3::new(u0, 0.0, 0.0), DVec3::ZERO, 2.0 * a, DENSITY);
-        beads.push(DVec3::new(a + b + h0, 0.0, 0.0), DVec3::ZERO, DVec3::ZERO, 2.0 * b, DENSITY);
+        beads.push(
+            DVec3::ZERO,
+            DVec3::new(u0, 0.0, 0.0),
+            DVec3::ZERO,
+            2.0 * a,
+            DENSITY,
+        );
+        beads.push(
+            DVec3::new(a + b + h0, 0.0, 0.0),
+            DVec3::ZERO,
+            DVec3::ZERO,
+            2.0 * b,
+            DENSITY,
+        );
         let m_eff = beads.mass[0] * beads.mass[1] / (beads.mass[0] + beads.mass[1]);
         // Choose η so that the beads stop at 0.005 (a+b), well inside the cut-offs.
         let target_gap = 0.005 * (a + b);
@@ -248,7 +445,10 @@ fn invariant6_squeeze_trajectory_stops_at_the_analytic_gap() {
         let eta = m_eff * u0 / (prim(h0) - prim(target_gap));
         let expected = stopping_gap(a, b, eta, m_eff, h0, u0);
         assert!(rel(expected, target_gap) < 1e-9);
-        let effects = Effects { lubrication: Some(lubrication(eta)), ..Default::default() };
+        let effects = Effects {
+            lubrication: Some(lubrication(eta)),
+            ..Default::default()
+        };
         let mut w = world(beads, vec![], effects, None);
         let w_dt = w.dt;
         w.dt = w_dt / 20.0;
@@ -262,6 +462,9 @@ fn invariant6_squeeze_trajectory_stops_at_the_analytic_gap() {
                 break;
             }
         }
-        assert!(rel(last, expected) < 0.01, "λ = {lam}: stopped at {last:e}, analytic {expected:e}");
+        assert!(
+            rel(last, expected) < 0.01,
+            "λ = {lam}: stopped at {last:e}, analytic {expected:e}"
+        );
     }
 }

@@ -17,13 +17,28 @@ use glam::DVec3;
 /// crosses 0, the end where the trial force k_n δ − γ_n v_n crosses 0.
 fn collide(e: f64, u: f64) -> (f64, f64, f64) {
     let mut beads = Beads::default();
-    beads.push(DVec3::new(-A - 1.3e-5, 0.0, 0.0), DVec3::new(0.5 * u, 0.0, 0.0), DVec3::ZERO, D, DENSITY);
-    beads.push(DVec3::new(A + 1.3e-5, 0.0, 0.0), DVec3::new(-0.5 * u, 0.0, 0.0), DVec3::ZERO, D, DENSITY);
+    beads.push(
+        DVec3::new(-A - 1.3e-5, 0.0, 0.0),
+        DVec3::new(0.5 * u, 0.0, 0.0),
+        DVec3::ZERO,
+        D,
+        DENSITY,
+    );
+    beads.push(
+        DVec3::new(A + 1.3e-5, 0.0, 0.0),
+        DVec3::new(-0.5 * u, 0.0, 0.0),
+        DVec3::ZERO,
+        D,
+        DENSITY,
+    );
     let cm = contact_model(&beads, e, 0.0);
     let m_eff = 0.5 * beads.mass[0];
     let co = cm.pair(A, A, beads.mass[0], beads.mass[1]);
     let expected_duration = cm.contact_duration(co.kn, m_eff);
-    let effects = Effects { contact: Some(cm), ..Default::default() };
+    let effects = Effects {
+        contact: Some(cm),
+        ..Default::default()
+    };
     let mut w = world(beads, vec![], effects, None);
     let state = |w: &beadmill::dem::World| {
         let delta = 2.0 * A - (w.beads.x[1].x - w.beads.x[0].x);
@@ -47,14 +62,21 @@ fn collide(e: f64, u: f64) -> (f64, f64, f64) {
         }
     }
     let u_after = w.beads.v[1].x - w.beads.v[0].x;
-    (u_after / u, t_end.unwrap() - t_start.unwrap(), expected_duration)
+    (
+        u_after / u,
+        t_end.unwrap() - t_start.unwrap(),
+        expected_duration,
+    )
 }
 
 #[test]
 fn restitution_matches_target() {
     for e in [0.2, 0.5, 0.9] {
         let (measured, _, _) = collide(e, 1.0);
-        assert!(rel(measured, e) < 0.01, "target e = {e}, measured {measured}");
+        assert!(
+            rel(measured, e) < 0.01,
+            "target e = {e}, measured {measured}"
+        );
     }
 }
 
@@ -62,7 +84,10 @@ fn restitution_matches_target() {
 fn contact_duration_matches_clipped_oscillator() {
     for e in [0.2, 0.5, 0.9] {
         let (_, duration, expected) = collide(e, 1.0);
-        assert!(rel(duration, expected) < 0.01, "e = {e}: force acted {duration:e} s, expected {expected:e} s");
+        assert!(
+            rel(duration, expected) < 0.01,
+            "e = {e}: force acted {duration:e} s, expected {expected:e} s"
+        );
     }
 }
 

@@ -232,7 +232,11 @@ pub fn contact<const FRICTION: bool>(
     // dashpot impulse depends on where the contact began within the step, an O(Δt) error that
     // dominates strongly damped contacts (e = 0.2 is off by up to 7% at Δt = t_c/50).
     let approach = -vn * dt;
-    let onset = if delta < approach { delta / approach + 0.5 } else { 1.0 };
+    let onset = if delta < approach {
+        delta / approach + 0.5
+    } else {
+        1.0
+    };
     let fn_trial = c.kn * delta - c.gn * vn * onset;
     let fnorm = fn_trial.max(0.0);
     // Power balance of the normal part: d(KE)/dt = F_n v_n, dU/dt = −k δ v_n.
@@ -267,7 +271,11 @@ pub fn contact<const FRICTION: bool>(
         // backwards by γ_t v_t/k_t when the dashpot dominates, and as the slip slows that
         // stretch pulls the force below the cap in mid-slide: the friction impulse then falls
         // short of μ ∫F_n dt by 15% for e = 0.2.)
-        let s = if ft2 > cap * cap { cap / ft2.sqrt() } else { 1.0 };
+        let s = if ft2 > cap * cap {
+            cap / ft2.sqrt()
+        } else {
+            1.0
+        };
         let u_new = u * s;
         let ft = ft * s;
         *hist = u_new;

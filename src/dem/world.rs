@@ -627,18 +627,16 @@ impl World {
                             };
                             if h < 0.0 {
                                 let co = cm.wall(ai, mass[i]);
-                                let now = RelativeMotion { v: vi - q.velocity, w_arm: wi * ai };
-                                let half = RelativeMotion { v: v_half[i] - q.velocity, w_arm: w_half[i] * ai };
+                                let now = RelativeMotion {
+                                    v: vi - q.velocity,
+                                    w_arm: wi * ai,
+                                };
+                                let half = RelativeMotion {
+                                    v: v_half[i] - q.velocity,
+                                    w_arm: w_half[i] * ai,
+                                };
                                 let out = contact::contact::<F>(
-                                    &co,
-                                    q.normal,
-                                    -h,
-                                    now,
-                                    half,
-                                    ai,
-                                    0.0,
-                                    dt,
-                                    hk,
+                                    &co, q.normal, -h, now, half, ai, 0.0, dt, hk,
                                 );
                                 fw += out.force;
                                 ti += out.torque_i;
@@ -758,7 +756,10 @@ impl PairCtx<'_> {
                         let cm = self.contact.as_ref().unwrap();
                         if h < 0.0 {
                             let co = cm.pair(ai, aj, self.mass[i], self.mass[j]);
-                            let now = RelativeMotion { v: vi - self.v[j], w_arm: wi * ai + self.w[j] * aj };
+                            let now = RelativeMotion {
+                                v: vi - self.v[j],
+                                w_arm: wi * ai + self.w[j] * aj,
+                            };
                             let half = if F {
                                 RelativeMotion {
                                     v: self.v_half[i] - self.v_half[j],
@@ -767,17 +768,8 @@ impl PairCtx<'_> {
                             } else {
                                 now
                             };
-                            let out = contact::contact::<F>(
-                                &co,
-                                n,
-                                -h,
-                                now,
-                                half,
-                                ai,
-                                aj,
-                                self.dt,
-                                hk,
-                            );
+                            let out =
+                                contact::contact::<F>(&co, n, -h, now, half, ai, aj, self.dt, hk);
                             fp += out.force;
                             tip += out.torque_i;
                             tjp += out.torque_j;

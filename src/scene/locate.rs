@@ -74,7 +74,11 @@ pub fn key_of_line(text: &str, line: usize) -> Option<String> {
         } else if n + 1 == line {
             let (key, _) = l.split_once('=')?;
             let key = key.trim().trim_matches('"');
-            return Some(if header.is_empty() { key.to_string() } else { format!("{header}.{key}") });
+            return Some(if header.is_empty() {
+                key.to_string()
+            } else {
+                format!("{header}.{key}")
+            });
         }
         if n + 1 == line {
             return None;
@@ -98,8 +102,14 @@ mod tests {
         assert_eq!(line_of(t, "beads.list[1].diameter"), Some(10));
         assert_eq!(line_of(t, "beads.list[0].diameter"), Some(7));
         assert_eq!(line_of(t, "run.missing"), Some(2));
-        assert_eq!(super::key_of_line(t, 5).as_deref(), Some("effects.lubrication.viscosity"));
-        assert_eq!(super::key_of_line(t, 10).as_deref(), Some("beads.list.diameter"));
+        assert_eq!(
+            super::key_of_line(t, 5).as_deref(),
+            Some("effects.lubrication.viscosity")
+        );
+        assert_eq!(
+            super::key_of_line(t, 10).as_deref(),
+            Some("beads.list.diameter")
+        );
         assert_eq!(super::key_of_line(t, 4), None);
     }
 }

@@ -3,7 +3,8 @@
 #![allow(dead_code)]
 
 use beadmill::dem::{
-    self, Beads, ContactMaterial, ContactModel, Effects, LubricationModel, Numerics, Stiffness, Wall, World,
+    self, Beads, ContactMaterial, ContactModel, Effects, LubricationModel, Numerics, Stiffness,
+    Wall, World,
 };
 use glam::DVec3;
 
@@ -14,7 +15,11 @@ pub const A: f64 = 0.9e-3;
 /// The paper's material (E = 5 MPa, ν = 0.45, V_c = 1 m/s) with restitution `e` and friction `mu`.
 pub fn material(e: f64, mu: f64) -> ContactMaterial {
     ContactMaterial {
-        stiffness: Stiffness::Hooke { youngs_modulus: 5e6, poisson: 0.45, characteristic_velocity: 1.0 },
+        stiffness: Stiffness::Hooke {
+            youngs_modulus: 5e6,
+            poisson: 0.45,
+            characteristic_velocity: 1.0,
+        },
         kt_ratio: 2.0 / 7.0,
         gamma_t_ratio: 1.0,
         restitution: e,
@@ -23,12 +28,19 @@ pub fn material(e: f64, mu: f64) -> ContactMaterial {
 }
 
 pub fn contact_model(beads: &Beads, e: f64, mu: f64) -> ContactModel {
-    let uniform = beads.monodisperse().then(|| (beads.radius[0], beads.mass[0]));
+    let uniform = beads
+        .monodisperse()
+        .then(|| (beads.radius[0], beads.mass[0]));
     ContactModel::new(material(e, mu), uniform)
 }
 
 pub fn lubrication(eta: f64) -> LubricationModel {
-    LubricationModel { viscosity: eta, inner_cutoff: 0.001, outer_cutoff: 0.05, walls: false }
+    LubricationModel {
+        viscosity: eta,
+        inner_cutoff: 0.001,
+        outer_cutoff: 0.05,
+        walls: false,
+    }
 }
 
 /// A world at the automatic time step of its effects (or `dt` if given).

@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages beadmill needs. Run as root (or with sudo).
+#   scripts/setup-debian.sh           build tools only (the engine, `run`, `check`, `bench`, tests)
+#   scripts/setup-debian.sh --render  also what the headless renderer, the window and video need
+set -euo pipefail
+packages=(build-essential ca-certificates curl)
+if [ "${1:-}" = "--render" ]; then
+  packages+=(
+    libvulkan1 mesa-vulkan-drivers                                        # offscreen rendering on the CPU (lavapipe)
+    xvfb xauth libx11-6 libx11-xcb1 libxcursor1 libxi6 libxkbcommon-x11-0 # a window, also under Xvfb
+    ffmpeg                                                                # MP4 video
+  )
+fi
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  apt-get update
+  DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends "${missing[@]}"
+fi
+if ! command -v cargo >/dev/null 2>&1; then
+  echo "cargo not found: install Rust 1.85 or newer (https://rustup.rs), then rerun" >&2
+  exit 1
+fi
+echo "ready: $(cargo --version)"
