@@ -8,7 +8,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 /// Beads per parallel task. Fixed, so that results do not depend on the thread count.
-pub const CHUNK: usize = 512;
+pub const CHUNK: usize = 256;
 
 #[derive(Clone, Debug, Default)]
 pub struct NeighbourList {
@@ -42,19 +42,9 @@ impl NeighbourList {
         self.j.len()
     }
 
-    /// True when some bead has moved more than half the skin since the last build.
-    pub fn needs_rebuild(&self, x: &[DVec3]) -> bool {
-        if self.x_build.len() != x.len() {
-            return true;
-        }
-        let lim = 0.25 * self.skin * self.skin;
-        x.par_chunks(CHUNK)
-            .zip(self.x_build.par_chunks(CHUNK))
-            .any(|(a, b)| {
-                a.iter()
-                    .zip(b)
-                    .any(|(p, q)| (*p - *q).length_squared() > lim)
-            })
+    /// Positions at the last build (the rebuild test measures displacements from them).
+    pub fn positions_at_build(&self) -> &[DVec3] {
+        &self.x_build
     }
 
     /// Rebuilds the list for positions `x` and radii `radius`; keeps the tangential history of

@@ -11,7 +11,9 @@ pub enum Stage {
     Neighbours,
     /// Bead–bead pairs: contact, friction and lubrication of each listed pair.
     Pairs,
-    /// Sum of the pair forces onto the j side of each pair.
+    /// Sum of the pair forces onto the j side of each pair. Gather, walls, body forces and
+    /// kick run as one pass over the beads; its wall time is shared out among the four in
+    /// proportion to their summed per-chunk times.
     Gather,
     /// Bead–wall contact and lubrication.
     Walls,
@@ -57,6 +59,10 @@ impl StageTimers {
         let now = Instant::now();
         self.total[stage as usize] += now - since;
         now
+    }
+
+    pub fn add_duration(&mut self, stage: Stage, d: Duration) {
+        self.total[stage as usize] += d;
     }
 
     pub fn seconds(&self, stage: Stage) -> f64 {

@@ -45,6 +45,14 @@ impl Wall {
         ]
     }
 
+    /// True when the surface never moves or changes shape (a bead's wall list then stays
+    /// valid until the bead has moved half the skin).
+    pub fn is_static(&self) -> bool {
+        match self {
+            Wall::Plane { .. } => true,
+        }
+    }
+
     #[inline(always)]
     pub fn query(&self, x: DVec3) -> WallPoint {
         match *self {

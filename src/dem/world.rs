@@ -257,6 +257,8 @@ pub struct World {
     /// v(t+Δt) ≈ v(t+Δt/2) + Δt/2 · F(t)/m, seen by the dashpots and the lubrication.
     v_end: Vec<DVec3>,
     w_end: Vec<DVec3>,
+    /// Per bead, the walls (as bits) it may touch before the next rebuild.
+    wall_mask: Vec<u64>,
 }
 
 impl World {
@@ -296,12 +298,12 @@ impl World {
             wall_hist,
             v_end: Vec::new(),
             w_end: Vec::new(),
+            wall_mask: Vec::new(),
         };
         w.v_end = w.beads.v.clone();
         w.w_end = w.beads.w.clone();
-        w.neighbours
-            .build(&w.beads.x, &w.beads.radius, w.effects.friction);
-        w.compute_forces(Instant::now(), false);
+        w.wall_mask = vec![0; w.beads.len()];
+        w.compute_forces::<false>(Instant::now(), true);
         w
     }
 
@@ -362,82 +364,54 @@ impl World {
     /// Advances one time step.
     pub fn step(&mut self) -> Result<(), StepError> {
         let dt = self.dt;
-        let mut t0 = Instant::now();
-        {
-            let b = &mut self.beads;
-            b.x.par_chunks_mut(CHUNK)
-                .zip(b.v.par_chunks_mut(CHUNK))
-                .zip(b.w.par_chunks_mut(CHUNK))
-                .zip(self.v_end.par_chunks_mut(CHUNK))
-                .zip(self.w_end.par_chunks_mut(CHUNK))
-                .zip(b.f.par_chunks(CHUNK))
-                .zip(b.t.par_chunks(CHUNK))
-                .zip(b.inv_mass.par_chunks(CHUNK))
-                .zip(b.inv_inertia.par_chunks(CHUNK))
-                .for_each(|((((((((x, v), w), ve), we), f), t), im), ii)| {
-                    for k in 0..x.len() {
-                        let dv = f[k] * (0.5 * dt * im[k]);
-                        let dw = t[k] * (0.5 * dt * ii[k]);
-                        v[k] += dv;
-                        w[k] += dw;
-                        x[k] += v[k] * dt;
-                        ve[k] = v[k] + dv;
-                        we[k] = w[k] + dw;
-                    }
-                });
-        }
-        t0 = self.timers.add(Stage::Drift, t0);
+        let t0 = Instant::now();
+        let x_build = self.neighbours.positions_at_build();
+        let b = &mut self.beads;
+        let moved2 = b
+            .x
+            .par_chunks_mut(CHUNK)
+            .zip(b.v.par_chunks_mut(CHUNK))
+            .zip(b.w.par_chunks_mut(CHUNK))
+            .zip(self.v_end.par_chunks_mut(CHUNK))
+            .zip(self.w_end.par_chunks_mut(CHUNK))
+            .zip(b.f.par_chunks(CHUNK))
+            .zip(b.t.par_chunks(CHUNK))
+            .zip(b.inv_mass.par_chunks(CHUNK))
+            .zip(b.inv_inertia.par_chunks(CHUNK))
+            .zip(x_build.par_chunks(CHUNK))
+            .map(|(((((((((x, v), w), ve), we), f), t), im), ii), xb)| {
+                let mut moved2 = 0.0f64;
+                for k in 0..x.len() {
+                    let dv = f[k] * (0.5 * dt * im[k]);
+                    let dw = t[k] * (0.5 * dt * ii[k]);
+                    v[k] += dv;
+                    w[k] += dw;
+                    x[k] += v[k] * dt;
+                    ve[k] = v[k] + dv;
+                    we[k] = w[k] + dw;
+                    moved2 = moved2.max((x[k] - xb[k]).length_squared());
+                }
+                moved2
+            })
+            .reduce(|| 0.0, f64::max);
+        let t0 = self.timers.add(Stage::Drift, t0);
         self.time += dt;
         self.steps += 1;
-        self.compute_forces(t0, true);
-        let t0 = Instant::now();
-        let bad = {
-            let b = &mut self.beads;
-            let bad: Vec<Option<(usize, &'static str)>> =
-                b.v.par_chunks_mut(CHUNK)
-                    .zip(b.w.par_chunks_mut(CHUNK))
-                    .zip(b.f.par_chunks(CHUNK))
-                    .zip(b.t.par_chunks(CHUNK))
-                    .zip(b.inv_mass.par_chunks(CHUNK))
-                    .zip(b.inv_inertia.par_chunks(CHUNK))
-                    .zip(b.x.par_chunks(CHUNK))
-                    .enumerate()
-                    .map(|(c, ((((((v, w), f), t), im), ii), x))| {
-                        let mut bad = None;
-                        for k in 0..v.len() {
-                            v[k] += f[k] * (0.5 * dt * im[k]);
-                            w[k] += t[k] * (0.5 * dt * ii[k]);
-                            if bad.is_none() {
-                                if !x[k].is_finite() {
-                                    bad = Some((c * CHUNK + k, "position"));
-                                } else if !(v[k].is_finite() && w[k].is_finite()) {
-                                    bad = Some((c * CHUNK + k, "velocity"));
-                                }
-                            }
-                        }
-                        bad
-                    })
-                    .collect();
-            bad.into_iter().flatten().next()
-        };
-        self.timers.add(Stage::Kick, t0);
-        if let Some((bead, what)) = bad {
-            return Err(StepError::NonFinite {
-                bead,
-                what,
-                step: self.steps,
-                time: self.time,
-            });
+        // Rebuild when some bead has moved more than half the skin (NaN moves rebuild too).
+        let rebuild = !(moved2 <= 0.25 * self.neighbours.skin * self.neighbours.skin);
+        match self.compute_forces::<true>(t0, rebuild) {
+            Some((bead, what)) => Err(StepError::NonFinite { bead, what, step: self.steps, time: self.time }),
+            None => Ok(()),
         }
-        Ok(())
     }
 
-    /// Neighbours (if `rebuild_check`), pairs, gather, walls and body forces at the current
-    /// positions; updates the energy ledger.
-    fn compute_forces(&mut self, mut t0: Instant, rebuild_check: bool) {
-        if rebuild_check && self.neighbours.needs_rebuild(&self.beads.x) {
-            self.neighbours
-                .build(&self.beads.x, &self.beads.radius, self.effects.friction);
+    /// Neighbours (rebuilt if `rebuild`), pairs, then one pass per bead that gathers the j-side
+    /// pair forces, adds walls and body forces and, with `KICK`, applies the second half kick
+    /// and checks that the bead is finite. Updates the energy ledger. Returns the first
+    /// non-finite bead.
+    fn compute_forces<const KICK: bool>(&mut self, mut t0: Instant, rebuild: bool) -> Option<(usize, &'static str)> {
+        if rebuild {
+            self.rebuild_neighbours();
         }
         let npairs = self.neighbours.pairs();
         self.pair_force.resize(npairs, DVec3::ZERO);
@@ -457,34 +431,23 @@ impl World {
         };
         t0 = self.timers.add(Stage::Pairs, t0);
 
-        self.gather();
-        t0 = self.timers.add(Stage::Gather, t0);
-
-        if !self.walls.is_empty() {
-            let lw = self.effects.lubrication.is_some_and(|l| l.walls);
-            let wt = match (c, f, lw) {
-                (true, true, true) => self.walls::<true, true, true>(),
-                (true, true, false) => self.walls::<true, true, false>(),
-                (true, false, true) => self.walls::<true, false, true>(),
-                (true, false, false) => self.walls::<true, false, false>(),
-                (false, _, true) => self.walls::<false, false, true>(),
-                (false, _, false) => Tally::default(),
-            };
-            tally.add(&wt);
+        let lw = self.effects.lubrication.is_some_and(|l| l.walls);
+        let (wall_tally, bad, shares) = match (c && !self.walls.is_empty(), f, lw) {
+            (true, true, true) => self.per_bead::<true, true, true, KICK>(),
+            (true, true, false) => self.per_bead::<true, true, false, KICK>(),
+            (true, false, true) => self.per_bead::<true, false, true, KICK>(),
+            (true, false, false) => self.per_bead::<true, false, false, KICK>(),
+            (false, _, true) if !self.walls.is_empty() => self.per_bead::<false, false, true, KICK>(),
+            (false, _, _) => self.per_bead::<false, false, false, KICK>(),
+        };
+        tally.add(&wall_tally);
+        // One pass, timed as a whole; its wall time is shared out among the stages it ran in
+        // proportion to their summed per-chunk times.
+        let elapsed = t0.elapsed();
+        let total: f64 = shares.iter().sum::<f64>().max(1e-300);
+        for (stage, share) in [Stage::Gather, Stage::Walls, Stage::BodyForces, Stage::Kick].into_iter().zip(shares) {
+            self.timers.add_duration(stage, elapsed.mul_f64(share / total));
         }
-        t0 = self.timers.add(Stage::Walls, t0);
-
-        if let Some(g) = self.effects.gravity {
-            let b = &mut self.beads;
-            b.f.par_chunks_mut(CHUNK)
-                .zip(b.mass.par_chunks(CHUNK))
-                .for_each(|(f, m)| {
-                    for k in 0..f.len() {
-                        f[k] += g * m[k];
-                    }
-                });
-        }
-        self.timers.add(Stage::BodyForces, t0);
 
         self.energy.dissipated_contact += tally.dissipated_contact;
         self.energy.dissipated_friction += tally.dissipated_friction;
@@ -492,6 +455,33 @@ impl World {
         self.energy.work_walls += tally.work_walls;
         self.guards.coincident_centres += tally.coincident;
         self.last = tally;
+        bad
+    }
+
+    /// Rebuilds the Verlet list and, for each bead, the set of walls within reach until the
+    /// next rebuild.
+    fn rebuild_neighbours(&mut self) {
+        self.neighbours.build(&self.beads.x, &self.beads.radius, self.effects.friction);
+        let walls = &self.walls;
+        if walls.is_empty() {
+            return;
+        }
+        // A bead moves at most skin/2 before the next rebuild.
+        let reach = self.effects.lubrication.filter(|l| l.walls).map_or(0.0, |l| l.outer_cutoff * 2.0);
+        let skin = self.neighbours.skin;
+        let b = &self.beads;
+        self.wall_mask.par_chunks_mut(CHUNK).enumerate().for_each(|(c, mask)| {
+            for (k, m) in mask.iter_mut().enumerate() {
+                let i = c * CHUNK + k;
+                let a = b.radius[i];
+                *m = 0;
+                for (wi, wall) in walls.iter().enumerate() {
+                    if !wall.is_static() || wall.query(b.x[i]).distance < a * (1.0 + reach) + skin {
+                        *m |= 1 << wi;
+                    }
+                }
+            }
+        });
     }
 
     /// Pair stage: each bead i evaluates its listed pairs (i < j), keeps the force and torque
@@ -554,139 +544,216 @@ impl World {
         sum
     }
 
-    /// Adds to each bead the forces and torques stored for it as the j side of its pairs.
-    fn gather(&mut self) {
-        let Beads { f, t, .. } = &mut self.beads;
-        let nl = &self.neighbours;
-        let (pf, pt) = (&self.pair_force, &self.pair_torque);
-        f.par_chunks_mut(CHUNK)
-            .zip(t.par_chunks_mut(CHUNK))
-            .enumerate()
-            .for_each(|(c, (f, t))| {
-                for k in 0..f.len() {
-                    let j = c * CHUNK + k;
-                    let (mut fj, mut tj) = (DVec3::ZERO, DVec3::ZERO);
-                    for &p in &nl.rpair[nl.rstart[j]..nl.rstart[j + 1]] {
-                        fj += pf[p as usize];
-                        tj += pt[p as usize];
-                    }
-                    f[k] += fj;
-                    t[k] += tj;
-                }
-            });
-    }
-
-    /// Wall stage: contact (and lubrication, if declared for walls) of every bead with every
-    /// wall.
-    fn walls<const C: bool, const F: bool, const LW: bool>(&mut self) -> Tally {
-        let Beads {
+    /// The per-bead pass: gather, walls, body forces and (with `KICK`) the second half kick,
+    /// chunk by chunk. Returns the wall tally, the first non-finite bead and the summed
+    /// per-chunk seconds of [gather, walls, body forces, kick].
+    #[allow(clippy::type_complexity)]
+    fn per_bead<const C: bool, const F: bool, const LW: bool, const KICK: bool>(
+        &mut self,
+    ) -> (Tally, Option<(usize, &'static str)>, [f64; 4]) {
+        let Beads { x, v, w, f, t, radius, mass, inv_mass, inv_inertia } = &mut self.beads;
+        let n = x.len();
+        let nw = self.walls.len();
+        let ctx = BeadCtx {
             x,
-            v,
-            w,
-            f,
-            t,
             radius,
             mass,
-            ..
-        } = &mut self.beads;
-        let (x, v_half, w_half, radius, mass) = (&*x, &*v, &*w, &*radius, &*mass);
-        let (v, w) = (&self.v_end, &self.w_end);
-        let walls = &self.walls;
-        let nw = walls.len();
-        let cm = self.effects.contact;
-        let lm = self.effects.lubrication;
-        let dt = self.dt;
-        let hist_chunks: Vec<&mut [DVec3]> = if F {
+            inv_mass,
+            inv_inertia,
+            v_end: &self.v_end,
+            w_end: &self.w_end,
+            rstart: &self.neighbours.rstart,
+            rpair: &self.neighbours.rpair,
+            pair_force: &self.pair_force,
+            pair_torque: &self.pair_torque,
+            walls: &self.walls,
+            wall_mask: &self.wall_mask,
+            contact: self.effects.contact,
+            lub: self.effects.lubrication,
+            gravity: self.effects.gravity,
+            dt: self.dt,
+        };
+        let nchunks = n.div_ceil(CHUNK);
+        let hist: Vec<&mut [DVec3]> = if F && C {
             self.wall_hist.chunks_mut(CHUNK * nw).collect()
         } else {
-            (0..x.len().div_ceil(CHUNK))
-                .map(|_| <&mut [DVec3]>::default())
-                .collect()
+            (0..nchunks).map(|_| <&mut [DVec3]>::default()).collect()
         };
-        let tallies: Vec<Tally> = f
+        let results: Vec<(Tally, Option<(usize, &'static str)>, [f64; 4])> = f
             .par_chunks_mut(CHUNK)
             .zip(t.par_chunks_mut(CHUNK))
-            .zip(hist_chunks)
+            .zip(v.par_chunks_mut(CHUNK))
+            .zip(w.par_chunks_mut(CHUNK))
+            .zip(hist)
             .enumerate()
-            .map(|(c, ((f, t), hist))| {
-                let mut tally = Tally::default();
-                for k in 0..f.len() {
-                    let i = c * CHUNK + k;
-                    let (xi, vi, wi, ai) = (x[i], v[i], w[i], radius[i]);
-                    let (mut fi, mut ti) = (DVec3::ZERO, DVec3::ZERO);
-                    for (wi_idx, wall) in walls.iter().enumerate() {
-                        let q = wall.query(xi);
-                        let h = q.distance - ai;
-                        let mut fw = DVec3::ZERO;
-                        if C {
-                            let cm = cm.as_ref().unwrap();
-                            let hk = if F {
-                                &mut hist[k * nw + wi_idx]
-                            } else {
-                                &mut DVec3::ZERO.clone()
-                            };
-                            if h < 0.0 {
-                                let co = cm.wall(ai, mass[i]);
-                                let now = RelativeMotion {
-                                    v: vi - q.velocity,
-                                    w_arm: wi * ai,
-                                };
-                                let half = RelativeMotion {
-                                    v: v_half[i] - q.velocity,
-                                    w_arm: w_half[i] * ai,
-                                };
-                                let out = contact::contact::<F>(
-                                    &co, q.normal, -h, now, half, ai, 0.0, dt, hk,
-                                );
-                                fw += out.force;
-                                ti += out.torque_i;
-                                tally.dissipated_contact += out.dissipated_normal;
-                                tally.dissipated_friction += out.dissipated_tangential;
-                                tally.elastic += out.elastic;
-                                tally.wall_contacts += 1;
-                            } else if F && *hk != DVec3::ZERO {
-                                let co = cm.wall(ai, mass[i]);
-                                tally.dissipated_friction += 0.5 * co.kt * hk.length_squared();
-                                *hk = DVec3::ZERO;
-                            }
-                        }
-                        if LW {
-                            let lm = lm.as_ref().unwrap();
-                            let d = 2.0 * ai;
-                            if h < lm.outer_cutoff * d {
-                                let out = lubrication::wall(
-                                    lm.viscosity,
-                                    h,
-                                    lm.inner_cutoff * d,
-                                    ai,
-                                    q.normal,
-                                    vi,
-                                    q.velocity,
-                                    wi,
-                                );
-                                fw += out.force_i;
-                                ti += out.torque_i;
-                                tally.dissipated_lubrication += out.power * dt;
-                            }
-                        }
-                        if fw != DVec3::ZERO {
-                            fi += fw;
-                            tally.work_walls += fw.dot(q.velocity) * dt;
-                            let p = xi - q.normal * q.distance;
-                            tally.wall_torque += p.cross(-fw).x;
-                        }
-                    }
-                    f[k] += fi;
-                    t[k] += ti;
-                }
-                tally
-            })
+            .map(|(c, ((((f, t), v), w), hist))| ctx.chunk::<C, F, LW, KICK>(c * CHUNK, f, t, v, w, hist))
             .collect();
-        let mut sum = Tally::default();
-        for t in &tallies {
-            sum.add(t);
+        let mut tally = Tally::default();
+        let mut bad = None;
+        let mut secs = [0.0; 4];
+        for (t, b, s) in &results {
+            tally.add(t);
+            bad = bad.or(*b);
+            for k in 0..4 {
+                secs[k] += s[k];
+            }
         }
-        sum
+        (tally, bad, secs)
+    }
+}
+
+/// Read-only inputs of the per-bead pass.
+struct BeadCtx<'a> {
+    x: &'a [DVec3],
+    radius: &'a [f64],
+    mass: &'a [f64],
+    inv_mass: &'a [f64],
+    inv_inertia: &'a [f64],
+    v_end: &'a [DVec3],
+    w_end: &'a [DVec3],
+    rstart: &'a [usize],
+    rpair: &'a [u32],
+    pair_force: &'a [DVec3],
+    pair_torque: &'a [DVec3],
+    walls: &'a [Wall],
+    wall_mask: &'a [u64],
+    contact: Option<ContactModel>,
+    lub: Option<LubricationModel>,
+    gravity: Option<DVec3>,
+    dt: f64,
+}
+
+impl BeadCtx<'_> {
+    /// Beads `i0..i0 + f.len()`; `v`, `w` are their mid-step velocities until kicked.
+    #[allow(clippy::type_complexity)]
+    fn chunk<const C: bool, const F: bool, const LW: bool, const KICK: bool>(
+        &self,
+        i0: usize,
+        f: &mut [DVec3],
+        t: &mut [DVec3],
+        v: &mut [DVec3],
+        w: &mut [DVec3],
+        hist: &mut [DVec3],
+    ) -> (Tally, Option<(usize, &'static str)>, [f64; 4]) {
+        let mut secs = [0.0; 4];
+        let mut tally = Tally::default();
+        let t0 = Instant::now();
+        // Gather: the forces and torques stored for these beads as the j side of a pair.
+        for k in 0..f.len() {
+            let j = i0 + k;
+            let (mut fj, mut tj) = (DVec3::ZERO, DVec3::ZERO);
+            for &p in &self.rpair[self.rstart[j]..self.rstart[j + 1]] {
+                fj += self.pair_force[p as usize];
+                tj += self.pair_torque[p as usize];
+            }
+            f[k] += fj;
+            t[k] += tj;
+        }
+        let t1 = Instant::now();
+        secs[0] = (t1 - t0).as_secs_f64();
+        if C || LW {
+            self.walls_of::<C, F, LW>(i0, f, t, v, w, hist, &mut tally);
+        }
+        let t2 = Instant::now();
+        secs[1] = (t2 - t1).as_secs_f64();
+        if let Some(g) = self.gravity {
+            for k in 0..f.len() {
+                f[k] += g * self.mass[i0 + k];
+            }
+        }
+        let t3 = Instant::now();
+        secs[2] = (t3 - t2).as_secs_f64();
+        let mut bad = None;
+        if KICK {
+            let dt = self.dt;
+            for k in 0..f.len() {
+                let i = i0 + k;
+                v[k] += f[k] * (0.5 * dt * self.inv_mass[i]);
+                w[k] += t[k] * (0.5 * dt * self.inv_inertia[i]);
+                if bad.is_none() {
+                    if !self.x[i].is_finite() {
+                        bad = Some((i, "position"));
+                    } else if !(v[k].is_finite() && w[k].is_finite()) {
+                        bad = Some((i, "velocity"));
+                    }
+                }
+            }
+        }
+        secs[3] = t3.elapsed().as_secs_f64();
+        (tally, bad, secs)
+    }
+
+    /// Bead–wall contact (and lubrication, if declared for walls) for the walls within reach.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn walls_of<const C: bool, const F: bool, const LW: bool>(
+        &self,
+        i0: usize,
+        f: &mut [DVec3],
+        t: &mut [DVec3],
+        v_half: &[DVec3],
+        w_half: &[DVec3],
+        hist: &mut [DVec3],
+        tally: &mut Tally,
+    ) {
+        let nw = self.walls.len();
+        let dt = self.dt;
+        for k in 0..f.len() {
+            let i = i0 + k;
+            let mut mask = self.wall_mask[i];
+            if mask == 0 {
+                continue;
+            }
+            let (xi, vi, wi, ai) = (self.x[i], self.v_end[i], self.w_end[i], self.radius[i]);
+            let (mut fi, mut ti) = (DVec3::ZERO, DVec3::ZERO);
+            while mask != 0 {
+                let wi_idx = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let q = self.walls[wi_idx].query(xi);
+                let h = q.distance - ai;
+                let mut fw = DVec3::ZERO;
+                if C {
+                    let cm = self.contact.as_ref().unwrap();
+                    let mut none = DVec3::ZERO;
+                    let hk = if F { &mut hist[k * nw + wi_idx] } else { &mut none };
+                    if h < 0.0 {
+                        let co = cm.wall(ai, self.mass[i]);
+                        let now = RelativeMotion { v: vi - q.velocity, w_arm: wi * ai };
+                        let half = RelativeMotion { v: v_half[k] - q.velocity, w_arm: w_half[k] * ai };
+                        let out = contact::contact::<F>(&co, q.normal, -h, now, half, ai, 0.0, dt, hk);
+                        fw += out.force;
+                        ti += out.torque_i;
+                        tally.dissipated_contact += out.dissipated_normal;
+                        tally.dissipated_friction += out.dissipated_tangential;
+                        tally.elastic += out.elastic;
+                        tally.wall_contacts += 1;
+                    } else if F && *hk != DVec3::ZERO {
+                        let co = cm.wall(ai, self.mass[i]);
+                        tally.dissipated_friction += 0.5 * co.kt * hk.length_squared();
+                        *hk = DVec3::ZERO;
+                    }
+                }
+                if LW {
+                    let lm = self.lub.as_ref().unwrap();
+                    let d = 2.0 * ai;
+                    if h < lm.outer_cutoff * d {
+                        let out =
+                            lubrication::wall(lm.viscosity, h, lm.inner_cutoff * d, ai, q.normal, vi, q.velocity, wi);
+                        fw += out.force_i;
+                        ti += out.torque_i;
+                        tally.dissipated_lubrication += out.power * dt;
+                    }
+                }
+                if fw != DVec3::ZERO {
+                    fi += fw;
+                    tally.work_walls += fw.dot(q.velocity) * dt;
+                    let p = xi - q.normal * q.distance;
+                    tally.wall_torque += p.cross(-fw).x;
+                }
+            }
+            f[k] += fi;
+            t[k] += ti;
+        }
     }
 }
 
