@@ -76,16 +76,22 @@ fn main() {
 }
 
 fn real_main(cli: Cli) -> Result<()> {
-    if let Some(n) = cli.threads {
-        if n == 0 {
-            bail!("--threads must be at least 1");
-        }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-            .context("thread pool")?;
+    if cli.threads == Some(0) {
+        bail!("--threads must be at least 1");
     }
-    match cli.command {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = cli.threads {
+        builder = builder.num_threads(n);
+    }
+    // The whole command runs on a worker of the pool, so that each parallel stage of a step is
+    // forked from a worker rather than injected from outside (which costs a context switch per
+    // stage).
+    let pool = builder.build().context("thread pool")?;
+    pool.install(|| command(cli.command))
+}
+
+fn command(command: Command) -> Result<()> {
+    match command {
         Command::Run {
             scene,
             out,

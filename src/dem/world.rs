@@ -367,40 +367,44 @@ impl World {
         let t0 = Instant::now();
         let x_build = self.neighbours.positions_at_build();
         let b = &mut self.beads;
-        let moved2 = b
-            .x
-            .par_chunks_mut(CHUNK)
-            .zip(b.v.par_chunks_mut(CHUNK))
-            .zip(b.w.par_chunks_mut(CHUNK))
-            .zip(self.v_end.par_chunks_mut(CHUNK))
-            .zip(self.w_end.par_chunks_mut(CHUNK))
-            .zip(b.f.par_chunks(CHUNK))
-            .zip(b.t.par_chunks(CHUNK))
-            .zip(b.inv_mass.par_chunks(CHUNK))
-            .zip(b.inv_inertia.par_chunks(CHUNK))
-            .zip(x_build.par_chunks(CHUNK))
-            .map(|(((((((((x, v), w), ve), we), f), t), im), ii), xb)| {
-                let mut moved2 = 0.0f64;
-                for k in 0..x.len() {
-                    let dv = f[k] * (0.5 * dt * im[k]);
-                    let dw = t[k] * (0.5 * dt * ii[k]);
-                    v[k] += dv;
-                    w[k] += dw;
-                    x[k] += v[k] * dt;
-                    ve[k] = v[k] + dv;
-                    we[k] = w[k] + dw;
-                    moved2 = moved2.max((x[k] - xb[k]).length_squared());
-                }
-                moved2
-            })
-            .reduce(|| 0.0, f64::max);
+        let moved2 =
+            b.x.par_chunks_mut(CHUNK)
+                .zip(b.v.par_chunks_mut(CHUNK))
+                .zip(b.w.par_chunks_mut(CHUNK))
+                .zip(self.v_end.par_chunks_mut(CHUNK))
+                .zip(self.w_end.par_chunks_mut(CHUNK))
+                .zip(b.f.par_chunks(CHUNK))
+                .zip(b.t.par_chunks(CHUNK))
+                .zip(b.inv_mass.par_chunks(CHUNK))
+                .zip(b.inv_inertia.par_chunks(CHUNK))
+                .zip(x_build.par_chunks(CHUNK))
+                .map(|(((((((((x, v), w), ve), we), f), t), im), ii), xb)| {
+                    let mut moved2 = 0.0f64;
+                    for k in 0..x.len() {
+                        let dv = f[k] * (0.5 * dt * im[k]);
+                        let dw = t[k] * (0.5 * dt * ii[k]);
+                        v[k] += dv;
+                        w[k] += dw;
+                        x[k] += v[k] * dt;
+                        ve[k] = v[k] + dv;
+                        we[k] = w[k] + dw;
+                        moved2 = moved2.max((x[k] - xb[k]).length_squared());
+                    }
+                    moved2
+                })
+                .reduce(|| 0.0, f64::max);
         let t0 = self.timers.add(Stage::Drift, t0);
         self.time += dt;
         self.steps += 1;
         // Rebuild when some bead has moved more than half the skin (NaN moves rebuild too).
         let rebuild = !(moved2 <= 0.25 * self.neighbours.skin * self.neighbours.skin);
         match self.compute_forces::<true>(t0, rebuild) {
-            Some((bead, what)) => Err(StepError::NonFinite { bead, what, step: self.steps, time: self.time }),
+            Some((bead, what)) => Err(StepError::NonFinite {
+                bead,
+                what,
+                step: self.steps,
+                time: self.time,
+            }),
             None => Ok(()),
         }
     }
@@ -409,7 +413,11 @@ impl World {
     /// pair forces, adds walls and body forces and, with `KICK`, applies the second half kick
     /// and checks that the bead is finite. Updates the energy ledger. Returns the first
     /// non-finite bead.
-    fn compute_forces<const KICK: bool>(&mut self, mut t0: Instant, rebuild: bool) -> Option<(usize, &'static str)> {
+    fn compute_forces<const KICK: bool>(
+        &mut self,
+        mut t0: Instant,
+        rebuild: bool,
+    ) -> Option<(usize, &'static str)> {
         if rebuild {
             self.rebuild_neighbours();
         }
@@ -437,7 +445,9 @@ impl World {
             (true, true, false) => self.per_bead::<true, true, false, KICK>(),
             (true, false, true) => self.per_bead::<true, false, true, KICK>(),
             (true, false, false) => self.per_bead::<true, false, false, KICK>(),
-            (false, _, true) if !self.walls.is_empty() => self.per_bead::<false, false, true, KICK>(),
+            (false, _, true) if !self.walls.is_empty() => {
+                self.per_bead::<false, false, true, KICK>()
+            }
             (false, _, _) => self.per_bead::<false, false, false, KICK>(),
         };
         tally.add(&wall_tally);
@@ -445,8 +455,12 @@ impl World {
         // proportion to their summed per-chunk times.
         let elapsed = t0.elapsed();
         let total: f64 = shares.iter().sum::<f64>().max(1e-300);
-        for (stage, share) in [Stage::Gather, Stage::Walls, Stage::BodyForces, Stage::Kick].into_iter().zip(shares) {
-            self.timers.add_duration(stage, elapsed.mul_f64(share / total));
+        for (stage, share) in [Stage::Gather, Stage::Walls, Stage::BodyForces, Stage::Kick]
+            .into_iter()
+            .zip(shares)
+        {
+            self.timers
+                .add_duration(stage, elapsed.mul_f64(share / total));
         }
 
         self.energy.dissipated_contact += tally.dissipated_contact;
@@ -461,27 +475,37 @@ impl World {
     /// Rebuilds the Verlet list and, for each bead, the set of walls within reach until the
     /// next rebuild.
     fn rebuild_neighbours(&mut self) {
-        self.neighbours.build(&self.beads.x, &self.beads.radius, self.effects.friction);
+        self.neighbours
+            .build(&self.beads.x, &self.beads.radius, self.effects.friction);
         let walls = &self.walls;
         if walls.is_empty() {
             return;
         }
         // A bead moves at most skin/2 before the next rebuild.
-        let reach = self.effects.lubrication.filter(|l| l.walls).map_or(0.0, |l| l.outer_cutoff * 2.0);
+        let reach = self
+            .effects
+            .lubrication
+            .filter(|l| l.walls)
+            .map_or(0.0, |l| l.outer_cutoff * 2.0);
         let skin = self.neighbours.skin;
         let b = &self.beads;
-        self.wall_mask.par_chunks_mut(CHUNK).enumerate().for_each(|(c, mask)| {
-            for (k, m) in mask.iter_mut().enumerate() {
-                let i = c * CHUNK + k;
-                let a = b.radius[i];
-                *m = 0;
-                for (wi, wall) in walls.iter().enumerate() {
-                    if !wall.is_static() || wall.query(b.x[i]).distance < a * (1.0 + reach) + skin {
-                        *m |= 1 << wi;
+        self.wall_mask
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(c, mask)| {
+                for (k, m) in mask.iter_mut().enumerate() {
+                    let i = c * CHUNK + k;
+                    let a = b.radius[i];
+                    *m = 0;
+                    for (wi, wall) in walls.iter().enumerate() {
+                        if !wall.is_static()
+                            || wall.query(b.x[i]).distance < a * (1.0 + reach) + skin
+                        {
+                            *m |= 1 << wi;
+                        }
                     }
                 }
-            }
-        });
+            });
     }
 
     /// Pair stage: each bead i evaluates its listed pairs (i < j), keeps the force and torque
@@ -551,7 +575,17 @@ impl World {
     fn per_bead<const C: bool, const F: bool, const LW: bool, const KICK: bool>(
         &mut self,
     ) -> (Tally, Option<(usize, &'static str)>, [f64; 4]) {
-        let Beads { x, v, w, f, t, radius, mass, inv_mass, inv_inertia } = &mut self.beads;
+        let Beads {
+            x,
+            v,
+            w,
+            f,
+            t,
+            radius,
+            mass,
+            inv_mass,
+            inv_inertia,
+        } = &mut self.beads;
         let n = x.len();
         let nw = self.walls.len();
         let ctx = BeadCtx {
@@ -586,7 +620,9 @@ impl World {
             .zip(w.par_chunks_mut(CHUNK))
             .zip(hist)
             .enumerate()
-            .map(|(c, ((((f, t), v), w), hist))| ctx.chunk::<C, F, LW, KICK>(c * CHUNK, f, t, v, w, hist))
+            .map(|(c, ((((f, t), v), w), hist))| {
+                ctx.chunk::<C, F, LW, KICK>(c * CHUNK, f, t, v, w, hist)
+            })
             .collect();
         let mut tally = Tally::default();
         let mut bad = None;
@@ -715,12 +751,23 @@ impl BeadCtx<'_> {
                 if C {
                     let cm = self.contact.as_ref().unwrap();
                     let mut none = DVec3::ZERO;
-                    let hk = if F { &mut hist[k * nw + wi_idx] } else { &mut none };
+                    let hk = if F {
+                        &mut hist[k * nw + wi_idx]
+                    } else {
+                        &mut none
+                    };
                     if h < 0.0 {
                         let co = cm.wall(ai, self.mass[i]);
-                        let now = RelativeMotion { v: vi - q.velocity, w_arm: wi * ai };
-                        let half = RelativeMotion { v: v_half[k] - q.velocity, w_arm: w_half[k] * ai };
-                        let out = contact::contact::<F>(&co, q.normal, -h, now, half, ai, 0.0, dt, hk);
+                        let now = RelativeMotion {
+                            v: vi - q.velocity,
+                            w_arm: wi * ai,
+                        };
+                        let half = RelativeMotion {
+                            v: v_half[k] - q.velocity,
+                            w_arm: w_half[k] * ai,
+                        };
+                        let out =
+                            contact::contact::<F>(&co, q.normal, -h, now, half, ai, 0.0, dt, hk);
                         fw += out.force;
                         ti += out.torque_i;
                         tally.dissipated_contact += out.dissipated_normal;
@@ -737,8 +784,16 @@ impl BeadCtx<'_> {
                     let lm = self.lub.as_ref().unwrap();
                     let d = 2.0 * ai;
                     if h < lm.outer_cutoff * d {
-                        let out =
-                            lubrication::wall(lm.viscosity, h, lm.inner_cutoff * d, ai, q.normal, vi, q.velocity, wi);
+                        let out = lubrication::wall(
+                            lm.viscosity,
+                            h,
+                            lm.inner_cutoff * d,
+                            ai,
+                            q.normal,
+                            vi,
+                            q.velocity,
+                            wi,
+                        );
                         fw += out.force_i;
                         ti += out.torque_i;
                         tally.dissipated_lubrication += out.power * dt;
