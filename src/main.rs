@@ -8,6 +8,9 @@ use clap::{Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
+/// The scene `beadmill run` takes when none is named.
+const DEFAULT_SCENE: &str = "box-settle";
+
 #[derive(Parser)]
 #[command(
     name = "beadmill",
@@ -17,7 +20,8 @@ use std::path::PathBuf;
 with Coulomb friction, pairwise hydrodynamic lubrication between near-touching beads, analytic \
 walls.\n\nA scene is a TOML file (see the README) or the name of a built-in preset \
 (`beadmill presets`). Only the effects a scene declares are computed.",
-    after_help = "Examples:\n  beadmill presets\n  beadmill check box-settle\n  beadmill run box-settle --out runs/box\n  \
+    after_help = "Examples:\n  beadmill presets\n  beadmill check box-settle\n  beadmill run                      (box-settle into runs/box-settle)\n  \
+beadmill run box-settle --out runs/box\n  \
 beadmill run two-beads --out runs/wet --set effects.lubrication.viscosity=0.5\n  beadmill bench --quick"
 )]
 struct Cli {
@@ -34,10 +38,12 @@ enum Command {
     /// Run a scene and write summary.json, timeseries.csv and beads.csv into --out.
     Run {
         /// Scene file or preset name.
+        #[arg(default_value = DEFAULT_SCENE)]
         scene: String,
-        /// Output folder (created; files in it are replaced atomically).
+        /// Output folder (created; files in it are replaced atomically). Default: runs/NAME,
+        /// NAME being the preset or the scene file's stem.
         #[arg(long)]
-        out: PathBuf,
+        out: Option<PathBuf>,
         /// Override a scene value by its dotted TOML path, e.g.
         /// --set effects.lubrication.viscosity=0.5 (repeatable). May add a table the scene
         /// lacks; a misspelt key is an error.
@@ -98,6 +104,12 @@ fn command(command: Command) -> Result<()> {
             set,
             quiet,
         } => {
+            let out = out.unwrap_or_else(|| {
+                let stem = std::path::Path::new(&scene)
+                    .file_stem()
+                    .map_or("run".into(), |s| s.to_os_string());
+                PathBuf::from("runs").join(stem)
+            });
             let source = SceneSource::resolve(&scene)?;
             let sc = scene::load(&source, &set)?;
             let built = sc.build(&source)?;
