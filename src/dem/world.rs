@@ -1,8 +1,10 @@
 //! The world and its step: named stages in a fixed order over plainly borrowed state.
 //!
-//! Velocity Verlet with rotation: half kick, drift, forces at the new positions (dissipative
-//! terms see the half-step velocities), half kick. The pair stage is monomorphised over the
-//! declared effects, so an effect the scene lacks costs no branch in the pair loop.
+//! Velocity Verlet with rotation: half kick, drift, forces at the new positions, half kick.
+//! Springs advance with the mid-step velocities (the step's exact displacement); dashpots and
+//! lubrication see the end-of-step velocities predicted from the last force. The pair and
+//! per-bead stages are monomorphised over the declared effects, so an effect the scene lacks
+//! costs no branch in the pair loop.
 
 use super::contact::{self, ContactModel, RelativeMotion};
 use super::lubrication::{self, LubricationModel, PairFactors};
@@ -112,8 +114,8 @@ pub fn stability_bounds(
     }
     let (a, m) = lightest(beads);
     if let Some(cm) = &effects.contact {
-        // Shortest contact: the lightest, softest-is-not-guaranteed, so take the minimum over
-        // the smallest bead against itself and against a wall.
+        // t_c grows with the bead (∝ √m* for a fixed k_n, ∝ a for the hooke rule), so the
+        // shortest contacts are the lightest bead against its like and against a wall.
         let pair = cm.coeffs_raw(0.5 * a, 0.5 * m, false);
         let mut t_c = cm.oscillator_period_half(pair.kn, 0.5 * m);
         if walls {
@@ -353,14 +355,6 @@ impl World {
         }
     }
 
-    /// Sets the viscosity of a running world (0 keeps the liquid but no force; the range of
-    /// the neighbour list is fixed when the world is built).
-    pub fn set_viscosity(&mut self, eta: f64) {
-        if let Some(l) = &mut self.effects.lubrication {
-            l.viscosity = eta;
-        }
-    }
-
     /// Advances one time step.
     pub fn step(&mut self) -> Result<(), StepError> {
         let dt = self.dt;
@@ -396,8 +390,8 @@ impl World {
         let t0 = self.timers.add(Stage::Drift, t0);
         self.time += dt;
         self.steps += 1;
-        // Rebuild when some bead has moved more than half the skin (NaN moves rebuild too).
-        let rebuild = !(moved2 <= 0.25 * self.neighbours.skin * self.neighbours.skin);
+        // Rebuild when some bead has moved more than half the skin.
+        let rebuild = moved2 > 0.25 * self.neighbours.skin * self.neighbours.skin;
         match self.compute_forces::<true>(t0, rebuild) {
             Some((bead, what)) => Err(StepError::NonFinite {
                 bead,
@@ -509,7 +503,7 @@ impl World {
     }
 
     /// Pair stage: each bead i evaluates its listed pairs (i < j), keeps the force and torque
-    /// on itself and stores those on j per pair for [`World::gather`].
+    /// on itself and stores those on j per pair for the gather of [`World::per_bead`].
     fn pairs<const C: bool, const F: bool, const L: bool>(&mut self) -> Tally {
         let Beads {
             x,
@@ -693,8 +687,8 @@ impl BeadCtx<'_> {
         let t2 = Instant::now();
         secs[1] = (t2 - t1).as_secs_f64();
         if let Some(g) = self.gravity {
-            for k in 0..f.len() {
-                f[k] += g * self.mass[i0 + k];
+            for (fk, m) in f.iter_mut().zip(&self.mass[i0..]) {
+                *fk += g * *m;
             }
         }
         let t3 = Instant::now();
