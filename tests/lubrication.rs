@@ -477,13 +477,30 @@ fn wall_squeeze_trajectory_stops_at_the_analytic_gap() {
     let (a, h0, u0) = (A, 0.08 * A, 0.05);
     let prim = |h: f64| 6.0 * PI * a * (a * h.ln() - 0.2 * (h * (h / a).ln() - h));
     let mut beads = Beads::default();
-    beads.push(DVec3::new(0.0, 0.0, a + h0), DVec3::new(0.0, 0.0, -u0), DVec3::ZERO, D, DENSITY);
+    beads.push(
+        DVec3::new(0.0, 0.0, a + h0),
+        DVec3::new(0.0, 0.0, -u0),
+        DVec3::ZERO,
+        D,
+        DENSITY,
+    );
     let m = beads.mass[0];
     let target = 0.01 * a;
     let eta = m * u0 / (prim(h0) - prim(target));
-    let lm = beadmill::dem::LubricationModel { walls: true, ..lubrication(eta) };
-    let effects = Effects { lubrication: Some(lm), ..Default::default() };
-    let mut w = world(beads, vec![Wall::plane(DVec3::ZERO, DVec3::Z)], effects, None);
+    let lm = beadmill::dem::LubricationModel {
+        walls: true,
+        ..lubrication(eta)
+    };
+    let effects = Effects {
+        lubrication: Some(lm),
+        ..Default::default()
+    };
+    let mut w = world(
+        beads,
+        vec![Wall::plane(DVec3::ZERO, DVec3::Z)],
+        effects,
+        None,
+    );
     w.dt /= 20.0;
     for _ in 0..2_000_000 {
         w.step().unwrap();
@@ -492,6 +509,9 @@ fn wall_squeeze_trajectory_stops_at_the_analytic_gap() {
         }
     }
     let gap = w.beads.x[0].z - a;
-    assert!(rel(gap, target) < 0.01, "stopped at {gap:e}, analytic {target:e}");
+    assert!(
+        rel(gap, target) < 0.01,
+        "stopped at {gap:e}, analytic {target:e}"
+    );
     assert!(w.energy.dissipated_lubrication > 0.0);
 }

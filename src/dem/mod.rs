@@ -2,6 +2,7 @@
 //! the integrator. Knows nothing of scenes files, windows or recordings.
 
 pub mod contact;
+pub mod drive;
 pub mod lubrication;
 pub mod neighbour;
 pub mod params;
@@ -11,11 +12,12 @@ pub mod walls;
 pub mod world;
 
 pub use contact::{ContactMaterial, ContactModel, Stiffness};
+pub use drive::Drive;
 pub use lubrication::LubricationModel;
 pub use params::Numerics;
 pub use state::Beads;
 pub use timing::{Stage, StageTimers};
-pub use walls::Wall;
+pub use walls::{Rotation, Shape, Wall};
 pub use world::{
     stability_bounds, tightest, DtBound, Effects, EnergyLedger, StepError, Tally, World,
 };

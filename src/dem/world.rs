@@ -7,12 +7,13 @@
 //! costs no branch in the pair loop.
 
 use super::contact::{self, ContactModel, RelativeMotion};
+use super::drive::Drive;
 use super::lubrication::{self, LubricationModel, PairFactors};
 use super::neighbour::{NeighbourList, CHUNK};
 use super::params::Numerics;
 use super::state::Beads;
 use super::timing::{Stage, StageTimers};
-use super::walls::Wall;
+use super::walls::{Rotation, Wall};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -171,7 +172,7 @@ pub struct EnergyLedger {
     pub dissipated_contact: f64,
     pub dissipated_friction: f64,
     pub dissipated_lubrication: f64,
-    /// Work done on the beads by moving walls.
+    /// Work done on the beads by the rotating walls.
     pub work_walls: f64,
 }
 
@@ -190,8 +191,11 @@ pub struct Tally {
     pub work_walls: f64,
     /// Elastic energy stored in normal and tangential springs (pairs and walls).
     pub elastic: f64,
-    /// Torque exerted by the beads on the walls about the x axis through the origin, N m.
+    /// Torque the beads exert on the fixed walls about the x axis, N m.
     pub wall_torque: f64,
+    /// Torque the rotating walls exert on the beads about the x axis (the torque a motor must
+    /// supply to hold the speed), N m.
+    pub stirrer_torque: f64,
     pub contacts: u64,
     pub wall_contacts: u64,
     pub lubricated_pairs: u64,
@@ -207,6 +211,7 @@ impl Tally {
         self.work_walls += o.work_walls;
         self.elastic += o.elastic;
         self.wall_torque += o.wall_torque;
+        self.stirrer_torque += o.stirrer_torque;
         self.contacts += o.contacts;
         self.wall_contacts += o.wall_contacts;
         self.lubricated_pairs += o.lubricated_pairs;
@@ -245,6 +250,10 @@ pub struct World {
     pub dt: f64,
     pub time: f64,
     pub steps: u64,
+    /// Speed of the rotating walls over time.
+    pub drive: Drive,
+    /// Angle and speed of the rotating walls now.
+    pub rotation: Rotation,
     pub energy: EnergyLedger,
     /// Tallies of the last force evaluation.
     pub last: Tally,
@@ -289,6 +298,8 @@ impl World {
             dt,
             time: 0.0,
             steps: 0,
+            drive: Drive::default(),
+            rotation: Rotation::default(),
             energy: EnergyLedger::default(),
             last: Tally::default(),
             guards: Guards::default(),
@@ -390,6 +401,8 @@ impl World {
         let t0 = self.timers.add(Stage::Drift, t0);
         self.time += dt;
         self.steps += 1;
+        self.rotation.omega = self.drive.omega_at(self.time);
+        self.rotation.angle += self.rotation.omega * dt;
         // Rebuild when some bead has moved more than half the skin.
         let rebuild = moved2 > 0.25 * self.neighbours.skin * self.neighbours.skin;
         match self.compute_forces::<true>(t0, rebuild) {
@@ -492,9 +505,7 @@ impl World {
                     let a = b.radius[i];
                     *m = 0;
                     for (wi, wall) in walls.iter().enumerate() {
-                        if !wall.is_static()
-                            || wall.query(b.x[i]).distance < a * (1.0 + reach) + skin
-                        {
+                        if wall.envelope_distance(b.x[i]) < a * (1.0 + reach) + skin {
                             *m |= 1 << wi;
                         }
                     }
@@ -596,6 +607,7 @@ impl World {
             pair_torque: &self.pair_torque,
             walls: &self.walls,
             wall_mask: &self.wall_mask,
+            rotation: self.rotation,
             contact: self.effects.contact,
             lub: self.effects.lubrication,
             gravity: self.effects.gravity,
@@ -647,6 +659,7 @@ struct BeadCtx<'a> {
     pair_torque: &'a [DVec3],
     walls: &'a [Wall],
     wall_mask: &'a [u64],
+    rotation: Rotation,
     contact: Option<ContactModel>,
     lub: Option<LubricationModel>,
     gravity: Option<DVec3>,
@@ -739,7 +752,8 @@ impl BeadCtx<'_> {
             while mask != 0 {
                 let wi_idx = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
-                let q = self.walls[wi_idx].query(xi);
+                let wall = &self.walls[wi_idx];
+                let q = wall.query(xi, self.rotation);
                 let h = q.distance - ai;
                 let mut fw = DVec3::ZERO;
                 if C {
@@ -797,7 +811,11 @@ impl BeadCtx<'_> {
                     fi += fw;
                     tally.work_walls += fw.dot(q.velocity) * dt;
                     let p = xi - q.normal * q.distance;
-                    tally.wall_torque += p.cross(-fw).x;
+                    if wall.rotating {
+                        tally.stirrer_torque += p.cross(fw).x;
+                    } else {
+                        tally.wall_torque -= p.cross(fw).x;
+                    }
                 }
             }
             f[k] += fi;

@@ -707,7 +707,7 @@ impl Scene {
         let mut outside = 0usize;
         for i in 0..beads.len() {
             for (w, wall) in walls.iter().enumerate() {
-                let q = wall.query(beads.x[i]);
+                let q = wall.query(beads.x[i], dem::Rotation::default());
                 let a = beads.radius[i];
                 let msg = if q.distance < 0.0 {
                     Some(format!(
