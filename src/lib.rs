@@ -3,6 +3,7 @@
 //! Data flows one way: a [`scene::Scene`] (TOML) builds a [`dem::World`], which steps; the
 //! [`run`] driver samples it into the outputs.
 
+pub mod analysis;
 pub mod dem;
 pub mod output;
 pub mod rng;

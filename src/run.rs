@@ -1,7 +1,9 @@
 //! The batch driver: steps a built scene for its duration, samples it, and writes
 //! `timeseries.csv`, `beads.csv` and `summary.json` (scene.md) atomically.
 
-use crate::dem::{Stage, StepError, World};
+use crate::analysis::steady;
+use crate::dem::drive::RAD_PER_S_PER_RPM;
+use crate::dem::{Drive, Stage, StepError, World};
 use crate::output::{write_atomic, AtomicFile};
 use crate::scene::{Built, Scene};
 use anyhow::Context;
@@ -42,8 +44,8 @@ impl Sample {
             t: world.time,
             kinetic_energy: b.kinetic_energy(),
             rotational_energy: b.rotational_energy(),
-            stirrer_torque: 0.0,
-            stirrer_power: 0.0,
+            stirrer_torque: world.last.stirrer_torque,
+            stirrer_power: world.last.stirrer_torque * world.rotation.omega,
             wall_torque: world.last.wall_torque,
             contacts: world.last.contacts + world.last.wall_contacts,
             lubricated_pairs: world.last.lubricated_pairs,
@@ -119,11 +121,22 @@ pub struct Summary {
     pub particle_steps_per_s: f64,
     pub threads: usize,
     pub effects: Vec<&'static str>,
-    /// [t0, t1] of the window the means are taken over; null without a stirrer.
+    /// Final speed of the rotating walls, rpm (0 without any).
+    pub rpm: f64,
+    /// [t0, t1] of the steady window the means are taken over (see `analysis::steady`);
+    /// null without rotating walls or when the torque has not settled.
     pub steady_window: Option<[f64; 2]>,
+    pub steady_revolutions: Option<usize>,
+    /// Mean torque the motor supplies over the steady window, N m.
     pub stirrer_torque_Nm: Option<f64>,
+    /// Mean power drawn over the steady window, W.
     pub stirrer_power_W: Option<f64>,
+    /// Over the steady window when there is one, else over the whole run.
     pub energy_balance_error: f64,
+    /// Over the whole run.
+    pub energy_balance_error_run: f64,
+    /// Seconds of settling before t = 0 (rotating parts still).
+    pub settled_s: f64,
     pub kinetic_energy_J: f64,
     pub dissipated_contact_J: f64,
     pub dissipated_friction_J: f64,
@@ -204,11 +217,15 @@ pub fn run(
     let every = scene.run.sample_every;
     let steps = (duration / world.dt).ceil() as u64;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    if built.settle > 0.0 {
+        settle(&mut world, built.settle, progress).map_err(|e| run_failed(e, out))?;
+    }
     let mut ts = AtomicFile::create(&out.join("timeseries.csv"))
         .with_context(|| format!("cannot write into {}", out.display()))?;
     writeln!(ts, "{TIMESERIES_HEADER}")?;
     let first = Sample::of(&world);
     ts.write_all(first.csv_row().as_bytes())?;
+    let mut samples = vec![first];
     let mut next_sample = every;
 
     let bar = progress.then(|| {
@@ -235,6 +252,7 @@ pub fn run(
         if world.time + 1e-9 * world.dt >= next_sample || k + 1 == steps {
             last = Sample::of(&world);
             ts.write_all(last.csv_row().as_bytes())?;
+            samples.push(last);
             while next_sample <= world.time + 1e-9 * world.dt {
                 next_sample += every;
             }
@@ -252,6 +270,28 @@ pub fn run(
     }
     ts.commit()?;
     write_atomic(&out.join("beads.csv"), beads_csv(&world).as_bytes())?;
+    let omega = world.rotation.omega;
+    let rotating = world.walls.iter().any(|w| w.rotating) && omega != 0.0;
+    let steady = if rotating {
+        let series: Vec<(f64, f64, f64)> = samples
+            .iter()
+            .map(|s| (s.t, s.stirrer_torque, s.stirrer_power))
+            .collect();
+        steady::detect(
+            &series,
+            world.drive.last_change(),
+            2.0 * std::f64::consts::PI / omega.abs(),
+        )
+    } else {
+        None
+    };
+    let balance = match steady {
+        Some(st) => {
+            let a = samples.iter().find(|s| s.t >= st.t0).unwrap_or(&first);
+            energy_balance_error(a, &last)
+        }
+        None => energy_balance_error(&first, &last),
+    };
     let summary = Summary {
         scene: scene.name.clone(),
         origin: origin.to_string(),
@@ -265,10 +305,14 @@ pub fn run(
         particle_steps_per_s: world.beads.len() as f64 * world.steps as f64 / wall.max(1e-12),
         threads: rayon::current_num_threads(),
         effects: world.effects.names(!world.walls.is_empty()),
-        steady_window: None,
-        stirrer_torque_Nm: None,
-        stirrer_power_W: None,
-        energy_balance_error: energy_balance_error(&first, &last),
+        rpm: omega / RAD_PER_S_PER_RPM,
+        steady_window: steady.map(|s| [s.t0, s.t1]),
+        steady_revolutions: steady.map(|s| s.revolutions),
+        stirrer_torque_Nm: steady.map(|s| s.mean_torque),
+        stirrer_power_W: steady.map(|s| s.mean_power),
+        energy_balance_error: balance,
+        energy_balance_error_run: energy_balance_error(&first, &last),
+        settled_s: built.settle,
         kinetic_energy_J: last.kinetic_energy + last.rotational_energy,
         dissipated_contact_J: world.energy.dissipated_contact,
         dissipated_friction_J: world.energy.dissipated_friction,
@@ -286,6 +330,38 @@ pub fn run(
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
     Ok(summary)
+}
+
+/// Settles the beads under gravity for `seconds` with the rotating parts still, then starts
+/// the clock at t = 0.
+pub fn settle(world: &mut World, seconds: f64, progress: bool) -> Result<(), StepError> {
+    let drive = std::mem::replace(&mut world.drive, Drive::default());
+    let steps = (seconds / world.dt).ceil() as u64;
+    let bar = progress.then(|| {
+        let bar = indicatif::ProgressBar::new(steps);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "settling {elapsed_precise} [{bar:40}] {percent:>3}% ETA {eta}",
+            )
+            .unwrap()
+            .progress_chars("=> "),
+        );
+        bar
+    });
+    for k in 0..steps {
+        world.step()?;
+        if let Some(b) = &bar {
+            if k % 64 == 0 {
+                b.set_position(k);
+            }
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    world.drive = drive;
+    world.restart_clock();
+    Ok(())
 }
 
 fn run_failed(e: StepError, out: &Path) -> anyhow::Error {

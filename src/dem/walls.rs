@@ -23,10 +23,29 @@ pub struct WallPoint {
 }
 
 /// State of the rotating parts: angle (rad) and angular velocity (rad/s) about +x.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Rotation {
     pub angle: f64,
     pub omega: f64,
+    /// (cos, sin) of the angle.
+    pub dir: DVec2,
+}
+
+impl Default for Rotation {
+    fn default() -> Self {
+        Rotation::new(0.0, 0.0)
+    }
+}
+
+impl Rotation {
+    pub fn new(angle: f64, omega: f64) -> Self {
+        let (s, c) = angle.sin_cos();
+        Rotation {
+            angle,
+            omega,
+            dir: DVec2::new(c, s),
+        }
+    }
 }
 
 /// Wall shapes, all exact signed-distance primitives.
@@ -109,7 +128,7 @@ impl Wall {
                 holes,
                 hole_radius,
                 pitch_radius,
-                rot.angle,
+                rot.dir,
             ),
         };
         let velocity = if self.rotating {
@@ -180,7 +199,7 @@ fn disk(
     holes: u32,
     hole_radius: f64,
     pitch_radius: f64,
-    angle: f64,
+    dir: DVec2,
 ) -> (f64, DVec3) {
     // 2-D signed distance to the perforated disk in its plane, positive outside the material,
     // with the unit in-plane direction pointing from the material towards the point.
@@ -189,9 +208,12 @@ fn disk(
     let out_dir = if rho > 0.0 { q / rho } else { DVec2::X };
     let (mut d2, mut n2) = (rho - radius, out_dir);
     // Inside the outline: nearest of the rim and the hole walls.
-    for k in 0..holes {
-        let phi = angle + 2.0 * PI * k as f64 / holes as f64;
-        let c = DVec2::new(phi.cos(), phi.sin()) * pitch_radius;
+    // Hole centres: the first at the rotation angle, the others a turn of 2π/holes apart.
+    let turn = DVec2::from_angle(2.0 * PI / holes.max(1) as f64);
+    let mut hole_dir = dir;
+    for _ in 0..holes {
+        let c = hole_dir * pitch_radius;
+        hole_dir = turn.rotate(hole_dir);
         let to_c = c - q;
         let dc = to_c.length();
         let dir = if dc > 0.0 { to_c / dc } else { DVec2::X };
@@ -298,10 +320,7 @@ mod tests {
             },
             rotating: true,
         };
-        let rot = Rotation {
-            angle: 0.3,
-            omega: 100.0,
-        };
+        let rot = Rotation::new(0.3, 100.0);
         let mut seed = 1u64;
         let mut rnd = || {
             seed = seed

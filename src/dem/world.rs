@@ -344,6 +344,16 @@ impl World {
         self.neighbours.history(i, j)
     }
 
+    /// Starts the clock again at t = 0 from the current state: time, step count, rotation
+    /// angle, energy ledger and timers are reset (after settling a fill, say).
+    pub fn restart_clock(&mut self) {
+        self.time = 0.0;
+        self.steps = 0;
+        self.rotation = Rotation::new(0.0, self.drive.omega_at(0.0));
+        self.energy = EnergyLedger::default();
+        self.timers.reset();
+    }
+
     /// Mechanical energy: kinetic + rotational + gravitational + elastic, J.
     pub fn mechanical_energy(&self) -> f64 {
         self.beads.kinetic_energy()
@@ -401,8 +411,8 @@ impl World {
         let t0 = self.timers.add(Stage::Drift, t0);
         self.time += dt;
         self.steps += 1;
-        self.rotation.omega = self.drive.omega_at(self.time);
-        self.rotation.angle += self.rotation.omega * dt;
+        let omega = self.drive.omega_at(self.time);
+        self.rotation = Rotation::new(self.rotation.angle + omega * dt, omega);
         // Rebuild when some bead has moved more than half the skin.
         let rebuild = moved2 > 0.25 * self.neighbours.skin * self.neighbours.skin;
         match self.compute_forces::<true>(t0, rebuild) {

@@ -9,9 +9,10 @@ mod spec;
 
 pub use spec::*;
 
+use crate::dem::walls;
 use crate::dem::{
-    self, Beads, ContactMaterial, ContactModel, DtBound, Effects, LubricationModel, Numerics,
-    Stiffness, Wall, World,
+    self, Beads, ContactMaterial, ContactModel, Drive, DtBound, Effects, LubricationModel,
+    Numerics, Stiffness, Wall, World,
 };
 use crate::rng::SplitMix64;
 use glam::DVec3;
@@ -218,6 +219,8 @@ pub struct Built {
     pub dt_auto: bool,
     /// Notes worth printing (e.g. an effect dropped because it does nothing).
     pub notes: Vec<String>,
+    /// Seconds to settle under gravity with the rotating parts still before t = 0.
+    pub settle: f64,
 }
 
 struct Check<'a> {
@@ -353,14 +356,56 @@ impl Scene {
                 (dt, None, false)
             }
         };
-        let world = World::new(beads, walls, effects, numerics, dt);
+        let drive = self.drive();
+        // No tunnelling: a rotating surface must move well under a bead radius per step.
+        if walls.iter().any(|w| w.rotating) {
+            let reach = self.fill_region().map_or(0.0, |(lo, hi)| {
+                lo.y.abs().max(hi.y.abs()).hypot(lo.z.abs().max(hi.z.abs()))
+            });
+            let per_step = drive.max_omega() * reach * dt;
+            let a = beads.min_radius();
+            if per_step > 0.2 * a {
+                let mut ck = Check {
+                    source,
+                    problems: Vec::new(),
+                };
+                ck.fail(
+                    "run.dt",
+                    format!(
+                        "the rotating walls move {per_step:.3e} m per step at their top speed, more than \
+                         a fifth of the smallest bead radius ({a:.3e} m): lower dt or the speed"
+                    ),
+                );
+                return Err(ck.problems_err());
+            }
+        }
+        let mut world = World::new(beads, walls, effects, numerics, dt);
+        world.drive = drive;
         Ok(Built {
             world,
             bounds,
             dt_bound,
             dt_auto,
             notes,
+            settle: self.beads.settle,
         })
+    }
+
+    /// The drive of the rotating parts: the stirrer of a mill, or a drum's speed.
+    pub fn drive(&self) -> Drive {
+        let rpm = dem::drive::RAD_PER_S_PER_RPM;
+        match (&self.stirrer, self.geometry.rpm) {
+            (
+                Some(StirrerSpec {
+                    schedule: Some(steps),
+                    ..
+                }),
+                _,
+            ) => Drive::schedule(steps.iter().map(|s| (s[0], s[1] * rpm)).collect()),
+            (Some(StirrerSpec { rpm: Some(r), .. }), _) => Drive::constant(r * rpm),
+            (_, Some(r)) => Drive::constant(r * rpm),
+            _ => Drive::default(),
+        }
     }
 
     fn check_values(&self, ck: &mut Check) {
@@ -457,7 +502,11 @@ impl Scene {
                 ck.fail(&format!("geometry.planes[{k}].normal"), "must not be zero");
             }
         }
+        self.check_geometry(ck);
         let b = &self.beads;
+        if b.settle < 0.0 {
+            ck.fail("beads.settle", format!("must be ≥ 0, got {}", b.settle));
+        }
         match (&b.list, b.diameter, b.diameter_range) {
             (Some(_), _, _) => {
                 if b.count.is_some() || b.solid_fraction.is_some() {
@@ -527,6 +576,70 @@ impl Scene {
         }
     }
 
+    /// Keys that belong to another kind of geometry, and the stirrer's speeds.
+    fn check_geometry(&self, ck: &mut Check) {
+        let g = &self.geometry;
+        let kind = match g.kind {
+            GeometryKind::Box => "box",
+            GeometryKind::Ls1 => "ls1",
+            GeometryKind::Drum => "drum",
+            GeometryKind::None => "none",
+        };
+        let foreign = |key: &str, present: bool, owner: &str, ck: &mut Check| {
+            if present && kind != owner {
+                ck.fail(
+                    &format!("geometry.{key}"),
+                    format!("belongs to kind = \"{owner}\", not \"{kind}\""),
+                );
+            }
+        };
+        foreign("min", g.min.is_some(), "box", ck);
+        foreign("max", g.max.is_some(), "box", ck);
+        foreign("scale", g.scale.is_some(), "ls1", ck);
+        foreign("radius", g.radius.is_some(), "drum", ck);
+        foreign("length", g.length.is_some(), "drum", ck);
+        foreign("rpm", g.rpm.is_some(), "drum", ck);
+        if let Some(s) = g.scale {
+            ck.positive("geometry.scale", s);
+        }
+        if g.kind == GeometryKind::Drum {
+            match (g.radius, g.length) {
+                (Some(r), Some(l)) => {
+                    ck.positive("geometry.radius", r);
+                    ck.positive("geometry.length", l);
+                }
+                _ => ck.fail("geometry", "kind = \"drum\" needs radius and length"),
+            }
+        }
+        if let Some(st) = &self.stirrer {
+            if g.kind != GeometryKind::Ls1 {
+                ck.fail(
+                    "stirrer",
+                    format!(
+                        "only a mill (kind = \"ls1\") has a stirrer; this geometry is \"{kind}\""
+                    ),
+                );
+            }
+            match (&st.rpm, &st.schedule) {
+                (Some(_), Some(_)) => ck.fail("stirrer.schedule", "give either rpm or schedule"),
+                (None, Some(steps)) => {
+                    if steps.is_empty() {
+                        ck.fail("stirrer.schedule", "needs at least one [time, rpm] step");
+                    }
+                    if steps.windows(2).any(|w| w[1][0] < w[0][0])
+                        || steps.iter().any(|s| s[0] < 0.0)
+                    {
+                        ck.fail(
+                            "stirrer.schedule",
+                            "times must be ≥ 0 and in increasing order",
+                        );
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+
     fn material_law(&self) -> ContactMaterial {
         let m = &self.material;
         let stiffness = match (m.youngs_modulus, m.kn) {
@@ -558,6 +671,11 @@ impl Scene {
             (GeometryKind::Box, Some(lo), Some(hi)) => {
                 Wall::boxed(DVec3::from_array(lo), DVec3::from_array(hi))
             }
+            (GeometryKind::Ls1, _, _) => walls::ls1(g.scale.unwrap_or(1.0)),
+            (GeometryKind::Drum, _, _) => match (g.radius, g.length) {
+                (Some(r), Some(l)) => walls::drum(r, l),
+                _ => Vec::new(),
+            },
             _ => Vec::new(),
         };
         for p in &g.planes {
@@ -586,75 +704,62 @@ impl Scene {
             }
             return beads;
         }
-        let region = match (
-            &spec.region,
-            self.geometry.kind,
-            self.geometry.min,
-            self.geometry.max,
-        ) {
-            (Some(r), _, _, _) => (DVec3::from_array(r.min), DVec3::from_array(r.max)),
-            (None, GeometryKind::Box, Some(lo), Some(hi)) => {
-                (DVec3::from_array(lo), DVec3::from_array(hi))
-            }
-            _ => {
-                ck.fail(
-                    "beads.region",
-                    "a fill without a box geometry needs region = { min = [..], max = [..] }",
-                );
-                return beads;
-            }
+        let walls = self.walls();
+        let Some(region) = self.fill_region() else {
+            ck.fail(
+                "beads.region",
+                "a fill in this geometry needs region = { min = [..], max = [..] }",
+            );
+            return beads;
         };
         let (dmin, dmax) = match (spec.diameter, spec.diameter_range) {
             (Some(d), _) => (d, d),
             (None, Some([a, b])) => (a, b),
             _ => return beads,
         };
-        let ext = region.1 - region.0;
         let count = match (spec.count, spec.solid_fraction) {
             (Some(c), _) => c,
             (None, Some(phi)) => {
                 let dm = 0.5 * (dmin + dmax);
                 let vb = std::f64::consts::PI / 6.0 * dm * dm * dm;
-                (phi * ext.x * ext.y * ext.z / vb).round() as usize
+                (phi * free_volume(&walls, region) / vb).round() as usize
             }
             _ => return beads,
         };
-        // Lattice spacing: the largest diameter plus 5% room for the jitter.
-        let s = dmax * 1.05;
-        let dims = (ext / s).floor();
-        let sites = if dims.min_element() < 1.0 {
-            0
-        } else {
-            (dims.x * dims.y * dims.z) as usize
-        };
-        if count > sites {
+        // A cubic lattice for boxes (a loose pour), a face-centred one for mills and drums
+        // (dense enough for 43% of the free volume); spacing: the largest diameter plus room
+        // for the jitter.
+        let fcc = matches!(self.geometry.kind, GeometryKind::Ls1 | GeometryKind::Drum);
+        let s = dmax * if fcc { 1.02 } else { 1.05 };
+        let sites = lattice_sites(region, s, fcc, 0.5 * dmax, &walls);
+        if count > sites.len() {
             let key = if spec.count.is_some() {
                 "beads.count"
             } else {
                 "beads.solid_fraction"
             };
+            let ext = region.1 - region.0;
             ck.fail(
                 key,
                 format!(
-                    "{count} beads cannot fit: the fill region {:.4} × {:.4} × {:.4} m holds at most {sites} \
+                    "{count} beads cannot fit: the fill region {:.4} × {:.4} × {:.4} m holds at most {} \
                      beads of {dmax} m on a lattice of spacing {s:.4e} m",
-                    ext.x, ext.y, ext.z
+                    ext.x,
+                    ext.y,
+                    ext.z,
+                    sites.len()
                 ),
             );
             return beads;
         }
         let mut rng = SplitMix64::new(self.run.seed);
-        let (nx, ny) = (dims.x as usize, dims.y as usize);
-        let margin = (ext - dims * s) * 0.5;
         let v0 = DVec3::from_array(spec.velocity);
-        for k in 0..count {
-            // Fill from the lowest layer (z) upwards, row by row.
-            let (ix, iy, iz) = (k % nx, (k / nx) % ny, k / (nx * ny));
+        // Jitter that keeps every pair apart: per axis (s − d)/2 on a cubic lattice, and
+        // (s − d)/(2√3) on a face-centred one, whose neighbours lie along face diagonals.
+        let jit_factor = if fcc { 0.5 / 3f64.sqrt() } else { 0.5 };
+        for &(c, clearance) in &sites[..count] {
             let d = rng.range(dmin, dmax);
-            let jit = 0.5 * (s - d);
-            let c = region.0
-                + margin
-                + DVec3::new(ix as f64 + 0.5, iy as f64 + 0.5, iz as f64 + 0.5) * s;
+            let jit = (jit_factor * (s - d)).min(clearance / 3f64.sqrt());
             let j = DVec3::new(
                 rng.range(-jit, jit),
                 rng.range(-jit, jit),
@@ -663,6 +768,30 @@ impl Scene {
             beads.push(c + j, v0, DVec3::ZERO, d, rho);
         }
         beads
+    }
+
+    /// The region a fill occupies: `beads.region`, else the geometry's bounding box.
+    fn fill_region(&self) -> Option<(DVec3, DVec3)> {
+        let g = &self.geometry;
+        if let Some(r) = &self.beads.region {
+            return Some((DVec3::from_array(r.min), DVec3::from_array(r.max)));
+        }
+        match g.kind {
+            GeometryKind::Box => Some((DVec3::from_array(g.min?), DVec3::from_array(g.max?))),
+            GeometryKind::Ls1 => {
+                let s = g.scale.unwrap_or(1.0);
+                let r = walls::ls1_dims::CHAMBER_RADIUS * s;
+                Some((
+                    DVec3::new(0.0, -r, -r),
+                    DVec3::new(walls::ls1_dims::LENGTH * s, r, r),
+                ))
+            }
+            GeometryKind::Drum => {
+                let r = g.radius?;
+                Some((DVec3::new(0.0, -r, -r), DVec3::new(g.length?, r, r)))
+            }
+            GeometryKind::None => None,
+        }
     }
 
     /// Overlaps between beads and with walls beyond the tolerance, and beads outside walls.
@@ -746,4 +875,80 @@ impl Check<'_> {
             problems: self.problems,
         }
     }
+}
+
+/// Lattice sites in `region` where a bead of radius `a` fits inside every wall, lowest first
+/// (by z, then y, then x), each with its clearance (distance to the nearest wall minus `a`).
+fn lattice_sites(
+    region: (DVec3, DVec3),
+    s: f64,
+    fcc: bool,
+    a: f64,
+    walls: &[Wall],
+) -> Vec<(DVec3, f64)> {
+    let (lo, hi) = region;
+    // A face-centred cubic cell of side s√2 holds 4 sites at nearest distance s.
+    let (cell, basis): (f64, &[DVec3]) = if fcc {
+        (
+            s * 2f64.sqrt(),
+            &[
+                DVec3::ZERO,
+                DVec3::new(0.5, 0.5, 0.0),
+                DVec3::new(0.5, 0.0, 0.5),
+                DVec3::new(0.0, 0.5, 0.5),
+            ],
+        )
+    } else {
+        (s, &[DVec3::ZERO])
+    };
+    let dims = ((hi - lo) / cell).ceil();
+    let start = lo + DVec3::splat(a);
+    let mut sites = Vec::new();
+    for iz in 0..dims.z as i64 {
+        for iy in 0..dims.y as i64 {
+            for ix in 0..dims.x as i64 {
+                for b in basis {
+                    let p = start + (DVec3::new(ix as f64, iy as f64, iz as f64) + *b) * cell;
+                    if p.cmpgt(hi - DVec3::splat(a)).any() {
+                        continue;
+                    }
+                    let clearance = walls
+                        .iter()
+                        .map(|w| w.query(p, dem::Rotation::default()).distance - a)
+                        .fold(f64::INFINITY, f64::min);
+                    if clearance >= 0.0 {
+                        sites.push((
+                            p,
+                            clearance
+                                .min((p - lo).min_element() - a)
+                                .min((hi - p).min_element() - a),
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    sites.sort_by(|p, q| {
+        (p.0.z, p.0.y, p.0.x)
+            .partial_cmp(&(q.0.z, q.0.y, q.0.x))
+            .unwrap()
+    });
+    sites
+}
+
+/// Volume of `region` inside every wall, by Monte Carlo with a fixed seed (0.1% noise).
+pub fn free_volume(walls: &[Wall], region: (DVec3, DVec3)) -> f64 {
+    let (lo, hi) = region;
+    let ext = hi - lo;
+    let n = 400_000;
+    let mut rng = SplitMix64::new(12345);
+    let inside = (0..n)
+        .filter(|_| {
+            let p = lo + DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * ext;
+            walls
+                .iter()
+                .all(|w| w.query(p, dem::Rotation::default()).distance > 0.0)
+        })
+        .count();
+    ext.x * ext.y * ext.z * inside as f64 / n as f64
 }

@@ -15,6 +15,18 @@ pub const ALL: &[Preset] = &[
         text: include_str!("../../assets/scenes/wall-impact.toml"),
     },
     Preset {
+        name: "ls1-small",
+        text: include_str!("../../assets/scenes/ls1-small.toml"),
+    },
+    Preset {
+        name: "ls1",
+        text: include_str!("../../assets/scenes/ls1.toml"),
+    },
+    Preset {
+        name: "drum",
+        text: include_str!("../../assets/scenes/drum.toml"),
+    },
+    Preset {
         name: "box-settle",
         text: include_str!("../../assets/scenes/box-settle.toml"),
     },

@@ -19,6 +19,17 @@ pub struct Scene {
     pub geometry: GeometrySpec,
     #[serde(default)]
     pub numerics: NumericsSpec,
+    /// The stirrer of a mill (`geometry.kind = "ls1"`); absent = still.
+    pub stirrer: Option<StirrerSpec>,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct StirrerSpec {
+    /// Constant speed, rpm.
+    pub rpm: Option<f64>,
+    /// Steps of [time s, rpm], like the paper's ramp; replaces `rpm`.
+    pub schedule: Option<Vec<[f64; 2]>>,
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]
@@ -127,6 +138,9 @@ pub struct BeadsSpec {
     /// Initial velocity of filled beads, m/s.
     #[serde(default)]
     pub velocity: [f64; 3],
+    /// Seconds of settling under gravity with the rotating parts still, before t = 0.
+    #[serde(default)]
+    pub settle: f64,
     pub list: Option<Vec<BeadSpec>>,
 }
 
@@ -152,6 +166,10 @@ pub struct BeadSpec {
 #[serde(rename_all = "lowercase")]
 pub enum GeometryKind {
     Box,
+    /// The LS1-like mill of geometry.md: chamber, shaft and five perforated disks.
+    Ls1,
+    /// A horizontal drum along x whose shell and end plates rotate at `rpm`.
+    Drum,
     #[default]
     None,
 }
@@ -165,6 +183,13 @@ pub struct GeometrySpec {
     pub max: Option<[f64; 3]>,
     #[serde(default)]
     pub planes: Vec<PlaneSpec>,
+    /// ls1: every length of the mill multiplied by this (default 1).
+    pub scale: Option<f64>,
+    /// drum: inner radius and length, m.
+    pub radius: Option<f64>,
+    pub length: Option<f64>,
+    /// drum: speed, rpm.
+    pub rpm: Option<f64>,
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]

@@ -1,0 +1,3 @@
+//! Analyses of a run's samples: steady-state detection of the stirrer torque.
+
+pub mod steady;
