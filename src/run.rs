@@ -151,6 +151,9 @@ pub struct Summary {
 #[derive(Clone, Debug, Serialize)]
 pub struct Guards {
     pub coincident_centres: u64,
+    /// Most beads found outside the walls (centre in solid material or beyond the chamber)
+    /// at any sample.
+    pub escaped_beads_max: usize,
 }
 
 /// The effects each stage evaluates, for the timing table.
@@ -226,6 +229,7 @@ pub fn run(
     let first = Sample::of(&world);
     ts.write_all(first.csv_row().as_bytes())?;
     let mut samples = vec![first];
+    let mut escaped = world.escaped();
     let mut next_sample = every;
 
     let bar = progress.then(|| {
@@ -253,6 +257,7 @@ pub fn run(
             last = Sample::of(&world);
             ts.write_all(last.csv_row().as_bytes())?;
             samples.push(last);
+            escaped = escaped.max(world.escaped());
             while next_sample <= world.time + 1e-9 * world.dt {
                 next_sample += every;
             }
@@ -322,6 +327,7 @@ pub fn run(
         neighbour_builds: world.neighbour_builds(),
         guards: Guards {
             coincident_centres: world.guards.coincident_centres,
+            escaped_beads_max: escaped,
         },
         stages: stage_times(&world),
     };

@@ -344,6 +344,17 @@ impl World {
         self.neighbours.history(i, j)
     }
 
+    /// Beads whose centre lies outside a wall: in the solid of the stirrer, beyond the
+    /// chamber, or through a plane. Zero in any sound state.
+    pub fn escaped(&self) -> usize {
+        let (walls, rot) = (&self.walls, self.rotation);
+        self.beads
+            .x
+            .par_iter()
+            .filter(|x| walls.iter().any(|w| w.query(**x, rot).distance < 0.0))
+            .count()
+    }
+
     /// Starts the clock again at t = 0 from the current state: time, step count, rotation
     /// angle, energy ledger and timers are reset (after settling a fill, say).
     pub fn restart_clock(&mut self) {
