@@ -5,7 +5,8 @@
 //!
 //! Sign check: with the drive torque's sign flipped (`stirrer_torque -= p.cross(fw).x` in
 //! `BeadCtx::walls_of`), the torque comes out negative and `ls1_small_reaches_a_steady_torque`
-//! fails; the power must also equal torque × ω, which ties it to the work ledger.
+//! fails, and so does the check that the mean power times the window equals the work the
+//! rotating walls did on the beads (a ledger summed from force · surface velocity).
 
 mod common;
 use beadmill::dem::walls::{self, Shape, Wall};
@@ -136,6 +137,14 @@ fn ls1_small_reaches_a_steady_torque() {
     assert!(torque > 0.0, "the beads resist the stirrer");
     assert!(rel(power, torque * 2500.0 * std::f64::consts::PI / 30.0) < 0.05);
     assert_eq!(s["guards"]["escaped_beads_max"].as_u64(), Some(0), "a bead went through a wall");
+    // Torque × ω over the window against the work ledger (Σ F · v_surface Δt).
+    let ts = std::fs::read_to_string(format!("{out}/timeseries.csv")).unwrap();
+    let rows: Vec<Vec<f64>> =
+        ts.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let a = rows.iter().find(|r| r[0] >= t0).unwrap();
+    let b = rows.last().unwrap();
+    let work = b[8] - a[8];
+    assert!(rel(power * (b[0] - a[0]), work) < 0.05, "power {power} W × window vs work {work} J");
     let err = s["energy_balance_error"].as_f64().unwrap();
     assert!(err <= 0.02, "energy balance error {err}");
 }
