@@ -4,6 +4,7 @@
 //! [`run`] driver samples it into the outputs.
 
 pub mod analysis;
+pub mod checkpoint;
 pub mod dem;
 pub mod output;
 pub mod rng;

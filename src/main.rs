@@ -49,6 +49,24 @@ enum Command {
         /// lacks; a misspelt key is an error.
         #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
         set: Vec<String>,
+        /// Start from a checkpoint written by `beadmill fill` (or an earlier state) instead of
+        /// filling and settling. It must come from a scene with the same beads and walls;
+        /// effects, speed and time step may differ.
+        #[arg(long, value_name = "STATE")]
+        from: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Fill a scene's beads, settle them under gravity with the rotating parts still
+    /// (`beads.settle` seconds), and save the state as a checkpoint for `run --from`.
+    Fill {
+        scene: String,
+        /// Checkpoint file to write.
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
         /// No progress bar.
         #[arg(long, short)]
         quiet: bool,
@@ -102,6 +120,7 @@ fn command(command: Command) -> Result<()> {
             scene,
             out,
             set,
+            from,
             quiet,
         } => {
             let out = out.unwrap_or_else(|| {
@@ -117,13 +136,41 @@ fn command(command: Command) -> Result<()> {
                 eprintln!("note: {n}");
             }
             let progress = !quiet && std::io::stderr().is_terminal();
-            let s = beadmill::run::run(&sc, &source.origin, built, &out, progress)?;
+            let start = match &from {
+                Some(p) => beadmill::run::Start::Checkpoint(p),
+                None => beadmill::run::Start::Scene,
+            };
+            let s = beadmill::run::run(&sc, &source.origin, built, start, &out, progress)?;
             println!(
                 "{}: {} beads, {} steps of {:.4e} s, {:.3} s wall, {:.3e} particle-steps/s, energy balance error {:.2e}",
                 s.scene, s.beads, s.steps, s.dt, s.wall_time_s, s.particle_steps_per_s, s.energy_balance_error
             );
             println!(
                 "wrote {}/{{summary.json,timeseries.csv,beads.csv}}",
+                out.display()
+            );
+        }
+        Command::Fill {
+            scene,
+            out,
+            set,
+            quiet,
+        } => {
+            let source = SceneSource::resolve(&scene)?;
+            let sc = scene::load(&source, &set)?;
+            let built = sc.build(&source)?;
+            let mut world = built.world;
+            let progress = !quiet && std::io::stderr().is_terminal();
+            let t = std::time::Instant::now();
+            beadmill::run::settle(&mut world, built.settle, progress)?;
+            beadmill::checkpoint::save(&world, &out)?;
+            println!(
+                "{}: {} beads filled and settled for {} s in {:.1} s wall; kinetic energy {:.3e} J; wrote {}",
+                sc.name,
+                world.beads.len(),
+                built.settle,
+                t.elapsed().as_secs_f64(),
+                world.beads.kinetic_energy() + world.beads.rotational_energy(),
                 out.display()
             );
         }
@@ -172,6 +219,31 @@ fn print_check(sc: &scene::Scene, source: &SceneSource, built: &scene::Built) {
     }
     for b in &built.bounds {
         println!("  bound    {:.4e} s  {}", b.dt(), b.describe());
+    }
+    if w.walls.iter().any(|x| x.rotating) {
+        let rpm = beadmill::dem::drive::RAD_PER_S_PER_RPM;
+        println!(
+            "rotating   up to {:.0} rpm (now {:.0} rpm), last change at t = {} s",
+            w.drive.max_omega() / rpm,
+            w.drive.omega_at(0.0) / rpm,
+            w.drive.last_change()
+        );
+    }
+    if let Some(region) = sc.fill_region() {
+        let free = scene::free_volume(&w.walls, region);
+        let solid: f64 = w
+            .beads
+            .radius
+            .iter()
+            .map(|a| 4.0 / 3.0 * std::f64::consts::PI * a * a * a)
+            .sum();
+        println!(
+            "fill       {:.4} l free volume, {:.4} l of beads: solid fraction {:.3}; settle {} s before t = 0",
+            free * 1e3,
+            solid * 1e3,
+            solid / free,
+            built.settle
+        );
     }
     let steps = (sc.run.duration / w.dt).ceil();
     println!("steps      {steps:.0} for {} s simulated", sc.run.duration);

@@ -206,12 +206,21 @@ pub fn beads_csv(world: &World) -> String {
     s
 }
 
+/// Where a run starts.
+pub enum Start<'a> {
+    /// From the scene's own beads, settled for `beads.settle` first.
+    Scene,
+    /// From a checkpoint (already settled).
+    Checkpoint(&'a Path),
+}
+
 /// Runs a built scene to its duration and writes its outputs into `out` (created if needed).
 /// Nothing is written under a final name unless the run completes.
 pub fn run(
     scene: &Scene,
     origin: &str,
     built: Built,
+    start: Start,
     out: &Path,
     progress: bool,
 ) -> anyhow::Result<Summary> {
@@ -219,9 +228,16 @@ pub fn run(
     let duration = scene.run.duration;
     let every = scene.run.sample_every;
     let steps = (duration / world.dt).ceil() as u64;
+    let settled = match start {
+        Start::Checkpoint(path) => {
+            crate::checkpoint::load(&mut world, path)?;
+            0.0
+        }
+        Start::Scene => built.settle,
+    };
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    if built.settle > 0.0 {
-        settle(&mut world, built.settle, progress).map_err(|e| run_failed(e, out))?;
+    if settled > 0.0 {
+        settle(&mut world, settled, progress).map_err(|e| run_failed(e, out))?;
     }
     let mut ts = AtomicFile::create(&out.join("timeseries.csv"))
         .with_context(|| format!("cannot write into {}", out.display()))?;
@@ -317,7 +333,7 @@ pub fn run(
         stirrer_power_W: steady.map(|s| s.mean_power),
         energy_balance_error: balance,
         energy_balance_error_run: energy_balance_error(&first, &last),
-        settled_s: built.settle,
+        settled_s: settled,
         kinetic_energy_J: last.kinetic_energy + last.rotational_energy,
         dissipated_contact_J: world.energy.dissipated_contact,
         dissipated_friction_J: world.energy.dissipated_friction,

@@ -20,13 +20,19 @@ use std::process::Command;
 fn rebound(wall: Wall, start: DVec3, normal: DVec3) -> DVec3 {
     let mut beads = Beads::default();
     beads.push(start, -normal, DVec3::ZERO, D, DENSITY);
-    let effects = Effects { contact: Some(contact_model(&beads, 0.5, 0.0)), ..Default::default() };
+    let effects = Effects {
+        contact: Some(contact_model(&beads, 0.5, 0.0)),
+        ..Default::default()
+    };
     let mut w = world(beads, vec![wall.clone()], effects, None);
     let mut touched = false;
     for _ in 0..20_000 {
         w.step().unwrap();
         touched |= w.last.wall_contacts > 0;
-        if touched && w.last.wall_contacts == 0 && wall.query(w.beads.x[0], Rotation::default()).distance > A + 1e-5 {
+        if touched
+            && w.last.wall_contacts == 0
+            && wall.query(w.beads.x[0], Rotation::default()).distance > A + 1e-5
+        {
             break;
         }
     }
@@ -49,25 +55,70 @@ fn every_wall_primitive_rebounds_along_its_normal() {
     };
     let gap = 2e-5;
     let cases = [
-        ("chamber cylinder", Wall { shape: Shape::CylinderInside { radius: 0.042 }, rotating: false },
-            DVec3::new(0.1, 0.0, 0.042 - A - gap), -DVec3::Z),
-        ("end plate", Wall::plane(DVec3::ZERO, DVec3::X), DVec3::new(A + gap, 0.01, 0.02), DVec3::X),
-        ("shaft", Wall { shape: Shape::CylinderOutside { radius: 0.0125 }, rotating: true },
-            DVec3::new(0.1, 0.0, 0.0125 + A + gap), DVec3::Z),
-        ("disk face", disk(), DVec3::new(0.1 + 0.004 + A + gap, 0.0, 0.015), DVec3::X),
+        (
+            "chamber cylinder",
+            Wall {
+                shape: Shape::CylinderInside { radius: 0.042 },
+                rotating: false,
+            },
+            DVec3::new(0.1, 0.0, 0.042 - A - gap),
+            -DVec3::Z,
+        ),
+        (
+            "end plate",
+            Wall::plane(DVec3::ZERO, DVec3::X),
+            DVec3::new(A + gap, 0.01, 0.02),
+            DVec3::X,
+        ),
+        (
+            "shaft",
+            Wall {
+                shape: Shape::CylinderOutside { radius: 0.0125 },
+                rotating: true,
+            },
+            DVec3::new(0.1, 0.0, 0.0125 + A + gap),
+            DVec3::Z,
+        ),
+        (
+            "disk face",
+            disk(),
+            DVec3::new(0.1 + 0.004 + A + gap, 0.0, 0.015),
+            DVec3::X,
+        ),
         // Holes sit at 0°, 60°, …: 90° is solid rim.
-        ("disk rim", disk(), DVec3::new(0.1, 0.0, 0.035 + A + gap), DVec3::Z),
+        (
+            "disk rim",
+            disk(),
+            DVec3::new(0.1, 0.0, 0.035 + A + gap),
+            DVec3::Z,
+        ),
         // Inside the hole centred at (y, z) = (24 mm, 0), moving out towards its wall.
-        ("hole wall", disk(), DVec3::new(0.1, 0.024 + 0.007 - A - gap, 0.0), -DVec3::Y),
+        (
+            "hole wall",
+            disk(),
+            DVec3::new(0.1, 0.024 + 0.007 - A - gap, 0.0),
+            -DVec3::Y,
+        ),
     ];
     for (name, wall, start, normal) in cases {
         let q = wall.query(start, Rotation::default());
-        assert!((q.normal - normal).length() < 1e-12, "{name}: normal {:?}", q.normal);
-        assert!((q.distance - A - gap).abs() < 1e-12, "{name}: distance {}", q.distance);
+        assert!(
+            (q.normal - normal).length() < 1e-12,
+            "{name}: normal {:?}",
+            q.normal
+        );
+        assert!(
+            (q.distance - A - gap).abs() < 1e-12,
+            "{name}: distance {}",
+            q.distance
+        );
         let v = rebound(wall, start, normal);
         let vn = v.dot(normal);
         assert!(rel(vn, 0.5) < 0.01, "{name}: rebound speed {vn}");
-        assert!((v - normal * vn).length() < 1e-9, "{name}: tangential {v:?}");
+        assert!(
+            (v - normal * vn).length() < 1e-9,
+            "{name}: tangential {v:?}"
+        );
     }
 }
 
@@ -105,10 +156,20 @@ fn a_spinning_disk_drags_a_resting_bead_to_its_surface_velocity() {
     let contact_point = x - DVec3::X * A;
     let surface = DVec3::new(0.0, -omega * contact_point.z, omega * contact_point.y);
     let bead_point = v + spin.cross(-DVec3::X * A);
-    assert!(surface.length() > 0.05, "the bead left the disk centre region");
-    assert!((bead_point - surface).length() < 0.02 * surface.length(), "contact point {bead_point:?}, surface {surface:?}");
+    assert!(
+        surface.length() > 0.05,
+        "the bead left the disk centre region"
+    );
+    assert!(
+        (bead_point - surface).length() < 0.02 * surface.length(),
+        "contact point {bead_point:?}, surface {surface:?}"
+    );
     // Still on the face, and the disk turned many times.
-    assert!((x.x - (0.004 + A)).abs() < 1e-4, "left the face: x = {}", x.x);
+    assert!(
+        (x.x - (0.004 + A)).abs() < 1e-4,
+        "left the face: x = {}",
+        x.x
+    );
     assert!(w.rotation.angle > 4.0);
 }
 
@@ -136,15 +197,25 @@ fn ls1_small_reaches_a_steady_torque() {
     let power = s["stirrer_power_W"].as_f64().unwrap();
     assert!(torque > 0.0, "the beads resist the stirrer");
     assert!(rel(power, torque * 2500.0 * std::f64::consts::PI / 30.0) < 0.05);
-    assert_eq!(s["guards"]["escaped_beads_max"].as_u64(), Some(0), "a bead went through a wall");
+    assert_eq!(
+        s["guards"]["escaped_beads_max"].as_u64(),
+        Some(0),
+        "a bead went through a wall"
+    );
     // Torque × ω over the window against the work ledger (Σ F · v_surface Δt).
     let ts = std::fs::read_to_string(format!("{out}/timeseries.csv")).unwrap();
-    let rows: Vec<Vec<f64>> =
-        ts.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let rows: Vec<Vec<f64>> = ts
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
     let a = rows.iter().find(|r| r[0] >= t0).unwrap();
     let b = rows.last().unwrap();
     let work = b[8] - a[8];
-    assert!(rel(power * (b[0] - a[0]), work) < 0.05, "power {power} W × window vs work {work} J");
+    assert!(
+        rel(power * (b[0] - a[0]), work) < 0.05,
+        "power {power} W × window vs work {work} J"
+    );
     let err = s["energy_balance_error"].as_f64().unwrap();
     assert!(err <= 0.02, "energy balance error {err}");
 }
@@ -152,7 +223,11 @@ fn ls1_small_reaches_a_steady_torque() {
 /// Mean stirrer power over the second half of a run (W).
 fn late_power(out: &str) -> f64 {
     let ts = std::fs::read_to_string(format!("{out}/timeseries.csv")).unwrap();
-    let rows: Vec<Vec<f64>> = ts.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let rows: Vec<Vec<f64>> = ts
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
     let half = &rows[rows.len() / 2..];
     half.iter().map(|r| r[4]).sum::<f64>() / half.len() as f64
 }
@@ -162,7 +237,17 @@ fn power_rises_with_speed() {
     let mut last = 0.0;
     for rpm in [1000, 2500, 4000] {
         let out = tmp(&format!("rpm{rpm}"));
-        run(&["run", "ls1-small", "--out", &out, "-q", "--set", "run.duration=0.12", "--set", &format!("stirrer.rpm={rpm}")]);
+        run(&[
+            "run",
+            "ls1-small",
+            "--out",
+            &out,
+            "-q",
+            "--set",
+            "run.duration=0.12",
+            "--set",
+            &format!("stirrer.rpm={rpm}"),
+        ]);
         let p = late_power(&out);
         assert!(p > last, "{rpm} rpm draws {p} W, not more than {last} W");
         last = p;
@@ -172,14 +257,30 @@ fn power_rises_with_speed() {
 #[test]
 fn power_rises_with_viscosity() {
     // A smaller mill (600 beads) keeps the wet run, at its 0.7 µs lubrication step, short.
-    let common = ["-q", "--set", "geometry.scale=0.2", "--set", "beads.count=600", "--set", "run.duration=0.03",
-        "--set", "beads.settle=0.005"];
+    let common = [
+        "-q",
+        "--set",
+        "geometry.scale=0.2",
+        "--set",
+        "beads.count=600",
+        "--set",
+        "run.duration=0.03",
+        "--set",
+        "beads.settle=0.005",
+    ];
     let dry = tmp("dry");
     let wet = tmp("wet");
     let mut a = vec!["run", "ls1-small", "--out", &dry];
     a.extend(common);
     run(&a);
-    let mut b = vec!["run", "ls1-small", "--out", &wet, "--set", "effects.lubrication.viscosity=1.0"];
+    let mut b = vec![
+        "run",
+        "ls1-small",
+        "--out",
+        &wet,
+        "--set",
+        "effects.lubrication.viscosity=1.0",
+    ];
     b.extend(common);
     let s = run(&b);
     assert!(s["dissipated_lubrication_J"].as_f64().unwrap() > 0.0);
@@ -191,6 +292,12 @@ fn power_rises_with_viscosity() {
 fn the_mill_geometry_has_the_documented_free_volume() {
     // geometry.md: chamber 1.108 l − shaft 0.098 l − disks 0.097 l ≈ 0.913 l.
     let w = walls::ls1(1.0);
-    let v = beadmill::scene::free_volume(&w, (DVec3::new(0.0, -0.042, -0.042), DVec3::new(0.2, 0.042, 0.042)));
+    let v = beadmill::scene::free_volume(
+        &w,
+        (
+            DVec3::new(0.0, -0.042, -0.042),
+            DVec3::new(0.2, 0.042, 0.042),
+        ),
+    );
     assert!(rel(v, 0.913e-3) < 0.01, "free volume {v} m³");
 }

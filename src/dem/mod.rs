@@ -19,5 +19,6 @@ pub use state::Beads;
 pub use timing::{Stage, StageTimers};
 pub use walls::{Rotation, Shape, Wall};
 pub use world::{
-    stability_bounds, tightest, DtBound, Effects, EnergyLedger, StepError, Tally, World,
+    stability_bounds, tightest, DtBound, DynamicState, Effects, EnergyLedger, StepError, Tally,
+    World,
 };

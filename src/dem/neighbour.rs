@@ -155,6 +155,31 @@ impl NeighbourList {
         hist
     }
 
+    /// Sets the history of the listed pair (i, j), i < j; false if not listed or no history.
+    pub fn set_history(&mut self, i: usize, j: usize, u: DVec3) -> bool {
+        let r = self.start[i]..self.start[i + 1];
+        match self.j[r.clone()].binary_search(&(j as u32)) {
+            Ok(k) if !self.hist.is_empty() => {
+                self.hist[r.start + k] = u;
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// Every pair with a non-zero history: (i, j, u).
+    pub fn histories(&self) -> Vec<(u32, u32, DVec3)> {
+        let mut out = Vec::new();
+        for i in 0..self.start.len().saturating_sub(1) {
+            for k in self.start[i]..self.start[i + 1] {
+                if self.hist.get(k).is_some_and(|h| *h != DVec3::ZERO) {
+                    out.push((i as u32, self.j[k], self.hist[k]));
+                }
+            }
+        }
+        out
+    }
+
     /// History of the pair (i, j), i < j, if listed.
     pub fn history(&self, i: usize, j: usize) -> Option<DVec3> {
         let r = self.start[i]..self.start[i + 1];

@@ -166,6 +166,28 @@ fn lightest(beads: &Beads) -> (f64, f64) {
     (beads.radius[i], beads.mass[i])
 }
 
+/// Everything that evolves in a world, as saved in a checkpoint.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DynamicState {
+    pub time: f64,
+    pub steps: u64,
+    pub angle: f64,
+    pub omega: f64,
+    /// Ledger: dissipated contact, friction, lubrication; work of the walls.
+    pub energy: [f64; 4],
+    pub elastic: f64,
+    pub x: Vec<DVec3>,
+    pub v: Vec<DVec3>,
+    pub w: Vec<DVec3>,
+    pub f: Vec<DVec3>,
+    pub t: Vec<DVec3>,
+    pub v_end: Vec<DVec3>,
+    pub w_end: Vec<DVec3>,
+    pub x_build: Vec<DVec3>,
+    pub pair_history: Vec<(u32, u32, DVec3)>,
+    pub wall_history: Vec<DVec3>,
+}
+
 /// Cumulative energy exchanges since the start, J.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EnergyLedger {
@@ -342,6 +364,94 @@ impl World {
     pub fn pair_history(&self, i: usize, j: usize) -> Option<DVec3> {
         let (i, j) = if i < j { (i, j) } else { (j, i) };
         self.neighbours.history(i, j)
+    }
+
+    /// The complete dynamic state, enough to continue bit for bit: see [`DynamicState`].
+    pub fn dynamic_state(&self) -> DynamicState {
+        let b = &self.beads;
+        DynamicState {
+            time: self.time,
+            steps: self.steps,
+            angle: self.rotation.angle,
+            omega: self.rotation.omega,
+            energy: [
+                self.energy.dissipated_contact,
+                self.energy.dissipated_friction,
+                self.energy.dissipated_lubrication,
+                self.energy.work_walls,
+            ],
+            elastic: self.last.elastic,
+            x: b.x.clone(),
+            v: b.v.clone(),
+            w: b.w.clone(),
+            f: b.f.clone(),
+            t: b.t.clone(),
+            v_end: self.v_end.clone(),
+            w_end: self.w_end.clone(),
+            x_build: self.neighbours.positions_at_build().to_vec(),
+            pair_history: self.neighbours.histories(),
+            wall_history: self.wall_hist.clone(),
+        }
+    }
+
+    /// Continues from a saved state of a world with the same beads and walls (the caller
+    /// checks that). The neighbour list is rebuilt at the positions of its last build, so it
+    /// is the list the saved world had; histories are put back into it.
+    pub fn restore(&mut self, s: DynamicState) -> Result<(), String> {
+        let n = self.beads.len();
+        for (name, len) in [
+            ("positions", s.x.len()),
+            ("velocities", s.v.len()),
+            ("spins", s.w.len()),
+            ("forces", s.f.len()),
+            ("torques", s.t.len()),
+            ("predicted velocities", s.v_end.len()),
+            ("predicted spins", s.w_end.len()),
+            ("list positions", s.x_build.len()),
+        ] {
+            if len != n {
+                return Err(format!("{name}: {len} entries for {n} beads"));
+            }
+        }
+        self.time = s.time;
+        self.steps = s.steps;
+        self.rotation = Rotation::new(s.angle, s.omega);
+        let [c, f, l, w] = s.energy;
+        self.energy = EnergyLedger {
+            dissipated_contact: c,
+            dissipated_friction: f,
+            dissipated_lubrication: l,
+            work_walls: w,
+        };
+        self.beads.x = s.x_build;
+        self.rebuild_neighbours();
+        self.beads.x = s.x;
+        self.beads.v = s.v;
+        self.beads.w = s.w;
+        self.beads.f = s.f;
+        self.beads.t = s.t;
+        self.v_end = s.v_end;
+        self.w_end = s.w_end;
+        if self.effects.friction {
+            for (i, j, u) in s.pair_history {
+                if !self.neighbours.set_history(i as usize, j as usize, u) {
+                    return Err(format!(
+                        "beads {i} and {j} have contact history but are not neighbours"
+                    ));
+                }
+            }
+            if s.wall_history.len() == self.wall_hist.len() {
+                self.wall_hist = s.wall_history;
+            }
+        }
+        let npairs = self.neighbours.pairs();
+        self.pair_force.resize(npairs, DVec3::ZERO);
+        self.pair_torque.resize(npairs, DVec3::ZERO);
+        self.last = Tally {
+            elastic: s.elastic,
+            ..Tally::default()
+        };
+        Ok(())
     }
 
     /// Beads whose centre lies outside a wall: in the solid of the stirrer, beyond the

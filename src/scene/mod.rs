@@ -730,7 +730,7 @@ impl Scene {
         // (dense enough for 43% of the free volume); spacing: the largest diameter plus room
         // for the jitter.
         let fcc = matches!(self.geometry.kind, GeometryKind::Ls1 | GeometryKind::Drum);
-        let s = dmax * if fcc { 1.02 } else { 1.05 };
+        let s = dmax * if fcc { 1.01 } else { 1.05 };
         let sites = lattice_sites(region, s, fcc, 0.5 * dmax, &walls);
         if count > sites.len() {
             let key = if spec.count.is_some() {
@@ -771,7 +771,7 @@ impl Scene {
     }
 
     /// The region a fill occupies: `beads.region`, else the geometry's bounding box.
-    fn fill_region(&self) -> Option<(DVec3, DVec3)> {
+    pub fn fill_region(&self) -> Option<(DVec3, DVec3)> {
         let g = &self.geometry;
         if let Some(r) = &self.beads.region {
             return Some((DVec3::from_array(r.min), DVec3::from_array(r.max)));
