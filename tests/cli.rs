@@ -34,7 +34,14 @@ fn run_to(scene: &str, out: &Path, extra: &[&str]) -> serde_json::Value {
 fn presets_are_listed_with_a_line_each() {
     let (ok, out, _) = beadmill(&["presets"]);
     assert!(ok);
-    for p in ["two-beads", "wall-impact", "box-settle"] {
+    for p in [
+        "two-beads",
+        "wall-impact",
+        "box-settle",
+        "ls1-small",
+        "ls1",
+        "drum",
+    ] {
         let line = out
             .lines()
             .find(|l| l.starts_with(p))
@@ -72,6 +79,19 @@ fn every_preset_runs_and_writes_its_outputs() {
         (
             "box-settle",
             vec!["--set", "run.duration=0.005", "--set", "beads.count=800"],
+        ),
+        ("ls1-small", vec!["--set", "run.duration=0.005"]),
+        ("drum", vec!["--set", "run.duration=0.005"]),
+        (
+            "ls1",
+            vec![
+                "--set",
+                "run.duration=2e-4",
+                "--set",
+                "run.sample_every=5e-5",
+                "--set",
+                "beads.settle=1e-3",
+            ],
         ),
     ] {
         let out = dir.join(p);

@@ -1,0 +1,135 @@
+//! Checkpoints: fill → save → load → run equals an uninterrupted run bit for bit, and a
+//! checkpoint from another scene, or a file that is not one, is refused with a clear message
+//! and nothing written.
+
+mod common;
+use common::bin;
+use std::process::Command;
+
+fn tmp(tag: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("beadmill-ckpt-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn beadmill(args: &[&str]) -> (bool, String) {
+    let o = Command::new(bin()).args(args).output().unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
+}
+
+#[test]
+fn fill_save_load_run_equals_an_uninterrupted_run() {
+    let d = tmp("roundtrip");
+    let state = d.join("state.bin");
+    let s = state.to_str().unwrap();
+    let common = ["--set", "run.duration=0.02", "-q"];
+    let (ok, err) = beadmill(&["fill", "ls1-small", "--out", s, "-q"]);
+    assert!(ok, "{err}");
+    let from = d.join("from");
+    let direct = d.join("direct");
+    let mut a = vec![
+        "run",
+        "ls1-small",
+        "--from",
+        s,
+        "--out",
+        from.to_str().unwrap(),
+    ];
+    a.extend(common);
+    let (ok, err) = beadmill(&a);
+    assert!(ok, "{err}");
+    let mut b = vec!["run", "ls1-small", "--out", direct.to_str().unwrap()];
+    b.extend(common);
+    let (ok, err) = beadmill(&b);
+    assert!(ok, "{err}");
+    let read = |p: &std::path::Path| std::fs::read(p.join("beads.csv")).unwrap();
+    assert_eq!(
+        read(&from),
+        read(&direct),
+        "a run from the checkpoint differs from the uninterrupted run"
+    );
+    // The same checkpoint serves another speed and viscosity (a sweep point).
+    let other = d.join("other");
+    let (ok, err) = beadmill(&[
+        "run",
+        "ls1-small",
+        "--from",
+        s,
+        "--out",
+        other.to_str().unwrap(),
+        "-q",
+        "--set",
+        "run.duration=0.002",
+        "--set",
+        "stirrer.rpm=4000",
+        "--set",
+        "effects.lubrication.viscosity=0.1",
+    ]);
+    assert!(ok, "{err}");
+}
+
+#[test]
+fn an_incompatible_or_broken_checkpoint_is_refused() {
+    let d = tmp("refuse");
+    let state = d.join("state.bin");
+    let s = state.to_str().unwrap();
+    let (ok, err) = beadmill(&[
+        "fill",
+        "ls1-small",
+        "--out",
+        s,
+        "-q",
+        "--set",
+        "beads.settle=0.001",
+    ]);
+    assert!(ok, "{err}");
+    for (scene, extra, expect) in [
+        ("box-settle", vec![], "4000 beads"),
+        (
+            "ls1-small",
+            vec!["--set", "geometry.scale=0.32"],
+            "walls differ",
+        ),
+        ("ls1-small", vec!["--set", "material.density=7000"], "mass"),
+    ] {
+        let out = d.join("out");
+        let mut a = vec!["run", scene, "--from", s, "--out", out.to_str().unwrap()];
+        a.extend(extra);
+        let (ok, err) = beadmill(&a);
+        assert!(!ok, "{scene} accepted the checkpoint");
+        assert!(
+            err.contains("made for another scene") && err.contains(expect),
+            "{err}"
+        );
+        assert!(!out.exists(), "--out was created");
+    }
+    let junk = d.join("junk.bin");
+    std::fs::write(&junk, b"not a checkpoint at all").unwrap();
+    let out = d.join("out");
+    let (ok, err) = beadmill(&[
+        "run",
+        "ls1-small",
+        "--from",
+        junk.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("not a beadmill checkpoint"), "{err}");
+    // Truncated.
+    let bytes = std::fs::read(&state).unwrap();
+    std::fs::write(&junk, &bytes[..bytes.len() / 2]).unwrap();
+    let (ok, err) = beadmill(&[
+        "run",
+        "ls1-small",
+        "--from",
+        junk.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("junk.bin"), "{err}");
+    assert!(!out.exists());
+}
