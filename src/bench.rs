@@ -1,5 +1,6 @@
 //! `beadmill bench`: particle-steps per second on a dense packing (box-settle after settling),
-//! dry and with lubrication at 1 Pa s, with the per-stage breakdown.
+//! dry and with lubrication at 1 Pa s, and (without `--quick`) the full `ls1` mill at
+//! 2500 rpm, with the per-stage breakdown.
 
 use anyhow::Result;
 use beadmill::dem::{self, LubricationModel, Stage, World};
@@ -64,6 +65,39 @@ fn measure(name: &str, mut world: World, steps: u64) -> Result<Case> {
     })
 }
 
+/// The full `ls1` mill at 2500 rpm, dry and at 1 Pa s: filled and settled once, stirred for
+/// 2 ms dry, then each case timed from that state.
+fn mill(json: bool) -> Result<Vec<Case>> {
+    let source = SceneSource::resolve("ls1")?;
+    let sc = scene::load(&source, &[])?;
+    let built = sc.build(&source)?;
+    let mut world = built.world;
+    if !json {
+        eprintln!("ls1: filling, settling and stirring 128,000 beads …");
+    }
+    beadmill::run::settle(&mut world, built.settle, false)?;
+    for _ in 0..(2e-3 / world.dt).ceil() as u64 {
+        world.step()?;
+    }
+    let stirred = |effects: dem::Effects, dt: f64| {
+        let mut w = World::new(world.beads.clone(), world.walls.clone(), effects, world.numerics, dt);
+        w.drive = world.drive.clone();
+        w.rotation = world.rotation;
+        w
+    };
+    let dry = stirred(world.effects.clone(), world.dt);
+    let mut wet_effects = world.effects.clone();
+    wet_effects.lubrication =
+        Some(LubricationModel { viscosity: 1.0, inner_cutoff: 0.001, outer_cutoff: 0.05, walls: false });
+    let bounds = dem::stability_bounds(&world.beads, true, &wet_effects, &world.numerics);
+    let wet_dt = dem::tightest(&bounds).map_or(world.dt, |b| b.dt());
+    let wet = stirred(wet_effects, wet_dt);
+    Ok(vec![
+        measure("ls1 128k beads, 2500 rpm, dry", dry, 300)?,
+        measure("ls1 128k beads, 2500 rpm, wet (1 Pa s)", wet, 300)?,
+    ])
+}
+
 pub fn run(quick: bool, json: bool) -> Result<()> {
     let source = SceneSource::resolve("box-settle")?;
     let overrides: Vec<String> = if quick {
@@ -106,14 +140,14 @@ pub fn run(quick: bool, json: bool) -> Result<()> {
         world.numerics,
         wet_dt,
     );
-    let report = Report {
-        cpu: cpu_model(),
-        threads: rayon::current_num_threads(),
-        cases: vec![
-            measure("box-settle dense, dry (contact + friction)", dry, steps)?,
-            measure("box-settle dense, wet (+ lubrication 1 Pa s)", wet, steps)?,
-        ],
-    };
+    let mut cases = vec![
+        measure("box-settle dense, dry (contact + friction)", dry, steps)?,
+        measure("box-settle dense, wet (+ lubrication 1 Pa s)", wet, steps)?,
+    ];
+    if !quick {
+        cases.extend(mill(json)?);
+    }
+    let report = Report { cpu: cpu_model(), threads: rayon::current_num_threads(), cases };
     if json {
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
