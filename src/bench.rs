@@ -80,15 +80,25 @@ fn mill(json: bool) -> Result<Vec<Case>> {
         world.step()?;
     }
     let stirred = |effects: dem::Effects, dt: f64| {
-        let mut w = World::new(world.beads.clone(), world.walls.clone(), effects, world.numerics, dt);
+        let mut w = World::new(
+            world.beads.clone(),
+            world.walls.clone(),
+            effects,
+            world.numerics,
+            dt,
+        );
         w.drive = world.drive.clone();
         w.rotation = world.rotation;
         w
     };
     let dry = stirred(world.effects.clone(), world.dt);
     let mut wet_effects = world.effects.clone();
-    wet_effects.lubrication =
-        Some(LubricationModel { viscosity: 1.0, inner_cutoff: 0.001, outer_cutoff: 0.05, walls: false });
+    wet_effects.lubrication = Some(LubricationModel {
+        viscosity: 1.0,
+        inner_cutoff: 0.001,
+        outer_cutoff: 0.05,
+        walls: false,
+    });
     let bounds = dem::stability_bounds(&world.beads, true, &wet_effects, &world.numerics);
     let wet_dt = dem::tightest(&bounds).map_or(world.dt, |b| b.dt());
     let wet = stirred(wet_effects, wet_dt);
@@ -147,7 +157,11 @@ pub fn run(quick: bool, json: bool) -> Result<()> {
     if !quick {
         cases.extend(mill(json)?);
     }
-    let report = Report { cpu: cpu_model(), threads: rayon::current_num_threads(), cases };
+    let report = Report {
+        cpu: cpu_model(),
+        threads: rayon::current_num_threads(),
+        cases,
+    };
     if json {
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());

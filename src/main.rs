@@ -1,6 +1,7 @@
 //! The `beadmill` command line: run, check, presets, bench.
 
 mod bench;
+mod sweep;
 
 use anyhow::{bail, Context, Result};
 use beadmill::scene::{self, SceneSource};
@@ -65,6 +66,34 @@ enum Command {
         /// Checkpoint file to write.
         #[arg(long)]
         out: PathBuf,
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
+        /// No progress bar.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Power curves: run a mill over a grid of stirrer speeds and viscosities, every point from
+    /// one filled checkpoint (DIR/fill.state), and write DIR/power.csv. Points already
+    /// finished in DIR are kept, so an interrupted sweep resumes and shards can share DIR.
+    Sweep {
+        /// A mill scene (a stirrer with `rpm`).
+        scene: String,
+        /// Speeds, rpm: START:END:STEP (inclusive) or a comma list.
+        #[arg(long, default_value = "1000:4000:500")]
+        rpm: String,
+        /// Viscosities, Pa s: a comma list or START:END:STEP (0 = dry).
+        #[arg(long, default_value = "0")]
+        viscosity: String,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Points run side by side as separate processes (the cores are shared out).
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Run only every N-th point starting at the I-th (I/N, 1-based), for a batch
+        /// scheduler's array jobs.
+        #[arg(long, default_value = "1/1")]
+        shard: String,
         #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
         set: Vec<String>,
         /// No progress bar.
@@ -193,6 +222,30 @@ fn command(command: Command) -> Result<()> {
             }
         }
         Command::Bench { quick, json } => bench::run(quick, json)?,
+        Command::Sweep {
+            scene,
+            rpm,
+            viscosity,
+            out,
+            jobs,
+            shard,
+            set,
+            quiet,
+        } => {
+            if jobs == 0 {
+                bail!("--jobs must be at least 1");
+            }
+            sweep::run(sweep::Sweep {
+                scene,
+                rpm: sweep::parse_list(&rpm, "--rpm")?,
+                viscosity: sweep::parse_list(&viscosity, "--viscosity")?,
+                out,
+                jobs,
+                shard: sweep::parse_shard(&shard)?,
+                set,
+                quiet,
+            })?
+        }
     }
     Ok(())
 }

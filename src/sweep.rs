@@ -1,0 +1,252 @@
+//! `beadmill sweep`: power curves over a grid of stirrer speeds and viscosities, every point
+//! started from one filled checkpoint, each point a `beadmill run` child process (so `--jobs`
+//! runs points side by side and `--shard i/n` lets a batch scheduler spread the grid).
+//! Writes `power.csv` from every finished point in the folder.
+
+use anyhow::{bail, Context, Result};
+use beadmill::output::write_atomic;
+use beadmill::scene::{self, SceneSource};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+
+/// `a:b:step` (inclusive) or a comma list.
+pub fn parse_list(text: &str, what: &str) -> Result<Vec<f64>> {
+    let num = |s: &str| -> Result<f64> {
+        let v: f64 = s
+            .trim()
+            .parse()
+            .with_context(|| format!("{what}: `{s}` is not a number"))?;
+        if !v.is_finite() || v < 0.0 {
+            bail!("{what}: `{s}` must be a finite number ≥ 0");
+        }
+        Ok(v)
+    };
+    if let [a, b, step] = text.split(':').collect::<Vec<_>>()[..] {
+        let (a, b, step) = (num(a)?, num(b)?, num(step)?);
+        if step <= 0.0 || b < a {
+            bail!("{what}: `{text}` must be START:END:STEP with END ≥ START and STEP > 0");
+        }
+        let n = ((b - a) / step + 1e-9).floor() as usize;
+        return Ok((0..=n).map(|k| a + k as f64 * step).collect());
+    }
+    let v: Vec<f64> = text.split(',').map(num).collect::<Result<_>>()?;
+    if v.is_empty() {
+        bail!("{what}: empty list");
+    }
+    Ok(v)
+}
+
+/// `i/n` with 1 ≤ i ≤ n.
+pub fn parse_shard(text: &str) -> Result<(usize, usize)> {
+    let parse = || -> Option<(usize, usize)> {
+        let (i, n) = text.split_once('/')?;
+        let (i, n) = (i.trim().parse().ok()?, n.trim().parse().ok()?);
+        (n >= 1 && (1..=n).contains(&i)).then_some((i, n))
+    };
+    parse().with_context(|| format!("--shard `{text}`: expected I/N with 1 ≤ I ≤ N, e.g. 2/8"))
+}
+
+pub struct Sweep {
+    pub scene: String,
+    pub rpm: Vec<f64>,
+    pub viscosity: Vec<f64>,
+    pub out: PathBuf,
+    pub jobs: usize,
+    pub shard: (usize, usize),
+    pub set: Vec<String>,
+    pub quiet: bool,
+}
+
+fn point_dir(out: &Path, rpm: f64, eta: f64) -> PathBuf {
+    out.join("points").join(format!("rpm{rpm}_eta{eta}"))
+}
+
+pub fn run(sw: Sweep) -> Result<()> {
+    // Validate the scene (with the overrides and one grid point) before anything is written.
+    let source = SceneSource::resolve(&sw.scene)?;
+    let mut probe = sw.set.clone();
+    probe.push(format!("stirrer.rpm={}", sw.rpm[0]));
+    let sc = scene::load(&source, &probe)?;
+    sc.build(&source)?;
+    let exe = std::env::current_exe().context("cannot find the beadmill executable")?;
+    std::fs::create_dir_all(&sw.out)
+        .with_context(|| format!("cannot create {}", sw.out.display()))?;
+
+    // One fill for every point.
+    let state = sw.out.join("fill.state");
+    if !state.exists() {
+        let mut c = Command::new(&exe);
+        c.args(["fill", &sw.scene, "--out"]).arg(&state).arg("-q");
+        for s in &sw.set {
+            c.args(["--set", s]);
+        }
+        let st = c.status().context("cannot start beadmill fill")?;
+        if !st.success() {
+            bail!("filling {} failed", sw.scene);
+        }
+    }
+
+    let grid: Vec<(f64, f64)> = sw
+        .viscosity
+        .iter()
+        .flat_map(|&e| sw.rpm.iter().map(move |&r| (r, e)))
+        .collect();
+    let (i, n) = sw.shard;
+    let mine: Vec<(f64, f64)> = grid
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| k % n == i - 1)
+        .map(|(_, p)| *p)
+        .filter(|&(r, e)| !point_dir(&sw.out, r, e).join("summary.json").exists())
+        .collect();
+    let threads = (std::thread::available_parallelism().map_or(1, |p| p.get()) / sw.jobs).max(1);
+    let bar = (!sw.quiet && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
+        let b = indicatif::ProgressBar::new(mine.len() as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "sweep {elapsed_precise} [{bar:40}] {pos}/{len} points, ETA {eta}",
+            )
+            .unwrap()
+            .progress_chars("=> "),
+        );
+        b
+    });
+    let mut running: Vec<(Child, (f64, f64))> = Vec::new();
+    let mut failed = Vec::new();
+    let mut queue = mine.into_iter();
+    loop {
+        while running.len() < sw.jobs {
+            let Some((r, e)) = queue.next() else { break };
+            let mut c = Command::new(&exe);
+            c.arg("--threads").arg(threads.to_string());
+            c.args(["run", &sw.scene, "--from"])
+                .arg(&state)
+                .arg("--out")
+                .arg(point_dir(&sw.out, r, e))
+                .arg("-q");
+            for s in &sw.set {
+                c.args(["--set", s]);
+            }
+            c.args(["--set", &format!("stirrer.rpm={r}")]);
+            c.args(["--set", &format!("effects.lubrication.viscosity={e}")]);
+            c.stdout(Stdio::null()).stderr(Stdio::piped());
+            running.push((c.spawn().context("cannot start beadmill run")?, (r, e)));
+        }
+        if running.is_empty() {
+            break;
+        }
+        let (child, point) = running.remove(0);
+        let out = child.wait_with_output()?;
+        if !out.status.success() {
+            failed.push(format!(
+                "{} rpm, {} Pa s: {}",
+                point.0,
+                point.1,
+                String::from_utf8_lossy(&out.stderr).trim()
+            ));
+        }
+        if let Some(b) = &bar {
+            b.inc(1);
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let (rows, missing) = collect(&sw.out, &grid)?;
+    write_atomic(&sw.out.join("power.csv"), rows.as_bytes())?;
+    println!(
+        "{} of {} points done; wrote {}",
+        grid.len() - missing,
+        grid.len(),
+        sw.out.join("power.csv").display()
+    );
+    if !failed.is_empty() {
+        bail!("{} points failed:\n{}", failed.len(), failed.join("\n"));
+    }
+    Ok(())
+}
+
+/// `power.csv` from every finished point of the grid, and how many are still missing.
+fn collect(out: &Path, grid: &[(f64, f64)]) -> Result<(String, usize)> {
+    let mut csv = String::from(
+        "rpm,viscosity,stirrer_torque_Nm,stirrer_power_W,steady,window_start_s,window_end_s\n",
+    );
+    let mut missing = 0;
+    for &(r, e) in grid {
+        let path = point_dir(out, r, e).join("summary.json");
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            missing += 1;
+            continue;
+        };
+        let s: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
+        let (torque, power, steady, w0, w1) = match (
+            s["stirrer_torque_Nm"].as_f64(),
+            s["stirrer_power_W"].as_f64(),
+        ) {
+            (Some(t), Some(p)) => (
+                t,
+                p,
+                true,
+                s["steady_window"][0].as_f64(),
+                s["steady_window"][1].as_f64(),
+            ),
+            _ => {
+                // Not steady: the mean over the second half of the run, flagged.
+                let (t, p, t0, t1) = late_means(&point_dir(out, r, e).join("timeseries.csv"))?;
+                (t, p, false, Some(t0), Some(t1))
+            }
+        };
+        csv.push_str(&format!(
+            "{r},{e},{torque},{power},{steady},{},{}\n",
+            w0.unwrap_or(f64::NAN),
+            w1.unwrap_or(f64::NAN)
+        ));
+    }
+    Ok((csv, missing))
+}
+
+/// Mean torque and power over the second half of a time series, and that half's span.
+fn late_means(path: &Path) -> Result<(f64, f64, f64, f64)> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    let half = &rows[rows.len() / 2..];
+    let n = half.len().max(1) as f64;
+    Ok((
+        half.iter().map(|r| r[3]).sum::<f64>() / n,
+        half.iter().map(|r| r[4]).sum::<f64>() / n,
+        half.first().map_or(0.0, |r| r[0]),
+        half.last().map_or(0.0, |r| r[0]),
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lists_and_shards_parse() {
+        assert_eq!(
+            parse_list("1000:4000:1500", "rpm").unwrap(),
+            vec![1000.0, 2500.0, 4000.0]
+        );
+        assert_eq!(
+            parse_list("0,0.1,1", "viscosity").unwrap(),
+            vec![0.0, 0.1, 1.0]
+        );
+        assert!(parse_list("4000:1000:500", "rpm").is_err());
+        assert!(parse_list("1,x", "rpm").is_err());
+        assert!(parse_list("-1", "rpm").is_err());
+        assert_eq!(parse_shard("2/8").unwrap(), (2, 8));
+        assert!(parse_shard("0/8").is_err());
+        assert!(parse_shard("9/8").is_err());
+    }
+}
