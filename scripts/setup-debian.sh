@@ -3,7 +3,7 @@
 #   scripts/setup-debian.sh           build tools only (the engine, `run`, `check`, `bench`, tests)
 #   scripts/setup-debian.sh --render  also what the headless renderer, the window and video need
 set -euo pipefail
-packages=(build-essential ca-certificates curl)
+packages=(build-essential ca-certificates curl librsvg2-bin)   # librsvg2-bin: the PNG of `beadmill sweep`
 if [ "${1:-}" = "--render" ]; then
   packages+=(
     libvulkan1 mesa-vulkan-drivers                                        # offscreen rendering on the CPU (lavapipe)

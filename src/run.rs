@@ -3,7 +3,7 @@
 
 use crate::analysis::steady;
 use crate::dem::drive::RAD_PER_S_PER_RPM;
-use crate::dem::{Drive, Stage, StepError, World};
+use crate::dem::{Stage, StepError, World};
 use crate::output::{write_atomic, AtomicFile};
 use crate::scene::{Built, Scene};
 use anyhow::Context;
@@ -357,7 +357,7 @@ pub fn run(
 /// Settles the beads under gravity for `seconds` with the rotating parts still, then starts
 /// the clock at t = 0.
 pub fn settle(world: &mut World, seconds: f64, progress: bool) -> Result<(), StepError> {
-    let drive = std::mem::replace(&mut world.drive, Drive::default());
+    let drive = std::mem::take(&mut world.drive);
     let steps = (seconds / world.dt).ceil() as u64;
     let bar = progress.then(|| {
         let bar = indicatif::ProgressBar::new(steps);

@@ -1,7 +1,8 @@
 //! `beadmill sweep`: power curves over a grid of stirrer speeds and viscosities, every point
 //! started from one filled checkpoint, each point a `beadmill run` child process (so `--jobs`
 //! runs points side by side and `--shard i/n` lets a batch scheduler spread the grid).
-//! Writes `power.csv` from every finished point in the folder.
+//! Writes `power.csv` and the plot `power.svg` (and `power.png` through `rsvg-convert`) from
+//! every finished point in the folder.
 
 use anyhow::{bail, Context, Result};
 use beadmill::output::write_atomic;
@@ -152,13 +153,25 @@ pub fn run(sw: Sweep) -> Result<()> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let (rows, missing) = collect(&sw.out, &grid)?;
+    let (rows, points, missing) = collect(&sw.out, &grid)?;
     write_atomic(&sw.out.join("power.csv"), rows.as_bytes())?;
+    let mut wrote = vec!["power.csv"];
+    if !points.is_empty() {
+        let svg = sw.out.join("power.svg");
+        write_atomic(&svg, plot_svg(&points).as_bytes())?;
+        wrote.push("power.svg");
+        if svg_to_png(&svg, &sw.out.join("power.png")) {
+            wrote.push("power.png");
+        } else {
+            eprintln!("note: no power.png: `rsvg-convert` (Debian package librsvg2-bin) was not found or failed");
+        }
+    }
     println!(
-        "{} of {} points done; wrote {}",
+        "{} of {} points done; wrote {} in {}",
         grid.len() - missing,
         grid.len(),
-        sw.out.join("power.csv").display()
+        wrote.join(", "),
+        sw.out.display()
     );
     if !failed.is_empty() {
         bail!("{} points failed:\n{}", failed.len(), failed.join("\n"));
@@ -166,8 +179,13 @@ pub fn run(sw: Sweep) -> Result<()> {
     Ok(())
 }
 
-/// `power.csv` from every finished point of the grid, and how many are still missing.
-fn collect(out: &Path, grid: &[(f64, f64)]) -> Result<(String, usize)> {
+/// (rpm, viscosity, power W) of one finished point.
+type Point = (f64, f64, f64);
+
+/// `power.csv` from every finished point of the grid, the points, and how many are still
+/// missing.
+fn collect(out: &Path, grid: &[(f64, f64)]) -> Result<(String, Vec<Point>, usize)> {
+    let mut points = Vec::new();
     let mut csv = String::from(
         "rpm,viscosity,stirrer_torque_Nm,stirrer_power_W,steady,window_start_s,window_end_s\n",
     );
@@ -197,13 +215,14 @@ fn collect(out: &Path, grid: &[(f64, f64)]) -> Result<(String, usize)> {
                 (t, p, false, Some(t0), Some(t1))
             }
         };
+        points.push((r, e, power));
         csv.push_str(&format!(
             "{r},{e},{torque},{power},{steady},{},{}\n",
             w0.unwrap_or(f64::NAN),
             w1.unwrap_or(f64::NAN)
         ));
     }
-    Ok((csv, missing))
+    Ok((csv, points, missing))
 }
 
 /// Mean torque and power over the second half of a time series, and that half's span.
@@ -228,6 +247,130 @@ fn late_means(path: &Path) -> Result<(f64, f64, f64, f64)> {
     ))
 }
 
+/// Renders the SVG plot to PNG with `rsvg-convert`, atomically; false if that is not possible.
+fn svg_to_png(svg: &Path, png: &Path) -> bool {
+    let tmp = png.with_file_name(format!(".power.png.{}.tmp", std::process::id()));
+    let ok = Command::new("rsvg-convert")
+        .arg(svg)
+        .arg("-o")
+        .arg(&tmp)
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if ok && std::fs::rename(&tmp, png).is_ok() {
+        return true;
+    }
+    let _ = std::fs::remove_file(&tmp);
+    false
+}
+
+/// Round tick step for a span: 1, 2 or 5 × 10^k giving about five ticks.
+fn tick_step(span: f64) -> f64 {
+    let raw = span.max(1e-300) / 5.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    [1.0, 2.0, 5.0, 10.0]
+        .into_iter()
+        .map(|m| m * mag)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * mag)
+}
+
+/// An SVG plot of net power against speed, one line per viscosity (the paper's Fig. 7).
+pub fn plot_svg(points: &[Point]) -> String {
+    let (w, h, left, right, top, bottom) = (720.0, 480.0, 80.0, 170.0, 30.0, 60.0);
+    let (pw, ph) = (w - left - right, h - top - bottom);
+    let rmin = points.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    let rmax = points.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
+    let pmax = points.iter().map(|p| p.2).fold(0.0, f64::max);
+    let (rmin, rmax) = if rmax > rmin {
+        (rmin, rmax)
+    } else {
+        (rmin - 1.0, rmin + 1.0)
+    };
+    let ystep = tick_step(pmax);
+    let ymax = (pmax / ystep).ceil().max(1.0) * ystep;
+    let sx = |r: f64| left + (r - rmin) / (rmax - rmin) * pw;
+    let sy = |p: f64| top + ph - p / ymax * ph;
+    let mut svg = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"13\">\n\
+         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
+         <rect x=\"{left}\" y=\"{top}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"black\"/>\n"
+    );
+    let xstep = tick_step(rmax - rmin);
+    let mut r = (rmin / xstep).ceil() * xstep;
+    while r <= rmax + 1e-9 {
+        let x = sx(r);
+        svg += &format!(
+            "<line x1=\"{x:.1}\" y1=\"{:.1}\" x2=\"{x:.1}\" y2=\"{:.1}\" stroke=\"#ddd\"/>\
+             <text x=\"{x:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{r}</text>\n",
+            top,
+            top + ph,
+            top + ph + 18.0
+        );
+        r += xstep;
+    }
+    let mut p = 0.0;
+    while p <= ymax + 1e-12 {
+        let y = sy(p);
+        svg += &format!(
+            "<line x1=\"{left}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"#ddd\"/>\
+             <text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>\n",
+            left + pw,
+            left - 6.0,
+            y + 4.0,
+            (p * 1e6).round() / 1e6
+        );
+        p += ystep;
+    }
+    svg += &format!(
+        "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">stirrer speed (rpm)</text>\n\
+         <text transform=\"translate(20 {:.1}) rotate(-90)\" text-anchor=\"middle\">net power (W)</text>\n",
+        left + pw / 2.0,
+        h - 15.0,
+        top + ph / 2.0
+    );
+    let colours = [
+        "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#17becf",
+    ];
+    let mut etas: Vec<f64> = points.iter().map(|p| p.1).collect();
+    etas.sort_by(f64::total_cmp);
+    etas.dedup();
+    for (k, eta) in etas.iter().enumerate() {
+        let c = colours[k % colours.len()];
+        let mut line: Vec<(f64, f64)> = points
+            .iter()
+            .filter(|p| p.1 == *eta)
+            .map(|p| (p.0, p.2))
+            .collect();
+        line.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let path: Vec<String> = line
+            .iter()
+            .map(|(r, p)| format!("{:.1},{:.1}", sx(*r), sy(*p)))
+            .collect();
+        svg += &format!(
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"{c}\" stroke-width=\"2\"/>\n",
+            path.join(" ")
+        );
+        for (r, p) in &line {
+            svg += &format!(
+                "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"3.5\" fill=\"{c}\"/>\n",
+                sx(*r),
+                sy(*p)
+            );
+        }
+        let ly = top + 20.0 + 22.0 * k as f64;
+        svg += &format!(
+            "<line x1=\"{:.1}\" y1=\"{ly:.1}\" x2=\"{:.1}\" y2=\"{ly:.1}\" stroke=\"{c}\" stroke-width=\"2\"/>\
+             <text x=\"{:.1}\" y=\"{:.1}\">{eta} Pa s</text>\n",
+            left + pw + 15.0,
+            left + pw + 40.0,
+            left + pw + 48.0,
+            ly + 4.0
+        );
+    }
+    svg + "</svg>\n"
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -248,5 +391,20 @@ mod tests {
         assert_eq!(parse_shard("2/8").unwrap(), (2, 8));
         assert!(parse_shard("0/8").is_err());
         assert!(parse_shard("9/8").is_err());
+    }
+
+    #[test]
+    fn the_plot_has_a_line_per_viscosity_and_round_ticks() {
+        assert_eq!(tick_step(3000.0), 1000.0);
+        assert_eq!(tick_step(8.8), 2.0);
+        let svg = plot_svg(&[
+            (1000.0, 0.0, 0.5),
+            (4000.0, 0.0, 8.8),
+            (1000.0, 1.0, 1.0),
+            (4000.0, 1.0, 12.0),
+        ]);
+        assert_eq!(svg.matches("<polyline").count(), 2);
+        assert_eq!(svg.matches("<circle").count(), 4);
+        assert!(svg.contains(">1 Pa s<") && svg.contains("net power (W)"));
     }
 }
