@@ -65,6 +65,41 @@ fn measure(name: &str, mut world: World, steps: u64) -> Result<Case> {
     })
 }
 
+/// Two copies of a world's current state: dry (its own effects, time step) and with
+/// lubrication at 1 Pa s at that effect's time step. The drive and the rotation go along.
+fn dry_and_wet(world: &World) -> (World, World) {
+    let copy = |effects: dem::Effects, dt: f64| {
+        let mut w = World::new(
+            world.beads.clone(),
+            world.walls.clone(),
+            effects,
+            world.numerics,
+            dt,
+        );
+        w.drive = world.drive.clone();
+        w.rotation = world.rotation;
+        w
+    };
+    let mut wet_effects = world.effects.clone();
+    wet_effects.lubrication = Some(LubricationModel {
+        viscosity: 1.0,
+        inner_cutoff: 0.001,
+        outer_cutoff: 0.05,
+        walls: false,
+    });
+    let bounds = dem::stability_bounds(
+        &world.beads,
+        !world.walls.is_empty(),
+        &wet_effects,
+        &world.numerics,
+    );
+    let wet_dt = dem::tightest(&bounds).map_or(world.dt, |b| b.dt());
+    (
+        copy(world.effects.clone(), world.dt),
+        copy(wet_effects, wet_dt),
+    )
+}
+
 /// The full `ls1` mill at 2500 rpm, dry and at 1 Pa s: filled and settled once, stirred for
 /// 2 ms dry, then each case timed from that state.
 fn mill(json: bool) -> Result<Vec<Case>> {
@@ -79,29 +114,7 @@ fn mill(json: bool) -> Result<Vec<Case>> {
     for _ in 0..(2e-3 / world.dt).ceil() as u64 {
         world.step()?;
     }
-    let stirred = |effects: dem::Effects, dt: f64| {
-        let mut w = World::new(
-            world.beads.clone(),
-            world.walls.clone(),
-            effects,
-            world.numerics,
-            dt,
-        );
-        w.drive = world.drive.clone();
-        w.rotation = world.rotation;
-        w
-    };
-    let dry = stirred(world.effects.clone(), world.dt);
-    let mut wet_effects = world.effects.clone();
-    wet_effects.lubrication = Some(LubricationModel {
-        viscosity: 1.0,
-        inner_cutoff: 0.001,
-        outer_cutoff: 0.05,
-        walls: false,
-    });
-    let bounds = dem::stability_bounds(&world.beads, true, &wet_effects, &world.numerics);
-    let wet_dt = dem::tightest(&bounds).map_or(world.dt, |b| b.dt());
-    let wet = stirred(wet_effects, wet_dt);
+    let (dry, wet) = dry_and_wet(&world);
     Ok(vec![
         measure("ls1 128k beads, 2500 rpm, dry", dry, 300)?,
         measure("ls1 128k beads, 2500 rpm, wet (1 Pa s)", wet, 300)?,
@@ -127,29 +140,7 @@ pub fn run(quick: bool, json: bool) -> Result<()> {
         world.step()?;
     }
     let steps = if quick { 300 } else { 3000 };
-    let dry = World::new(
-        world.beads.clone(),
-        world.walls.clone(),
-        world.effects.clone(),
-        world.numerics,
-        world.dt,
-    );
-    let mut wet_effects = world.effects.clone();
-    wet_effects.lubrication = Some(LubricationModel {
-        viscosity: 1.0,
-        inner_cutoff: 0.001,
-        outer_cutoff: 0.05,
-        walls: false,
-    });
-    let bounds = dem::stability_bounds(&world.beads, true, &wet_effects, &world.numerics);
-    let wet_dt = dem::tightest(&bounds).map_or(world.dt, |b| b.dt());
-    let wet = World::new(
-        world.beads.clone(),
-        world.walls.clone(),
-        wet_effects,
-        world.numerics,
-        wet_dt,
-    );
+    let (dry, wet) = dry_and_wet(&world);
     let mut cases = vec![
         measure("box-settle dense, dry (contact + friction)", dry, steps)?,
         measure("box-settle dense, wet (+ lubrication 1 Pa s)", wet, steps)?,
