@@ -58,6 +58,109 @@ pub struct Sweep {
     pub quiet: bool,
 }
 
+/// One `beadmill run` from the shared checkpoint: its output folder, its own overrides.
+pub struct Job {
+    pub dir: PathBuf,
+    pub sets: Vec<String>,
+    pub label: String,
+}
+
+/// Fills and settles `scene` into the checkpoint `state` unless it exists.
+pub fn ensure_fill(exe: &Path, scene: &str, set: &[String], state: &Path) -> Result<()> {
+    if state.exists() {
+        return Ok(());
+    }
+    let mut c = Command::new(exe);
+    c.args(["fill", scene, "--out"]).arg(state).arg("-q");
+    for s in set {
+        c.args(["--set", s]);
+    }
+    if !c.status().context("cannot start beadmill fill")?.success() {
+        bail!("filling {scene} failed");
+    }
+    Ok(())
+}
+
+/// Runs `jobs` (each `beadmill run SCENE --from STATE` with the common and its own
+/// overrides), `parallel` at a time with the cores shared out, a progress bar on a terminal.
+/// Returns the failures, one line each.
+#[allow(clippy::too_many_arguments)]
+pub fn run_jobs(
+    exe: &Path,
+    scene: &str,
+    state: &Path,
+    common: &[String],
+    jobs: Vec<Job>,
+    parallel: usize,
+    quiet: bool,
+    what: &str,
+) -> Result<Vec<String>> {
+    let threads = (std::thread::available_parallelism().map_or(1, |p| p.get()) / parallel).max(1);
+    let bar = (!quiet && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
+        let b = indicatif::ProgressBar::new(jobs.len() as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(&format!(
+                "{what} {{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} runs, ETA {{eta}}"
+            ))
+            .unwrap()
+            .progress_chars("=> "),
+        );
+        b
+    });
+    let mut running: Vec<(Child, String)> = Vec::new();
+    let mut failed = Vec::new();
+    let mut queue = jobs.into_iter();
+    loop {
+        while running.len() < parallel {
+            let Some(job) = queue.next() else { break };
+            let mut c = Command::new(exe);
+            c.arg("--threads").arg(threads.to_string());
+            c.args(["run", scene, "--from"]).arg(state).arg("--out").arg(&job.dir).arg("-q");
+            for s in common.iter().chain(&job.sets) {
+                c.args(["--set", s]);
+            }
+            c.stdout(Stdio::null()).stderr(Stdio::piped());
+            running.push((c.spawn().context("cannot start beadmill run")?, job.label));
+        }
+        if running.is_empty() {
+            break;
+        }
+        let (child, label) = running.remove(0);
+        let out = child.wait_with_output()?;
+        if !out.status.success() {
+            failed.push(format!("{label}: {}", String::from_utf8_lossy(&out.stderr).trim()));
+        }
+        if let Some(b) = &bar {
+            b.inc(1);
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    Ok(failed)
+}
+
+/// The power a finished run drew: (torque N m, power W, steady, window start, window end),
+/// over the steady window, or over the second half of the run when it did not settle.
+pub fn run_power(dir: &Path) -> Result<(f64, f64, bool, f64, f64)> {
+    let path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("{}", path.display()))?;
+    let s: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
+    match (s["stirrer_torque_Nm"].as_f64(), s["stirrer_power_W"].as_f64()) {
+        (Some(t), Some(p)) => Ok((
+            t,
+            p,
+            true,
+            s["steady_window"][0].as_f64().unwrap_or(f64::NAN),
+            s["steady_window"][1].as_f64().unwrap_or(f64::NAN),
+        )),
+        _ => {
+            let (t, p, t0, t1) = late_means(&dir.join("timeseries.csv"))?;
+            Ok((t, p, false, t0, t1))
+        }
+    }
+}
+
 fn point_dir(out: &Path, rpm: f64, eta: f64) -> PathBuf {
     out.join("points").join(format!("rpm{rpm}_eta{eta}"))
 }
@@ -75,17 +178,7 @@ pub fn run(sw: Sweep) -> Result<()> {
 
     // One fill for every point.
     let state = sw.out.join("fill.state");
-    if !state.exists() {
-        let mut c = Command::new(&exe);
-        c.args(["fill", &sw.scene, "--out"]).arg(&state).arg("-q");
-        for s in &sw.set {
-            c.args(["--set", s]);
-        }
-        let st = c.status().context("cannot start beadmill fill")?;
-        if !st.success() {
-            bail!("filling {} failed", sw.scene);
-        }
-    }
+    ensure_fill(&exe, &sw.scene, &sw.set, &state)?;
 
     let grid: Vec<(f64, f64)> = sw
         .viscosity
@@ -100,59 +193,15 @@ pub fn run(sw: Sweep) -> Result<()> {
         .map(|(_, p)| *p)
         .filter(|&(r, e)| !point_dir(&sw.out, r, e).join("summary.json").exists())
         .collect();
-    let threads = (std::thread::available_parallelism().map_or(1, |p| p.get()) / sw.jobs).max(1);
-    let bar = (!sw.quiet && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
-        let b = indicatif::ProgressBar::new(mine.len() as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "sweep {elapsed_precise} [{bar:40}] {pos}/{len} points, ETA {eta}",
-            )
-            .unwrap()
-            .progress_chars("=> "),
-        );
-        b
-    });
-    let mut running: Vec<(Child, (f64, f64))> = Vec::new();
-    let mut failed = Vec::new();
-    let mut queue = mine.into_iter();
-    loop {
-        while running.len() < sw.jobs {
-            let Some((r, e)) = queue.next() else { break };
-            let mut c = Command::new(&exe);
-            c.arg("--threads").arg(threads.to_string());
-            c.args(["run", &sw.scene, "--from"])
-                .arg(&state)
-                .arg("--out")
-                .arg(point_dir(&sw.out, r, e))
-                .arg("-q");
-            for s in &sw.set {
-                c.args(["--set", s]);
-            }
-            c.args(["--set", &format!("stirrer.rpm={r}")]);
-            c.args(["--set", &format!("effects.lubrication.viscosity={e}")]);
-            c.stdout(Stdio::null()).stderr(Stdio::piped());
-            running.push((c.spawn().context("cannot start beadmill run")?, (r, e)));
-        }
-        if running.is_empty() {
-            break;
-        }
-        let (child, point) = running.remove(0);
-        let out = child.wait_with_output()?;
-        if !out.status.success() {
-            failed.push(format!(
-                "{} rpm, {} Pa s: {}",
-                point.0,
-                point.1,
-                String::from_utf8_lossy(&out.stderr).trim()
-            ));
-        }
-        if let Some(b) = &bar {
-            b.inc(1);
-        }
-    }
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
+    let jobs: Vec<Job> = mine
+        .iter()
+        .map(|&(r, e)| Job {
+            dir: point_dir(&sw.out, r, e),
+            sets: vec![format!("stirrer.rpm={r}"), format!("effects.lubrication.viscosity={e}")],
+            label: format!("{r} rpm, {e} Pa s"),
+        })
+        .collect();
+    let failed = run_jobs(&exe, &sw.scene, &state, &sw.set, jobs, sw.jobs, sw.quiet, "sweep")?;
     let (rows, points, missing) = collect(&sw.out, &grid)?;
     write_atomic(&sw.out.join("power.csv"), rows.as_bytes())?;
     let mut wrote = vec!["power.csv"];
@@ -191,36 +240,14 @@ fn collect(out: &Path, grid: &[(f64, f64)]) -> Result<(String, Vec<Point>, usize
     );
     let mut missing = 0;
     for &(r, e) in grid {
-        let path = point_dir(out, r, e).join("summary.json");
-        let Ok(text) = std::fs::read_to_string(&path) else {
+        let dir = point_dir(out, r, e);
+        if !dir.join("summary.json").exists() {
             missing += 1;
             continue;
-        };
-        let s: serde_json::Value =
-            serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
-        let (torque, power, steady, w0, w1) = match (
-            s["stirrer_torque_Nm"].as_f64(),
-            s["stirrer_power_W"].as_f64(),
-        ) {
-            (Some(t), Some(p)) => (
-                t,
-                p,
-                true,
-                s["steady_window"][0].as_f64(),
-                s["steady_window"][1].as_f64(),
-            ),
-            _ => {
-                // Not steady: the mean over the second half of the run, flagged.
-                let (t, p, t0, t1) = late_means(&point_dir(out, r, e).join("timeseries.csv"))?;
-                (t, p, false, Some(t0), Some(t1))
-            }
-        };
+        }
+        let (torque, power, steady, w0, w1) = run_power(&dir)?;
         points.push((r, e, power));
-        csv.push_str(&format!(
-            "{r},{e},{torque},{power},{steady},{},{}\n",
-            w0.unwrap_or(f64::NAN),
-            w1.unwrap_or(f64::NAN)
-        ));
+        csv.push_str(&format!("{r},{e},{torque},{power},{steady},{w0},{w1}\n"));
     }
     Ok((csv, points, missing))
 }
