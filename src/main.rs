@@ -1,6 +1,7 @@
 //! The `beadmill` command line: run, check, presets, bench.
 
 mod bench;
+mod calibrate;
 mod sweep;
 
 use anyhow::{bail, Context, Result};
@@ -94,6 +95,37 @@ enum Command {
         /// scheduler's array jobs.
         #[arg(long, default_value = "1/1")]
         shard: String,
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
+        /// No progress bar.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Fit the friction coefficient to measured dry net power against speed, then each
+    /// liquid's simulation viscosity at one speed (least squares over candidate sweeps, all
+    /// from one fill), and write the residual curves. DATA is CSV: `rpm,liquid,power_W`, with
+    /// `liquid` = `dry` for the dry mill.
+    Calibrate {
+        /// A mill scene.
+        scene: String,
+        /// Measured net power, CSV `rpm,liquid,power_W`.
+        #[arg(long)]
+        data: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Friction candidates: START:END:STEP or a comma list.
+        #[arg(long, default_value = "0.1:0.5:0.05")]
+        friction: String,
+        /// Viscosity candidates, Pa s: a comma list or START:END:STEP.
+        #[arg(long, default_value = "0.01,0.02,0.05,0.1,0.2,0.5,1")]
+        viscosity: String,
+        /// Speed (rpm) at which each liquid's viscosity is fitted (default: its first row).
+        #[arg(long)]
+        at: Option<f64>,
+        /// Runs side by side as separate processes.
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
         #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
         set: Vec<String>,
         /// No progress bar.
@@ -222,6 +254,32 @@ fn command(command: Command) -> Result<()> {
             }
         }
         Command::Bench { quick, json } => bench::run(quick, json)?,
+        Command::Calibrate {
+            scene,
+            data,
+            out,
+            friction,
+            viscosity,
+            at,
+            jobs,
+            set,
+            quiet,
+        } => {
+            if jobs == 0 {
+                bail!("--jobs must be at least 1");
+            }
+            calibrate::run(calibrate::Calibrate {
+                scene,
+                data,
+                out,
+                friction: sweep::parse_list(&friction, "--friction")?,
+                viscosity: sweep::parse_list(&viscosity, "--viscosity")?,
+                at,
+                jobs,
+                set,
+                quiet,
+            })?
+        }
         Command::Sweep {
             scene,
             rpm,

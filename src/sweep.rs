@@ -115,7 +115,11 @@ pub fn run_jobs(
             let Some(job) = queue.next() else { break };
             let mut c = Command::new(exe);
             c.arg("--threads").arg(threads.to_string());
-            c.args(["run", scene, "--from"]).arg(state).arg("--out").arg(&job.dir).arg("-q");
+            c.args(["run", scene, "--from"])
+                .arg(state)
+                .arg("--out")
+                .arg(&job.dir)
+                .arg("-q");
             for s in common.iter().chain(&job.sets) {
                 c.args(["--set", s]);
             }
@@ -128,7 +132,10 @@ pub fn run_jobs(
         let (child, label) = running.remove(0);
         let out = child.wait_with_output()?;
         if !out.status.success() {
-            failed.push(format!("{label}: {}", String::from_utf8_lossy(&out.stderr).trim()));
+            failed.push(format!(
+                "{label}: {}",
+                String::from_utf8_lossy(&out.stderr).trim()
+            ));
         }
         if let Some(b) = &bar {
             b.inc(1);
@@ -145,8 +152,12 @@ pub fn run_jobs(
 pub fn run_power(dir: &Path) -> Result<(f64, f64, bool, f64, f64)> {
     let path = dir.join("summary.json");
     let text = std::fs::read_to_string(&path).with_context(|| format!("{}", path.display()))?;
-    let s: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
-    match (s["stirrer_torque_Nm"].as_f64(), s["stirrer_power_W"].as_f64()) {
+    let s: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
+    match (
+        s["stirrer_torque_Nm"].as_f64(),
+        s["stirrer_power_W"].as_f64(),
+    ) {
         (Some(t), Some(p)) => Ok((
             t,
             p,
@@ -197,11 +208,16 @@ pub fn run(sw: Sweep) -> Result<()> {
         .iter()
         .map(|&(r, e)| Job {
             dir: point_dir(&sw.out, r, e),
-            sets: vec![format!("stirrer.rpm={r}"), format!("effects.lubrication.viscosity={e}")],
+            sets: vec![
+                format!("stirrer.rpm={r}"),
+                format!("effects.lubrication.viscosity={e}"),
+            ],
             label: format!("{r} rpm, {e} Pa s"),
         })
         .collect();
-    let failed = run_jobs(&exe, &sw.scene, &state, &sw.set, jobs, sw.jobs, sw.quiet, "sweep")?;
+    let failed = run_jobs(
+        &exe, &sw.scene, &state, &sw.set, jobs, sw.jobs, sw.quiet, "sweep",
+    )?;
     let (rows, points, missing) = collect(&sw.out, &grid)?;
     write_atomic(&sw.out.join("power.csv"), rows.as_bytes())?;
     let mut wrote = vec!["power.csv"];

@@ -1,0 +1,148 @@
+//! `beadmill calibrate`: on measurements that are themselves simulations of the same mill at a
+//! known friction and viscosity, the fit recovers exactly those values with zero residuals, and
+//! bad data files are refused with file and line.
+
+mod common;
+use common::bin;
+use std::process::Command;
+
+const SMALL: [&str; 10] = [
+    "--set",
+    "geometry.scale=0.2",
+    "--set",
+    "beads.count=600",
+    "--set",
+    "run.duration=0.02",
+    "--set",
+    "beads.settle=0.005",
+    "--set",
+    "run.sample_every=5e-4",
+];
+
+fn beadmill(args: &[&str]) -> (bool, String, String) {
+    let o = Command::new(bin()).args(args).output().unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).into(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
+}
+
+/// Mean power the way calibrate reads a run: the steady mean, else the second half's.
+fn simulated_power(out: &str) -> f64 {
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(format!("{out}/summary.json")).unwrap())
+            .unwrap();
+    if let Some(p) = s["stirrer_power_W"].as_f64() {
+        return p;
+    }
+    let ts = std::fs::read_to_string(format!("{out}/timeseries.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = ts
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let half = &rows[rows.len() / 2..];
+    half.iter().map(|r| r[4]).sum::<f64>() / half.len() as f64
+}
+
+#[test]
+fn recovers_the_friction_and_viscosity_that_made_the_data() {
+    let d = std::env::temp_dir().join(format!("beadmill-cal-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let dir = d.to_str().unwrap();
+    // "Measurements": the same small mill at μ = 0.3, dry at two speeds, and liquid A at 0.05 Pa s,
+    // each run from one fill as calibrate runs its candidates.
+    let state = format!("{dir}/truth.state");
+    let mut f = vec!["fill", "ls1-small", "--out", &state, "-q"];
+    f.extend(SMALL);
+    let (ok, _, err) = beadmill(&f);
+    assert!(ok, "{err}");
+    let mut csv = String::from(
+        "# synthetic: simulated at friction 0.3, liquid A at 0.05 Pa s\nrpm,liquid,power_W\n",
+    );
+    for (rpm, liquid, eta) in [
+        (1000, "dry", 0.0),
+        (3000, "dry", 0.0),
+        (3000, "A", 0.05),
+        (1500, "A", 0.05),
+    ] {
+        let out = format!("{dir}/truth-{rpm}-{liquid}");
+        let mut a = vec!["run", "ls1-small", "--from", &state, "--out", &out, "-q"];
+        a.extend(SMALL);
+        let r = format!("stirrer.rpm={rpm}");
+        let m = "material.friction=0.3".to_string();
+        let e = format!("effects.lubrication.viscosity={eta}");
+        a.extend(["--set", &r, "--set", &m, "--set", &e]);
+        let (ok, _, err) = beadmill(&a);
+        assert!(ok, "{err}");
+        csv += &format!("{rpm},{liquid},{}\n", simulated_power(&out));
+    }
+    let data = format!("{dir}/measured.csv");
+    std::fs::write(&data, csv).unwrap();
+    let out = format!("{dir}/cal");
+    let mut a = vec![
+        "calibrate",
+        "ls1-small",
+        "--data",
+        &data,
+        "--out",
+        &out,
+        "-q",
+        "--friction",
+        "0.1,0.3,0.5",
+        "--viscosity",
+        "0.02,0.05,0.1",
+        "--jobs",
+        "2",
+    ];
+    a.extend(SMALL);
+    let (ok, stdout, err) = beadmill(&a);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("friction μ = 0.3"), "{stdout}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(format!("{out}/calibration.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["friction"].as_f64(), Some(0.3));
+    assert_eq!(report["viscosity_Pa_s"]["A"].as_f64(), Some(0.05));
+    assert_eq!(
+        report["viscosity_fitted_at_rpm"]["A"].as_f64(),
+        Some(3000.0)
+    );
+    let res = std::fs::read_to_string(format!("{out}/residuals.csv")).unwrap();
+    assert_eq!(res.lines().count(), 5, "{res}");
+    for line in res.lines().skip(1) {
+        let r: f64 = line.rsplit(',').next().unwrap().parse().unwrap();
+        assert!(r.abs() < 1e-12, "residual {line}");
+    }
+    let fit = std::fs::read_to_string(format!("{out}/friction.csv")).unwrap();
+    assert_eq!(fit.lines().count(), 4);
+}
+
+#[test]
+fn bad_data_is_refused_with_its_line() {
+    let d = std::env::temp_dir().join(format!("beadmill-cal-bad-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let data = d.join("m.csv");
+    let out = d.join("out");
+    for (text, expect) in [
+        ("rpm,power\n1000,1\n", "header"),
+        ("rpm,liquid,power_W\n1000,dry,x\n", "m.csv:2"),
+        ("rpm,liquid,power_W\n1000,dry,1\n2000,,1\n", "m.csv:3"),
+        ("rpm,liquid,power_W\n1000,A,1\n", "no `dry` rows"),
+    ] {
+        std::fs::write(&data, text).unwrap();
+        let (ok, _, err) = beadmill(&[
+            "calibrate",
+            "ls1-small",
+            "--data",
+            data.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(!ok && err.contains(expect), "{text}: {err}");
+        assert!(!out.exists());
+    }
+}
