@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Installs the Debian 12 packages beadmill needs. Run as root (or with sudo).
+# Installs the Debian 12 packages beadmill needs (as root, or through sudo when run as a user).
 #   scripts/setup-debian.sh           build tools only (the engine, `run`, `check`, `bench`, tests)
 #   scripts/setup-debian.sh --render  also what the headless renderer, the window and video need
 set -euo pipefail
@@ -16,8 +16,10 @@ for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
 if [ ${#missing[@]} -gt 0 ]; then
-  apt-get update
-  DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends "${missing[@]}"
+  as_root=()
+  [ "$(id -u)" -eq 0 ] || as_root=(sudo)
+  "${as_root[@]}" apt-get update
+  "${as_root[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends "${missing[@]}"
 fi
 if ! command -v cargo >/dev/null 2>&1; then
   echo "cargo not found: install Rust 1.85 or newer (https://rustup.rs), then rerun" >&2

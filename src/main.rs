@@ -11,7 +11,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 
 /// The scene `beadmill run` takes when none is named.
-const DEFAULT_SCENE: &str = "box-settle";
+const DEFAULT_SCENE: &str = "ls1-small";
 
 #[derive(Parser)]
 #[command(
@@ -22,7 +22,7 @@ const DEFAULT_SCENE: &str = "box-settle";
 with Coulomb friction, pairwise hydrodynamic lubrication between near-touching beads, analytic \
 walls.\n\nA scene is a TOML file (see the README) or the name of a built-in preset \
 (`beadmill presets`). Only the effects a scene declares are computed.",
-    after_help = "Examples:\n  beadmill presets\n  beadmill check box-settle\n  beadmill run                      (box-settle into runs/box-settle)\n  \
+    after_help = "Examples:\n  beadmill presets\n  beadmill check box-settle\n  beadmill run                      (the ls1-small mill into runs/ls1-small)\n  \
 beadmill run box-settle --out runs/box\n  \
 beadmill run two-beads --out runs/wet --set effects.lubrication.viscosity=0.5\n  beadmill bench --quick"
 )]

@@ -29,7 +29,9 @@ pub fn parse_list(text: &str, what: &str) -> Result<Vec<f64>> {
         }
         let n = ((b - a) / step + 1e-9).floor() as usize;
         // Rounded to 12 decimals, so that 0.1 + 4 × 0.05 is the 0.3 a user would type.
-        return Ok((0..=n).map(|k| ((a + k as f64 * step) * 1e12).round() / 1e12).collect());
+        return Ok((0..=n)
+            .map(|k| ((a + k as f64 * step) * 1e12).round() / 1e12)
+            .collect());
     }
     let v: Vec<f64> = text.split(',').map(num).collect::<Result<_>>()?;
     if v.is_empty() {
