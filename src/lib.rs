@@ -6,7 +6,17 @@
 pub mod analysis;
 pub mod checkpoint;
 pub mod dem;
+#[cfg(feature = "gui")]
+pub mod headless;
 pub mod output;
+pub mod plot;
+#[cfg(feature = "gui")]
+pub mod record;
+#[cfg(feature = "gui")]
+pub mod render;
 pub mod rng;
 pub mod run;
 pub mod scene;
+#[cfg(feature = "gui")]
+pub mod ui;
+pub mod vtk;

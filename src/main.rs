@@ -2,6 +2,7 @@
 
 mod bench;
 mod calibrate;
+mod report;
 mod sweep;
 
 use anyhow::{bail, Context, Result};
@@ -32,7 +33,96 @@ struct Cli {
     #[arg(long, global = true)]
     threads: Option<usize>,
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+}
+
+/// Recording the run for the rerun viewer.
+#[derive(clap::Args, Clone, Debug)]
+struct RecordArgs {
+    /// Save a rerun recording (.rrd) of the run: beads, stirrer, scalars, timings (and the
+    /// analysis). Open it with `rerun FILE`.
+    #[arg(long, value_name = "FILE", conflicts_with = "connect")]
+    rrd: Option<PathBuf>,
+    /// Stream the recording to a running rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
+    #[arg(long, value_name = "URL")]
+    connect: Option<String>,
+    /// Log every K-th bead only (recordings of big mills stay small).
+    #[arg(long, value_name = "K", default_value_t = 1)]
+    rrd_subsample: usize,
+}
+
+#[cfg(feature = "gui")]
+impl RecordArgs {
+    fn sink(&self) -> Option<beadmill::record::Sink> {
+        match (&self.rrd, &self.connect) {
+            (Some(p), _) => Some(beadmill::record::Sink::File(p.clone())),
+            (None, Some(u)) => Some(beadmill::record::Sink::Connect(u.clone())),
+            _ => None,
+        }
+    }
+}
+
+#[cfg(feature = "gui")]
+#[derive(clap::Args, Clone, Debug)]
+struct RenderArgs {
+    /// Scene file or preset name.
+    #[arg(default_value = DEFAULT_SCENE)]
+    scene: String,
+    /// Folder for the frames (frame_00000.png, …).
+    #[arg(long, default_value = "frames")]
+    out: PathBuf,
+    #[arg(long, default_value_t = 1280)]
+    width: u32,
+    #[arg(long, default_value_t = 720)]
+    height: u32,
+    /// Frames per second of video.
+    #[arg(long, default_value_t = 30.0)]
+    fps: f64,
+    /// Number of frames (default 60).
+    #[arg(long, conflicts_with = "duration")]
+    frames: Option<usize>,
+    /// Seconds of video (frames = duration × fps).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Real-time factor: simulated seconds per second of video (0.02 = 50× slow motion).
+    #[arg(long, default_value_t = 0.02)]
+    speed: f64,
+    /// View: default (three-quarter), x, y or z (along an axis), or YAW,PITCH[,ZOOM] in
+    /// degrees (zoom: distance factor, 0.5 = twice as close).
+    #[arg(long, default_value = "default")]
+    camera: String,
+    /// Cut plane: AXIS=OFFSET hides what lies beyond (e.g. y=0), AXIS=OFFSET:THICKNESS shows
+    /// only a slab (x=0.1:0.0115), NX,NY,NZ=OFFSET a free normal; metres.
+    #[arg(long, value_name = "PLANE")]
+    cut_plane: Option<String>,
+    /// Colour beads by speed (m/s), spin (rad/s) or region (1B … 3F).
+    #[arg(long, default_value = "speed", value_parser = ["speed", "spin", "region"])]
+    color_by: String,
+    /// Fixed colour range LO:HI (default 0 … the 98th percentile of the second frame).
+    #[arg(long, value_name = "LO:HI")]
+    range: Option<String>,
+    /// Also encode the frames as an H.264 MP4 (needs ffmpeg).
+    #[arg(long, value_name = "FILE")]
+    video: Option<PathBuf>,
+    /// Do not write PNG frames (with --video or --rrd only).
+    #[arg(long)]
+    no_png: bool,
+    #[command(flatten)]
+    record: RecordArgs,
+    /// Log the rendered frames into the recording as images.
+    #[arg(long)]
+    rrd_frames: bool,
+    /// Write one VTK file per frame into this folder.
+    #[arg(long, value_name = "DIR")]
+    vtk: Option<PathBuf>,
+    #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+    set: Vec<String>,
+    /// Start from a checkpoint written by `beadmill fill` instead of filling and settling.
+    #[arg(long, value_name = "STATE")]
+    from: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
 }
 
 #[derive(Subcommand)]
@@ -56,9 +146,52 @@ enum Command {
         /// effects, speed and time step may differ.
         #[arg(long, value_name = "STATE")]
         from: Option<PathBuf>,
+        /// Compute every analysis the scene allows (collision typology, regions, coarse-grained
+        /// fields with their defaults) when the scene has no [analysis] of its own; writes
+        /// collisions.csv, regions.csv, coarse.csv and their plots. See `beadmill report`.
+        #[arg(long)]
+        analysis: bool,
+        #[command(flatten)]
+        record: RecordArgs,
+        /// Write one VTK PolyData file per sample into this folder (positions, radii,
+        /// velocities, spins) with a beads.vtk.series index for ParaView.
+        #[arg(long, value_name = "DIR")]
+        vtk: Option<PathBuf>,
         /// No progress bar.
         #[arg(long, short)]
         quiet: bool,
+    },
+    /// Render a scene offscreen (no window or display needed) into PNG frames, and optionally
+    /// an MP4 video, a rerun recording and VTK files. Frame k shows simulated time
+    /// k / fps × --speed after settling.
+    #[cfg(feature = "gui")]
+    Render(RenderArgs),
+    /// Watch and steer a scene live in a window: stirrer speed, viscosity, effects, a cut plane
+    /// coloured by speed, spin or region, live torque and power plots. `beadmill` with no
+    /// command opens it on ls1-small when a display is available.
+    #[cfg(feature = "gui")]
+    View {
+        /// Scene file or preset name.
+        #[arg(default_value = DEFAULT_SCENE)]
+        scene: String,
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
+        /// Close after this many frames (scripted use, e.g. under xvfb-run in CI).
+        #[arg(long)]
+        frames: Option<usize>,
+        /// Save the last frame (panels included) as this PNG; needs --frames.
+        #[arg(long, value_name = "FILE", requires = "frames")]
+        screenshot: Option<PathBuf>,
+        #[arg(long, default_value_t = 1280)]
+        width: u32,
+        #[arg(long, default_value_t = 800)]
+        height: u32,
+    },
+    /// Turn a finished run folder into one self-contained page, DIR/report.html: the summary
+    /// numbers, the analysis tables and every plot of the run.
+    Report {
+        /// A folder written by `beadmill run`.
+        dir: PathBuf,
     },
     /// Fill a scene's beads, settle them under gravity with the rotating parts still
     /// (`beads.settle` seconds), and save the state as a checkpoint for `run --from`.
@@ -164,6 +297,39 @@ fn real_main(cli: Cli) -> Result<()> {
     if cli.threads == Some(0) {
         bail!("--threads must be at least 1");
     }
+    let command = match cli.command {
+        Some(c) => c,
+        None => return no_command(cli.threads),
+    };
+    // The window's event loop must own the main thread; the simulation gets its own.
+    #[cfg(feature = "gui")]
+    if let Command::View {
+        scene,
+        set,
+        frames,
+        screenshot,
+        width,
+        height,
+    } = command
+    {
+        if let Some(n) = cli.threads {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build_global()
+                .context("thread pool")?;
+        }
+        if frames == Some(0) {
+            bail!("--frames must be at least 1");
+        }
+        return beadmill::ui::run(beadmill::ui::ViewOptions {
+            scene,
+            set,
+            frames,
+            screenshot,
+            width,
+            height,
+        });
+    }
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(n) = cli.threads {
         builder = builder.num_threads(n);
@@ -172,16 +338,45 @@ fn real_main(cli: Cli) -> Result<()> {
     // forked from a worker rather than injected from outside (which costs a context switch per
     // stage).
     let pool = builder.build().context("thread pool")?;
-    pool.install(|| command(cli.command))
+    pool.install(|| run_command(command))
 }
 
-fn command(command: Command) -> Result<()> {
+/// `beadmill` alone: the window on a machine with a display, else the help.
+fn no_command(threads: Option<usize>) -> Result<()> {
+    let display = ["DISPLAY", "WAYLAND_DISPLAY"]
+        .iter()
+        .any(|v| std::env::var_os(v).is_some_and(|x| !x.is_empty()));
+    #[cfg(feature = "gui")]
+    if display {
+        return real_main(Cli {
+            threads,
+            command: Some(Command::View {
+                scene: DEFAULT_SCENE.into(),
+                set: vec![],
+                frames: None,
+                screenshot: None,
+                width: 1280,
+                height: 800,
+            }),
+        });
+    }
+    let _ = (display, threads);
+    use clap::CommandFactory;
+    Cli::command().print_help()?;
+    println!();
+    Ok(())
+}
+
+fn run_command(command: Command) -> Result<()> {
     match command {
         Command::Run {
             scene,
             out,
             set,
             from,
+            analysis,
+            record,
+            vtk,
             quiet,
         } => {
             let out = out.unwrap_or_else(|| {
@@ -191,7 +386,15 @@ fn command(command: Command) -> Result<()> {
                 PathBuf::from("runs").join(stem)
             });
             let source = SceneSource::resolve(&scene)?;
-            let sc = scene::load(&source, &set)?;
+            let mut sc = scene::load(&source, &set)?;
+            if analysis && sc.analysis.is_none() {
+                sc.analysis = Some(scene::AnalysisSpec {
+                    collisions: true,
+                    regions: sc.chamber().is_some(),
+                    coarse_grain: sc.domain().map(|_| scene::CoarseGrainSpec::default()),
+                    every: None,
+                });
+            }
             let built = sc.build(&source)?;
             for n in &built.notes {
                 eprintln!("note: {n}");
@@ -201,15 +404,63 @@ fn command(command: Command) -> Result<()> {
                 Some(p) => beadmill::run::Start::Checkpoint(p),
                 None => beadmill::run::Start::Scene,
             };
-            let s = beadmill::run::run(&sc, &source.origin, built, start, &out, progress)?;
+            let mut observers: Vec<Box<dyn beadmill::run::Observer>> = Vec::new();
+            if let Some(dir) = &vtk {
+                observers.push(Box::new(beadmill::vtk::VtkSeries::create(dir)?));
+            }
+            #[cfg(feature = "gui")]
+            if let Some(sink) = record.sink() {
+                let regions = sc
+                    .chamber()
+                    .map(|(radius, length)| beadmill::analysis::regions::Regions { radius, length });
+                let r = beadmill::record::Recorder::new(
+                    &sink,
+                    &sc.name,
+                    record.rrd_subsample,
+                    beadmill::render::ColourBy::Speed,
+                    regions,
+                )?;
+                let domain = sc.domain().unwrap_or_else(|| built.world.beads.bounds());
+                r.log_geometry(&built.world, domain)?;
+                observers.push(Box::new(r));
+            }
+            #[cfg(not(feature = "gui"))]
+            if record.rrd.is_some() || record.connect.is_some() {
+                bail!("this beadmill was built without the `gui` feature: no rerun recordings");
+            }
+            let s = beadmill::run::run(&sc, &source.origin, built, start, &out, progress, &mut observers)?;
             println!(
                 "{}: {} beads, {} steps of {:.4e} s, {:.3} s wall, {:.3e} particle-steps/s, energy balance error {:.2e}",
                 s.scene, s.beads, s.steps, s.dt, s.wall_time_s, s.particle_steps_per_s, s.energy_balance_error
             );
-            println!(
-                "wrote {}/{{summary.json,timeseries.csv,beads.csv}}",
-                out.display()
-            );
+            if let Some(a) = &s.analysis {
+                let shares: Vec<String> = a
+                    .modes
+                    .iter()
+                    .map(|m| format!("{} {:.1}%", m.mode, 100.0 * m.share))
+                    .collect();
+                println!(
+                    "analysis over t = {:.4} … {:.4} s ({} contact samples, {} snapshots): {}; dissipated {}",
+                    a.window[0],
+                    a.window[1],
+                    a.contact_samples,
+                    a.coarse_snapshots,
+                    shares.join(", "),
+                    a.dissipated_power_W
+                        .map_or("n/a".into(), |p| format!("{p:.4} W"))
+                );
+            }
+            let mut files = vec!["summary.json", "timeseries.csv", "beads.csv"];
+            files.extend(s.analysis_files.iter().map(String::as_str));
+            println!("wrote {}/{{{}}}", out.display(), files.join(","));
+        }
+        #[cfg(feature = "gui")]
+        Command::Render(args) => render(args)?,
+        #[cfg(feature = "gui")]
+        Command::View { .. } => unreachable!("the window runs on the main thread"),
+        Command::Report { dir } => {
+            let page = report::write(&dir)?;
+            println!("wrote {}", page.display());
         }
         Command::Fill {
             scene,
@@ -371,4 +622,120 @@ fn print_check(sc: &scene::Scene, source: &SceneSource, built: &scene::Built) {
         "memory     about {:.1} MiB (state and neighbour list)",
         bytes as f64 / (1024.0 * 1024.0)
     );
+}
+
+#[cfg(feature = "gui")]
+fn render(a: RenderArgs) -> Result<()> {
+    use beadmill::render::{ColourBy, CutPlane, View};
+    let source = SceneSource::resolve(&a.scene)?;
+    let sc = scene::load(&source, &a.set)?;
+    let built = sc.build(&source)?;
+    for n in &built.notes {
+        eprintln!("note: {n}");
+    }
+    if !(a.fps > 0.0 && a.fps.is_finite()) {
+        bail!("--fps must be positive, got {}", a.fps);
+    }
+    if !(a.speed > 0.0 && a.speed.is_finite()) {
+        bail!("--speed must be positive, got {}", a.speed);
+    }
+    let frames = match (a.frames, a.duration) {
+        (Some(n), _) => n,
+        (None, Some(d)) if d > 0.0 && d.is_finite() => (d * a.fps).round() as usize,
+        (None, Some(d)) => bail!("--duration must be positive, got {d}"),
+        (None, None) => 60,
+    };
+    if frames == 0 {
+        bail!("nothing to render: --frames is 0");
+    }
+    let (view, orbit) = match View::parse(&a.camera) {
+        Some(v) => (v, None),
+        None => {
+            let v: Vec<f32> = a
+                .camera
+                .split(',')
+                .map(|t| t.trim().parse::<f32>())
+                .collect::<std::result::Result<_, _>>()
+                .ok()
+                .filter(|v: &Vec<f32>| (2..=3).contains(&v.len()) && v.iter().all(|x| x.is_finite()))
+                .with_context(|| {
+                    format!("--camera `{}`: expected default, x, y, z or YAW,PITCH[,ZOOM] in degrees", a.camera)
+                })?;
+            (View::Perspective, Some((v[0], v[1], v.get(2).copied().unwrap_or(1.0))))
+        }
+    };
+    let cut = match &a.cut_plane {
+        Some(c) => CutPlane::parse(c).map_err(anyhow::Error::msg)?,
+        None => CutPlane::default(),
+    };
+    let range = match &a.range {
+        Some(r) => {
+            let (lo, hi) = r
+                .split_once(':')
+                .and_then(|(l, h)| Some((l.parse::<f32>().ok()?, h.parse::<f32>().ok()?)))
+                .filter(|(l, h)| h > l)
+                .with_context(|| format!("--range `{r}`: expected LO:HI with HI > LO"))?;
+            Some((lo, hi))
+        }
+        None => None,
+    };
+    let colour_by = ColourBy::parse(&a.color_by).expect("clap checked");
+    let regions = sc
+        .chamber()
+        .map(|(radius, length)| beadmill::analysis::regions::Regions { radius, length });
+    if colour_by == ColourBy::Region && regions.is_none() {
+        bail!("--color-by region needs a mill or drum scene (regions divide a cylindrical chamber)");
+    }
+    if a.video.is_some() {
+        beadmill::headless::require_ffmpeg()?;
+    }
+    let progress = !a.quiet && std::io::stderr().is_terminal();
+    let domain = sc.domain().unwrap_or_else(|| built.world.beads.bounds());
+    let mut world = built.world;
+    match &a.from {
+        Some(p) => beadmill::checkpoint::load(&mut world, p)?,
+        None => beadmill::run::settle(&mut world, built.settle, progress)?,
+    }
+    let job = beadmill::headless::Job {
+        out: a.out.clone(),
+        width: a.width,
+        height: a.height,
+        fps: a.fps,
+        frames,
+        speed: a.speed,
+        view,
+        orbit,
+        cut,
+        colour_by,
+        range,
+        video: a.video.clone(),
+        png: !a.no_png,
+        record: a.record.sink(),
+        record_frames: a.rrd_frames,
+        record_subsample: a.record.rrd_subsample,
+        vtk: a.vtk.clone(),
+        progress,
+    };
+    let done = beadmill::headless::render(&job, &mut world, domain, regions, &sc.name)?;
+    println!(
+        "{}: {} frames of {}×{} ({} steps, {:.1} s wall, {:.1} ms per frame to render) on {}",
+        sc.name,
+        done.frames,
+        a.width,
+        a.height,
+        done.steps,
+        done.wall_s,
+        1e3 * done.render_s / done.frames as f64,
+        done.adapter
+    );
+    if job.png {
+        println!("wrote {}/frame_00000.png … frame_{:05}.png", a.out.display(), frames - 1);
+    }
+    if let Some(v) = &a.video {
+        println!("wrote {}", v.display());
+    }
+    if let Some(p) = &a.record.rrd {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
 }

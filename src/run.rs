@@ -1,7 +1,7 @@
 //! The batch driver: steps a built scene for its duration, samples it, and writes
 //! `timeseries.csv`, `beads.csv` and `summary.json` (scene.md) atomically.
 
-use crate::analysis::steady;
+use crate::analysis::{steady, Analysis, Results};
 use crate::dem::drive::RAD_PER_S_PER_RPM;
 use crate::dem::{Stage, StepError, World};
 use crate::output::{write_atomic, AtomicFile};
@@ -146,6 +146,10 @@ pub struct Summary {
     pub neighbour_builds: u64,
     pub guards: Guards,
     pub stages: Vec<StageTime>,
+    /// The analyses of `[analysis]` over the steady window (the whole run without one).
+    pub analysis: Option<Results>,
+    /// Files the analyses wrote.
+    pub analysis_files: Vec<String>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -169,9 +173,11 @@ pub fn stage_effects(world: &World, stage: Stage) -> Vec<&'static str> {
     }
 }
 
-pub fn stage_times(world: &World) -> Vec<StageTime> {
-    let total = world.timers.total_seconds().max(1e-300);
-    Stage::ALL
+/// The stages of the step, and the analysis (observers) when it ran: wall time and share.
+pub fn stage_times(world: &World, analysis: Option<&Analysis>) -> Vec<StageTime> {
+    let observed = analysis.map_or(0.0, |a| a.elapsed.as_secs_f64());
+    let total = (world.timers.total_seconds() + observed).max(1e-300);
+    let mut v: Vec<StageTime> = Stage::ALL
         .iter()
         .map(|&s| StageTime {
             stage: s.name(),
@@ -179,7 +185,16 @@ pub fn stage_times(world: &World) -> Vec<StageTime> {
             share: world.timers.seconds(s) / total,
             effects: stage_effects(world, s),
         })
-        .collect()
+        .collect();
+    if let Some(a) = analysis {
+        v.push(StageTime {
+            stage: "analysis",
+            seconds: observed,
+            share: observed / total,
+            effects: a.config.names(),
+        });
+    }
+    v
 }
 
 /// Writes `beads.csv`: `id,x,y,z,vx,vy,vz,wx,wy,wz,diameter`.
@@ -206,6 +221,22 @@ pub fn beads_csv(world: &World) -> String {
     s
 }
 
+/// Something that watches a run: called with the world at t = 0 and at every sample, then
+/// once at the end with the summary (recorders, VTK writers).
+pub trait Observer {
+    fn sample(&mut self, world: &World) -> anyhow::Result<()>;
+    fn finish(&mut self, _world: &World, _summary: &Summary) -> anyhow::Result<()> {
+        Ok(())
+    }
+}
+
+/// Writes a VTK file per sample (see [`crate::vtk`]).
+impl Observer for crate::vtk::VtkSeries {
+    fn sample(&mut self, world: &World) -> anyhow::Result<()> {
+        self.write(world)
+    }
+}
+
 /// Where a run starts.
 pub enum Start<'a> {
     /// From the scene's own beads, settled for `beads.settle` first.
@@ -223,6 +254,7 @@ pub fn run(
     start: Start,
     out: &Path,
     progress: bool,
+    observers: &mut [Box<dyn Observer>],
 ) -> anyhow::Result<Summary> {
     let mut world = built.world;
     let duration = scene.run.duration;
@@ -245,6 +277,13 @@ pub fn run(
     let first = Sample::of(&world);
     ts.write_all(first.csv_row().as_bytes())?;
     let mut samples = vec![first];
+    let mut analysis = scene.analysis_config().map(Analysis::new);
+    if let Some(a) = &mut analysis {
+        a.observe(&world);
+    }
+    for o in observers.iter_mut() {
+        o.sample(&world)?;
+    }
     let mut escaped = world.escaped();
     let mut next_sample = every;
 
@@ -269,11 +308,17 @@ pub fn run(
             }
             return Err(run_failed(e, out));
         }
+        if let Some(a) = &mut analysis {
+            a.observe(&world);
+        }
         if world.time + 1e-9 * world.dt >= next_sample || k + 1 == steps {
             last = Sample::of(&world);
             ts.write_all(last.csv_row().as_bytes())?;
             samples.push(last);
             escaped = escaped.max(world.escaped());
+            for o in observers.iter_mut() {
+                o.sample(&world)?;
+            }
             while next_sample <= world.time + 1e-9 * world.dt {
                 next_sample += every;
             }
@@ -313,6 +358,18 @@ pub fn run(
         }
         None => energy_balance_error(&first, &last),
     };
+    let window = steady.map_or([0.0, world.time], |s| [s.t0, s.t1]);
+    let (analysis_results, analysis_files) = match &analysis {
+        Some(a) => {
+            let (r, files) = a.finish(window, out)?;
+            (Some(r), files)
+        }
+        None => (None, Vec::new()),
+    };
+    let mut effects = world.effects.names(!world.walls.is_empty());
+    if let Some(a) = &analysis {
+        effects.extend(a.config.names());
+    }
     let summary = Summary {
         scene: scene.name.clone(),
         origin: origin.to_string(),
@@ -325,7 +382,7 @@ pub fn run(
         wall_time_s: wall,
         particle_steps_per_s: world.beads.len() as f64 * world.steps as f64 / wall.max(1e-12),
         threads: rayon::current_num_threads(),
-        effects: world.effects.names(!world.walls.is_empty()),
+        effects,
         rpm: omega / RAD_PER_S_PER_RPM,
         steady_window: steady.map(|s| [s.t0, s.t1]),
         steady_revolutions: steady.map(|s| s.revolutions),
@@ -345,8 +402,13 @@ pub fn run(
             coincident_centres: world.guards.coincident_centres,
             escaped_beads_max: escaped,
         },
-        stages: stage_times(&world),
+        stages: stage_times(&world, analysis.as_ref()),
+        analysis: analysis_results,
+        analysis_files,
     };
+    for o in observers.iter_mut() {
+        o.finish(&world, &summary)?;
+    }
     write_atomic(
         &out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),

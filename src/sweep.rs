@@ -6,6 +6,7 @@
 
 use anyhow::{bail, Context, Result};
 use beadmill::output::write_atomic;
+use beadmill::plot::{svg_to_png, tick_step};
 use beadmill::scene::{self, SceneSource};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -293,34 +294,6 @@ fn late_means(path: &Path) -> Result<(f64, f64, f64, f64)> {
     ))
 }
 
-/// Renders the SVG plot to PNG with `rsvg-convert`, atomically; false if that is not possible.
-fn svg_to_png(svg: &Path, png: &Path) -> bool {
-    let tmp = png.with_file_name(format!(".power.png.{}.tmp", std::process::id()));
-    let ok = Command::new("rsvg-convert")
-        .arg(svg)
-        .arg("-o")
-        .arg(&tmp)
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if ok && std::fs::rename(&tmp, png).is_ok() {
-        return true;
-    }
-    let _ = std::fs::remove_file(&tmp);
-    false
-}
-
-/// Round tick step for a span: 1, 2 or 5 × 10^k giving about five ticks.
-fn tick_step(span: f64) -> f64 {
-    let raw = span.max(1e-300) / 5.0;
-    let mag = 10f64.powf(raw.log10().floor());
-    [1.0, 2.0, 5.0, 10.0]
-        .into_iter()
-        .map(|m| m * mag)
-        .find(|s| *s >= raw)
-        .unwrap_or(10.0 * mag)
-}
-
 /// An SVG plot of net power against speed, one line per viscosity (the paper's Fig. 7).
 pub fn plot_svg(points: &[Point]) -> String {
     let (w, h, left, right, top, bottom) = (720.0, 480.0, 80.0, 170.0, 30.0, 60.0);
@@ -441,8 +414,6 @@ mod tests {
 
     #[test]
     fn the_plot_has_a_line_per_viscosity_and_round_ticks() {
-        assert_eq!(tick_step(3000.0), 1000.0);
-        assert_eq!(tick_step(8.8), 2.0);
         let svg = plot_svg(&[
             (1000.0, 0.0, 0.5),
             (4000.0, 0.0, 8.8),

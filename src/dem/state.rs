@@ -46,6 +46,20 @@ impl Beads {
         self.radius.iter().copied().fold(0.0, f64::max)
     }
 
+    /// The box enclosing every bead (spheres included); a unit box at the origin when empty.
+    pub fn bounds(&self) -> (DVec3, DVec3) {
+        if self.is_empty() {
+            return (DVec3::ZERO, DVec3::ONE);
+        }
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for (x, a) in self.x.iter().zip(&self.radius) {
+            lo = lo.min(*x - DVec3::splat(*a));
+            hi = hi.max(*x + DVec3::splat(*a));
+        }
+        (lo, hi)
+    }
+
     pub fn min_radius(&self) -> f64 {
         self.radius.iter().copied().fold(f64::INFINITY, f64::min)
     }

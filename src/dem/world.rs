@@ -360,6 +360,74 @@ impl World {
         self.neighbours.builds
     }
 
+    /// Changes the effects of a running world (the viewer's toggles and sliders). When the
+    /// reach of the pair interactions changes (lubrication switched on or off, or its outer
+    /// cut-off changed), the neighbour list is rebuilt at once so that no pair within reach
+    /// is missed. The time step is left alone: see [`World::auto_dt`].
+    pub fn set_effects(&mut self, effects: Effects) {
+        let range = effects.lubrication.map_or(0.0, |l| l.outer_cutoff);
+        let rebuild = range != self.neighbours.range_factor
+            || effects.friction != self.effects.friction;
+        self.effects = effects;
+        if rebuild {
+            self.neighbours.range_factor = range;
+            self.rebuild_neighbours();
+        }
+    }
+
+    /// The largest radius of a rotating wall (0 without any).
+    pub fn rotating_reach(&self) -> f64 {
+        use super::walls::Shape;
+        self.walls
+            .iter()
+            .filter(|w| w.rotating)
+            .map(|w| match w.shape {
+                Shape::CylinderInside { radius } | Shape::CylinderOutside { radius } => radius,
+                Shape::Disk { radius, .. } => radius,
+                Shape::Plane { .. } => 0.0,
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// The automatic time step for the current effects and the drive's top speed: the tightest
+    /// stability bound, lowered further when needed so that the fastest rotating surface moves
+    /// at most a fifth of the smallest bead radius per step (no tunnelling). Returns the step
+    /// and what set it.
+    pub fn auto_dt(&self) -> (f64, String) {
+        let bounds = stability_bounds(&self.beads, !self.walls.is_empty(), &self.effects, &self.numerics);
+        let (mut dt, mut why) = match tightest(&bounds) {
+            Some(b) => (b.dt(), b.describe()),
+            None => (1e-5, "no stability bound (no contact or lubrication): 10 µs".to_string()),
+        };
+        let speed = self.drive.max_omega() * self.rotating_reach();
+        if speed > 0.0 && !self.beads.is_empty() {
+            let tunnel = 0.2 * self.beads.min_radius() / speed;
+            if tunnel < dt {
+                dt = tunnel;
+                why = format!(
+                    "rotating walls: a fifth of the smallest bead radius per step at {speed:.3} m/s"
+                );
+            }
+        }
+        (dt, why)
+    }
+
+    /// Calls `f(i, j)` for every bead pair (i < j) whose spheres overlap now. The Verlet list
+    /// holds every pair within reach, so nothing is missed and no search is repeated.
+    pub fn for_each_contact(&self, mut f: impl FnMut(usize, usize)) {
+        let (x, a) = (&self.beads.x, &self.beads.radius);
+        let nl = &self.neighbours;
+        for i in 0..nl.start.len().saturating_sub(1) {
+            for &j in &nl.j[nl.start[i]..nl.start[i + 1]] {
+                let j = j as usize;
+                let r = a[i] + a[j];
+                if x[i].distance_squared(x[j]) < r * r {
+                    f(i, j);
+                }
+            }
+        }
+    }
+
     /// Tangential history of the pair (i, j), when listed and friction is on.
     pub fn pair_history(&self, i: usize, j: usize) -> Option<DVec3> {
         let (i, j) = if i < j { (i, j) } else { (j, i) };

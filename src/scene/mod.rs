@@ -409,6 +409,7 @@ impl Scene {
     }
 
     fn check_values(&self, ck: &mut Check) {
+        self.check_analysis(ck);
         ck.positive("run.duration", self.run.duration);
         ck.positive("run.sample_every", self.run.sample_every);
         let m = &self.material;
@@ -771,6 +772,158 @@ impl Scene {
     }
 
     /// The region a fill occupies: `beads.region`, else the geometry's bounding box.
+    /// The cylindrical chamber along x (radius, length) of a mill or drum.
+    pub fn chamber(&self) -> Option<(f64, f64)> {
+        let g = &self.geometry;
+        match g.kind {
+            GeometryKind::Ls1 => {
+                let s = g.scale.unwrap_or(1.0);
+                Some((walls::ls1_dims::CHAMBER_RADIUS * s, walls::ls1_dims::LENGTH * s))
+            }
+            GeometryKind::Drum => Some((g.radius?, g.length?)),
+            _ => None,
+        }
+    }
+
+    /// The box the walls enclose (the fill region when the geometry has none).
+    pub fn domain(&self) -> Option<(DVec3, DVec3)> {
+        if let Some((r, l)) = self.chamber() {
+            return Some((DVec3::new(0.0, -r, -r), DVec3::new(l, r, r)));
+        }
+        self.fill_region()
+    }
+
+    /// The analyses the scene asks for, resolved with their defaults (None: no `[analysis]`
+    /// or nothing in it). The scene must have been validated.
+    pub fn analysis_config(&self) -> Option<crate::analysis::Config> {
+        let a = self.analysis.as_ref()?;
+        let every = a.every.unwrap_or(self.run.sample_every);
+        let regions = if a.regions {
+            self.chamber().map(|(radius, length)| crate::analysis::regions::Regions { radius, length })
+        } else {
+            None
+        };
+        let coarse = a.coarse_grain.as_ref().and_then(|c| self.slab(c));
+        let config = crate::analysis::Config {
+            collisions: a.collisions,
+            regions,
+            coarse_every: a.coarse_grain.as_ref().and_then(|c| c.every).unwrap_or(every),
+            coarse,
+            every,
+            density: self.material.density,
+        };
+        (!config.names().is_empty()).then_some(config)
+    }
+
+    fn slab(&self, c: &CoarseGrainSpec) -> Option<crate::analysis::coarse::Slab> {
+        let (lo, hi) = self.domain()?;
+        let axis = match c.plane.as_deref().unwrap_or("x") {
+            "x" => 0,
+            "y" => 1,
+            "z" => 2,
+            _ => return None,
+        };
+        let diameter = self
+            .beads
+            .diameter
+            .or(self.beads.diameter_range.map(|r| 0.5 * (r[0] + r[1])))
+            .or_else(|| self.beads.list.as_ref()?.first().map(|b| b.diameter))?;
+        let width = c.width.unwrap_or(diameter);
+        let paper = self.geometry.kind == GeometryKind::Ls1 && axis == 0;
+        let s = self.geometry.scale.unwrap_or(1.0);
+        let at = c.at.unwrap_or(if paper {
+            0.102_25 * s
+        } else {
+            0.5 * (lo[axis] + hi[axis])
+        });
+        let thickness = c.thickness.unwrap_or(if paper { 0.0115 * s } else { 2.0 * width });
+        let plane = match axis {
+            0 => [1, 2],
+            1 => [0, 2],
+            _ => [0, 1],
+        };
+        Some(crate::analysis::coarse::Slab {
+            axis,
+            at,
+            thickness,
+            width,
+            cell: c.cell.unwrap_or(0.5 * width),
+            lo: plane.map(|k| lo[k]),
+            hi: plane.map(|k| hi[k]),
+        })
+    }
+
+    fn check_analysis(&self, ck: &mut Check) {
+        let Some(a) = &self.analysis else { return };
+        if let Some(e) = a.every {
+            ck.positive("analysis.every", e);
+        }
+        if a.regions && self.chamber().is_none() {
+            ck.fail(
+                "analysis.regions",
+                "the regions divide a cylindrical chamber: needs geometry.kind = \"ls1\" or \"drum\"",
+            );
+        }
+        let Some(c) = &a.coarse_grain else { return };
+        for (key, v) in [
+            ("analysis.coarse_grain.width", c.width),
+            ("analysis.coarse_grain.every", c.every),
+            ("analysis.coarse_grain.cell", c.cell),
+        ] {
+            if let Some(v) = v {
+                ck.positive(key, v);
+            }
+        }
+        if let Some(t) = c.thickness {
+            if t < 0.0 {
+                ck.fail("analysis.coarse_grain.thickness", format!("must be 0 or more, got {t}"));
+            }
+        }
+        if let Some(p) = &c.plane {
+            if !["x", "y", "z"].contains(&p.as_str()) {
+                ck.fail(
+                    "analysis.coarse_grain.plane",
+                    format!("expected \"x\", \"y\" or \"z\", got \"{p}\""),
+                );
+                return;
+            }
+        }
+        if self.domain().is_none() {
+            ck.fail(
+                "analysis.coarse_grain",
+                "needs a bounded domain: a geometry (box, ls1, drum) or beads.region",
+            );
+            return;
+        }
+        if !ck.problems.is_empty() {
+            return;
+        }
+        let Some(slab) = self.slab(c) else {
+            ck.fail("analysis.coarse_grain.width", "no bead diameter to default the width to: give width");
+            return;
+        };
+        let (lo, hi) = self.domain().expect("checked");
+        if !(slab.at >= lo[slab.axis] && slab.at <= hi[slab.axis]) {
+            ck.fail(
+                "analysis.coarse_grain.at",
+                format!(
+                    "{} m is outside the domain along {} ({} … {} m)",
+                    slab.at,
+                    ["x", "y", "z"][slab.axis],
+                    lo[slab.axis],
+                    hi[slab.axis]
+                ),
+            );
+        }
+        let [nu, nv] = slab.dims();
+        if nu * nv > 4_000_000 {
+            ck.fail(
+                "analysis.coarse_grain.cell",
+                format!("the grid would have {nu} × {nv} nodes; use a larger cell"),
+            );
+        }
+    }
+
     pub fn fill_region(&self) -> Option<(DVec3, DVec3)> {
         let g = &self.geometry;
         if let Some(r) = &self.beads.region {

@@ -21,6 +21,41 @@ pub struct Scene {
     pub numerics: NumericsSpec,
     /// The stirrer of a mill (`geometry.kind = "ls1"`); absent = still.
     pub stirrer: Option<StirrerSpec>,
+    /// Analyses of the run; absent = none computed.
+    pub analysis: Option<AnalysisSpec>,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnalysisSpec {
+    /// Collision typology: energy by mode (impact, torsion, shearing, rolling).
+    #[serde(default)]
+    pub collisions: bool,
+    /// Contacts per region (3 rings × 3 thirds); needs a cylindrical chamber.
+    #[serde(default)]
+    pub regions: bool,
+    /// Gaussian coarse-grained fields on a slab.
+    pub coarse_grain: Option<CoarseGrainSpec>,
+    /// Simulated seconds between contact samples; default `run.sample_every`.
+    pub every: Option<f64>,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CoarseGrainSpec {
+    /// Gaussian width w, m (cut off at 3w); default one bead diameter.
+    pub width: Option<f64>,
+    /// Normal of the slab: "x", "y" or "z" (default "x").
+    pub plane: Option<String>,
+    /// Centre of the slab along its normal, m; default the paper's x = 102.25 mm (scaled
+    /// with the mill), or the middle of the domain.
+    pub at: Option<f64>,
+    /// Slab thickness, m; default the paper's 11.5 mm (scaled), or 2w.
+    pub thickness: Option<f64>,
+    /// Simulated seconds between snapshots; default `analysis.every`.
+    pub every: Option<f64>,
+    /// Grid spacing in the plane, m; default w/2.
+    pub cell: Option<f64>,
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]

@@ -1,0 +1,175 @@
+//! Rendering without a window: a headless wgpu device (the CPU Vulkan driver, lavapipe, on a
+//! machine without a GPU), a colour and a depth texture, and a read-back buffer.
+
+use super::{FrameParams, Instance, Renderer, DEPTH_FORMAT};
+use anyhow::{anyhow, Context, Result};
+use glam::DVec3;
+
+/// Colour format of offscreen frames: 8-bit sRGB RGBA, what PNG and video expect.
+pub const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+
+pub struct Offscreen {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub renderer: Renderer,
+    /// "Vulkan llvmpipe (Cpu)" and the like.
+    pub adapter: String,
+    width: u32,
+    height: u32,
+    colour: wgpu::Texture,
+    depth: wgpu::Texture,
+    readback: wgpu::Buffer,
+    padded_row: u32,
+    pixels: Vec<u8>,
+}
+
+impl Offscreen {
+    /// A device and targets of `width` × `height` for the walls of a scene.
+    pub fn new(width: u32, height: u32, walls: &[crate::dem::Wall], domain: (DVec3, DVec3)) -> Result<Self> {
+        if width == 0 || height == 0 || width > 8192 || height > 8192 {
+            return Err(anyhow!("frame size {width}×{height}: width and height must be 1 … 8192"));
+        }
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: None,
+            ..Default::default()
+        }))
+        .context(
+            "no graphics adapter: install a Vulkan driver (Debian: libvulkan1 mesa-vulkan-drivers, \
+             which gives the CPU driver lavapipe), or run scripts/setup-debian.sh --render",
+        )?;
+        let info = adapter.get_info();
+        let name = format!("{:?} {} ({:?})", info.backend, info.name, info.device_type);
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("beadmill offscreen"),
+            required_limits: adapter.limits(),
+            ..Default::default()
+        }))
+        .context("cannot open the graphics device")?;
+        let renderer = Renderer::new(&device, &queue, FORMAT, walls, domain);
+        let padded_row = (4 * width).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let size = wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        };
+        let target = |format, usage, label| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size,
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let colour = target(
+            FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            "frame",
+        );
+        let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT, "depth");
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("read-back"),
+            size: (padded_row * height) as u64,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        Ok(Offscreen {
+            device,
+            queue,
+            renderer,
+            adapter: name,
+            width,
+            height,
+            colour,
+            depth,
+            readback,
+            padded_row,
+            pixels: vec![0; (4 * width * height) as usize],
+        })
+    }
+
+    pub fn size(&self) -> (u32, u32) {
+        (self.width, self.height)
+    }
+
+    /// Renders one frame and returns its pixels: RGBA, 8 bits sRGB, rows top to bottom.
+    pub fn render(&mut self, frame: &FrameParams, beads: &[Instance]) -> Result<&[u8]> {
+        let mut frame = *frame;
+        frame.width = self.width;
+        frame.height = self.height;
+        self.renderer.prepare(&self.device, &self.queue, &frame, beads);
+        let colour_view = self.colour.create_view(&Default::default());
+        let depth_view = self.depth.create_view(&Default::default());
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        {
+            let [r, g, b] = frame.background;
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("frame"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &colour_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color { r, g, b, a: 1.0 }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                ..Default::default()
+            });
+            self.renderer.draw(&mut pass);
+        }
+        enc.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.colour,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(self.padded_row),
+                    rows_per_image: Some(self.height),
+                },
+            },
+            wgpu::Extent3d {
+                width: self.width,
+                height: self.height,
+                depth_or_array_layers: 1,
+            },
+        );
+        self.queue.submit([enc.finish()]);
+        let slice = self.readback.slice(..);
+        slice.map_async(wgpu::MapMode::Read, |r| r.expect("map the read-back buffer"));
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| anyhow!("graphics device lost: {e:?}"))?;
+        {
+            let view = slice
+                .get_mapped_range()
+                .map_err(|e| anyhow!("cannot read the frame back: {e:?}"))?;
+            let row = (4 * self.width) as usize;
+            for y in 0..self.height as usize {
+                let src = &view[y * self.padded_row as usize..][..row];
+                self.pixels[y * row..][..row].copy_from_slice(src);
+            }
+        }
+        self.readback.unmap();
+        Ok(&self.pixels)
+    }
+}

@@ -1,0 +1,459 @@
+//! The window: winit for the window and input, wgpu for the drawing (the shared renderer for
+//! the mill, egui-wgpu for the panels), egui for the panels. Each frame takes the newest
+//! snapshot from the simulation thread without waiting for it.
+
+use super::panels::{self, Actions, Controls};
+use super::sim::{Cmd, SimHandle, Status};
+use crate::render::{Camera, ColourBy, FrameParams, Renderer, Snapshot, View, DEPTH_FORMAT};
+use anyhow::{anyhow, Context, Result};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+use winit::application::ApplicationHandler;
+use winit::event::WindowEvent;
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::window::{Window, WindowId};
+
+/// How the viewer is started.
+#[derive(Clone, Debug)]
+pub struct ViewOptions {
+    pub scene: String,
+    pub set: Vec<String>,
+    /// Close after this many frames (scripted use).
+    pub frames: Option<usize>,
+    /// Save the last frame, panels included, as a PNG.
+    pub screenshot: Option<PathBuf>,
+    pub width: u32,
+    pub height: u32,
+}
+
+struct Gpu {
+    window: Arc<Window>,
+    surface: wgpu::Surface<'static>,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    config: wgpu::SurfaceConfiguration,
+    depth: wgpu::TextureView,
+    renderer: Renderer,
+    generation: u64,
+    egui_state: egui_winit::State,
+    egui_renderer: egui_wgpu::Renderer,
+}
+
+struct App {
+    opts: ViewOptions,
+    instance: wgpu::Instance,
+    sim: SimHandle,
+    gpu: Option<Gpu>,
+    snap: Snapshot,
+    status: Status,
+    controls: Controls,
+    camera: Camera,
+    range: (f32, f32),
+    frames: usize,
+    fps: f64,
+    last_frame: Instant,
+    error: Option<anyhow::Error>,
+}
+
+fn depth_view(device: &wgpu::Device, w: u32, h: u32) -> wgpu::TextureView {
+    device
+        .create_texture(&wgpu::TextureDescriptor {
+            label: Some("depth"),
+            size: wgpu::Extent3d {
+                width: w.max(1),
+                height: h.max(1),
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: DEPTH_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        })
+        .create_view(&Default::default())
+}
+
+impl App {
+    fn init_gpu(&mut self, event_loop: &ActiveEventLoop) -> Result<()> {
+        let attrs = Window::default_attributes()
+            .with_title(format!("beadmill — {}", self.status.scene))
+            .with_inner_size(winit::dpi::PhysicalSize::new(self.opts.width, self.opts.height));
+        let window = Arc::new(event_loop.create_window(attrs).context("cannot open a window")?);
+        let surface = self.instance.create_surface(window.clone()).context("cannot draw into the window")?;
+        let adapter = pollster::block_on(self.instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: Some(&surface),
+            ..Default::default()
+        }))
+        .context("no graphics adapter for the window: install a Vulkan driver (Debian: mesa-vulkan-drivers)")?;
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("beadmill viewer"),
+            required_limits: adapter.limits(),
+            ..Default::default()
+        }))?;
+        let caps = surface.get_capabilities(&adapter);
+        let format = caps
+            .formats
+            .iter()
+            .copied()
+            .find(|f| f.is_srgb())
+            .or(caps.formats.first().copied())
+            .ok_or_else(|| anyhow!("the window surface offers no format"))?;
+        let size = window.inner_size();
+        let config = wgpu::SurfaceConfiguration {
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            format,
+            color_space: wgpu::SurfaceColorSpace::Auto,
+            width: size.width.max(1),
+            height: size.height.max(1),
+            present_mode: wgpu::PresentMode::AutoVsync,
+            desired_maximum_frame_latency: 2,
+            alpha_mode: caps.alpha_modes[0],
+            view_formats: vec![],
+        };
+        surface.configure(&device, &config);
+        let renderer = Renderer::new(&device, &queue, format, &self.status.walls, self.status.domain);
+        let egui_state = egui_winit::State::new(
+            egui::Context::default(),
+            egui::ViewportId::ROOT,
+            &window,
+            Some(window.scale_factor() as f32),
+            window.theme(),
+            Some(device.limits().max_texture_dimension_2d as usize),
+        );
+        let egui_renderer = egui_wgpu::Renderer::new(&device, format, egui_wgpu::RendererOptions::default());
+        let depth = depth_view(&device, config.width, config.height);
+        self.gpu = Some(Gpu {
+            window,
+            surface,
+            device,
+            queue,
+            config,
+            depth,
+            renderer,
+            generation: self.status.generation,
+            egui_state,
+            egui_renderer,
+        });
+        Ok(())
+    }
+
+    fn frame(&mut self, event_loop: &ActiveEventLoop) -> Result<()> {
+        self.sim.take_snapshot(&mut self.snap);
+        self.status = self.sim.status();
+        let Some(gpu) = self.gpu.as_mut() else { return Ok(()) };
+        if gpu.generation != self.status.generation {
+            gpu.renderer = Renderer::new(&gpu.device, &gpu.queue, gpu.config.format, &self.status.walls, self.status.domain);
+            gpu.generation = self.status.generation;
+            self.camera = Camera::framing(self.status.domain.0.as_vec3(), self.status.domain.1.as_vec3(), View::Perspective);
+            self.controls = Controls::from_status(&self.status);
+        }
+        let now = Instant::now();
+        let dt = now.duration_since(self.last_frame).as_secs_f64();
+        self.last_frame = now;
+        self.fps = if self.fps == 0.0 { 1.0 / dt.max(1e-6) } else { 0.9 * self.fps + 0.1 / dt.max(1e-6) };
+        self.range = if self.controls.auto_range {
+            match self.controls.colour_by {
+                ColourBy::Region => (0.0, 8.0),
+                _ => {
+                    let hi = self.snap.percentile(0.98).max(1e-6);
+                    (0.0, (0.95 * self.range.1).max(hi))
+                }
+            }
+        } else {
+            self.controls.range
+        };
+
+        let before = self.controls.clone();
+        let mut actions = Actions::default();
+        let raw = gpu.egui_state.take_egui_input(&gpu.window);
+        let presets: Vec<&str> = crate::scene::presets::ALL.iter().map(|p| p.name).collect();
+        let (status, fps, range) = (&self.status, self.fps, self.range);
+        let controls = &mut self.controls;
+        let camera = &mut self.camera;
+        let out = gpu.egui_state.egui_ctx().run_ui(raw, |ui| {
+            egui::Panel::left("controls").default_size(250.0).show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| {
+                    actions = panels::controls_panel(ui, controls, status, &presets);
+                });
+            });
+            egui::Panel::right("readouts").default_size(280.0).show(ui, |ui| {
+                panels::readouts_panel(ui, status, fps, controls.colour_by, range);
+            });
+            egui::CentralPanel::default().frame(egui::Frame::NONE).show(ui, |ui| {
+                let rect = ui.max_rect();
+                let r = ui.allocate_rect(rect, egui::Sense::click_and_drag());
+                let d = r.drag_delta();
+                let pan = r.dragged_by(egui::PointerButton::Secondary)
+                    || r.dragged_by(egui::PointerButton::Middle)
+                    || (r.dragged_by(egui::PointerButton::Primary) && ui.input(|i| i.modifiers.shift));
+                if pan {
+                    camera.pan(d.x, d.y, rect.height());
+                } else if r.dragged_by(egui::PointerButton::Primary) {
+                    camera.orbit(d.x, d.y);
+                }
+                if r.hovered() {
+                    let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+                    if scroll != 0.0 {
+                        camera.zoom(scroll / 50.0);
+                    }
+                }
+            });
+        });
+        gpu.egui_state.handle_platform_output(&gpu.window, out.platform_output);
+        for c in self.controls.commands(&before) {
+            self.sim.send(c);
+        }
+        if actions.step {
+            self.sim.send(Cmd::Step);
+        }
+        if actions.reset {
+            self.sim.send(Cmd::Reset);
+        }
+        if let Some(v) = actions.view {
+            self.camera = Camera::framing(self.status.domain.0.as_vec3(), self.status.domain.1.as_vec3(), v);
+        }
+        if let Some(name) = actions.load {
+            self.sim.send(Cmd::Load(name));
+        }
+
+        let frame = match gpu.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(f) | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
+            _ => {
+                gpu.surface.configure(&gpu.device, &gpu.config);
+                gpu.window.request_redraw();
+                return Ok(());
+            }
+        };
+        let params = FrameParams {
+            camera: self.camera,
+            width: gpu.config.width,
+            height: gpu.config.height,
+            cut: self.controls.cut(),
+            range: self.range,
+            stirrer_angle: self.snap.stirrer_angle as f32,
+            background: [0.06, 0.07, 0.09],
+            show_walls: self.controls.show_walls,
+        };
+        gpu.renderer.prepare(&gpu.device, &gpu.queue, &params, &self.snap.beads);
+        let prims = gpu.egui_state.egui_ctx().tessellate(out.shapes, out.pixels_per_point);
+        for (id, delta) in &out.textures_delta.set {
+            for d in delta {
+                gpu.egui_renderer.update_texture(&gpu.device, &gpu.queue, *id, d);
+            }
+        }
+        let sd = egui_wgpu::ScreenDescriptor {
+            size_in_pixels: [gpu.config.width, gpu.config.height],
+            pixels_per_point: out.pixels_per_point,
+        };
+        let last = self.opts.frames.is_some_and(|n| self.frames + 1 >= n);
+        // The screenshot is drawn into a copyable texture as well, with the same passes.
+        let shot = (last && self.opts.screenshot.is_some()).then(|| {
+            gpu.device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("screenshot"),
+                size: wgpu::Extent3d {
+                    width: gpu.config.width,
+                    height: gpu.config.height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: gpu.config.format,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
+            })
+        });
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        let cmds = gpu.egui_renderer.update_buffers(&gpu.device, &gpu.queue, &mut enc, &prims, &sd);
+        let surface_view = frame.texture.create_view(&Default::default());
+        let shot_view = shot.as_ref().map(|t| t.create_view(&Default::default()));
+        let views: Vec<&wgpu::TextureView> = std::iter::once(&surface_view).chain(shot_view.as_ref()).collect();
+        for view in views {
+            {
+                let [r, g, b] = params.background;
+                let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("mill"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(wgpu::Color { r, g, b, a: 1.0 }),
+                            store: wgpu::StoreOp::Store,
+                        },
+                    })],
+                    depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                        view: &gpu.depth,
+                        depth_ops: Some(wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(1.0),
+                            store: wgpu::StoreOp::Store,
+                        }),
+                        stencil_ops: None,
+                    }),
+                    ..Default::default()
+                });
+                gpu.renderer.draw(&mut pass);
+            }
+            let mut pass = enc
+                .begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("panels"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Load,
+                            store: wgpu::StoreOp::Store,
+                        },
+                    })],
+                    ..Default::default()
+                })
+                .forget_lifetime();
+            gpu.egui_renderer.render(&mut pass, &prims, &sd);
+        }
+        let readback = shot.as_ref().map(|t| {
+            let (w, h) = (gpu.config.width, gpu.config.height);
+            let row = (4 * w).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+            let buf = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("screenshot read-back"),
+                size: (row * h) as u64,
+                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                mapped_at_creation: false,
+            });
+            enc.copy_texture_to_buffer(
+                wgpu::TexelCopyTextureInfo {
+                    texture: t,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &buf,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(row),
+                        rows_per_image: Some(h),
+                    },
+                },
+                wgpu::Extent3d {
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: 1,
+                },
+            );
+            (buf, row)
+        });
+        gpu.queue.submit(cmds.into_iter().chain([enc.finish()]));
+        gpu.queue.present(frame);
+        for id in &out.textures_delta.free {
+            gpu.egui_renderer.free_texture(id);
+        }
+        if let (Some((buf, row)), Some(path)) = (readback, &self.opts.screenshot) {
+            let slice = buf.slice(..);
+            slice.map_async(wgpu::MapMode::Read, |r| r.expect("map the screenshot"));
+            gpu.device
+                .poll(wgpu::PollType::wait_indefinitely())
+                .map_err(|e| anyhow!("graphics device lost: {e:?}"))?;
+            let (w, h) = (gpu.config.width, gpu.config.height);
+            let mut rgba = Vec::with_capacity((4 * w * h) as usize);
+            {
+                let view = slice
+                    .get_mapped_range()
+                    .map_err(|e| anyhow!("cannot read the screenshot back: {e:?}"))?;
+                let bgra = matches!(
+                    gpu.config.format,
+                    wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+                );
+                for y in 0..h as usize {
+                    for px in view[y * row as usize..][..4 * w as usize].chunks_exact(4) {
+                        if bgra {
+                            rgba.extend_from_slice(&[px[2], px[1], px[0], 255]);
+                        } else {
+                            rgba.extend_from_slice(&[px[0], px[1], px[2], 255]);
+                        }
+                    }
+                }
+            }
+            crate::headless::save_png(path, &rgba, w, h)?;
+        }
+        self.frames += 1;
+        if last {
+            event_loop.exit();
+        } else {
+            gpu.window.request_redraw();
+        }
+        Ok(())
+    }
+}
+
+impl ApplicationHandler for App {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        if self.gpu.is_none() {
+            if let Err(e) = self.init_gpu(event_loop) {
+                self.error = Some(e);
+                event_loop.exit();
+            }
+        }
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        let Some(gpu) = self.gpu.as_mut() else { return };
+        let _ = gpu.egui_state.on_window_event(&gpu.window, &event);
+        match event {
+            WindowEvent::CloseRequested => event_loop.exit(),
+            WindowEvent::Resized(size) => {
+                gpu.config.width = size.width.max(1);
+                gpu.config.height = size.height.max(1);
+                gpu.surface.configure(&gpu.device, &gpu.config);
+                gpu.depth = depth_view(&gpu.device, gpu.config.width, gpu.config.height);
+                gpu.window.request_redraw();
+            }
+            WindowEvent::RedrawRequested => {
+                if let Err(e) = self.frame(event_loop) {
+                    self.error = Some(e);
+                    event_loop.exit();
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+/// Opens the window and runs until it is closed (or `frames` have been drawn).
+pub fn run(opts: ViewOptions) -> Result<()> {
+    let event_loop = EventLoop::new().context(
+        "cannot open a window: no display (set DISPLAY, or use `beadmill render` for frames without a screen; \
+         under CI, run through xvfb-run)",
+    )?;
+    event_loop.set_control_flow(ControlFlow::Poll);
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(
+        event_loop.owned_display_handle(),
+    )));
+    let sim = SimHandle::start(&opts.scene, &opts.set)?;
+    let status = sim.status();
+    let camera = Camera::framing(status.domain.0.as_vec3(), status.domain.1.as_vec3(), View::Perspective);
+    let mut app = App {
+        controls: Controls::from_status(&status),
+        opts,
+        instance,
+        sim,
+        gpu: None,
+        snap: Snapshot::default(),
+        status,
+        camera,
+        range: (0.0, 1e-6),
+        frames: 0,
+        fps: 0.0,
+        last_frame: Instant::now(),
+        error: None,
+    };
+    event_loop.run_app(&mut app).context("the window's event loop failed")?;
+    match app.error {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}

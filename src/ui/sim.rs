@@ -1,0 +1,427 @@
+//! The simulation side of the viewer: a thread that owns the world, takes commands from the
+//! UI (speed, viscosity, effect toggles, pause, step, reset, another scene) and hands
+//! snapshots back through a double buffer, so the UI never waits for a step and no frame
+//! allocates once the buffers have grown to the bead count.
+
+use crate::analysis::regions::Regions;
+use crate::dem::drive::RAD_PER_S_PER_RPM;
+use crate::dem::{Drive, DynamicState, Effects, LubricationModel, Stage, World};
+use crate::render::{ColourBy, Snapshot};
+use crate::scene::{self, Scene, SceneSource};
+use glam::DVec3;
+use std::collections::VecDeque;
+use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// What the UI can ask of the simulation.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Cmd {
+    /// Stirrer (or drum) speed, rpm.
+    SetRpm(f64),
+    /// Liquid viscosity, Pa s (0 = dry: lubrication off).
+    SetViscosity(f64),
+    Gravity(bool),
+    Friction(bool),
+    Lubrication(bool),
+    Pause(bool),
+    /// One step (while paused).
+    Step,
+    /// Back to the settled state the scene started from.
+    Reset,
+    /// Steps between two snapshots.
+    StepsPerFrame(u32),
+    /// Simulated seconds per wall second (None: as fast as possible).
+    RealTime(Option<f64>),
+    ColourBy(ColourBy),
+    /// Load another scene (file or preset) by name.
+    Load(String),
+    Quit,
+}
+
+/// Where the simulation stands, for the panels.
+#[derive(Clone, Debug, Default)]
+pub struct Status {
+    pub scene: String,
+    /// Changes whenever another scene is loaded (the renderer rebuilds its meshes).
+    pub generation: u64,
+    pub walls: Vec<crate::dem::Wall>,
+    pub domain: (DVec3, DVec3),
+    pub regions: Option<Regions>,
+    pub beads: usize,
+    pub time: f64,
+    pub steps: u64,
+    pub rpm: f64,
+    pub viscosity: f64,
+    pub gravity: bool,
+    pub friction: bool,
+    pub lubrication: bool,
+    pub has_friction: bool,
+    pub dt: f64,
+    /// The stability bound (or guard) that set dt.
+    pub dt_reason: String,
+    pub steps_per_s: f64,
+    pub particle_steps_per_s: f64,
+    /// Share of the step's wall time per stage, over the last second.
+    pub stages: Vec<(&'static str, f64)>,
+    /// (t, torque N m, power W).
+    pub history: VecDeque<(f64, f64, f64)>,
+    pub paused: bool,
+    pub settling: bool,
+    /// Set when the simulation stopped on an error (non-finite state, a bad scene).
+    pub error: Option<String>,
+    pub steps_per_frame: u32,
+}
+
+/// What the simulation thread and the UI share.
+pub struct Shared {
+    pub front: Snapshot,
+    pub fresh: bool,
+    pub status: Status,
+}
+
+/// The UI's end of the simulation.
+pub struct SimHandle {
+    pub tx: Sender<Cmd>,
+    pub shared: Arc<Mutex<Shared>>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl SimHandle {
+    /// Starts the simulation thread on a scene (file or preset name) with `--set` overrides.
+    pub fn start(scene_name: &str, set: &[String]) -> anyhow::Result<Self> {
+        let sim = Sim::load(scene_name, set)?;
+        let shared = Arc::new(Mutex::new(Shared {
+            front: Snapshot::default(),
+            fresh: false,
+            status: sim.status.clone(),
+        }));
+        let (tx, rx) = channel();
+        let sh = shared.clone();
+        let set = set.to_vec();
+        let thread = std::thread::Builder::new()
+            .name("simulation".into())
+            .spawn(move || sim.run(rx, sh, set))?;
+        Ok(SimHandle {
+            tx,
+            shared,
+            thread: Some(thread),
+        })
+    }
+
+    pub fn send(&self, c: Cmd) {
+        let _ = self.tx.send(c);
+    }
+
+    /// Swaps the newest snapshot into `into` (O(1)); true when there was a new one.
+    pub fn take_snapshot(&self, into: &mut Snapshot) -> bool {
+        let mut s = self.shared.lock().expect("simulation state");
+        if s.fresh {
+            std::mem::swap(&mut s.front, into);
+            s.fresh = false;
+            true
+        } else {
+            false
+        }
+    }
+
+    pub fn status(&self) -> Status {
+        self.shared.lock().expect("simulation state").status.clone()
+    }
+}
+
+impl Drop for SimHandle {
+    fn drop(&mut self) {
+        let _ = self.tx.send(Cmd::Quit);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The simulation thread's state.
+pub struct Sim {
+    pub world: World,
+    pub scene: Scene,
+    start: Option<DynamicState>,
+    settle: f64,
+    pub status: Status,
+    back: Snapshot,
+    colour_by: ColourBy,
+    real_time: Option<f64>,
+    lubrication_model: LubricationModel,
+    gravity: DVec3,
+}
+
+impl Sim {
+    /// Builds the scene's world (not yet settled: the thread settles it first).
+    pub fn load(name: &str, set: &[String]) -> anyhow::Result<Self> {
+        let source = SceneSource::resolve(name)?;
+        let sc = scene::load(&source, set)?;
+        let built = sc.build(&source)?;
+        let mut world = built.world;
+        let domain = sc.domain().unwrap_or_else(|| world.beads.bounds());
+        let regions = sc.chamber().map(|(radius, length)| Regions { radius, length });
+        let lubrication_model = world.effects.lubrication.unwrap_or(LubricationModel {
+            viscosity: 0.0,
+            inner_cutoff: 0.001,
+            outer_cutoff: 0.05,
+            walls: false,
+        });
+        let gravity = world.effects.gravity.unwrap_or(DVec3::new(0.0, 0.0, -9.81));
+        let (dt, why) = world.auto_dt();
+        let (dt, why) = if built.dt_auto {
+            (dt, why)
+        } else if world.dt <= dt {
+            (world.dt, "set by the scene".to_string())
+        } else {
+            (dt, why)
+        };
+        world.dt = dt;
+        let status = Status {
+            scene: sc.name.clone(),
+            walls: world.walls.clone(),
+            domain,
+            regions,
+            beads: world.beads.len(),
+            rpm: world.drive.omega_at(0.0) / RAD_PER_S_PER_RPM,
+            viscosity: world.effects.lubrication.map_or(0.0, |l| l.viscosity),
+            gravity: world.effects.gravity.is_some(),
+            friction: world.effects.friction,
+            lubrication: world.effects.lubrication.is_some(),
+            has_friction: sc.material.friction > 0.0 && world.effects.contact.is_some(),
+            dt,
+            dt_reason: why,
+            steps_per_frame: 20,
+            settling: built.settle > 0.0,
+            ..Default::default()
+        };
+        Ok(Sim {
+            world,
+            scene: sc,
+            start: None,
+            settle: built.settle,
+            status,
+            back: Snapshot::default(),
+            colour_by: ColourBy::Speed,
+            real_time: None,
+            lubrication_model,
+            gravity,
+        })
+    }
+
+    /// Applies one command to the world.
+    pub fn apply(&mut self, c: &Cmd) {
+        let mut effects: Effects = self.world.effects.clone();
+        match *c {
+            Cmd::SetRpm(rpm) => {
+                self.world.drive = Drive::constant(rpm * RAD_PER_S_PER_RPM);
+                self.status.rpm = rpm;
+            }
+            Cmd::SetViscosity(eta) => {
+                self.lubrication_model.viscosity = eta.max(0.0);
+                self.status.viscosity = eta.max(0.0);
+                if self.status.lubrication || effects.lubrication.is_some() {
+                    effects.lubrication = (eta > 0.0).then_some(self.lubrication_model);
+                    self.status.lubrication = eta > 0.0;
+                }
+            }
+            Cmd::Lubrication(on) => {
+                effects.lubrication = (on && self.lubrication_model.viscosity > 0.0).then_some(self.lubrication_model);
+                self.status.lubrication = effects.lubrication.is_some();
+            }
+            Cmd::Gravity(on) => {
+                effects.gravity = on.then_some(self.gravity);
+                self.status.gravity = on;
+            }
+            Cmd::Friction(on) => {
+                effects.friction = on && self.status.has_friction;
+                self.status.friction = effects.friction;
+            }
+            Cmd::Pause(p) => self.status.paused = p,
+            Cmd::StepsPerFrame(n) => self.status.steps_per_frame = n.max(1),
+            Cmd::RealTime(r) => self.real_time = r.filter(|r| *r > 0.0),
+            Cmd::ColourBy(b) => self.colour_by = b,
+            Cmd::Reset => {
+                if let Some(s) = &self.start {
+                    let _ = self.world.restore(s.clone());
+                    self.status.history.clear();
+                    self.status.error = None;
+                }
+            }
+            Cmd::Step | Cmd::Load(_) | Cmd::Quit => {}
+        }
+        let changes_effects = matches!(
+            c,
+            Cmd::SetViscosity(_) | Cmd::Lubrication(_) | Cmd::Gravity(_) | Cmd::Friction(_)
+        );
+        if changes_effects {
+            self.world.set_effects(effects);
+        }
+        // Live changes never break the stability bound: dt follows it.
+        let (dt, why) = self.world.auto_dt();
+        self.world.dt = dt;
+        self.status.dt = dt;
+        self.status.dt_reason = why;
+    }
+
+    fn publish(&mut self, shared: &Mutex<Shared>) {
+        self.back.fill(&self.world, self.colour_by, self.status.regions.as_ref());
+        let w = &self.world;
+        self.status.time = w.time;
+        self.status.steps = w.steps;
+        self.status.history.push_back((w.time, w.last.stirrer_torque, w.last.stirrer_torque * w.rotation.omega));
+        while self.status.history.len() > 4000 {
+            self.status.history.pop_front();
+        }
+        let mut s = shared.lock().expect("simulation state");
+        std::mem::swap(&mut s.front, &mut self.back);
+        s.fresh = true;
+        // The status is small apart from the history; clone_from reuses its buffers.
+        s.status.clone_from(&self.status);
+    }
+
+    /// Steps `n` times; stops on the first error, which it reports.
+    fn advance(&mut self, n: u32) -> bool {
+        for _ in 0..n {
+            if let Err(e) = self.world.step() {
+                self.status.error = Some(format!("{e} — press Reset"));
+                self.status.paused = true;
+                return false;
+            }
+        }
+        true
+    }
+
+    fn run(mut self, rx: Receiver<Cmd>, shared: Arc<Mutex<Shared>>, set: Vec<String>) {
+        // Settle first (rotating parts still), publishing as it goes so the window shows it.
+        if self.settle > 0.0 {
+            let drive = std::mem::take(&mut self.world.drive);
+            let steps = (self.settle / self.world.dt).ceil() as u64;
+            let mut done = 0;
+            while done < steps {
+                if let Ok(Cmd::Quit) = rx.try_recv() {
+                    return;
+                }
+                let n = 200.min(steps - done);
+                if !self.advance(n as u32) {
+                    break;
+                }
+                done += n;
+                self.publish(&shared);
+            }
+            self.world.drive = drive;
+            self.world.restart_clock();
+        }
+        self.status.settling = false;
+        self.start = Some(self.world.dynamic_state());
+        self.publish(&shared);
+        let mut window = (Instant::now(), self.world.steps, [0.0f64; 7]);
+        let wall0 = Instant::now();
+        let sim0 = self.world.time;
+        loop {
+            let mut step_once = false;
+            loop {
+                let c = if self.status.paused && !step_once {
+                    match rx.recv_timeout(Duration::from_millis(30)) {
+                        Ok(c) => c,
+                        Err(std::sync::mpsc::RecvTimeoutError::Timeout) => break,
+                        Err(_) => return,
+                    }
+                } else {
+                    match rx.try_recv() {
+                        Ok(c) => c,
+                        Err(std::sync::mpsc::TryRecvError::Empty) => break,
+                        Err(_) => return,
+                    }
+                };
+                match &c {
+                    Cmd::Quit => return,
+                    Cmd::Step => step_once = true,
+                    Cmd::Load(name) => match Sim::load(name, &set) {
+                        Ok(mut next) => {
+                            next.status.generation = self.status.generation + 1;
+                            next.colour_by = self.colour_by;
+                            return next.run(rx, shared, set);
+                        }
+                        Err(e) => self.status.error = Some(format!("cannot load {name}: {e:#}")),
+                    },
+                    _ => {}
+                }
+                self.apply(&c);
+                self.publish(&shared);
+            }
+            if self.status.paused && !step_once {
+                continue;
+            }
+            if let Some(r) = self.real_time {
+                // Hold back when the simulation runs ahead of the wall clock × factor.
+                let ahead = (self.world.time - sim0) - r * wall0.elapsed().as_secs_f64();
+                if ahead > 0.0 {
+                    std::thread::sleep(Duration::from_secs_f64((ahead / r).min(0.05)));
+                    continue;
+                }
+            }
+            let n = if step_once { 1 } else { self.status.steps_per_frame };
+            self.advance(n);
+            let el = window.0.elapsed().as_secs_f64();
+            if el > 0.5 {
+                let steps = (self.world.steps - window.1) as f64;
+                self.status.steps_per_s = steps / el;
+                self.status.particle_steps_per_s = steps * self.world.beads.len() as f64 / el;
+                let now: [f64; 7] = std::array::from_fn(|k| self.world.timers.seconds(Stage::ALL[k]));
+                let d: Vec<f64> = (0..7).map(|k| now[k] - window.2[k]).collect();
+                let total = d.iter().sum::<f64>().max(1e-12);
+                self.status.stages = Stage::ALL.iter().zip(&d).map(|(s, x)| (s.name(), x / total)).collect();
+                window = (Instant::now(), self.world.steps, now);
+            }
+            self.publish(&shared);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rpm and viscosity controls reach the running simulation: the drive, the
+    /// lubrication and a time step that stays within the new stability bound.
+    #[test]
+    fn speed_and_viscosity_commands_change_the_world() {
+        let mut sim = Sim::load("ls1-small", &[]).unwrap();
+        sim.apply(&Cmd::SetRpm(3000.0));
+        assert!((sim.world.drive.omega_at(1.0) - 3000.0 * RAD_PER_S_PER_RPM).abs() < 1e-9);
+        assert!(sim.world.effects.lubrication.is_none());
+        sim.apply(&Cmd::Lubrication(true));
+        sim.apply(&Cmd::SetViscosity(50.0));
+        let l = sim.world.effects.lubrication.expect("lubricated");
+        assert_eq!(l.viscosity, 50.0);
+        let bounds = crate::dem::stability_bounds(&sim.world.beads, true, &sim.world.effects, &sim.world.numerics);
+        let b = crate::dem::tightest(&bounds).unwrap();
+        assert!(sim.world.dt <= b.dt() * (1.0 + 1e-12));
+        assert!(sim.status.dt_reason.starts_with("lubrication"));
+        assert!(sim.world.interaction_range_factor() > 0.0);
+        sim.apply(&Cmd::SetViscosity(0.0));
+        assert!(sim.world.effects.lubrication.is_none());
+        sim.apply(&Cmd::Gravity(false));
+        assert!(sim.world.effects.gravity.is_none());
+        for _ in 0..3 {
+            sim.world.step().unwrap();
+        }
+    }
+
+    /// The thread takes commands while it runs and hands back fresh snapshots.
+    #[test]
+    fn the_thread_answers_while_running() {
+        let h = SimHandle::start("two-beads", &[]).unwrap();
+        h.send(Cmd::SetRpm(1234.0));
+        let mut snap = Snapshot::default();
+        let t = Instant::now();
+        while !(h.take_snapshot(&mut snap) && h.status().rpm == 1234.0) {
+            assert!(t.elapsed().as_secs() < 20, "no snapshot");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert_eq!(snap.beads.len(), 2);
+    }
+}

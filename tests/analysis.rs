@@ -1,0 +1,130 @@
+//! The mill analysis end to end: `run --analysis` on ls1-small writes the collision typology,
+//! the region map and the coarse-grained fields with consistent totals, and the dry mill at
+//! 1500 rpm dissipates mostly through tangential motion (shearing and rolling), as the paper
+//! finds for the full mill.
+
+mod common;
+use common::bin;
+use std::path::PathBuf;
+use std::process::Command;
+
+fn tempdir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("beadmill-analysis-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn rows(text: &str) -> Vec<Vec<String>> {
+    text.lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect()
+}
+
+#[test]
+fn ls1_small_dry_at_1500_rpm_dissipates_by_shearing_and_rolling() {
+    let out = tempdir("ls1");
+    let o = Command::new(bin())
+        .args([
+            "run",
+            "ls1-small",
+            "--analysis",
+            "--set",
+            "stirrer.rpm=1500",
+            "--set",
+            "run.duration=0.12",
+            "--set",
+            "analysis.every=1e-3",
+            "-q",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("collisions.csv"), "{stdout}");
+
+    let modes = rows(&std::fs::read_to_string(out.join("collisions.csv")).unwrap());
+    let names: Vec<&str> = modes.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(names, ["impact", "torsion", "shearing", "rolling"]);
+    let share = |k: usize| modes[k][3].parse::<f64>().unwrap();
+    let total: f64 = (0..4).map(share).sum();
+    assert!((total - 1.0).abs() < 1e-9, "shares sum to {total}");
+    for r in &modes {
+        let e: f64 = r[2].parse().unwrap();
+        let (t, rot): (f64, f64) = (r[4].parse().unwrap(), r[5].parse().unwrap());
+        assert!(e >= 0.0 && (t + rot - e).abs() <= 1e-9 * e.max(1e-300), "{r:?}");
+        let p: f64 = r[6].parse().unwrap();
+        assert!(p >= 0.0 && p.is_finite());
+    }
+    // The small mill's bed is as dense and as sheared as the paper's: shearing and rolling
+    // carry at least 90% of the collision energy (the paper: about 98% for the full mill).
+    let tangential = share(2) + share(3);
+    assert!(tangential >= 0.90, "shearing + rolling = {tangential}");
+
+    let regions = rows(&std::fs::read_to_string(out.join("regions.csv")).unwrap());
+    assert_eq!(regions.len(), 9);
+    assert_eq!(regions[0][0], "1B");
+    assert_eq!(regions[8][0], "3F");
+    let pct: f64 = regions.iter().map(|r| r[2].parse::<f64>().unwrap()).sum();
+    assert!((pct - 100.0).abs() < 1e-9, "percent sum {pct}");
+    // The bed lies against the outer wall: the outer ring holds more contacts than the inner.
+    let ring = |k: usize| -> f64 { regions[3 * k..3 * k + 3].iter().map(|r| r[2].parse::<f64>().unwrap()).sum() };
+    assert!(ring(2) > ring(0), "ring 3 {} vs ring 1 {}", ring(2), ring(0));
+
+    let coarse = std::fs::read_to_string(out.join("coarse.csv")).unwrap();
+    assert!(coarse.starts_with("y,z,solid_fraction,"));
+    let cells = rows(&coarse);
+    assert!(cells.len() > 100);
+    let phi_max = cells.iter().map(|r| r[2].parse::<f64>().unwrap()).fold(0.0, f64::max);
+    assert!(phi_max > 0.3 && phi_max < 0.75, "largest solid fraction {phi_max}");
+
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let effects: Vec<&str> = summary["effects"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    for e in ["collisions", "regions", "coarse_grain"] {
+        assert!(effects.contains(&e), "{effects:?}");
+    }
+    let stage = summary["stages"].as_array().unwrap().iter().find(|s| s["stage"] == "analysis").expect("analysis stage");
+    assert!(stage["seconds"].as_f64().unwrap() > 0.0);
+    assert!(summary["analysis"]["dissipated_power_W"].as_f64().unwrap() > 0.0);
+
+    // The report inlines the plots and the tables.
+    let o = Command::new(bin()).arg("report").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    for needle in ["<svg", "collisions.csv", "regions.csv", "shearing", "3F"] {
+        assert!(html.contains(needle), "report lacks {needle}");
+    }
+}
+
+/// Without `[analysis]` nothing is computed or written, and the timing has no analysis stage.
+#[test]
+fn no_analysis_unless_asked() {
+    let out = tempdir("none");
+    let o = Command::new(bin())
+        .args(["run", "box-settle", "-q", "--set", "run.duration=0.002", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!out.join("collisions.csv").exists());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["analysis"].is_null());
+    assert!(!summary["stages"].as_array().unwrap().iter().any(|s| s["stage"] == "analysis"));
+}
+
+/// Regions need a cylindrical chamber: asked of a box, the scene is refused before stepping.
+#[test]
+fn regions_of_a_box_are_refused() {
+    let out = tempdir("refused");
+    let o = Command::new(bin())
+        .args(["run", "box-settle", "-q", "--set", "analysis.regions=true", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("analysis.regions") && err.contains("cylindrical"), "{err}");
+    assert!(!out.join("summary.json").exists());
+}
