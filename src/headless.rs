@@ -228,6 +228,7 @@ pub fn render(job: &Job, world: &mut World, domain: (DVec3, DVec3), regions: Opt
             stirrer_angle: snap.stirrer_angle as f32,
             background: [0.06, 0.07, 0.09],
             show_walls: true,
+            viewport: None,
         };
         let t = Instant::now();
         let pixels = off.render(&frame, &snap.beads)?;

@@ -41,7 +41,16 @@ impl View {
 }
 
 impl Camera {
-    /// A camera that frames the box (lo, hi) from the given view.
+    /// A camera that frames the box (lo, hi) from the given view in a viewport of `aspect`
+    /// (width / height): the box fits both across and up.
+    pub fn framing_aspect(lo: Vec3, hi: Vec3, view: View, aspect: f32) -> Self {
+        let mut c = Self::framing(lo, hi, view);
+        c.distance *= (1.5 / aspect.max(0.1)).max(1.0);
+        c
+    }
+
+    /// A camera that frames the box (lo, hi) from the given view, for a viewport half again
+    /// as wide as it is high or wider (16:9 frames).
     pub fn framing(lo: Vec3, hi: Vec3, view: View) -> Self {
         let target = 0.5 * (lo + hi);
         let radius = 0.5 * (hi - lo).length();

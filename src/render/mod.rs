@@ -115,6 +115,9 @@ pub struct FrameParams {
     pub stirrer_angle: f32,
     pub background: [f64; 3],
     pub show_walls: bool,
+    /// Part of the target to draw into (x, y, width, height in pixels); None = all of it.
+    /// The aspect ratio follows it.
+    pub viewport: Option<[f32; 4]>,
 }
 
 #[repr(C)]
@@ -154,6 +157,7 @@ pub struct Renderer {
     count: u32,
     meshes: Vec<MeshDraw>,
     show_walls: bool,
+    viewport: Option<[f32; 4]>,
 }
 
 /// The colour map as a 256 × 1 sRGB texture (the same map as [`crate::plot::colour`]).
@@ -413,6 +417,7 @@ impl Renderer {
             count: 0,
             meshes,
             show_walls: true,
+            viewport: None,
         }
     }
 
@@ -443,7 +448,11 @@ impl Renderer {
         }
         self.count = beads.len() as u32;
         self.show_walls = frame.show_walls;
-        let aspect = frame.width as f32 / frame.height.max(1) as f32;
+        self.viewport = frame.viewport;
+        let aspect = match frame.viewport {
+            Some([_, _, w, h]) => w / h.max(1.0),
+            None => frame.width as f32 / frame.height.max(1) as f32,
+        };
         let (mode, half) = match frame.cut.mode {
             CutMode::Off => (0.0, 0.0),
             CutMode::HideFar => (1.0, 0.0),
@@ -464,6 +473,9 @@ impl Renderer {
     /// [`DEPTH_FORMAT`]: beads and the stirrer first, then the translucent chamber.
     pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>) {
         pass.set_bind_group(0, &self.globals_bind, &[]);
+        if let Some([x, y, w, h]) = self.viewport {
+            pass.set_viewport(x, y, w.max(1.0), h.max(1.0), 0.0, 1.0);
+        }
         if self.count > 0 {
             pass.set_pipeline(&self.spheres);
             pass.set_vertex_buffer(0, self.instances.slice(..));

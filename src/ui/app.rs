@@ -50,6 +50,8 @@ struct App {
     controls: Controls,
     camera: Camera,
     range: (f32, f32),
+    /// Width / height of the 3-D view between the panels.
+    aspect: f32,
     frames: usize,
     fps: f64,
     last_frame: Instant,
@@ -148,7 +150,12 @@ impl App {
         if gpu.generation != self.status.generation {
             gpu.renderer = Renderer::new(&gpu.device, &gpu.queue, gpu.config.format, &self.status.walls, self.status.domain);
             gpu.generation = self.status.generation;
-            self.camera = Camera::framing(self.status.domain.0.as_vec3(), self.status.domain.1.as_vec3(), View::Perspective);
+            self.camera = Camera::framing_aspect(
+                self.status.domain.0.as_vec3(),
+                self.status.domain.1.as_vec3(),
+                View::Perspective,
+                self.aspect,
+            );
             self.controls = Controls::from_status(&self.status);
         }
         let now = Instant::now();
@@ -174,6 +181,7 @@ impl App {
         let (status, fps, range) = (&self.status, self.fps, self.range);
         let controls = &mut self.controls;
         let camera = &mut self.camera;
+        let mut central = egui::Rect::NOTHING;
         let out = gpu.egui_state.egui_ctx().run_ui(raw, |ui| {
             egui::Panel::left("controls").default_size(250.0).show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| {
@@ -185,6 +193,7 @@ impl App {
             });
             egui::CentralPanel::default().frame(egui::Frame::NONE).show(ui, |ui| {
                 let rect = ui.max_rect();
+                central = rect;
                 let r = ui.allocate_rect(rect, egui::Sense::click_and_drag());
                 let d = r.drag_delta();
                 let pan = r.dragged_by(egui::PointerButton::Secondary)
@@ -213,8 +222,11 @@ impl App {
         if actions.reset {
             self.sim.send(Cmd::Reset);
         }
+        if central.is_positive() {
+            self.aspect = central.width() / central.height();
+        }
         if let Some(v) = actions.view {
-            self.camera = Camera::framing(self.status.domain.0.as_vec3(), self.status.domain.1.as_vec3(), v);
+            self.camera = Camera::framing_aspect(self.status.domain.0.as_vec3(), self.status.domain.1.as_vec3(), v, self.aspect);
         }
         if let Some(name) = actions.load {
             self.sim.send(Cmd::Load(name));
@@ -237,6 +249,13 @@ impl App {
             stirrer_angle: self.snap.stirrer_angle as f32,
             background: [0.06, 0.07, 0.09],
             show_walls: self.controls.show_walls,
+            viewport: central.is_positive().then(|| {
+                let k = out.pixels_per_point;
+                let (w, h) = (gpu.config.width as f32, gpu.config.height as f32);
+                let x0 = (central.min.x * k).clamp(0.0, w - 1.0);
+                let y0 = (central.min.y * k).clamp(0.0, h - 1.0);
+                [x0, y0, (central.width() * k).min(w - x0), (central.height() * k).min(h - y0)]
+            }),
         };
         gpu.renderer.prepare(&gpu.device, &gpu.queue, &params, &self.snap.beads);
         let prims = gpu.egui_state.egui_ctx().tessellate(out.shapes, out.pixels_per_point);
@@ -435,7 +454,9 @@ pub fn run(opts: ViewOptions) -> Result<()> {
     )));
     let sim = SimHandle::start(&opts.scene, &opts.set)?;
     let status = sim.status();
-    let camera = Camera::framing(status.domain.0.as_vec3(), status.domain.1.as_vec3(), View::Perspective);
+    // The panels take about 530 px of the width.
+    let aspect = (opts.width as f32 - 530.0).max(200.0) / opts.height.max(1) as f32;
+    let camera = Camera::framing_aspect(status.domain.0.as_vec3(), status.domain.1.as_vec3(), View::Perspective, aspect);
     let mut app = App {
         controls: Controls::from_status(&status),
         opts,
@@ -446,6 +467,7 @@ pub fn run(opts: ViewOptions) -> Result<()> {
         status,
         camera,
         range: (0.0, 1e-6),
+        aspect,
         frames: 0,
         fps: 0.0,
         last_frame: Instant::now(),

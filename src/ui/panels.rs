@@ -153,7 +153,7 @@ pub fn controls_panel(ui: &mut egui::Ui, c: &mut Controls, s: &Status, presets: 
     ui.label(RichText::new(format!("set by {}", s.dt_reason)).small());
     ui.separator();
     ui.horizontal(|ui| {
-        let label = if c.paused { "▶ run" } else { "⏸ pause" };
+        let label = if c.paused { "run" } else { "pause" };
         if ui.button(label).clicked() {
             c.paused = !c.paused;
         }

@@ -315,6 +315,7 @@ impl Sim {
             self.world.restart_clock();
         }
         self.status.settling = false;
+        self.status.history.clear();
         self.start = Some(self.world.dynamic_state());
         self.publish(&shared);
         let mut window = (Instant::now(), self.world.steps, [0.0f64; 7]);
