@@ -147,7 +147,7 @@ enum Command {
         #[arg(long, value_name = "STATE")]
         from: Option<PathBuf>,
         /// Compute every analysis the scene allows (collision typology, regions, coarse-grained
-        /// fields with their defaults) when the scene has no [analysis] of its own; writes
+        /// fields with their defaults) unless the scene's [analysis] asks for some; writes
         /// collisions.csv, regions.csv, coarse.csv and their plots. See `beadmill report`.
         #[arg(long)]
         analysis: bool,
@@ -387,13 +387,13 @@ fn run_command(command: Command) -> Result<()> {
             });
             let source = SceneSource::resolve(&scene)?;
             let mut sc = scene::load(&source, &set)?;
-            if analysis && sc.analysis.is_none() {
-                sc.analysis = Some(scene::AnalysisSpec {
-                    collisions: true,
-                    regions: sc.chamber().is_some(),
-                    coarse_grain: sc.domain().map(|_| scene::CoarseGrainSpec::default()),
-                    every: None,
-                });
+            let asks = |a: &scene::AnalysisSpec| a.collisions || a.regions || a.coarse_grain.is_some();
+            if analysis && !sc.analysis.as_ref().is_some_and(asks) {
+                let (regions, coarse) = (sc.chamber().is_some(), sc.domain().is_some());
+                let a = sc.analysis.get_or_insert_with(Default::default);
+                a.collisions = true;
+                a.regions = regions;
+                a.coarse_grain = coarse.then(scene::CoarseGrainSpec::default);
             }
             let built = sc.build(&source)?;
             for n in &built.notes {
