@@ -80,8 +80,12 @@ impl Controls {
         }
     }
 
-    /// The commands that take the simulation from `before` to these controls.
-    pub fn commands(&self, before: &Controls) -> Vec<Cmd> {
+    /// The commands that take the simulation from `before` to these controls. A new
+    /// viscosity switches lubrication on (above 0) or off (at 0), as the simulation does.
+    pub fn commands(&mut self, before: &Controls) -> Vec<Cmd> {
+        if self.viscosity != before.viscosity {
+            self.lubrication = self.viscosity > 0.0;
+        }
         let mut c = Vec::new();
         if self.rpm != before.rpm {
             c.push(Cmd::SetRpm(self.rpm));
@@ -315,14 +319,20 @@ mod tests {
     fn slider_changes_become_commands() {
         let s = Status {
             rpm: 2500.0,
+            steps_per_frame: 20,
             ..Default::default()
         };
         let before = Controls::from_status(&s);
         let mut after = before.clone();
         after.rpm = 4000.0;
         after.viscosity = 0.5;
-        assert_eq!(after.commands(&before), vec![Cmd::SetRpm(4000.0), Cmd::SetViscosity(0.5)]);
-        assert!(before.commands(&before).is_empty());
+        assert_eq!(
+            after.commands(&before),
+            vec![Cmd::SetRpm(4000.0), Cmd::Lubrication(true), Cmd::SetViscosity(0.5)]
+        );
+        assert!(after.lubrication);
+        let mut same = before.clone();
+        assert!(same.commands(&before).is_empty());
     }
 
     /// The panel drawn in a headless egui context reflects the controls, and a value changed
@@ -332,6 +342,7 @@ mod tests {
         let ctx = egui::Context::default();
         let s = Status {
             rpm: 1000.0,
+            steps_per_frame: 20,
             ..Default::default()
         };
         let mut c = Controls::from_status(&s);
@@ -349,6 +360,6 @@ mod tests {
         assert_eq!(actions, Actions::default());
         assert_eq!(c, before, "no input, no change");
         c.viscosity = 1.0;
-        assert_eq!(c.commands(&before), vec![Cmd::SetViscosity(1.0)]);
+        assert_eq!(c.commands(&before), vec![Cmd::Lubrication(true), Cmd::SetViscosity(1.0)]);
     }
 }

@@ -220,12 +220,12 @@ impl Sim {
                 self.status.rpm = rpm;
             }
             Cmd::SetViscosity(eta) => {
+                // Choosing a viscosity means wanting that liquid: lubrication follows it (off
+                // at 0, on above).
                 self.lubrication_model.viscosity = eta.max(0.0);
                 self.status.viscosity = eta.max(0.0);
-                if self.status.lubrication || effects.lubrication.is_some() {
-                    effects.lubrication = (eta > 0.0).then_some(self.lubrication_model);
-                    self.status.lubrication = eta > 0.0;
-                }
+                effects.lubrication = (eta > 0.0).then_some(self.lubrication_model);
+                self.status.lubrication = eta > 0.0;
             }
             Cmd::Lubrication(on) => {
                 effects.lubrication = (on && self.lubrication_model.viscosity > 0.0).then_some(self.lubrication_model);
