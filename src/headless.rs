@@ -29,7 +29,8 @@ pub struct Job {
     pub orbit: Option<(f32, f32, f32)>,
     pub cut: CutPlane,
     pub colour_by: ColourBy,
-    /// Fixed colour range; None = 0 … the 98th percentile of the first frame with motion.
+    /// Fixed colour range; None = 0 … the 98th percentile of the speeds, followed up at once and
+    /// down by at most 5% a frame.
     pub range: Option<(f32, f32)>,
     pub video: Option<PathBuf>,
     pub png: bool,
@@ -201,7 +202,8 @@ pub fn render(job: &Job, world: &mut World, domain: (DVec3, DVec3), regions: Opt
     let start = Instant::now();
     let steps0 = world.steps;
     let mut render_s = 0.0;
-    let mut range = job.range;
+    let range = job.range;
+    let mut auto_hi = 0.0f32;
     for k in 0..job.frames {
         let target = t0 + k as f64 * frame_dt;
         while world.time + 0.5 * world.dt < target {
@@ -212,11 +214,11 @@ pub fn render(job: &Job, world: &mut World, domain: (DVec3, DVec3), regions: Opt
             (Some(r), _) => r,
             (None, ColourBy::Region) => (0.0, 8.0),
             (None, _) => {
-                let hi = snap.percentile(0.98);
-                if hi > 0.0 && k > 0 {
-                    range = Some((0.0, hi));
-                }
-                (0.0, hi.max(1e-6))
+                // Follows the 98th percentile up at once and down slowly, so the colours
+                // neither saturate when the stirrer starts nor flicker from frame to frame.
+                let hi = snap.percentile(0.98).max(0.95 * auto_hi).max(1e-6);
+                auto_hi = hi;
+                (0.0, hi)
             }
         };
         let frame = FrameParams {

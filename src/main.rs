@@ -98,7 +98,8 @@ struct RenderArgs {
     /// Colour beads by speed (m/s), spin (rad/s) or region (1B … 3F).
     #[arg(long, default_value = "speed", value_parser = ["speed", "spin", "region"])]
     color_by: String,
-    /// Fixed colour range LO:HI (default 0 … the 98th percentile of the second frame).
+    /// Fixed colour range LO:HI (default: 0 … the 98th percentile of the frame, rising at once
+    /// and falling by at most 5% a frame).
     #[arg(long, value_name = "LO:HI")]
     range: Option<String>,
     /// Also encode the frames as an H.264 MP4 (needs ffmpeg).
