@@ -118,6 +118,10 @@ struct RenderArgs {
     vtk: Option<PathBuf>,
     #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
     set: Vec<String>,
+    /// Scale the scene to N beads at the same solid fraction and bead size (every length of
+    /// the geometry × (N/count)^(1/3)); `--set beads.count=N` instead keeps the geometry.
+    #[arg(long, value_name = "N")]
+    beads: Option<usize>,
     /// Start from a checkpoint written by `beadmill fill` instead of filling and settling.
     #[arg(long, value_name = "STATE")]
     from: Option<PathBuf>,
@@ -145,6 +149,10 @@ enum Command {
         /// Start from a checkpoint written by `beadmill fill` (or an earlier state) instead of
         /// filling and settling. It must come from a scene with the same beads and walls;
         /// effects, speed and time step may differ.
+        /// Scale the scene to N beads at the same solid fraction and bead size (every length of
+        /// the geometry × (N/count)^(1/3)); `--set beads.count=N` instead keeps the geometry.
+        #[arg(long, value_name = "N")]
+        beads: Option<usize>,
         #[arg(long, value_name = "STATE")]
         from: Option<PathBuf>,
         /// Compute every analysis the scene allows (collision typology, regions, coarse-grained
@@ -187,6 +195,10 @@ enum Command {
         width: u32,
         #[arg(long, default_value_t = 800)]
         height: u32,
+        /// Scale the scene to N beads at the same solid fraction and bead size (every length of
+        /// the geometry × (N/count)^(1/3)); `--set beads.count=N` instead keeps the geometry.
+        #[arg(long, value_name = "N")]
+        beads: Option<usize>,
     },
     /// Turn a finished run folder into one self-contained page, DIR/report.html: the summary
     /// numbers, the analysis tables and every plot of the run.
@@ -203,6 +215,10 @@ enum Command {
         out: PathBuf,
         #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
         set: Vec<String>,
+        /// Scale the scene to N beads at the same solid fraction and bead size (every length of
+        /// the geometry × (N/count)^(1/3)); `--set beads.count=N` instead keeps the geometry.
+        #[arg(long, value_name = "N")]
+        beads: Option<usize>,
         /// No progress bar.
         #[arg(long, short)]
         quiet: bool,
@@ -272,6 +288,9 @@ enum Command {
         scene: String,
         #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
         set: Vec<String>,
+        /// Scale the scene to N beads (as for `run`).
+        #[arg(long, value_name = "N")]
+        beads: Option<usize>,
     },
     /// List the built-in scenes.
     Presets,
@@ -311,6 +330,7 @@ fn real_main(cli: Cli) -> Result<()> {
         screenshot,
         width,
         height,
+        beads,
     } = command
     {
         if let Some(n) = cli.threads {
@@ -325,6 +345,7 @@ fn real_main(cli: Cli) -> Result<()> {
         return beadmill::ui::run(beadmill::ui::ViewOptions {
             scene,
             set,
+            beads,
             frames,
             screenshot,
             width,
@@ -340,6 +361,16 @@ fn real_main(cli: Cli) -> Result<()> {
     // stage).
     let pool = builder.build().context("thread pool")?;
     pool.install(|| run_command(command))
+}
+
+/// Loads a scene with its overrides, scaled to `beads` when given.
+fn load(source: &SceneSource, set: &[String], beads: Option<usize>) -> Result<scene::Scene> {
+    let mut sc = scene::load(source, set)?;
+    if let Some(n) = beads {
+        sc.scale_to_beads(n)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", source.origin))?;
+    }
+    Ok(sc)
 }
 
 /// `beadmill` alone: the window on a machine with a display, else the help.
@@ -358,6 +389,7 @@ fn no_command(threads: Option<usize>) -> Result<()> {
                 screenshot: None,
                 width: 1280,
                 height: 800,
+                beads: None,
             }),
         });
     }
@@ -375,6 +407,7 @@ fn run_command(command: Command) -> Result<()> {
             out,
             set,
             from,
+            beads,
             analysis,
             record,
             vtk,
@@ -387,7 +420,7 @@ fn run_command(command: Command) -> Result<()> {
                 PathBuf::from("runs").join(stem)
             });
             let source = SceneSource::resolve(&scene)?;
-            let mut sc = scene::load(&source, &set)?;
+            let mut sc = load(&source, &set, beads)?;
             let asks = |a: &scene::AnalysisSpec| a.collisions || a.regions || a.coarse_grain.is_some();
             if analysis && !sc.analysis.as_ref().is_some_and(asks) {
                 let (regions, coarse) = (sc.chamber().is_some(), sc.domain().is_some());
@@ -467,10 +500,11 @@ fn run_command(command: Command) -> Result<()> {
             scene,
             out,
             set,
+            beads,
             quiet,
         } => {
             let source = SceneSource::resolve(&scene)?;
-            let sc = scene::load(&source, &set)?;
+            let sc = load(&source, &set, beads)?;
             let built = sc.build(&source)?;
             let mut world = built.world;
             let progress = !quiet && std::io::stderr().is_terminal();
@@ -487,9 +521,9 @@ fn run_command(command: Command) -> Result<()> {
                 out.display()
             );
         }
-        Command::Check { scene, set } => {
+        Command::Check { scene, set, beads } => {
             let source = SceneSource::resolve(&scene)?;
-            let sc = scene::load(&source, &set)?;
+            let sc = load(&source, &set, beads)?;
             let built = sc.build(&source)?;
             print_check(&sc, &source, &built);
         }
@@ -629,7 +663,7 @@ fn print_check(sc: &scene::Scene, source: &SceneSource, built: &scene::Built) {
 fn render(a: RenderArgs) -> Result<()> {
     use beadmill::render::{ColourBy, CutPlane, View};
     let source = SceneSource::resolve(&a.scene)?;
-    let sc = scene::load(&source, &a.set)?;
+    let sc = load(&source, &a.set, a.beads)?;
     let built = sc.build(&source)?;
     for n in &built.notes {
         eprintln!("note: {n}");

@@ -201,3 +201,25 @@ fn same_seed_same_result_for_any_thread_count() {
     run_to("box-settle", &dir.join("d"), &d);
     assert_ne!(read("a"), read("d"), "another seed, another packing");
 }
+
+/// `--beads N` scales a filled scene to N beads at the same solid fraction (the geometry's
+/// lengths × (N/count)^(1/3)); `--set beads.count` keeps the geometry and changes the fill.
+#[test]
+fn beads_flag_keeps_the_solid_fraction() {
+    let fraction = |out: &str| -> f64 {
+        let line = out.lines().find(|l| l.starts_with("fill")).expect("fill line");
+        let k = line.find("solid fraction ").unwrap() + "solid fraction ".len();
+        line[k..].split(';').next().unwrap().trim().parse().unwrap()
+    };
+    let (ok, full, err) = beadmill(&["check", "ls1"]);
+    assert!(ok, "{err}");
+    let (ok, small, err) = beadmill(&["check", "ls1", "--beads", "20000"]);
+    assert!(ok, "{err}");
+    assert!(small.contains("beads      20000"), "{small}");
+    assert!((fraction(&small) - fraction(&full)).abs() < 0.002, "{small}");
+    let (ok, fewer, _) = beadmill(&["check", "ls1", "--set", "beads.count=20000"]);
+    assert!(ok);
+    assert!(fraction(&fewer) < 0.5 * fraction(&full), "{fewer}");
+    let (ok, _, err) = beadmill(&["check", "two-beads", "--beads", "10"]);
+    assert!(!ok && err.contains("--beads"), "{err}");
+}

@@ -772,6 +772,40 @@ impl Scene {
     }
 
     /// The region a fill occupies: `beads.region`, else the geometry's bounding box.
+    /// `--beads N`: the same scene with N beads at the same solid fraction and bead size,
+    /// every length of the geometry scaled by (N / count)^(1/3) so the shape is kept. (To keep
+    /// the geometry and change only the count, and so the fill, use `--set beads.count=N`.)
+    pub fn scale_to_beads(&mut self, n: usize) -> Result<(), String> {
+        let count = self
+            .beads
+            .count
+            .ok_or("--beads needs a filled scene (beads.count), not a list of beads")?;
+        if n == 0 {
+            return Err("--beads must be at least 1".into());
+        }
+        let k = (n as f64 / count as f64).cbrt();
+        let g = &mut self.geometry;
+        match g.kind {
+            GeometryKind::Ls1 => g.scale = Some(g.scale.unwrap_or(1.0) * k),
+            GeometryKind::Drum => {
+                g.radius = g.radius.map(|r| r * k);
+                g.length = g.length.map(|l| l * k);
+            }
+            GeometryKind::Box => {
+                let (Some(lo), Some(hi)) = (g.min, g.max) else {
+                    return Err("--beads: the box needs geometry.min and geometry.max".into());
+                };
+                g.max = Some(std::array::from_fn(|i| lo[i] + (hi[i] - lo[i]) * k));
+                if self.beads.region.is_some() {
+                    return Err("--beads: a scene with beads.region cannot be scaled; use --set beads.count".into());
+                }
+            }
+            GeometryKind::None => return Err("--beads needs a geometry (box, ls1 or drum) to scale".into()),
+        }
+        self.beads.count = Some(n);
+        Ok(())
+    }
+
     /// The cylindrical chamber along x (radius, length) of a mill or drum.
     pub fn chamber(&self) -> Option<(f64, f64)> {
         let g = &self.geometry;

@@ -19,6 +19,8 @@ use winit::window::{Window, WindowId};
 pub struct ViewOptions {
     pub scene: String,
     pub set: Vec<String>,
+    /// Scale the scene to this many beads (`--beads`).
+    pub beads: Option<usize>,
     /// Close after this many frames (scripted use).
     pub frames: Option<usize>,
     /// Save the last frame, panels included, as a PNG.
@@ -452,7 +454,7 @@ pub fn run(opts: ViewOptions) -> Result<()> {
     let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(
         event_loop.owned_display_handle(),
     )));
-    let sim = SimHandle::start(&opts.scene, &opts.set)?;
+    let sim = SimHandle::start(&opts.scene, &opts.set, opts.beads)?;
     let status = sim.status();
     // The panels take about 530 px of the width.
     let aspect = (opts.width as f32 - 530.0).max(200.0) / opts.height.max(1) as f32;

@@ -90,8 +90,8 @@ pub struct SimHandle {
 
 impl SimHandle {
     /// Starts the simulation thread on a scene (file or preset name) with `--set` overrides.
-    pub fn start(scene_name: &str, set: &[String]) -> anyhow::Result<Self> {
-        let sim = Sim::load(scene_name, set)?;
+    pub fn start(scene_name: &str, set: &[String], beads: Option<usize>) -> anyhow::Result<Self> {
+        let sim = Sim::load(scene_name, set, beads)?;
         let shared = Arc::new(Mutex::new(Shared {
             front: Snapshot::default(),
             fresh: false,
@@ -156,9 +156,12 @@ pub struct Sim {
 
 impl Sim {
     /// Builds the scene's world (not yet settled: the thread settles it first).
-    pub fn load(name: &str, set: &[String]) -> anyhow::Result<Self> {
+    pub fn load(name: &str, set: &[String], beads: Option<usize>) -> anyhow::Result<Self> {
         let source = SceneSource::resolve(name)?;
-        let sc = scene::load(&source, set)?;
+        let mut sc = scene::load(&source, set)?;
+        if let Some(n) = beads {
+            sc.scale_to_beads(n).map_err(|e| anyhow::anyhow!("{}: {e}", source.origin))?;
+        }
         let built = sc.build(&source)?;
         let mut world = built.world;
         let domain = sc.domain().unwrap_or_else(|| world.beads.bounds());
@@ -340,7 +343,7 @@ impl Sim {
                 match &c {
                     Cmd::Quit => return,
                     Cmd::Step => step_once = true,
-                    Cmd::Load(name) => match Sim::load(name, &set) {
+                    Cmd::Load(name) => match Sim::load(name, &set, None) {
                         Ok(mut next) => {
                             next.status.generation = self.status.generation + 1;
                             next.colour_by = self.colour_by;
@@ -390,7 +393,7 @@ mod tests {
     /// lubrication and a time step that stays within the new stability bound.
     #[test]
     fn speed_and_viscosity_commands_change_the_world() {
-        let mut sim = Sim::load("ls1-small", &[]).unwrap();
+        let mut sim = Sim::load("ls1-small", &[], None).unwrap();
         sim.apply(&Cmd::SetRpm(3000.0));
         assert!((sim.world.drive.omega_at(1.0) - 3000.0 * RAD_PER_S_PER_RPM).abs() < 1e-9);
         assert!(sim.world.effects.lubrication.is_none());
@@ -415,7 +418,7 @@ mod tests {
     /// The thread takes commands while it runs and hands back fresh snapshots.
     #[test]
     fn the_thread_answers_while_running() {
-        let h = SimHandle::start("two-beads", &[]).unwrap();
+        let h = SimHandle::start("two-beads", &[], None).unwrap();
         h.send(Cmd::SetRpm(1234.0));
         let mut snap = Snapshot::default();
         let t = Instant::now();
