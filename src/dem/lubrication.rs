@@ -168,3 +168,148 @@ pub fn wall_squeeze_damping_at_inner(model: &LubricationModel, a: f64) -> f64 {
     let r = 1.0 / (2.0 * model.inner_cutoff);
     model.viscosity * 6.0 * PI * a * (r + 0.2 * r.ln())
 }
+
+/// The tangential lubrication of one pair as a linear system, in the form the implicit
+/// integrator needs. In the tangential plane the state is x = (v_iᵗ, v_jᵗ, n × ω_i, n × ω_j)
+/// (each a vector in the plane), and the lubrication alone gives M dx/dt = −η L K₀ x with
+/// M = diag(m_i, m_j, I_i, I_j), L = ln(1/ξ) and the symmetric positive semi-definite
+/// K₀ = [[YA, −YA, −YB11, −YB21], [−YA, YA, YB11, YB21], [−YB11, YB11, YC11, YC12],
+/// [−YB21, YB21, YC12, YC22]] (the factors of [`PairFactors`], which all multiply L). With
+/// S = M^{−1/2} K₀ M^{−1/2} = Q Λ Qᵀ, the exact update over a step is
+/// x' = M^{−1/2} Q exp(−η Δt L Λ) Qᵀ M^{1/2} x: every mode decays, none grows.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairModes {
+    /// √M of (v_i, v_j, w_i, w_j).
+    pub sqrt_m: [f64; 4],
+    /// Eigenvalues of S (≥ 0; rounding negatives are clamped to 0).
+    pub lambda: [f64; 4],
+    /// Eigenvectors of S, as columns: q[row][mode].
+    pub q: [[f64; 4]; 4],
+    /// Reduced mass m_i m_j / (m_i + m_j) of the normal (squeeze) mode.
+    pub m_red: f64,
+}
+
+impl PairModes {
+    pub fn new(p: &PairFactors, mi: f64, mj: f64, ii: f64, ij: f64) -> Self {
+        let k = [
+            [p.ya, -p.ya, -p.yb11, -p.yb21],
+            [-p.ya, p.ya, p.yb11, p.yb21],
+            [-p.yb11, p.yb11, p.yc11, p.yc12],
+            [-p.yb21, p.yb21, p.yc12, p.yc22],
+        ];
+        let sqrt_m = [mi.sqrt(), mj.sqrt(), ii.sqrt(), ij.sqrt()];
+        let s: [[f64; 4]; 4] = std::array::from_fn(|r| std::array::from_fn(|c| k[r][c] / (sqrt_m[r] * sqrt_m[c])));
+        let (lambda, q) = sym_eigen4(s);
+        PairModes {
+            sqrt_m,
+            lambda: lambda.map(|l| l.max(0.0)),
+            q,
+            m_red: mi * mj / (mi + mj),
+        }
+    }
+}
+
+/// Eigen-decomposition of a symmetric 4 × 4 matrix by cyclic Jacobi rotations: (eigenvalues,
+/// eigenvectors as columns). Converges to rounding in a few sweeps.
+pub fn sym_eigen4(mut a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
+    let mut v = [[0.0; 4]; 4];
+    for (k, row) in v.iter_mut().enumerate() {
+        row[k] = 1.0;
+    }
+    for _ in 0..30 {
+        let off: f64 = (0..4).flat_map(|p| (p + 1..4).map(move |q| (p, q))).map(|(p, q)| a[p][q] * a[p][q]).sum();
+        let scale: f64 = (0..4).map(|k| a[k][k] * a[k][k]).sum::<f64>().max(1e-300);
+        if off <= 1e-30 * scale {
+            break;
+        }
+        for p in 0..4 {
+            for q in p + 1..4 {
+                if a[p][q].abs() < 1e-300 {
+                    continue;
+                }
+                let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+                let sign = if theta >= 0.0 { 1.0 } else { -1.0 };
+                let t = sign / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for k in 0..4 {
+                    let (akp, akq) = (a[k][p], a[k][q]);
+                    a[k][p] = c * akp - s * akq;
+                    a[k][q] = s * akp + c * akq;
+                }
+                for k in 0..4 {
+                    let (apk, aqk) = (a[p][k], a[q][k]);
+                    a[p][k] = c * apk - s * aqk;
+                    a[q][k] = s * apk + c * aqk;
+                }
+                for row in v.iter_mut() {
+                    let (vp, vq) = (row[p], row[q]);
+                    row[p] = c * vp - s * vq;
+                    row[q] = s * vp + c * vq;
+                }
+            }
+        }
+    }
+    ([a[0][0], a[1][1], a[2][2], a[3][3]], v)
+}
+
+/// The factor of the first half of the split exponential update: the mean of e^{−xs} over
+/// s ∈ [0, 1], (1 − e^{−x})/x, so that the drift moves by the step's exact mean velocity.
+#[inline]
+pub fn mean_factor(x: f64) -> f64 {
+    if x < 1e-6 {
+        1.0 - 0.5 * x
+    } else {
+        -(-x).exp_m1() / x
+    }
+}
+
+/// The factor of the second half: e^{−x} / [`mean_factor`], so both halves make e^{−x}.
+#[inline]
+pub fn end_factor(x: f64) -> f64 {
+    if x < 1e-6 {
+        1.0 - 0.5 * x
+    } else {
+        x * (-x).exp() / -(-x).exp_m1()
+    }
+}
+
+#[cfg(test)]
+mod implicit_tests {
+    use super::*;
+
+    #[test]
+    fn the_modes_reassemble_the_tangential_matrix_and_are_non_negative() {
+        for (a, b) in [(0.9e-3, 0.9e-3), (0.9e-3, 0.45e-3), (0.6e-3, 1.2e-3)] {
+            let p = PairFactors::new(a, b);
+            let m = |r: f64| 6000.0 * 4.0 / 3.0 * PI * r * r * r;
+            let (mi, mj) = (m(a), m(b));
+            let modes = PairModes::new(&p, mi, mj, 0.4 * mi * a * a, 0.4 * mj * b * b);
+            let k = [
+                [p.ya, -p.ya, -p.yb11, -p.yb21],
+                [-p.ya, p.ya, p.yb11, p.yb21],
+                [-p.yb11, p.yb11, p.yc11, p.yc12],
+                [-p.yb21, p.yb21, p.yc12, p.yc22],
+            ];
+            for r in 0..4 {
+                for c in 0..4 {
+                    let s: f64 = (0..4).map(|l| modes.q[r][l] * modes.lambda[l] * modes.q[c][l]).sum();
+                    let want = k[r][c] / (modes.sqrt_m[r] * modes.sqrt_m[c]);
+                    assert!((s - want).abs() <= 1e-9 * want.abs().max(1e-3 * modes.lambda.iter().cloned().fold(0.0, f64::max)));
+                }
+            }
+            assert!(modes.lambda.iter().all(|l| *l >= 0.0));
+            // Rigid translation of the pair is a zero mode.
+            assert!(modes.lambda.iter().cloned().fold(f64::MAX, f64::min) < 1e-9 * modes.lambda.iter().cloned().fold(0.0, f64::max));
+        }
+    }
+
+    #[test]
+    fn the_two_halves_make_the_exponential() {
+        for x in [0.0, 1e-9, 1e-3, 0.5, 3.5, 40.0, 800.0] {
+            let (f1, f2) = (mean_factor(x), end_factor(x));
+            assert!((f1 * f2 - (-x).exp()).abs() < 1e-12, "{x}");
+            assert!((0.0..=1.0).contains(&f1) && (0.0..=1.0).contains(&f2), "{x}: {f1} {f2}");
+        }
+    }
+}

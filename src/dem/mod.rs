@@ -14,7 +14,7 @@ pub mod world;
 pub use contact::{ContactMaterial, ContactModel, Stiffness};
 pub use drive::Drive;
 pub use lubrication::LubricationModel;
-pub use params::Numerics;
+pub use params::{LubricationIntegrator, Numerics};
 pub use state::Beads;
 pub use timing::{Stage, StageTimers};
 pub use walls::{Rotation, Shape, Wall};

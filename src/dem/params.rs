@@ -18,6 +18,23 @@ pub struct Numerics {
     pub lubrication_coordination: f64,
     /// Initial overlaps deeper than this fraction of a_i + a_j are refused. Default 0.02.
     pub max_initial_overlap: f64,
+    /// How bead–bead lubrication is integrated. Default `Auto`: explicitly (cheapest) while its
+    /// stability bound is looser than the contact's, implicitly beyond, so the contact alone
+    /// sets the time step at any viscosity.
+    pub lubrication: LubricationIntegrator,
+}
+
+/// The integrator of the bead–bead lubrication damping.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LubricationIntegrator {
+    #[default]
+    Auto,
+    /// Forces evaluated with the other forces; needs Δt ≤ 2 m*/(z c).
+    Explicit,
+    /// Each lubricated pair's damping solved exactly (its modes decay exponentially over the
+    /// step, split around the drift so the drift sees the step's mean velocity), pair after
+    /// pair in a fixed order: unconditionally stable and dissipative.
+    Implicit,
 }
 
 impl Default for Numerics {
@@ -27,6 +44,7 @@ impl Default for Numerics {
             skin: 0.1,
             lubrication_coordination: 12.0,
             max_initial_overlap: 0.02,
+            lubrication: LubricationIntegrator::Auto,
         }
     }
 }

@@ -8,9 +8,9 @@
 
 use super::contact::{self, ContactModel, RelativeMotion};
 use super::drive::Drive;
-use super::lubrication::{self, LubricationModel, PairFactors};
+use super::lubrication::{self, LubricationModel, PairFactors, PairModes};
 use super::neighbour::{NeighbourList, CHUNK};
-use super::params::Numerics;
+use super::params::{LubricationIntegrator, Numerics};
 use super::state::Beads;
 use super::timing::{Stage, StageTimers};
 use super::walls::{Rotation, Wall};
@@ -129,26 +129,56 @@ pub fn stability_bounds(
         });
     }
     if let Some(lm) = &effects.lubrication {
-        let c = lubrication::squeeze_damping_at_inner(lm, a, a);
-        let mut bound = DtBound::Lubrication {
+        let pair = DtBound::Lubrication {
             m_eff: 0.5 * m,
-            damping: c,
+            damping: lubrication::squeeze_damping_at_inner(lm, a, a),
             coordination: numerics.lubrication_coordination,
         };
+        let implicit = implicit_lubrication(out.first().copied(), pair, numerics);
+        let mut bound = (!implicit).then_some(pair);
         if lm.walls && walls {
-            let cw = lubrication::wall_squeeze_damping_at_inner(lm, a);
+            // Bead–wall lubrication is always explicit.
             let wb = DtBound::Lubrication {
                 m_eff: m,
-                damping: cw,
+                damping: lubrication::wall_squeeze_damping_at_inner(lm, a),
                 coordination: numerics.lubrication_coordination,
             };
-            if wb.dt() < bound.dt() {
-                bound = wb;
+            if bound.is_none_or(|b| wb.dt() < b.dt()) {
+                bound = Some(wb);
             }
         }
-        out.push(bound);
+        out.extend(bound);
     }
     out
+}
+
+/// Whether bead–bead lubrication is integrated implicitly: as asked, or with `Auto` when its
+/// explicit bound would be tighter than the contact's.
+fn implicit_lubrication(contact: Option<DtBound>, lubrication: DtBound, numerics: &Numerics) -> bool {
+    match numerics.lubrication {
+        LubricationIntegrator::Explicit => false,
+        LubricationIntegrator::Implicit => true,
+        LubricationIntegrator::Auto => contact.is_some_and(|c| lubrication.dt() < c.dt()),
+    }
+}
+
+/// Whether a world with these beads, effects and numerics integrates its bead–bead
+/// lubrication implicitly (see [`LubricationIntegrator`]).
+pub fn lubrication_is_implicit(beads: &Beads, walls: bool, effects: &Effects, numerics: &Numerics) -> bool {
+    let Some(lm) = &effects.lubrication else { return false };
+    if beads.is_empty() {
+        return false;
+    }
+    let (a, m) = lightest(beads);
+    let pair = DtBound::Lubrication {
+        m_eff: 0.5 * m,
+        damping: lubrication::squeeze_damping_at_inner(lm, a, a),
+        coordination: numerics.lubrication_coordination,
+    };
+    let contact = stability_bounds(beads, walls, &Effects { lubrication: None, ..effects.clone() }, numerics)
+        .first()
+        .copied();
+    implicit_lubrication(contact, pair, numerics)
 }
 
 /// The bound with the smallest time step.
@@ -292,6 +322,13 @@ pub struct World {
     w_end: Vec<DVec3>,
     /// Per bead, the walls (as bits) it may touch before the next rebuild.
     wall_mask: Vec<u64>,
+    /// Bead–bead lubrication solved implicitly (see [`LubricationIntegrator`]).
+    implicit_lub: bool,
+    /// The lubricated pairs of the step for the implicit lubrication: (i, j, the squeeze
+    /// mode's decay exponent c Δt / m*, the tangential modes' η Δt L), frozen at its start.
+    lub_pairs: Vec<(u32, u32, f64, f64)>,
+    /// The tangential modes of a pair of equal beads.
+    uniform_modes: Option<PairModes>,
 }
 
 impl World {
@@ -334,7 +371,15 @@ impl World {
             v_end: Vec::new(),
             w_end: Vec::new(),
             wall_mask: Vec::new(),
+            implicit_lub: false,
+            lub_pairs: Vec::new(),
+            uniform_modes: None,
         };
+        w.implicit_lub = lubrication_is_implicit(&w.beads, !w.walls.is_empty(), &w.effects, &w.numerics);
+        if let Some(f) = w.uniform_lub {
+            let (m, ii) = (w.beads.mass[0], 1.0 / w.beads.inv_inertia[0]);
+            w.uniform_modes = Some(PairModes::new(&f, m, m, ii, ii));
+        }
         w.v_end = w.beads.v.clone();
         w.w_end = w.beads.w.clone();
         w.wall_mask = vec![0; w.beads.len()];
@@ -369,10 +414,108 @@ impl World {
         let rebuild = range != self.neighbours.range_factor
             || effects.friction != self.effects.friction;
         self.effects = effects;
+        self.implicit_lub =
+            lubrication_is_implicit(&self.beads, !self.walls.is_empty(), &self.effects, &self.numerics);
         if rebuild {
             self.neighbours.range_factor = range;
             self.rebuild_neighbours();
         }
+    }
+
+    /// Whether bead–bead lubrication is being integrated implicitly.
+    pub fn lubrication_implicit(&self) -> bool {
+        self.implicit_lub && self.effects.lubrication.is_some()
+    }
+
+    /// One half of the implicit lubrication: every lubricated pair in list order, its squeeze
+    /// mode and its four tangential modes (see [`PairModes`]) multiplied by the mean factor
+    /// (`first`: at the start of the step, before the half kick and the drift, which then moves
+    /// the beads by the step's mean velocity) or by the end factor (after the second half kick),
+    /// which together make the exact decay e^{−λΔt} of each mode over the step, with the
+    /// coefficients frozen at the step's start. The velocity-Verlet kick–drift–kick in between
+    /// is untouched. Momentum is kept and energy only removed; returns the energy removed, J.
+    fn lubrication_sweep(&mut self, first: bool) -> f64 {
+        let Some(lm) = self.effects.lubrication else {
+            return 0.0;
+        };
+        let (eta, dt) = (lm.viscosity, self.dt);
+        if first {
+            self.lub_pairs.clear();
+            let (nl, b) = (&self.neighbours, &self.beads);
+            for i in 0..nl.start.len().saturating_sub(1) {
+                for p in nl.start[i]..nl.start[i + 1] {
+                    let j = nl.j[p] as usize;
+                    let aij = b.radius[i] + b.radius[j];
+                    let r = b.x[i].distance(b.x[j]);
+                    let h = r - aij;
+                    if h >= lm.outer_cutoff * aij || r <= 1e-12 * aij {
+                        continue;
+                    }
+                    let xi = 2.0 * h.max(lm.inner_cutoff * aij) / aij;
+                    let m_red = b.mass[i] * b.mass[j] / (b.mass[i] + b.mass[j]);
+                    let factors = self.uniform_lub.unwrap_or_else(|| PairFactors::new(b.radius[i], b.radius[j]));
+                    let xn = eta * factors.xa(xi) * dt / m_red;
+                    self.lub_pairs.push((i as u32, j as u32, xn, eta * dt * (1.0 / xi).ln()));
+                }
+            }
+        }
+        let b = &mut self.beads;
+        let mut lost = 0.0;
+        for &(i, j, xn, tau) in &self.lub_pairs {
+            let (i, j) = (i as usize, j as usize);
+            let d = b.x[i] - b.x[j];
+            let r = d.length();
+            if r <= 1e-12 * (b.radius[i] + b.radius[j]) {
+                continue;
+            }
+            let f = |x: f64| {
+                if first {
+                    lubrication::mean_factor(x)
+                } else {
+                    lubrication::end_factor(x)
+                }
+            };
+            let n = d / r;
+            let modes = match self.uniform_modes {
+                Some(m) => m,
+                None => PairModes::new(
+                    &PairFactors::new(b.radius[i], b.radius[j]),
+                    b.mass[i],
+                    b.mass[j],
+                    1.0 / b.inv_inertia[i],
+                    1.0 / b.inv_inertia[j],
+                ),
+            };
+            // The squeeze mode.
+            let un = n.dot(b.v[i] - b.v[j]);
+            let g = f(xn);
+            let jn = modes.m_red * un * (g - 1.0);
+            b.v[i] += n * (jn * b.inv_mass[i]);
+            b.v[j] -= n * (jn * b.inv_mass[j]);
+            lost += 0.5 * modes.m_red * un * un * (1.0 - g * g);
+            // The tangential modes, in symmetric coordinates y = √M x.
+            let (vni, vnj) = (n * n.dot(b.v[i]), n * n.dot(b.v[j]));
+            let (wni, wnj) = (n * n.dot(b.w[i]), n * n.dot(b.w[j]));
+            let x = [b.v[i] - vni, b.v[j] - vnj, n.cross(b.w[i]), n.cross(b.w[j])];
+            let y: [DVec3; 4] = std::array::from_fn(|k| x[k] * modes.sqrt_m[k]);
+            let mut out = y;
+            for l in 0..4 {
+                let g = f(modes.lambda[l] * tau);
+                if g == 1.0 {
+                    continue;
+                }
+                let z: DVec3 = (0..4).map(|k| y[k] * modes.q[k][l]).sum();
+                lost += 0.5 * z.length_squared() * (1.0 - g * g);
+                for (k, o) in out.iter_mut().enumerate() {
+                    *o += z * ((g - 1.0) * modes.q[k][l]);
+                }
+            }
+            b.v[i] = vni + out[0] / modes.sqrt_m[0];
+            b.v[j] = vnj + out[1] / modes.sqrt_m[1];
+            b.w[i] = wni - n.cross(out[2] / modes.sqrt_m[2]);
+            b.w[j] = wnj - n.cross(out[3] / modes.sqrt_m[3]);
+        }
+        lost
     }
 
     /// The largest radius of a rotating wall (0 without any).
@@ -568,7 +711,12 @@ impl World {
     /// Advances one time step.
     pub fn step(&mut self) -> Result<(), StepError> {
         let dt = self.dt;
-        let t0 = Instant::now();
+        let mut t0 = Instant::now();
+        let implicit = self.lubrication_implicit();
+        if implicit {
+            self.energy.dissipated_lubrication += self.lubrication_sweep(true);
+            t0 = self.timers.add(Stage::Pairs, t0);
+        }
         let x_build = self.neighbours.positions_at_build();
         let b = &mut self.beads;
         let moved2 =
@@ -604,7 +752,13 @@ impl World {
         self.rotation = Rotation::new(self.rotation.angle + omega * dt, omega);
         // Rebuild when some bead has moved more than half the skin.
         let rebuild = moved2 > 0.25 * self.neighbours.skin * self.neighbours.skin;
-        match self.compute_forces::<true>(t0, rebuild) {
+        let bad = self.compute_forces::<true>(t0, rebuild);
+        if implicit {
+            let t0 = Instant::now();
+            self.energy.dissipated_lubrication += self.lubrication_sweep(false);
+            self.timers.add(Stage::Pairs, t0);
+        }
+        match bad {
             Some((bead, what)) => Err(StepError::NonFinite {
                 bead,
                 what,
@@ -740,6 +894,7 @@ impl World {
             contact: self.effects.contact,
             lub: self.effects.lubrication,
             uniform_lub: self.uniform_lub,
+            implicit_lub: self.implicit_lub,
             dt: self.dt,
         };
         let nchunks = n.div_ceil(CHUNK);
@@ -1039,6 +1194,8 @@ struct PairCtx<'a> {
     contact: Option<ContactModel>,
     lub: Option<LubricationModel>,
     uniform_lub: Option<PairFactors>,
+    /// The lubrication is left to the implicit sweeps: pairs are only counted here.
+    implicit_lub: bool,
     dt: f64,
 }
 
@@ -1114,7 +1271,9 @@ impl PairCtx<'_> {
                             self.forget(cm, i, j, hk, &mut tally);
                         }
                     }
-                    if L && h < outer * aij {
+                    if L && h < outer * aij && self.implicit_lub {
+                        tally.lubricated_pairs += 1;
+                    } else if L && h < outer * aij {
                         let factors = match self.uniform_lub {
                             Some(u) => u,
                             None => PairFactors::new(ai, aj),

@@ -575,6 +575,14 @@ impl Scene {
                 ck.positive(key, v);
             }
         }
+        if let Some(m) = &n.lubrication {
+            if !["auto", "explicit", "implicit"].contains(&m.as_str()) {
+                ck.fail(
+                    "numerics.lubrication",
+                    format!("expected \"auto\", \"explicit\" or \"implicit\", got \"{m}\""),
+                );
+            }
+        }
     }
 
     /// Keys that belong to another kind of geometry, and the stirrer's speeds.

@@ -243,6 +243,8 @@ pub struct NumericsSpec {
     pub skin: Option<f64>,
     pub lubrication_coordination: Option<f64>,
     pub max_initial_overlap: Option<f64>,
+    /// "auto" (default), "explicit" or "implicit": how bead–bead lubrication is integrated.
+    pub lubrication: Option<String>,
 }
 
 impl NumericsSpec {
@@ -255,6 +257,11 @@ impl NumericsSpec {
                 .lubrication_coordination
                 .unwrap_or(d.lubrication_coordination),
             max_initial_overlap: self.max_initial_overlap.unwrap_or(d.max_initial_overlap),
+            lubrication: match self.lubrication.as_deref() {
+                Some("explicit") => crate::dem::LubricationIntegrator::Explicit,
+                Some("implicit") => crate::dem::LubricationIntegrator::Implicit,
+                _ => crate::dem::LubricationIntegrator::Auto,
+            },
         }
     }
 }
