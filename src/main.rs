@@ -617,6 +617,22 @@ fn print_check(sc: &scene::Scene, source: &SceneSource, built: &scene::Built) {
     for b in &built.bounds {
         println!("  bound    {:.4e} s  {}", b.dt(), b.describe());
     }
+    if w.effects.lubrication.is_some() {
+        let explicit = beadmill::dem::Numerics {
+            lubrication: beadmill::dem::LubricationIntegrator::Explicit,
+            ..w.numerics
+        };
+        let bounds = beadmill::dem::stability_bounds(&w.beads, !w.walls.is_empty(), &w.effects, &explicit);
+        let lub = bounds.iter().find(|b| matches!(b, beadmill::dem::DtBound::Lubrication { .. }));
+        match (w.lubrication_implicit(), lub) {
+            (true, Some(b)) => println!(
+                "lubrication implicit (exact decay of each pair's modes); explicitly it would need dt ≤ {:.4e} s",
+                b.dt()
+            ),
+            (true, None) => println!("lubrication implicit (exact decay of each pair's modes)"),
+            (false, _) => println!("lubrication explicit (within its bound above)"),
+        }
+    }
     if w.walls.iter().any(|x| x.rotating) {
         let rpm = beadmill::dem::drive::RAD_PER_S_PER_RPM;
         println!(

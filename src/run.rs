@@ -158,6 +158,57 @@ pub struct Guards {
     /// Most beads found outside the walls (centre in solid material or beyond the chamber)
     /// at any sample.
     pub escaped_beads_max: usize,
+    /// Deepest overlap seen at any sample, as a fraction of the bead diameter.
+    pub max_overlap: f64,
+    /// Samples at which some overlap exceeded [`OVERLAP_WARNING`] of a diameter.
+    pub deep_overlap_samples: usize,
+    /// Fastest bead seen at any sample, m/s.
+    pub max_speed: f64,
+    /// Samples at which some bead was faster than `speed_cap`.
+    pub fast_samples: usize,
+    /// The speed cap: 10 × the fastest wall surface or initial bead speed, at least 10 m/s.
+    pub speed_cap: f64,
+    /// "explicit" or "implicit": how the bead–bead lubrication was integrated.
+    pub lubrication_integrator: Option<&'static str>,
+}
+
+/// An overlap deeper than this fraction of a diameter is counted as a warning.
+pub const OVERLAP_WARNING: f64 = 0.1;
+
+/// Watches the guard quantities at every sample.
+struct Watch {
+    escaped: usize,
+    max_overlap: f64,
+    deep: usize,
+    max_speed: f64,
+    fast: usize,
+    cap: f64,
+}
+
+impl Watch {
+    fn new(world: &World) -> Self {
+        let surface = world.drive.max_omega() * world.rotating_reach();
+        let mut w = Watch {
+            escaped: 0,
+            max_overlap: 0.0,
+            deep: 0,
+            max_speed: 0.0,
+            fast: 0,
+            cap: (10.0 * surface.max(world.max_speed())).max(10.0),
+        };
+        w.look(world);
+        w
+    }
+
+    fn look(&mut self, world: &World) {
+        self.escaped = self.escaped.max(world.escaped());
+        let o = world.max_overlap();
+        self.max_overlap = self.max_overlap.max(o);
+        self.deep += usize::from(o > OVERLAP_WARNING);
+        let v = world.max_speed();
+        self.max_speed = self.max_speed.max(v);
+        self.fast += usize::from(v > self.cap);
+    }
 }
 
 /// The effects each stage evaluates, for the timing table.
@@ -284,7 +335,8 @@ pub fn run(
     for o in observers.iter_mut() {
         o.sample(&world)?;
     }
-    let mut escaped = world.escaped();
+    let mut watch = Watch::new(&world);
+    let mut last_good = world.dynamic_state();
     let mut next_sample = every;
 
     let bar = progress.then(|| {
@@ -306,7 +358,22 @@ pub fn run(
             if let Some(b) = &bar {
                 b.abandon();
             }
-            return Err(run_failed(e, out));
+            // Keep the last sampled state, complete and loadable, for a look or a restart.
+            let t_good = last_good.time;
+            let saved = world.restore(last_good).is_ok()
+                && crate::checkpoint::save(&world, &out.join("last-good.state")).is_ok();
+            let note = if saved {
+                format!(
+                    "\nthe last good state (t = {t_good:.6e} s) is saved in {} (`beadmill run ... --from` it)",
+                    out.join("last-good.state").display()
+                )
+            } else {
+                String::new()
+            };
+            return Err(anyhow::anyhow!(
+                "{e}{note}\nno other outputs were written to {}",
+                out.display()
+            ));
         }
         if let Some(a) = &mut analysis {
             a.observe(&world);
@@ -315,7 +382,8 @@ pub fn run(
             last = Sample::of(&world);
             ts.write_all(last.csv_row().as_bytes())?;
             samples.push(last);
-            escaped = escaped.max(world.escaped());
+            watch.look(&world);
+            last_good = world.dynamic_state();
             for o in observers.iter_mut() {
                 o.sample(&world)?;
             }
@@ -400,7 +468,16 @@ pub fn run(
         neighbour_builds: world.neighbour_builds(),
         guards: Guards {
             coincident_centres: world.guards.coincident_centres,
-            escaped_beads_max: escaped,
+            escaped_beads_max: watch.escaped,
+            max_overlap: watch.max_overlap,
+            deep_overlap_samples: watch.deep,
+            max_speed: watch.max_speed,
+            fast_samples: watch.fast,
+            speed_cap: watch.cap,
+            lubrication_integrator: world
+                .effects
+                .lubrication
+                .map(|_| if world.lubrication_implicit() { "implicit" } else { "explicit" }),
         },
         stages: stage_times(&world, analysis.as_ref()),
         analysis: analysis_results,

@@ -136,8 +136,7 @@ pub fn stability_bounds(
         };
         let implicit = implicit_lubrication(out.first().copied(), pair, numerics);
         let mut bound = (!implicit).then_some(pair);
-        if lm.walls && walls {
-            // Bead–wall lubrication is always explicit.
+        if lm.walls && walls && !implicit {
             let wb = DtBound::Lubrication {
                 m_eff: m,
                 damping: lubrication::wall_squeeze_damping_at_inner(lm, a),
@@ -161,6 +160,25 @@ fn implicit_lubrication(contact: Option<DtBound>, lubrication: DtBound, numerics
         LubricationIntegrator::Auto => contact.is_some_and(|c| lubrication.dt() < c.dt()),
     }
 }
+
+/// How strongly the bead–bead films hold beads together compared with what a wall contact
+/// can resist: the squeeze damping at the inner cut-off over the critical damping
+/// 2√(k_w m) of the lightest bead's wall contact. None without contact or lubrication.
+pub fn film_to_wall_contact_ratio(beads: &Beads, effects: &Effects) -> Option<f64> {
+    let (cm, lm) = (effects.contact.as_ref()?, effects.lubrication.as_ref()?);
+    if beads.is_empty() {
+        return None;
+    }
+    let (a, m) = lightest(beads);
+    let kw = cm.coeffs_raw(a, m, true).kn;
+    Some(lubrication::squeeze_damping_at_inner(lm, a, a) / (2.0 * (kw * m).sqrt()))
+}
+
+/// Above this [`film_to_wall_contact_ratio`], a scene whose walls have no film of their own is
+/// refused: the beads' films drive them into the walls faster than the contacts push back
+/// (measured on ls1-small at 2500 rpm: beads end inside the disks at 100 Pa s, ratio 580,
+/// none at 30 Pa s, ratio 175).
+pub const MAX_FILM_TO_WALL_CONTACT: f64 = 250.0;
 
 /// Whether a world with these beads, effects and numerics integrates its bead–bead
 /// lubrication implicitly (see [`LubricationIntegrator`]).
@@ -327,6 +345,10 @@ pub struct World {
     /// The lubricated pairs of the step for the implicit lubrication: (i, j, the squeeze
     /// mode's decay exponent c Δt / m*, the tangential modes' η Δt L), frozen at its start.
     lub_pairs: Vec<(u32, u32, f64, f64)>,
+    /// The same for lubricated bead–wall gaps: (bead, wall, exponents).
+    lub_walls: Vec<(u32, u32, f64, f64)>,
+    /// Stirrer and chamber torque of the first implicit sweep, added to the step's tally.
+    sweep_torque: (f64, f64),
     /// The tangential modes of a pair of equal beads.
     uniform_modes: Option<PairModes>,
 }
@@ -373,6 +395,8 @@ impl World {
             wall_mask: Vec::new(),
             implicit_lub: false,
             lub_pairs: Vec::new(),
+            lub_walls: Vec::new(),
+            sweep_torque: (0.0, 0.0),
             uniform_modes: None,
         };
         w.implicit_lub = lubrication_is_implicit(&w.beads, !w.walls.is_empty(), &w.effects, &w.numerics);
@@ -403,6 +427,34 @@ impl World {
 
     pub fn neighbour_builds(&self) -> u64 {
         self.neighbours.builds
+    }
+
+    /// The deepest overlap now, as a fraction of the bead diameter: bead–bead (of the pair's
+    /// smaller bead) and bead–wall.
+    pub fn max_overlap(&self) -> f64 {
+        let (x, a) = (&self.beads.x, &self.beads.radius);
+        let mut worst = 0.0f64;
+        self.for_each_contact(|i, j| {
+            let d = a[i] + a[j] - x[i].distance(x[j]);
+            worst = worst.max(d / (2.0 * a[i].min(a[j])));
+        });
+        let (walls, rot) = (&self.walls, self.rotation);
+        let w = x
+            .par_iter()
+            .zip(a.par_iter())
+            .map(|(p, r)| {
+                walls
+                    .iter()
+                    .map(|w| (r - w.query(*p, rot).distance) / (2.0 * r))
+                    .fold(0.0, f64::max)
+            })
+            .reduce(|| 0.0, f64::max);
+        worst.max(w)
+    }
+
+    /// The largest bead speed now, m/s.
+    pub fn max_speed(&self) -> f64 {
+        self.beads.v.par_iter().map(|v| v.length()).reduce(|| 0.0, f64::max)
     }
 
     /// Changes the effects of a running world (the viewer's toggles and sliders). When the
@@ -514,6 +566,97 @@ impl World {
             b.v[j] = vnj + out[1] / modes.sqrt_m[1];
             b.w[i] = wni - n.cross(out[2] / modes.sqrt_m[2]);
             b.w[j] = wnj - n.cross(out[3] / modes.sqrt_m[3]);
+        }
+        if lm.walls {
+            lost += self.wall_lubrication_sweep(first, &lm);
+        }
+        lost
+    }
+
+    /// The walls' films in the implicit sweeps: the wall is a partner of infinite mass moving
+    /// at its surface velocity; the squeeze mode and the two tangential modes of (slip, n × ω)
+    /// decay exactly as for a pair. The wall's impulse does work and, on the stirrer, adds to
+    /// its torque; only the bead's motion relative to the wall loses energy.
+    fn wall_lubrication_sweep(&mut self, first: bool, lm: &LubricationModel) -> f64 {
+        use std::f64::consts::PI;
+        let (eta, dt, rot) = (lm.viscosity, self.dt, self.rotation);
+        let b = &mut self.beads;
+        if first {
+            self.lub_walls.clear();
+            for i in 0..b.len() {
+                let (mut mask, a) = (self.wall_mask[i], b.radius[i]);
+                while mask != 0 {
+                    let wi = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    let q = self.walls[wi].query(b.x[i], rot);
+                    let h = q.distance - a;
+                    if h >= lm.outer_cutoff * 2.0 * a {
+                        continue;
+                    }
+                    let ratio = a / h.max(lm.inner_cutoff * 2.0 * a);
+                    let xa = 6.0 * PI * a * (ratio + 0.2 * ratio.ln());
+                    self.lub_walls.push((i as u32, wi as u32, eta * xa * dt * b.inv_mass[i], eta * dt * ratio.ln()));
+                }
+            }
+        }
+        let (mut lost, mut work, mut torque) = (0.0, 0.0, (0.0, 0.0));
+        for &(i, wi, xn, tau) in &self.lub_walls {
+            let (i, wall) = (i as usize, &self.walls[wi as usize]);
+            let q = wall.query(b.x[i], rot);
+            let (n, vw, a, m) = (q.normal, q.velocity, b.radius[i], b.mass[i]);
+            let f = |x: f64| {
+                if first {
+                    lubrication::mean_factor(x)
+                } else {
+                    lubrication::end_factor(x)
+                }
+            };
+            let u = b.v[i] - vw;
+            let un = n.dot(u);
+            let g = f(xn);
+            lost += 0.5 * m * un * un * (1.0 - g * g);
+            let mut v_rel = u + n * (un * (g - 1.0));
+            // Tangential: x = (slip uᵗ, n × ω), M = (m, I), K₀ = [[YA, −YB], [−YB, YC]].
+            let inertia = 1.0 / b.inv_inertia[i];
+            let (ya, yb, yc) = (6.0 * PI * a * 8.0 / 15.0, -4.0 * PI * a * a / 5.0, 8.0 * PI * a * a * a * 0.4);
+            let sm = [m.sqrt(), inertia.sqrt()];
+            let s = [[ya / m, -yb / (sm[0] * sm[1])], [-yb / (sm[0] * sm[1]), yc / inertia]];
+            // Eigen-decomposition of the symmetric 2 × 2.
+            let (tr, det) = (s[0][0] + s[1][1], s[0][0] * s[1][1] - s[0][1] * s[1][0]);
+            let disc = (0.25 * tr * tr - det).max(0.0).sqrt();
+            let lam = [0.5 * tr + disc, (0.5 * tr - disc).max(0.0)];
+            let angle = 0.5 * (2.0 * s[0][1]).atan2(s[0][0] - s[1][1]);
+            let (sn, cs) = angle.sin_cos();
+            let qm = [[cs, -sn], [sn, cs]];
+            let ut = v_rel - n * n.dot(v_rel);
+            let wn = n * n.dot(b.w[i]);
+            let y = [ut * sm[0], n.cross(b.w[i]) * sm[1]];
+            let mut out = y;
+            for l in 0..2 {
+                let g = f(lam[l] * tau);
+                let z = y[0] * qm[0][l] + y[1] * qm[1][l];
+                lost += 0.5 * z.length_squared() * (1.0 - g * g);
+                out[0] += z * ((g - 1.0) * qm[0][l]);
+                out[1] += z * ((g - 1.0) * qm[1][l]);
+            }
+            v_rel = v_rel - ut + out[0] / sm[0];
+            let impulse = (v_rel - u) * m;
+            b.v[i] = vw + v_rel;
+            b.w[i] = wn - n.cross(out[1] / sm[1]);
+            work += impulse.dot(vw);
+            let p = b.x[i] - n * q.distance;
+            if wall.rotating {
+                torque.0 += p.cross(impulse).x / dt;
+            } else {
+                torque.1 -= p.cross(impulse).x / dt;
+            }
+        }
+        self.energy.work_walls += work;
+        if first {
+            self.sweep_torque = torque;
+        } else {
+            self.last.stirrer_torque += torque.0 + self.sweep_torque.0;
+            self.last.wall_torque += torque.1 + self.sweep_torque.1;
         }
         lost
     }
@@ -799,7 +942,8 @@ impl World {
         };
         t0 = self.timers.add(Stage::Pairs, t0);
 
-        let lw = self.effects.lubrication.is_some_and(|l| l.walls);
+        // Implicitly integrated lubrication takes the walls' films into its sweeps.
+        let lw = self.effects.lubrication.is_some_and(|l| l.walls) && !self.implicit_lub;
         let (wall_tally, bad, shares) = match (c && !self.walls.is_empty(), f, lw) {
             (true, true, true) => self.per_bead::<true, true, true, KICK>(),
             (true, true, false) => self.per_bead::<true, true, false, KICK>(),

@@ -313,6 +313,26 @@ impl Scene {
             notes.push("friction dropped: material.friction is 0".to_string());
         }
 
+        if let (false, Some(ratio)) = (
+            walls.is_empty() || effects.lubrication.is_some_and(|l| l.walls),
+            dem::film_to_wall_contact_ratio(&beads, &effects),
+        ) {
+            if ratio > dem::MAX_FILM_TO_WALL_CONTACT {
+                let mut ck = Check {
+                    source,
+                    problems: Vec::new(),
+                };
+                ck.fail(
+                    "effects.lubrication.viscosity",
+                    format!(
+                        "at {} Pa s the films between beads damp {ratio:.0}× more than a wall contact can resist (limit {}), and the walls have no film: beads would be driven through them. Set effects.lubrication.walls = true (the liquid wets the walls too), stiffen the contacts (material.youngs_modulus), or lower the viscosity",
+                        effects.lubrication.map_or(0.0, |l| l.viscosity),
+                        dem::MAX_FILM_TO_WALL_CONTACT
+                    ),
+                );
+                return Err(ck.problems_err());
+            }
+        }
         let bounds = dem::stability_bounds(&beads, !walls.is_empty(), &effects, &numerics);
         let tight = dem::tightest(&bounds);
         let (dt, dt_bound, dt_auto) = match (self.run.dt.clone(), tight) {
