@@ -134,19 +134,20 @@ pub fn stability_bounds(
             damping: lubrication::squeeze_damping_at_inner(lm, a, a),
             coordination: numerics.lubrication_coordination,
         };
-        let implicit = implicit_lubrication(out.first().copied(), pair, numerics);
-        let mut bound = (!implicit).then_some(pair);
-        if lm.walls && walls && !implicit {
+        let mut bound = pair;
+        if lm.walls && walls {
             let wb = DtBound::Lubrication {
                 m_eff: m,
                 damping: lubrication::wall_squeeze_damping_at_inner(lm, a),
                 coordination: numerics.lubrication_coordination,
             };
-            if bound.is_none_or(|b| wb.dt() < b.dt()) {
-                bound = Some(wb);
+            if wb.dt() < bound.dt() {
+                bound = wb;
             }
         }
-        out.extend(bound);
+        if !implicit_lubrication(out.first().copied(), bound, numerics) {
+            out.push(bound);
+        }
     }
     out
 }
@@ -187,16 +188,17 @@ pub fn lubrication_is_implicit(beads: &Beads, walls: bool, effects: &Effects, nu
     if beads.is_empty() {
         return false;
     }
-    let (a, m) = lightest(beads);
-    let pair = DtBound::Lubrication {
-        m_eff: 0.5 * m,
-        damping: lubrication::squeeze_damping_at_inner(lm, a, a),
-        coordination: numerics.lubrication_coordination,
+    let explicit = Numerics {
+        lubrication: LubricationIntegrator::Explicit,
+        ..*numerics
     };
-    let contact = stability_bounds(beads, walls, &Effects { lubrication: None, ..effects.clone() }, numerics)
-        .first()
-        .copied();
-    implicit_lubrication(contact, pair, numerics)
+    let bounds = stability_bounds(beads, walls, effects, &explicit);
+    let contact = bounds.iter().copied().find(|b| matches!(b, DtBound::Contact { .. }));
+    let _ = lm;
+    match bounds.iter().copied().find(|b| matches!(b, DtBound::Lubrication { .. })) {
+        Some(lub) => implicit_lubrication(contact, lub, numerics),
+        None => false,
+    }
 }
 
 /// The bound with the smallest time step.

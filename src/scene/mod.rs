@@ -209,6 +209,10 @@ fn first_non_finite(v: &toml::Value, path: &str) -> Option<(String, &'static str
     }
 }
 
+/// The deepest head-on overlap, as a fraction of a diameter, that the fastest initial bead may
+/// reach; faster scenes are refused.
+pub const MAX_IMPACT_OVERLAP: f64 = 0.25;
+
 /// A scene turned into a world, with what was decided on the way.
 pub struct Built {
     pub world: World,
@@ -302,6 +306,50 @@ impl Scene {
         if lubrication.is_some_and(|l| l.viscosity == 0.0) {
             lubrication = None;
             notes.push("lubrication dropped: viscosity is 0 (a dry run)".to_string());
+        }
+        // The fastest bead must not be able to drive through a contact: a head-on impact at
+        // its speed (twice it between two such beads) overlaps by v √(m*/k); refused beyond a
+        // quarter of a diameter, where a bead would pass a wall's surface before stopping.
+        if let Some(cm) = &contact {
+            let fastest = (0..beads.len()).max_by(|&i, &j| beads.v[i].length().total_cmp(&beads.v[j].length()));
+            if let Some(i) = fastest {
+                let (v, a, m) = (beads.v[i].length(), beads.radius[i], beads.mass[i]);
+                let wall = v * (m / cm.coeffs_raw(a, m, true).kn).sqrt();
+                let pair = 2.0 * v * (0.5 * m / cm.coeffs_raw(0.5 * a, 0.5 * m, false).kn).sqrt();
+                let depth = wall.max(pair) / (2.0 * a);
+                if depth > MAX_IMPACT_OVERLAP {
+                    let mut ck = Check {
+                        source,
+                        problems: Vec::new(),
+                    };
+                    let m = &self.material;
+                    let advice = match m.youngs_modulus {
+                        // Hooke rule: k ∝ E^{4/5} V_c^{2/5}, so the overlap goes as E^{-2/5} V_c^{-1/5}.
+                        Some(e) => {
+                            let at_v = depth * (m.characteristic_velocity / v).powf(0.2);
+                            format!(
+                                "material.characteristic_velocity = {v} and material.youngs_modulus ≥ {:.2e}",
+                                e * (at_v / MAX_IMPACT_OVERLAP).powf(2.5)
+                            )
+                        }
+                        None => format!(
+                            "material.kn ≥ {:.3e}",
+                            m.kn.unwrap_or(0.0) * (depth / MAX_IMPACT_OVERLAP).powi(2)
+                        ),
+                    };
+                    ck.fail(
+                        if self.beads.list.is_some() { "beads.list" } else { "beads.velocity" },
+                        format!(
+                            "bead {i} moves at {v} m/s: with these contacts a head-on impact at that speed \
+                             would overlap by up to {:.0}% of a diameter (more than {:.0}%), and the bead \
+                             could pass through a wall. Stiffen the contacts ({advice}), or slow the bead",
+                            100.0 * depth,
+                            100.0 * MAX_IMPACT_OVERLAP,
+                        ),
+                    );
+                    return Err(ck.problems_err());
+                }
+            }
         }
         let effects = Effects {
             gravity: self.effects.gravity.map(DVec3::from_array),

@@ -66,3 +66,79 @@ pub fn v3(a: [f64; 3]) -> DVec3 {
 pub fn bin() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_BIN_EXE_beadmill"))
 }
+
+/// What a hard case did: whether every step stayed finite (else the error), the most beads
+/// outside the walls at any sample, the deepest overlap (fraction of a diameter), the energy
+/// balance error over the run, and the world at the end.
+pub struct Outcome {
+    pub error: Option<String>,
+    pub escaped_max: usize,
+    pub max_overlap: f64,
+    pub balance: f64,
+    pub world: World,
+}
+
+/// Builds a scene (a preset name or TOML text) with `--set` overrides; Err is the refusal.
+pub fn build(scene: &str, set: &[&str]) -> Result<beadmill::scene::Built, String> {
+    use beadmill::scene::{self, SceneSource};
+    let source = if scene.contains('\n') {
+        SceneSource {
+            origin: "test scene".into(),
+            text: scene.into(),
+        }
+    } else {
+        SceneSource::resolve(scene).map_err(|e| e.to_string())?
+    };
+    let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+    let sc = scene::load(&source, &set).map_err(|e| e.to_string())?;
+    sc.build(&source).map_err(|e| e.to_string())
+}
+
+/// Steps `world` for `duration`, looking at it every `every` seconds.
+pub fn stir(mut world: World, duration: f64, every: f64) -> Outcome {
+    use beadmill::run::{energy_balance_error, Sample};
+    let first = Sample::of(&world);
+    let (mut escaped, mut overlap) = (world.escaped(), world.max_overlap());
+    let steps = (duration / world.dt).ceil() as u64;
+    let per = ((every / world.dt).round() as u64).max(1);
+    let mut error = None;
+    for k in 1..=steps {
+        if let Err(e) = world.step() {
+            error = Some(e.to_string());
+            break;
+        }
+        if k % per == 0 || k == steps {
+            escaped = escaped.max(world.escaped());
+            overlap = overlap.max(world.max_overlap());
+        }
+    }
+    let balance = energy_balance_error(&first, &Sample::of(&world));
+    Outcome {
+        error,
+        escaped_max: escaped,
+        max_overlap: overlap,
+        balance,
+        world,
+    }
+}
+
+/// A settled ls1-small (the stirrer still), shared by the mill's hard cases.
+pub fn settled_ls1_small() -> beadmill::dem::DynamicState {
+    static STATE: std::sync::OnceLock<beadmill::dem::DynamicState> = std::sync::OnceLock::new();
+    STATE
+        .get_or_init(|| {
+            let built = build("ls1-small", &[]).unwrap();
+            let mut world = built.world;
+            beadmill::run::settle(&mut world, built.settle, false).unwrap();
+            world.dynamic_state()
+        })
+        .clone()
+}
+
+/// ls1-small with the overrides, started from the shared settled state.
+pub fn ls1_small_from_settled(set: &[&str]) -> Result<World, String> {
+    let built = build("ls1-small", set)?;
+    let mut world = built.world;
+    world.restore(settled_ls1_small())?;
+    Ok(world)
+}
