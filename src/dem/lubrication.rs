@@ -313,3 +313,64 @@ mod implicit_tests {
         }
     }
 }
+
+/// ∫ X11A dh over [h1, h0] (dimensional, without η) for a pair of factors `p` and a_i + a_j =
+/// `aij`, with the gap held at `h_in` below it and no resistance beyond `h_out`:
+/// with ξ = 2h/aij, ∫ (s/ξ + l ln(1/ξ)) dh = aij/2 [s ln ξ + l ξ (1 − ln ξ)].
+pub fn xa_integral(p: &PairFactors, aij: f64, h_in: f64, h_out: f64, h1: f64, h0: f64) -> f64 {
+    let prim = |h: f64| {
+        let xi = 2.0 * h / aij;
+        0.5 * aij * (p.xa_sing * xi.ln() + p.xa_log * xi * (1.0 - xi.ln()))
+    };
+    film_integral(prim, p.xa(2.0 * h_in / aij), h_in, h_out, h1, h0)
+}
+
+/// The same for a bead of radius `a` facing a wall: X = 6πa (a/h + ln(a/h)/5), whose
+/// primitive is 6πa (a ln h + h (1 − ln(h/a))/5).
+pub fn wall_xa_integral(a: f64, h_in: f64, h_out: f64, h1: f64, h0: f64) -> f64 {
+    let six_pi_a = 6.0 * PI * a;
+    let prim = |h: f64| six_pi_a * (a * h.ln() + 0.2 * h * (1.0 - (h / a).ln()));
+    let at_in = six_pi_a * (a / h_in + 0.2 * (a / h_in).ln());
+    film_integral(prim, at_in, h_in, h_out, h1, h0)
+}
+
+fn film_integral(prim: impl Fn(f64) -> f64, at_in: f64, h_in: f64, h_out: f64, h1: f64, h0: f64) -> f64 {
+    let (lo, hi) = (h1.min(h0), h1.max(h0).min(h_out));
+    if hi <= lo {
+        return 0.0;
+    }
+    let below = (h_in.min(hi) - lo).max(0.0) * at_in;
+    let lo = lo.max(h_in);
+    below + if hi > lo { prim(hi) - prim(lo) } else { 0.0 }
+}
+
+/// The squeeze mode's decay exponent c̄ Δt / m* over one step, with c̄ the film's resistance
+/// averaged over the gap the pair actually sweeps in the step. A pair closing at `un` < 0
+/// (or opening) from gap `h0` moves |un| Δt φ(x) in the step under exponential decay, and
+/// momentum balance over that travel gives c̄ = ∫ c dh / travel; the two are solved together
+/// by a few fixed-point iterations. `integral(h1, h0)` is ∫ η X dh. Exact for an isolated
+/// pair to the accuracy of the iteration even when the film stiffens tenfold within the step.
+pub fn swept_exponent(un: f64, h0: f64, dt: f64, m_red: f64, c0: f64, integral: impl Fn(f64, f64) -> f64) -> f64 {
+    let x0 = c0 * dt / m_red;
+    if x0 < 0.05 || un == 0.0 {
+        return x0;
+    }
+    let closing = un < 0.0;
+    let mut travel = un.abs() * dt * mean_factor(x0);
+    let mut x = x0;
+    for _ in 0..12 {
+        let h1 = if closing { h0 - travel } else { h0 + travel };
+        let c = if travel > 0.0 {
+            integral(h1, h0) / travel
+        } else {
+            c0
+        };
+        x = c * dt / m_red;
+        let next = un.abs() * dt * mean_factor(x);
+        if (next - travel).abs() <= 1e-6 * travel {
+            break;
+        }
+        travel = 0.5 * (travel + next);
+    }
+    x
+}

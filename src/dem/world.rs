@@ -502,13 +502,22 @@ impl World {
                     let aij = b.radius[i] + b.radius[j];
                     let r = b.x[i].distance(b.x[j]);
                     let h = r - aij;
-                    if h >= lm.outer_cutoff * aij || r <= 1e-12 * aij {
+                    if r <= 1e-12 * aij {
                         continue;
                     }
-                    let xi = 2.0 * h.max(lm.inner_cutoff * aij) / aij;
+                    let h_out = lm.outer_cutoff * aij;
+                    // In the film now, or entering it within the step.
+                    let un = (b.x[i] - b.x[j]).dot(b.v[i] - b.v[j]) / r;
+                    if h >= h_out && h + un.min(0.0) * dt >= h_out {
+                        continue;
+                    }
+                    let h_in = lm.inner_cutoff * aij;
+                    let xi = 2.0 * h.clamp(h_in, h_out) / aij;
                     let m_red = b.mass[i] * b.mass[j] / (b.mass[i] + b.mass[j]);
                     let factors = self.uniform_lub.unwrap_or_else(|| PairFactors::new(b.radius[i], b.radius[j]));
-                    let xn = eta * factors.xa(xi) * dt / m_red;
+                    let xn = lubrication::swept_exponent(un, h, dt, m_red, eta * factors.xa(xi), |h1, h0| {
+                        eta * lubrication::xa_integral(&factors, aij, h_in, h_out, h1, h0)
+                    });
                     self.lub_pairs.push((i as u32, j as u32, xn, eta * dt * (1.0 / xi).ln()));
                 }
             }
@@ -595,9 +604,14 @@ impl World {
                     if h >= lm.outer_cutoff * 2.0 * a {
                         continue;
                     }
-                    let ratio = a / h.max(lm.inner_cutoff * 2.0 * a);
+                    let (h_in, h_out) = (lm.inner_cutoff * 2.0 * a, lm.outer_cutoff * 2.0 * a);
+                    let ratio = a / h.max(h_in);
                     let xa = 6.0 * PI * a * (ratio + 0.2 * ratio.ln());
-                    self.lub_walls.push((i as u32, wi as u32, eta * xa * dt * b.inv_mass[i], eta * dt * ratio.ln()));
+                    let un = q.normal.dot(b.v[i] - q.velocity);
+                    let xn = lubrication::swept_exponent(un, h, dt, b.mass[i], eta * xa, |h1, h0| {
+                        eta * lubrication::wall_xa_integral(a, h_in, h_out, h1, h0)
+                    });
+                    self.lub_walls.push((i as u32, wi as u32, xn, eta * dt * ratio.ln()));
                 }
             }
         }
