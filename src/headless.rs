@@ -204,7 +204,12 @@ pub fn render(job: &Job, world: &mut World, domain: (DVec3, DVec3), regions: Opt
     let mut render_s = 0.0;
     let range = job.range;
     let mut auto_hi = 0.0f32;
+    crate::run::install_interrupt_handler();
     for k in 0..job.frames {
+        if crate::run::STOP.load(std::sync::atomic::Ordering::Relaxed) {
+            // Frames written so far are whole files; the unfinished video is removed.
+            anyhow::bail!("interrupted after {k} frames; the frames written are complete, no video was kept");
+        }
         let target = t0 + k as f64 * frame_dt;
         while world.time + 0.5 * world.dt < target {
             world.step().map_err(|e| anyhow::anyhow!("{e}"))?;

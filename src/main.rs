@@ -155,6 +155,10 @@ enum Command {
         beads: Option<usize>,
         #[arg(long, value_name = "STATE")]
         from: Option<PathBuf>,
+        /// Continue a run into the same --out folder that was interrupted (Ctrl-C or SIGTERM),
+        /// from the checkpoint it saved there; the outputs equal those of an uninterrupted run.
+        #[arg(long, conflicts_with = "from")]
+        resume: bool,
         /// Compute every analysis the scene allows (collision typology, regions, coarse-grained
         /// fields with their defaults) unless the scene's [analysis] asks for some; writes
         /// collisions.csv, regions.csv, coarse.csv and their plots. See `beadmill report`.
@@ -407,6 +411,7 @@ fn run_command(command: Command) -> Result<()> {
             out,
             set,
             from,
+            resume,
             beads,
             analysis,
             record,
@@ -434,10 +439,12 @@ fn run_command(command: Command) -> Result<()> {
                 eprintln!("note: {n}");
             }
             let progress = !quiet && std::io::stderr().is_terminal();
-            let start = match &from {
-                Some(p) => beadmill::run::Start::Checkpoint(p),
-                None => beadmill::run::Start::Scene,
+            let start = match (&from, resume) {
+                (Some(p), _) => beadmill::run::Start::Checkpoint(p),
+                (None, true) => beadmill::run::Start::Resume,
+                (None, false) => beadmill::run::Start::Scene,
             };
+            beadmill::run::install_interrupt_handler();
             let mut observers: Vec<Box<dyn beadmill::run::Observer>> = Vec::new();
             if let Some(dir) = &vtk {
                 observers.push(Box::new(beadmill::vtk::VtkSeries::create(dir)?));

@@ -57,6 +57,30 @@ impl Sample {
         }
     }
 
+    /// Reads a row written by [`Sample::csv_row`].
+    pub fn parse(row: &str) -> Option<Self> {
+        let c: Vec<&str> = row.trim().split(',').collect();
+        if c.len() != 13 {
+            return None;
+        }
+        let f = |k: usize| c[k].parse::<f64>().ok();
+        Some(Self {
+            t: f(0)?,
+            kinetic_energy: f(1)?,
+            rotational_energy: f(2)?,
+            stirrer_torque: f(3)?,
+            stirrer_power: f(4)?,
+            wall_torque: f(5)?,
+            contacts: c[6].parse().ok()?,
+            lubricated_pairs: c[7].parse().ok()?,
+            work_stirrer: f(8)?,
+            dissipated_contact: f(9)?,
+            dissipated_friction: f(10)?,
+            dissipated_lubrication: f(11)?,
+            mechanical_energy: f(12)?,
+        })
+    }
+
     fn csv_row(&self) -> String {
         format!(
             "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
@@ -176,6 +200,7 @@ pub struct Guards {
 pub const OVERLAP_WARNING: f64 = 0.1;
 
 /// Watches the guard quantities at every sample.
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
 struct Watch {
     escaped: usize,
     max_overlap: f64,
@@ -288,12 +313,45 @@ impl Observer for crate::vtk::VtkSeries {
     }
 }
 
+/// Set by Ctrl-C (SIGINT) or SIGTERM: the run stops at the end of the current step, saves a
+/// checkpoint it can resume from, and leaves only complete files.
+pub static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Installs the handler that sets [`STOP`]; a second interrupt ends the process at once.
+pub fn install_interrupt_handler() {
+    let _ = ctrlc::set_handler(|| {
+        if STOP.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+    });
+}
+
+fn stopped() -> bool {
+    STOP.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Progress of an interrupted run, saved next to its checkpoint (`DIR/resume.json`, with
+/// `DIR/resume.state`).
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
+struct Resume {
+    /// Steps done of the run (after settling).
+    done: u64,
+    next_sample: f64,
+    wall_s: f64,
+    settled: f64,
+    watch: Watch,
+    /// `timeseries.csv` rows written so far.
+    rows: Vec<String>,
+}
+
 /// Where a run starts.
 pub enum Start<'a> {
     /// From the scene's own beads, settled for `beads.settle` first.
     Scene,
     /// From a checkpoint (already settled).
     Checkpoint(&'a Path),
+    /// Where an interrupted run into the same `--out` folder stopped.
+    Resume,
 }
 
 /// Runs a built scene to its duration and writes its outputs into `out` (created if needed).
@@ -311,33 +369,74 @@ pub fn run(
     let duration = scene.run.duration;
     let every = scene.run.sample_every;
     let steps = (duration / world.dt).ceil() as u64;
+    let resume = match start {
+        Start::Resume => {
+            let path = out.join("resume.json");
+            let text = std::fs::read_to_string(&path).with_context(|| {
+                format!("nothing to resume in {}: no resume.json (was the run interrupted?)", out.display())
+            })?;
+            let r: Resume =
+                serde_json::from_str(&text).with_context(|| format!("{} is damaged", path.display()))?;
+            if scene.analysis_config().is_some() {
+                anyhow::bail!("a run with [analysis] cannot be resumed (its samples are not saved); run it again");
+            }
+            crate::checkpoint::load(&mut world, &out.join("resume.state"))?;
+            Some(r)
+        }
+        _ => None,
+    };
     let settled = match start {
         Start::Checkpoint(path) => {
             crate::checkpoint::load(&mut world, path)?;
             0.0
         }
         Start::Scene => built.settle,
+        Start::Resume => resume.as_ref().map_or(0.0, |r| r.settled),
     };
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    if settled > 0.0 {
+    if settled > 0.0 && resume.is_none() {
         settle(&mut world, settled, progress).map_err(|e| run_failed(e, out))?;
+        if stopped() {
+            anyhow::bail!("interrupted while settling, before t = 0: nothing was saved or written");
+        }
     }
     let mut ts = AtomicFile::create(&out.join("timeseries.csv"))
         .with_context(|| format!("cannot write into {}", out.display()))?;
     writeln!(ts, "{TIMESERIES_HEADER}")?;
-    let first = Sample::of(&world);
-    ts.write_all(first.csv_row().as_bytes())?;
-    let mut samples = vec![first];
+    let mut rows: Vec<String> = Vec::new();
+    let mut samples = Vec::new();
+    match &resume {
+        Some(r) => {
+            for row in &r.rows {
+                samples.push(Sample::parse(row).with_context(|| format!("resume.json: bad row `{row}`"))?);
+                rows.push(row.clone());
+                ts.write_all(row.as_bytes())?;
+            }
+        }
+        None => {
+            let first = Sample::of(&world);
+            rows.push(first.csv_row());
+            ts.write_all(first.csv_row().as_bytes())?;
+            samples.push(first);
+        }
+    }
+    let first = *samples.first().context("resume.json has no rows")?;
     let mut analysis = scene.analysis_config().map(Analysis::new);
     if let Some(a) = &mut analysis {
         a.observe(&world);
     }
-    for o in observers.iter_mut() {
-        o.sample(&world)?;
+    if resume.is_none() {
+        for o in observers.iter_mut() {
+            o.sample(&world)?;
+        }
     }
-    let mut watch = Watch::new(&world);
+    let mut watch = match &resume {
+        Some(r) => r.watch.clone(),
+        None => Watch::new(&world),
+    };
     let mut last_good = world.dynamic_state();
-    let mut next_sample = every;
+    let mut next_sample = resume.as_ref().map_or(every, |r| r.next_sample);
+    let (done, wall_before) = resume.as_ref().map_or((0, 0.0), |r| (r.done, r.wall_s));
 
     let bar = progress.then(|| {
         let bar = indicatif::ProgressBar::new(steps);
@@ -352,8 +451,30 @@ pub fn run(
     });
     world.timers.reset();
     let t_wall = Instant::now();
-    let mut last = first;
-    for k in 0..steps {
+    let mut last = *samples.last().expect("a first sample");
+    for k in done..steps {
+        if stopped() {
+            if let Some(b) = &bar {
+                b.abandon();
+            }
+            drop(ts);
+            let r = Resume {
+                done: k,
+                next_sample,
+                wall_s: wall_before + t_wall.elapsed().as_secs_f64(),
+                settled,
+                watch,
+                rows,
+            };
+            crate::checkpoint::save(&world, &out.join("resume.state"))?;
+            write_atomic(&out.join("resume.json"), serde_json::to_string(&r)?.as_bytes())?;
+            anyhow::bail!(
+                "interrupted at t = {:.6e} s (step {k} of {steps}); the state is saved in {}: continue with \
+                 the same command and --resume",
+                world.time,
+                out.join("resume.state").display()
+            );
+        }
         if let Err(e) = world.step() {
             if let Some(b) = &bar {
                 b.abandon();
@@ -381,6 +502,7 @@ pub fn run(
         if world.time + 1e-9 * world.dt >= next_sample || k + 1 == steps {
             last = Sample::of(&world);
             ts.write_all(last.csv_row().as_bytes())?;
+            rows.push(last.csv_row());
             samples.push(last);
             watch.look(&world);
             last_good = world.dynamic_state();
@@ -398,7 +520,7 @@ pub fn run(
             }
         }
     }
-    let wall = t_wall.elapsed().as_secs_f64();
+    let wall = wall_before + t_wall.elapsed().as_secs_f64();
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -490,6 +612,9 @@ pub fn run(
         &out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
+    for f in ["resume.json", "resume.state"] {
+        let _ = std::fs::remove_file(out.join(f));
+    }
     Ok(summary)
 }
 
@@ -510,6 +635,9 @@ pub fn settle(world: &mut World, seconds: f64, progress: bool) -> Result<(), Ste
         bar
     });
     for k in 0..steps {
+        if stopped() {
+            break;
+        }
         world.step()?;
         if let Some(b) = &bar {
             if k % 64 == 0 {

@@ -136,6 +136,9 @@ pub fn controls_panel(ui: &mut egui::Ui, c: &mut Controls, s: &Status, presets: 
     if let Some(e) = &s.error {
         ui.colored_label(Color32::from_rgb(230, 80, 60), e);
     }
+    if let Some(n) = &s.note {
+        ui.colored_label(Color32::from_rgb(120, 180, 230), n);
+    }
     if s.settling {
         ui.colored_label(Color32::from_rgb(230, 180, 60), "settling under gravity…");
     }
@@ -284,6 +287,11 @@ pub fn readouts_panel(ui: &mut egui::Ui, s: &Status, fps: f64, by: ColourBy, ran
     if let Some(&(_, t, p)) = s.history.back() {
         ui.label(format!("torque {:.3e} N m, power {:.3} W", t, p));
     }
+    let guard = if s.escaped > 0 { Color32::from_rgb(230, 80, 60) } else { ui.visuals().text_color() };
+    ui.colored_label(
+        guard,
+        format!("{} beads outside the walls, deepest overlap {:.1}% of d", s.escaped, 100.0 * s.max_overlap),
+    );
     ui.separator();
     ui.label("Where the step's time goes");
     for (name, share) in &s.stages {

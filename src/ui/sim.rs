@@ -71,6 +71,12 @@ pub struct Status {
     pub settling: bool,
     /// Set when the simulation stopped on an error (non-finite state, a bad scene).
     pub error: Option<String>,
+    /// Something the simulation changed by itself, to show.
+    pub note: Option<String>,
+    /// Guards: beads outside the walls and the deepest overlap (fraction of a diameter), over
+    /// the last half second.
+    pub escaped: usize,
+    pub max_overlap: f64,
     pub steps_per_frame: u32,
 }
 
@@ -260,6 +266,19 @@ impl Sim {
             Cmd::SetViscosity(_) | Cmd::Lubrication(_) | Cmd::Gravity(_) | Cmd::Friction(_)
         );
         if changes_effects {
+            // Films between beads strong enough to drive beads through the walls' contacts
+            // need films on the walls too (the scene loader refuses such a scene; live, the
+            // walls are wetted instead, and the panel says so).
+            let strong = crate::dem::film_to_wall_contact_ratio(&self.world.beads, &effects)
+                .is_some_and(|r| r > crate::dem::MAX_FILM_TO_WALL_CONTACT);
+            if let Some(l) = effects.lubrication.as_mut() {
+                if strong && !l.walls && !self.world.walls.is_empty() {
+                    l.walls = true;
+                    self.lubrication_model.walls = true;
+                    self.status.note = Some("wall films switched on: at this viscosity the beads' films would \
+                        drive them through the walls".into());
+                }
+            }
             self.world.set_effects(effects);
         }
         // Live changes never break the stability bound: dt follows it.
@@ -378,6 +397,8 @@ impl Sim {
                 let d: Vec<f64> = (0..7).map(|k| now[k] - window.2[k]).collect();
                 let total = d.iter().sum::<f64>().max(1e-12);
                 self.status.stages = Stage::ALL.iter().zip(&d).map(|(s, x)| (s.name(), x / total)).collect();
+                self.status.escaped = self.world.escaped();
+                self.status.max_overlap = self.world.max_overlap();
                 window = (Instant::now(), self.world.steps, now);
             }
             self.publish(&shared);
@@ -404,7 +425,10 @@ mod tests {
         let bounds = crate::dem::stability_bounds(&sim.world.beads, true, &sim.world.effects, &sim.world.numerics);
         let b = crate::dem::tightest(&bounds).unwrap();
         assert!(sim.world.dt <= b.dt() * (1.0 + 1e-12));
-        assert!(sim.status.dt_reason.starts_with("lubrication"));
+        // 50 Pa s: the films go implicit, the contact keeps setting dt, and the walls are wetted.
+        assert!(sim.world.lubrication_implicit());
+        assert!(sim.status.dt_reason.starts_with("contact"), "{}", sim.status.dt_reason);
+        assert!(l.walls && sim.status.note.is_some());
         assert!(sim.world.interaction_range_factor() > 0.0);
         sim.apply(&Cmd::SetViscosity(0.0));
         assert!(sim.world.effects.lubrication.is_none());
