@@ -209,6 +209,9 @@ fn first_non_finite(v: &toml::Value, path: &str) -> Option<(String, &'static str
     }
 }
 
+/// The most beads a scene may hold.
+pub const MAX_BEADS: f64 = 2e7;
+
 /// The deepest head-on overlap, as a fraction of a diameter, that the fastest initial bead may
 /// reach; faster scenes are refused.
 pub const MAX_IMPACT_OVERLAP: f64 = 0.25;
@@ -808,6 +811,19 @@ impl Scene {
         // for the jitter.
         let fcc = matches!(self.geometry.kind, GeometryKind::Ls1 | GeometryKind::Drum);
         let s = dmax * if fcc { 1.01 } else { 1.05 };
+        let ext = region.1 - region.0;
+        let lattice = ext.x * ext.y * ext.z / (s * s * s) * if fcc { 1.42 } else { 1.0 };
+        if count as f64 > MAX_BEADS || !(lattice <= 4.0 * MAX_BEADS) {
+            let key = if spec.count.is_some() { "beads.count" } else { "beads.solid_fraction" };
+            ck.fail(
+                key,
+                format!(
+                    "the fill asks for {count} beads in a region of room for about {lattice:.3e}: beyond \
+                     beadmill's limit of {MAX_BEADS:.0e} beads per scene (check the sizes and units)"
+                ),
+            );
+            return beads;
+        }
         let sites = lattice_sites(region, s, fcc, 0.5 * dmax, &walls);
         if count > sites.len() {
             let key = if spec.count.is_some() {
