@@ -4,6 +4,7 @@ mod bench;
 mod calibrate;
 mod report;
 mod sweep;
+mod tradeoff;
 
 use anyhow::{bail, Context, Result};
 use beadmill::scene::{self, SceneSource};
@@ -296,6 +297,32 @@ enum Command {
         #[arg(long, value_name = "N")]
         beads: Option<usize>,
     },
+    /// What an accuracy knob buys and costs on a scene: one run per value from one fill, each
+    /// timed and compared with the reference (the first value, or --reference) in its steady
+    /// power (mills) or final kinetic energy, and with --analysis in its collision-mode shares and
+    /// coarse-grained speed field. Writes DIR/tradeoff.csv, tradeoff.md and tradeoff.svg/png.
+    Tradeoff {
+        /// Scene file or preset name.
+        scene: String,
+        /// NAME=v1,v2,...: dt (seconds, or a factor of the automatic step like 0.5x),
+        /// steps_per_contact, skin, outer_cutoff, stiffness (× youngs_modulus), lubrication
+        /// (explicit, implicit), or any scene key path. List the finest value first.
+        #[arg(long)]
+        knob: String,
+        /// The value the others are measured against (default: the first).
+        #[arg(long)]
+        reference: Option<String>,
+        /// Output folder; finished runs in it are kept and reused.
+        #[arg(long)]
+        out: PathBuf,
+        /// Also compare the collision-mode shares and the coarse-grained speed field.
+        #[arg(long)]
+        analysis: bool,
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
+        #[arg(long, short)]
+        quiet: bool,
+    },
     /// List the built-in scenes.
     Presets,
     /// Measure particle-steps per second on a settled box-settle packing, dry and wet.
@@ -572,6 +599,26 @@ fn run_command(command: Command) -> Result<()> {
                 set,
                 quiet,
             })?
+        }
+        Command::Tradeoff {
+            scene,
+            knob,
+            reference,
+            out,
+            analysis,
+            set,
+            quiet,
+        } => {
+            tradeoff::run(tradeoff::Tradeoff {
+                scene,
+                knob,
+                reference,
+                out: out.clone(),
+                analysis,
+                set,
+                quiet,
+            })?;
+            println!("wrote {}/{{tradeoff.csv,tradeoff.md,tradeoff.svg}}", out.display());
         }
         Command::Sweep {
             scene,
