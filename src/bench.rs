@@ -19,6 +19,9 @@ struct Case {
     neighbour_pairs: usize,
     contacts: u64,
     lubricated_pairs: u64,
+    /// Simulated seconds per wall-clock second: what the time step and the speed per step
+    /// give together.
+    sim_seconds_per_wall_s: f64,
     stages: Vec<(String, f64)>,
 }
 
@@ -58,6 +61,7 @@ fn measure(name: &str, mut world: World, steps: u64) -> Result<Case> {
         neighbour_pairs: world.neighbour_pairs(),
         contacts: world.last.contacts + world.last.wall_contacts,
         lubricated_pairs: world.last.lubricated_pairs,
+        sim_seconds_per_wall_s: world.dt * steps as f64 / wall,
         stages: Stage::ALL
             .iter()
             .map(|&s| (s.name().to_string(), world.timers.seconds(s) / total))
@@ -65,19 +69,15 @@ fn measure(name: &str, mut world: World, steps: u64) -> Result<Case> {
     })
 }
 
-/// Two copies of a world's current state: dry (its own effects, time step) and with
-/// lubrication at 1 Pa s at that effect's time step. The drive and the rotation go along.
-fn dry_and_wet(world: &World) -> (World, World) {
-    let copy = |effects: dem::Effects, dt: f64| {
-        let mut w = World::new(
-            world.beads.clone(),
-            world.walls.clone(),
-            effects,
-            world.numerics,
-            dt,
-        );
+/// Copies of a world's current state: dry (its own effects and time step), and with
+/// lubrication at 1 Pa s integrated explicitly (at its own bound) and implicitly (at the
+/// contact's step). The drive and the rotation go along.
+fn dry_and_wet(world: &World) -> (World, World, World) {
+    let copy = |effects: dem::Effects, numerics: dem::Numerics| {
+        let mut w = World::new(world.beads.clone(), world.walls.clone(), effects, numerics, world.dt);
         w.drive = world.drive.clone();
         w.rotation = world.rotation;
+        w.dt = w.auto_dt().0;
         w
     };
     let mut wet_effects = world.effects.clone();
@@ -87,16 +87,16 @@ fn dry_and_wet(world: &World) -> (World, World) {
         outer_cutoff: 0.05,
         walls: false,
     });
-    let bounds = dem::stability_bounds(
-        &world.beads,
-        !world.walls.is_empty(),
-        &wet_effects,
-        &world.numerics,
-    );
-    let wet_dt = dem::tightest(&bounds).map_or(world.dt, |b| b.dt());
+    let with = |l| dem::Numerics {
+        lubrication: l,
+        ..world.numerics
+    };
+    let mut dry = copy(world.effects.clone(), world.numerics);
+    dry.dt = world.dt;
     (
-        copy(world.effects.clone(), world.dt),
-        copy(wet_effects, wet_dt),
+        dry,
+        copy(wet_effects.clone(), with(dem::LubricationIntegrator::Explicit)),
+        copy(wet_effects, with(dem::LubricationIntegrator::Implicit)),
     )
 }
 
@@ -114,10 +114,11 @@ fn mill(json: bool) -> Result<Vec<Case>> {
     for _ in 0..(2e-3 / world.dt).ceil() as u64 {
         world.step()?;
     }
-    let (dry, wet) = dry_and_wet(&world);
+    let (dry, explicit, implicit) = dry_and_wet(&world);
     Ok(vec![
         measure("ls1 128k beads, 2500 rpm, dry", dry, 300)?,
-        measure("ls1 128k beads, 2500 rpm, wet (1 Pa s)", wet, 300)?,
+        measure("ls1 128k beads, 2500 rpm, 1 Pa s, explicit", explicit, 300)?,
+        measure("ls1 128k beads, 2500 rpm, 1 Pa s, implicit", implicit, 300)?,
     ])
 }
 
@@ -140,10 +141,11 @@ pub fn run(quick: bool, json: bool) -> Result<()> {
         world.step()?;
     }
     let steps = if quick { 300 } else { 3000 };
-    let (dry, wet) = dry_and_wet(&world);
+    let (dry, explicit, implicit) = dry_and_wet(&world);
     let mut cases = vec![
         measure("box-settle dense, dry (contact + friction)", dry, steps)?,
-        measure("box-settle dense, wet (+ lubrication 1 Pa s)", wet, steps)?,
+        measure("box-settle dense, 1 Pa s, explicit", explicit, steps)?,
+        measure("box-settle dense, 1 Pa s, implicit", implicit, steps)?,
     ];
     if !quick {
         cases.extend(mill(json)?);
@@ -160,8 +162,8 @@ pub fn run(quick: bool, json: bool) -> Result<()> {
     println!("cpu: {}, threads: {}", report.cpu, report.threads);
     for c in &report.cases {
         println!(
-            "{:<48} {:>6} beads {:>6} steps  {:>10.3e} particle-steps/s  ({} pairs listed, {} contacts, {} lubricated)",
-            c.case, c.beads, c.steps, c.particle_steps_per_s, c.neighbour_pairs, c.contacts, c.lubricated_pairs
+            "{:<48} {:>6} beads {:>6} steps of {:.3e} s  {:>10.3e} particle-steps/s  {:.3e} simulated s per s  ({} pairs listed, {} contacts, {} lubricated)",
+            c.case, c.beads, c.steps, c.dt, c.particle_steps_per_s, c.sim_seconds_per_wall_s, c.neighbour_pairs, c.contacts, c.lubricated_pairs
         );
         let parts: Vec<String> = c
             .stages

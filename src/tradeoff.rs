@@ -2,8 +2,8 @@
 //! costs on the user's own scene. Every setting runs from one filled checkpoint
 //! (`DIR/fill.state`), one after another with all the cores (so wall times compare), into
 //! `DIR/runs/NAME=VALUE/`; each is measured against the reference setting (the first value,
-//! or `--reference`) in its result — the steady stirrer power for a mill, else the final kinetic
-//! energy — and, with `--analysis`, in the collision-mode shares and the coarse-grained speed
+//! or `--reference`) in its result — for a mill the mean stirrer power over the reference's
+//! steady window (the same window for every setting), else the final kinetic energy — and, with `--analysis`, in the collision-mode shares and the coarse-grained speed
 //! field. Writes `tradeoff.csv`, `tradeoff.md` and a plot of error against wall time with the
 //! Pareto front marked (`tradeoff.svg`, and `.png` through rsvg-convert).
 
@@ -75,6 +75,25 @@ pub struct Row {
     pub pareto: bool,
 }
 
+/// Mean stirrer power over [t0, t1] from a `timeseries.csv`.
+fn mean_power(path: &Path, t0: f64, t1: f64) -> Result<f64> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+    let (mut sum, mut n) = (0.0, 0usize);
+    for l in text.lines().skip(1) {
+        let c: Vec<&str> = l.split(',').collect();
+        if let (Some(t), Some(p)) = (c.first().and_then(|x| x.parse::<f64>().ok()), c.get(4).and_then(|x| x.parse::<f64>().ok())) {
+            if t >= t0 - 1e-12 && t <= t1 + 1e-12 {
+                sum += p;
+                n += 1;
+            }
+        }
+    }
+    if n == 0 {
+        bail!("{}: no samples in the window {t0} … {t1} s", path.display());
+    }
+    Ok(sum / n as f64)
+}
+
 fn read_json(path: &Path) -> Result<serde_json::Value> {
     let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
     serde_json::from_str(&text).with_context(|| format!("{}", path.display()))
@@ -144,9 +163,20 @@ pub fn run(t: Tradeoff) -> Result<Vec<Row>> {
     }
     let mut rows = Vec::new();
     let stirred = sc.stirrer.is_some() || sc.geometry.rpm.is_some();
+    // Every setting is measured over the same window: the reference's steady window (or the
+    // second half of its run when it did not settle).
+    let window = if stirred {
+        let (_, _, _, t0, t1) = run_power(&dirs[reference])?;
+        Some((t0, t1))
+    } else {
+        None
+    };
     for (v, d) in values.iter().zip(&dirs) {
         let s = read_json(&d.join("summary.json"))?;
-        let metric = if stirred { run_power(d)?.1 } else { s["kinetic_energy_J"].as_f64().unwrap_or(f64::NAN) };
+        let metric = match window {
+            Some((t0, t1)) => mean_power(&d.join("timeseries.csv"), t0, t1)?,
+            None => s["kinetic_energy_J"].as_f64().unwrap_or(f64::NAN),
+        };
         rows.push(Row {
             value: v.clone(),
             wall_s: s["wall_time_s"].as_f64().unwrap_or(f64::NAN),

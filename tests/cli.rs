@@ -223,3 +223,23 @@ fn beads_flag_keeps_the_solid_fraction() {
     let (ok, _, err) = beadmill(&["check", "two-beads", "--beads", "10"]);
     assert!(!ok && err.contains("--beads"), "{err}");
 }
+
+/// `bench --quick` runs and reports well-formed numbers for every case (no timing asserted).
+#[test]
+fn bench_quick_reports_well_formed_numbers() {
+    let (ok, out, err) = beadmill(&["bench", "--quick", "--json"]);
+    assert!(ok, "{err}");
+    let r: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(r["threads"].as_u64().unwrap() >= 1);
+    let cases = r["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 3);
+    for c in cases {
+        for k in ["particle_steps_per_s", "wall_s", "dt", "sim_seconds_per_wall_s"] {
+            let v = c[k].as_f64().unwrap();
+            assert!(v.is_finite() && v > 0.0, "{k} = {v}");
+        }
+        let share: f64 = c["stages"].as_array().unwrap().iter().map(|s| s[1].as_f64().unwrap()).sum();
+        assert!((share - 1.0).abs() < 1e-6, "stage shares sum to {share}");
+    }
+    assert!(cases[2]["dt"].as_f64() > cases[1]["dt"].as_f64(), "implicit takes the contact's step");
+}

@@ -30,6 +30,9 @@ pub struct Controls {
     pub cut_thickness: f32,
     pub show_walls: bool,
     pub scene_name: String,
+    pub steps_per_contact: f64,
+    /// 0 auto, 1 explicit, 2 implicit.
+    pub integrator: usize,
 }
 
 impl Controls {
@@ -53,6 +56,8 @@ impl Controls {
             cut_thickness: 0.0,
             show_walls: true,
             scene_name: String::new(),
+            steps_per_contact: s.steps_per_contact,
+            integrator: 0,
         }
     }
 
@@ -114,6 +119,13 @@ impl Controls {
         if self.colour_by != before.colour_by {
             c.push(Cmd::ColourBy(self.colour_by));
         }
+        if self.steps_per_contact != before.steps_per_contact {
+            c.push(Cmd::StepsPerContact(self.steps_per_contact));
+        }
+        if self.integrator != before.integrator {
+            use crate::dem::LubricationIntegrator as I;
+            c.push(Cmd::Integrator([I::Auto, I::Explicit, I::Implicit][self.integrator.min(2)]));
+        }
         c
     }
 }
@@ -158,6 +170,29 @@ pub fn controls_panel(ui: &mut egui::Ui, c: &mut Controls, s: &Status, presets: 
     ui.checkbox(&mut c.lubrication, "lubrication");
     ui.label(format!("dt = {:.3e} s", s.dt));
     ui.label(RichText::new(format!("set by {}", s.dt_reason)).small());
+    ui.separator();
+    ui.label("Accuracy and its price");
+    ui.add(
+        egui::Slider::new(&mut c.steps_per_contact, 5.0..=400.0)
+            .logarithmic(true)
+            .text("steps per contact"),
+    );
+    egui::ComboBox::from_id_salt("integrator")
+        .selected_text(["films: auto", "films: explicit", "films: implicit"][c.integrator.min(2)])
+        .show_ui(ui, |ui| {
+            for (k, n) in ["films: auto", "films: explicit", "films: implicit"].iter().enumerate() {
+                ui.selectable_value(&mut c.integrator, k, *n);
+            }
+        });
+    ui.label(
+        RichText::new(format!(
+            "now: {:.3e} particle-steps/s, {:.2e} simulated s per s{}",
+            s.particle_steps_per_s,
+            s.sim_rate,
+            if s.lubrication { if s.implicit { ", films implicit" } else { ", films explicit" } } else { "" }
+        ))
+        .small(),
+    );
     ui.separator();
     ui.horizontal(|ui| {
         let label = if c.paused { "run" } else { "pause" };

@@ -35,6 +35,10 @@ pub enum Cmd {
     /// Simulated seconds per wall second (None: as fast as possible).
     RealTime(Option<f64>),
     ColourBy(ColourBy),
+    /// Accuracy knob: steps per contact duration (sets dt through the contact bound).
+    StepsPerContact(f64),
+    /// Accuracy knob: how the films are integrated.
+    Integrator(crate::dem::LubricationIntegrator),
     /// Load another scene (file or preset) by name.
     Load(String),
     Quit,
@@ -63,6 +67,10 @@ pub struct Status {
     pub dt_reason: String,
     pub steps_per_s: f64,
     pub particle_steps_per_s: f64,
+    /// Simulated seconds per wall second.
+    pub sim_rate: f64,
+    pub steps_per_contact: f64,
+    pub implicit: bool,
     /// Share of the step's wall time per stage, over the last second.
     pub stages: Vec<(&'static str, f64)>,
     /// (t, torque N m, power W).
@@ -203,6 +211,8 @@ impl Sim {
             dt,
             dt_reason: why,
             steps_per_frame: 20,
+            steps_per_contact: world.numerics.steps_per_contact,
+            implicit: world.lubrication_implicit(),
             settling: built.settle > 0.0,
             ..Default::default()
         };
@@ -252,6 +262,15 @@ impl Sim {
             Cmd::StepsPerFrame(n) => self.status.steps_per_frame = n.max(1),
             Cmd::RealTime(r) => self.real_time = r.filter(|r| *r > 0.0),
             Cmd::ColourBy(b) => self.colour_by = b,
+            Cmd::StepsPerContact(n) => {
+                self.world.numerics.steps_per_contact = n.max(1.0);
+                self.status.steps_per_contact = self.world.numerics.steps_per_contact;
+            }
+            Cmd::Integrator(i) => {
+                self.world.numerics.lubrication = i;
+                let e = self.world.effects.clone();
+                self.world.set_effects(e);
+            }
             Cmd::Reset => {
                 if let Some(s) = &self.start {
                     let _ = self.world.restore(s.clone());
@@ -286,6 +305,7 @@ impl Sim {
         self.world.dt = dt;
         self.status.dt = dt;
         self.status.dt_reason = why;
+        self.status.implicit = self.world.lubrication_implicit();
     }
 
     fn publish(&mut self, shared: &Mutex<Shared>) {
@@ -393,6 +413,7 @@ impl Sim {
                 let steps = (self.world.steps - window.1) as f64;
                 self.status.steps_per_s = steps / el;
                 self.status.particle_steps_per_s = steps * self.world.beads.len() as f64 / el;
+                self.status.sim_rate = steps * self.world.dt / el;
                 let now: [f64; 7] = std::array::from_fn(|k| self.world.timers.seconds(Stage::ALL[k]));
                 let d: Vec<f64> = (0..7).map(|k| now[k] - window.2[k]).collect();
                 let total = d.iter().sum::<f64>().max(1e-12);
