@@ -367,7 +367,7 @@ pub fn swept_exponent(un: f64, h0: f64, dt: f64, m_red: f64, c0: f64, integral: 
         };
         x = c * dt / m_red;
         let next = un.abs() * dt * mean_factor(x);
-        if (next - travel).abs() <= 1e-6 * travel {
+        if (next - travel).abs() <= 1e-4 * travel {
             break;
         }
         travel = 0.5 * (travel + next);

@@ -313,6 +313,30 @@ pub struct Guards {
     pub coincident_centres: u64,
 }
 
+/// One lubricated pair of the implicit sweeps: its beads, and for the squeeze mode and the four
+/// tangential modes the factors of the first and the second half of the step (from one
+/// exponential each, computed in the first sweep).
+#[derive(Clone, Copy, Debug)]
+struct LubPair {
+    i: u32,
+    j: u32,
+    first: [f64; 5],
+    second: [f64; 5],
+}
+
+/// The two halves' factors of a mode decaying by e^{−x} over the step.
+#[inline]
+fn halves(x: f64) -> (f64, f64) {
+    if x < 1e-6 {
+        let f = 1.0 - 0.5 * x;
+        (f, f)
+    } else {
+        let e = (-x).exp();
+        let mean = (1.0 - e) / x;
+        (mean, e / mean)
+    }
+}
+
 /// A simulated system: beads, walls, the declared effects and the integrator state.
 pub struct World {
     pub beads: Beads,
@@ -346,7 +370,7 @@ pub struct World {
     implicit_lub: bool,
     /// The lubricated pairs of the step for the implicit lubrication: (i, j, the squeeze
     /// mode's decay exponent c Δt / m*, the tangential modes' η Δt L), frozen at its start.
-    lub_pairs: Vec<(u32, u32, f64, f64)>,
+    lub_pairs: Vec<LubPair>,
     /// The same for lubricated bead–wall gaps: (bead, wall, exponents).
     lub_walls: Vec<(u32, u32, f64, f64)>,
     /// Stirrer and chamber torque of the first implicit sweep, added to the step's tally.
@@ -518,40 +542,55 @@ impl World {
                     let xn = lubrication::swept_exponent(un, h, dt, m_red, eta * factors.xa(xi), |h1, h0| {
                         eta * lubrication::xa_integral(&factors, aij, h_in, h_out, h1, h0)
                     });
-                    self.lub_pairs.push((i as u32, j as u32, xn, eta * dt * (1.0 / xi).ln()));
+                    let tau = eta * dt * (1.0 / xi).ln();
+                    let lambda = match &self.uniform_modes {
+                        Some(m) => m.lambda,
+                        None => {
+                            PairModes::new(&factors, b.mass[i], b.mass[j], 1.0 / b.inv_inertia[i], 1.0 / b.inv_inertia[j])
+                                .lambda
+                        }
+                    };
+                    let mut pair = LubPair {
+                        i: i as u32,
+                        j: j as u32,
+                        first: [1.0; 5],
+                        second: [1.0; 5],
+                    };
+                    for (k, x) in std::iter::once(xn).chain(lambda.iter().map(|l| l * tau)).enumerate() {
+                        (pair.first[k], pair.second[k]) = halves(x);
+                    }
+                    self.lub_pairs.push(pair);
                 }
             }
         }
         let b = &mut self.beads;
         let mut lost = 0.0;
-        for &(i, j, xn, tau) in &self.lub_pairs {
-            let (i, j) = (i as usize, j as usize);
+        for p in &self.lub_pairs {
+            let (i, j) = (p.i as usize, p.j as usize);
             let d = b.x[i] - b.x[j];
             let r = d.length();
             if r <= 1e-12 * (b.radius[i] + b.radius[j]) {
                 continue;
             }
-            let f = |x: f64| {
-                if first {
-                    lubrication::mean_factor(x)
-                } else {
-                    lubrication::end_factor(x)
-                }
-            };
+            let factor = if first { &p.first } else { &p.second };
             let n = d / r;
-            let modes = match self.uniform_modes {
+            let own;
+            let modes = match &self.uniform_modes {
                 Some(m) => m,
-                None => PairModes::new(
-                    &PairFactors::new(b.radius[i], b.radius[j]),
-                    b.mass[i],
-                    b.mass[j],
-                    1.0 / b.inv_inertia[i],
-                    1.0 / b.inv_inertia[j],
-                ),
+                None => {
+                    own = PairModes::new(
+                        &PairFactors::new(b.radius[i], b.radius[j]),
+                        b.mass[i],
+                        b.mass[j],
+                        1.0 / b.inv_inertia[i],
+                        1.0 / b.inv_inertia[j],
+                    );
+                    &own
+                }
             };
             // The squeeze mode.
             let un = n.dot(b.v[i] - b.v[j]);
-            let g = f(xn);
+            let g = factor[0];
             let jn = modes.m_red * un * (g - 1.0);
             b.v[i] += n * (jn * b.inv_mass[i]);
             b.v[j] -= n * (jn * b.inv_mass[j]);
@@ -563,7 +602,7 @@ impl World {
             let y: [DVec3; 4] = std::array::from_fn(|k| x[k] * modes.sqrt_m[k]);
             let mut out = y;
             for l in 0..4 {
-                let g = f(modes.lambda[l] * tau);
+                let g = factor[l + 1];
                 if g == 1.0 {
                     continue;
                 }
