@@ -67,6 +67,17 @@ fn check_prints_effects_dt_and_bound() {
         "--set",
         "effects.lubrication.viscosity=100",
     ]);
+    // 100 Pa s: the films go implicit and the contact still sets the step.
+    assert!(out.contains("(auto, set by contact"), "{out}");
+    assert!(out.contains("lubrication implicit"), "{out}");
+    let (_, out, _) = beadmill(&[
+        "check",
+        "two-beads",
+        "--set",
+        "effects.lubrication.viscosity=100",
+        "--set",
+        "numerics.lubrication=\"explicit\"",
+    ]);
     assert!(out.contains("(auto, set by lubrication"), "{out}");
 }
 

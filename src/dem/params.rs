@@ -18,9 +18,9 @@ pub struct Numerics {
     pub lubrication_coordination: f64,
     /// Initial overlaps deeper than this fraction of a_i + a_j are refused. Default 0.02.
     pub max_initial_overlap: f64,
-    /// How bead–bead lubrication is integrated. Default `Auto`: explicitly (cheapest) while its
-    /// stability bound is looser than the contact's, implicitly beyond, so the contact alone
-    /// sets the time step at any viscosity.
+    /// How bead–bead lubrication is integrated. Default `Auto`: explicitly while its stability
+    /// bound is within 10× of the contact's, implicitly beyond, so the contact alone sets the
+    /// time step at any high viscosity.
     pub lubrication: LubricationIntegrator,
 }
 

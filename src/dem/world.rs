@@ -158,9 +158,15 @@ fn implicit_lubrication(contact: Option<DtBound>, lubrication: DtBound, numerics
     match numerics.lubrication {
         LubricationIntegrator::Explicit => false,
         LubricationIntegrator::Implicit => true,
-        LubricationIntegrator::Auto => contact.is_some_and(|c| lubrication.dt() < c.dt()),
+        LubricationIntegrator::Auto => contact.is_some_and(|c| lubrication.dt() * AUTO_IMPLICIT_FACTOR < c.dt()),
     }
 }
+
+/// `Auto` integrates the films implicitly once explicit integration would need this many times
+/// more steps than the contact: below that, the explicit path (validated, and cheap enough) is
+/// kept. (On ls1-small at 1 Pa s with dry walls the two differ by 15% in late-window power, see
+/// docs/tradeoff.md, an open question; with wet walls they agree within 1%.)
+pub const AUTO_IMPLICIT_FACTOR: f64 = 10.0;
 
 /// How strongly the bead–bead films hold beads together compared with what a wall contact
 /// can resist: the squeeze damping at the inner cut-off over the critical damping

@@ -318,7 +318,11 @@ impl Scene {
             if let Some(i) = fastest {
                 let (v, a, m) = (beads.v[i].length(), beads.radius[i], beads.mass[i]);
                 let wall = v * (m / cm.coeffs_raw(a, m, true).kn).sqrt();
-                let pair = 2.0 * v * (0.5 * m / cm.coeffs_raw(0.5 * a, 0.5 * m, false).kn).sqrt();
+                let pair = if beads.len() > 1 {
+                    2.0 * v * (0.5 * m / cm.coeffs_raw(0.5 * a, 0.5 * m, false).kn).sqrt()
+                } else {
+                    0.0
+                };
                 let depth = wall.max(pair) / (2.0 * a);
                 if depth > MAX_IMPACT_OVERLAP {
                     let mut ck = Check {

@@ -336,6 +336,35 @@ pub fn readouts_panel(ui: &mut egui::Ui, s: &Status, fps: f64, by: ColourBy, ran
         });
     }
     ui.separator();
+    ui.label("Collision energy by mode (now)");
+    ui.horizontal(|ui| {
+        for (k, name) in crate::analysis::typology::MODES.iter().enumerate() {
+            let c = crate::analysis::plots::MODE_COLOURS[k];
+            let rgb = u32::from_str_radix(&c[1..], 16).unwrap_or(0);
+            ui.colored_label(
+                Color32::from_rgb((rgb >> 16) as u8, (rgb >> 8) as u8, rgb as u8),
+                format!("{name} {:.0}%", 100.0 * s.mode_shares[k]),
+            );
+        }
+    });
+    if let Some(p) = &s.region_percent {
+        ui.label("% of contacts per region (rows: ring 3 … 1; columns B, C, F)");
+        let max = p.iter().cloned().fold(1e-9, f64::max);
+        egui::Grid::new("regions").spacing([2.0, 2.0]).show(ui, |ui| {
+            for ring in (0..3).rev() {
+                for third in 0..3 {
+                    let k = 3 * ring + third;
+                    let [r, g, b] = crate::plot::colour(p[k] / max);
+                    let text = RichText::new(format!("{} {:.0}%", crate::analysis::regions::NAMES[k], p[k]))
+                        .color(if p[k] / max > 0.6 { Color32::BLACK } else { Color32::WHITE })
+                        .background_color(Color32::from_rgb(r, g, b));
+                    ui.label(text);
+                }
+                ui.end_row();
+            }
+        });
+    }
+    ui.separator();
     legend(ui, by, range);
     ui.separator();
     let torque: Vec<[f64; 2]> = s.history.iter().map(|h| [h.0, h.1]).collect();
@@ -363,6 +392,7 @@ mod tests {
         let s = Status {
             rpm: 2500.0,
             steps_per_frame: 20,
+            steps_per_contact: 50.0,
             ..Default::default()
         };
         let before = Controls::from_status(&s);
@@ -386,6 +416,7 @@ mod tests {
         let s = Status {
             rpm: 1000.0,
             steps_per_frame: 20,
+            steps_per_contact: 50.0,
             ..Default::default()
         };
         let mut c = Controls::from_status(&s);

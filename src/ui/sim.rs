@@ -85,6 +85,11 @@ pub struct Status {
     /// the last half second.
     pub escaped: usize,
     pub max_overlap: f64,
+    /// Live analysis of the contacts now (over the last half second): share of the collision
+    /// energy by mode (impact, torsion, shearing, rolling) and, for mills, % of contacts per
+    /// region (`1B` … `3F`).
+    pub mode_shares: [f64; 4],
+    pub region_percent: Option<[f64; 9]>,
     pub steps_per_frame: u32,
 }
 
@@ -420,6 +425,17 @@ impl Sim {
                 self.status.stages = Stage::ALL.iter().zip(&d).map(|(s, x)| (s.name(), x / total)).collect();
                 self.status.escaped = self.world.escaped();
                 self.status.max_overlap = self.world.max_overlap();
+                let c = crate::analysis::sample_contacts(&self.world, self.status.regions.as_ref());
+                let energy: [f64; 4] = std::array::from_fn(|m| {
+                    c.regions.iter().map(|r| r.translational[m] + r.rotational[m]).sum()
+                });
+                let total: f64 = energy.iter().sum();
+                if total > 0.0 {
+                    self.status.mode_shares = energy.map(|e| e / total);
+                }
+                let contacts: u64 = c.regions.iter().map(|r| r.contacts).sum();
+                self.status.region_percent = (self.status.regions.is_some() && contacts > 0)
+                    .then(|| std::array::from_fn(|k| 100.0 * c.regions[k].contacts as f64 / contacts as f64));
                 window = (Instant::now(), self.world.steps, now);
             }
             self.publish(&shared);
