@@ -3,9 +3,10 @@
 //! explicit bound falls to 7 ns at 100 Pa s), beads tunnelling through the disks at high speed,
 //! beads driven through walls by their neighbours' films, and energy created by the integrator.
 //!
-//! Every case runs 10 ms of ls1-small from one settled fill at the time step the scene picks
-//! (the contact's 6.3 µs throughout: the lubrication goes implicit when its explicit bound
-//! would be tighter). It passes when every step is finite, no bead is ever outside the chamber
+//! Every case runs 10 ms of ls1-small from one settled fill at the time step the scene picks:
+//! the contact's 6.3 µs, or the explicit films' bound while it is within 10× of it (0.1 Pa s
+//! with wet walls: 3.6 µs); from 1 Pa s with wet walls the films are implicit and the contact
+//! sets the step. It passes when every step is finite, no bead is ever outside the chamber
 //! or inside the stirrer, the deepest overlap stays under 60% of a diameter, and the energy
 //! balance closes within 2%. At 100 Pa s without a film on the walls the scene is refused before
 //! stepping (the beads' films would drive them through the soft contacts of the walls); with
@@ -30,7 +31,11 @@ fn case(eta: f64, rpm: f64, walls: bool) {
     let (e, r) = (format!("effects.lubrication.viscosity={eta}"), format!("stirrer.rpm={rpm}"));
     let w = format!("effects.lubrication.walls={walls}");
     let world = ls1_small_from_settled(&[&e, &r, &w]).unwrap_or_else(|m| panic!("η = {eta}, {rpm} rpm: refused: {m}"));
-    assert!(world.dt > 6e-6, "η = {eta}: dt {} is not the contact's", world.dt);
+    // The contact's step, or the explicit films' own bound while it is within 10× of it.
+    assert!(world.dt > 6.2e-6 / 10.0, "η = {eta}: dt {} is far below the contact's", world.dt);
+    if eta >= 10.0 {
+        assert!(world.dt > 6.2e-6 && world.lubrication_implicit(), "η = {eta}: the films must be implicit");
+    }
     let o = stir(world, 0.01, 5e-4);
     let label = format!("η = {eta} Pa s, {rpm} rpm, wall films {walls}");
     assert!(o.error.is_none(), "{label}: {}", o.error.unwrap());
