@@ -8,9 +8,11 @@
 //! with wet walls: 3.6 µs); from 1 Pa s with wet walls the films are implicit and the contact
 //! sets the step. It passes when every step is finite, no bead is ever outside the chamber
 //! or inside the stirrer, the deepest overlap stays under 60% of a diameter, and the energy
-//! balance closes within 2%. At 100 Pa s without a film on the walls the scene is refused before
-//! stepping (the beads' films would drive them through the soft contacts of the walls); with
-//! `effects.lubrication.walls = true` it runs.
+//! balance closes within 2%. Each case runs the preset as it is (walls without films) unless that
+//! is refused before stepping — at 1 Pa s and 8000 rpm, 10 Pa s from 4000 rpm and at 100 Pa s,
+//! where the beads' films would drive them through the walls' soft contacts (measured) — in
+//! which case the refusal must name the fix and the case runs with
+//! `effects.lubrication.walls = true`.
 
 mod common;
 use common::{ls1_small_from_settled, stir};
@@ -45,49 +47,58 @@ fn case(eta: f64, rpm: f64, walls: bool) {
     eprintln!("{label}: overlap {:.3}, balance {:.1e}", o.max_overlap, o.balance);
 }
 
+/// The preset as it is (walls without films); where that is refused, the refusal must name the
+/// fix, and the scene with wet walls must then pass.
+fn row(eta: f64, rpm: f64) {
+    let (e, r) = (format!("effects.lubrication.viscosity={eta}"), format!("stirrer.rpm={rpm}"));
+    match ls1_small_from_settled(&[&e, &r]) {
+        Ok(_) => case(eta, rpm, false),
+        Err(m) => {
+            assert!(m.contains("effects.lubrication.walls = true"), "η = {eta}, {rpm} rpm refused without the fix: {m}");
+            eprintln!("η = {eta} Pa s, {rpm} rpm, dry walls: refused");
+            case(eta, rpm, true);
+        }
+    }
+}
+
 #[test]
 fn dry() {
     for rpm in [1000.0, 4000.0, 8000.0] {
-        case(0.0, rpm, false);
+        row(0.0, rpm);
     }
 }
 
 #[test]
 fn eta_0_01() {
     for rpm in [1000.0, 4000.0, 8000.0] {
-        case(0.01, rpm, true);
+        row(0.01, rpm);
     }
 }
 
 #[test]
 fn eta_0_1() {
     for rpm in [1000.0, 4000.0, 8000.0] {
-        case(0.1, rpm, true);
+        row(0.1, rpm);
     }
 }
 
 #[test]
 fn eta_1() {
     for rpm in [1000.0, 4000.0, 8000.0] {
-        case(1.0, rpm, true);
+        row(1.0, rpm);
     }
 }
 
 #[test]
 fn eta_10() {
     for rpm in [1000.0, 4000.0, 8000.0] {
-        case(10.0, rpm, true);
+        row(10.0, rpm);
     }
 }
 
 #[test]
-fn eta_100_needs_wet_walls() {
-    let refused = ls1_small_from_settled(&["effects.lubrication.viscosity=100"]).err().expect("refused");
-    assert!(
-        refused.contains("effects.lubrication.viscosity") && refused.contains("effects.lubrication.walls = true"),
-        "{refused}"
-    );
+fn eta_100() {
     for rpm in [1000.0, 4000.0, 8000.0] {
-        case(100.0, rpm, true);
+        row(100.0, rpm);
     }
 }

@@ -456,6 +456,40 @@ impl Scene {
         }
         let mut world = World::new(beads, walls, effects, numerics, dt);
         world.drive = drive;
+        // Films between beads but none on the walls: fast rotating walls drive the film-bound
+        // clusters into the walls' contacts. Refused when the top surface speed exceeds
+        // a √(k_w/m) · ρ^{-1/5} (a √(k_w/m) is the speed at which a bare head-on wall impact
+        // overlaps by a radius, ρ the film-to-wall-contact damping ratio); the exponent is fitted
+        // to the leaks measured on ls1-small (1 Pa s at 9.2 m/s and 10 Pa s at 4.6 m/s leak,
+        // 1 Pa s at 4.6 m/s and 10 Pa s at 2.9 m/s do not).
+        if let (false, Some(ratio), Some(cm)) = (
+            world.effects.lubrication.is_none_or(|l| l.walls) || world.walls.is_empty(),
+            dem::film_to_wall_contact_ratio(&world.beads, &world.effects),
+            world.effects.contact,
+        ) {
+            let surface = world.drive.max_omega() * world.rotating_reach();
+            let i = (0..world.beads.len())
+                .min_by(|&i, &j| world.beads.mass[i].total_cmp(&world.beads.mass[j]))
+                .unwrap_or(0);
+            let (a, m) = (world.beads.radius[i], world.beads.mass[i]);
+            let limit = a * (cm.coeffs_raw(a, m, true).kn / m).sqrt() * ratio.max(1e-12).powf(-0.2);
+            if surface > limit {
+                let mut ck = Check {
+                    source,
+                    problems: Vec::new(),
+                };
+                ck.fail(
+                    "effects.lubrication.walls",
+                    format!(
+                        "the walls move at up to {surface:.2} m/s through a liquid of {} Pa s that wets the beads but \
+                         not the walls: above {limit:.2} m/s the beads' films drive them through the walls' soft \
+                         contacts. Set effects.lubrication.walls = true, or lower the speed or the viscosity",
+                        world.effects.lubrication.map_or(0.0, |l| l.viscosity)
+                    ),
+                );
+                return Err(ck.problems_err());
+            }
+        }
         Ok(Built {
             world,
             bounds,
