@@ -181,6 +181,23 @@ pub fn film_to_wall_contact_ratio(beads: &Beads, effects: &Effects) -> Option<f6
     Some(lubrication::squeeze_damping_at_inner(lm, a, a) / (2.0 * (kw * m).sqrt()))
 }
 
+/// The fastest a rotating wall may move through a liquid that wets the beads but not the walls:
+/// a √(k_w/m) · ρ^{−1/5}, with a √(k_w/m) the speed at which a bare head-on wall impact of the
+/// lightest bead overlaps by its radius and ρ the [`film_to_wall_contact_ratio`]. The exponent is
+/// fitted to the leaks measured on ls1-small (1 Pa s at 9.2 m/s and 10 Pa s at 4.6 m/s lose
+/// beads into the disks within 10 ms; 1 Pa s at 4.6 m/s and 10 Pa s at 2.9 m/s do not). None
+/// when it does not apply (no films, wet walls, no walls or no contact).
+pub fn dry_wall_speed_limit(beads: &Beads, walls: &[Wall], effects: &Effects) -> Option<f64> {
+    let lm = effects.lubrication.as_ref()?;
+    if lm.walls || walls.is_empty() || beads.is_empty() {
+        return None;
+    }
+    let cm = effects.contact.as_ref()?;
+    let ratio = film_to_wall_contact_ratio(beads, effects)?;
+    let (a, m) = lightest(beads);
+    Some(a * (cm.coeffs_raw(a, m, true).kn / m).sqrt() * ratio.max(1e-12).powf(-0.2))
+}
+
 /// Above this [`film_to_wall_contact_ratio`], a scene whose walls have no film of their own is
 /// refused: the beads' films drive them into the walls faster than the contacts push back
 /// (measured on ls1-small at 2500 rpm: beads end inside the disks at 100 Pa s, ratio 580,

@@ -462,17 +462,8 @@ impl Scene {
         // overlaps by a radius, ρ the film-to-wall-contact damping ratio); the exponent is fitted
         // to the leaks measured on ls1-small (1 Pa s at 9.2 m/s and 10 Pa s at 4.6 m/s leak,
         // 1 Pa s at 4.6 m/s and 10 Pa s at 2.9 m/s do not).
-        if let (false, Some(ratio), Some(cm)) = (
-            world.effects.lubrication.is_none_or(|l| l.walls) || world.walls.is_empty(),
-            dem::film_to_wall_contact_ratio(&world.beads, &world.effects),
-            world.effects.contact,
-        ) {
+        if let Some(limit) = dem::dry_wall_speed_limit(&world.beads, &world.walls, &world.effects) {
             let surface = world.drive.max_omega() * world.rotating_reach();
-            let i = (0..world.beads.len())
-                .min_by(|&i, &j| world.beads.mass[i].total_cmp(&world.beads.mass[j]))
-                .unwrap_or(0);
-            let (a, m) = (world.beads.radius[i], world.beads.mass[i]);
-            let limit = a * (cm.coeffs_raw(a, m, true).kn / m).sqrt() * ratio.max(1e-12).powf(-0.2);
             if surface > limit {
                 let mut ck = Check {
                     source,

@@ -287,20 +287,23 @@ impl Sim {
         }
         let changes_effects = matches!(
             c,
-            Cmd::SetViscosity(_) | Cmd::Lubrication(_) | Cmd::Gravity(_) | Cmd::Friction(_)
+            Cmd::SetViscosity(_) | Cmd::Lubrication(_) | Cmd::Gravity(_) | Cmd::Friction(_) | Cmd::SetRpm(_)
         );
         if changes_effects {
             // Films between beads strong enough to drive beads through the walls' contacts
             // need films on the walls too (the scene loader refuses such a scene; live, the
             // walls are wetted instead, and the panel says so).
+            let surface = self.world.drive.max_omega() * self.world.rotating_reach();
             let strong = crate::dem::film_to_wall_contact_ratio(&self.world.beads, &effects)
-                .is_some_and(|r| r > crate::dem::MAX_FILM_TO_WALL_CONTACT);
+                .is_some_and(|r| r > crate::dem::MAX_FILM_TO_WALL_CONTACT)
+                || crate::dem::dry_wall_speed_limit(&self.world.beads, &self.world.walls, &effects)
+                    .is_some_and(|v| surface > v);
             if let Some(l) = effects.lubrication.as_mut() {
                 if strong && !l.walls && !self.world.walls.is_empty() {
                     l.walls = true;
                     self.lubrication_model.walls = true;
-                    self.status.note = Some("wall films switched on: at this viscosity the beads' films would \
-                        drive them through the walls".into());
+                    self.status.note = Some("wall films switched on: at this viscosity and speed the beads' films \
+                        would drive them through the walls".into());
                 }
             }
             self.world.set_effects(effects);
