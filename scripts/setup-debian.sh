@@ -29,7 +29,8 @@ if [ "${1:-}" = "--render" ]; then
   venv="${BEADMILL_VENV:-$HOME/.cache/beadmill-venv}"
   if ! "$venv/bin/python" -c "import rerun, rerun.experimental" >/dev/null 2>&1; then
     python3 -m venv "$venv"
-    "$venv/bin/pip" install --quiet "rerun-sdk[datafusion]==0.36.3"
+    "$venv/bin/pip" install --quiet "rerun-sdk[datafusion]==0.36.3" ||
+      echo "warning: could not install the rerun SDK for Python into $venv; the tests that read recordings back will say so" >&2
   fi
 fi
 if ! command -v cargo >/dev/null 2>&1; then
