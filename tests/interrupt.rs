@@ -32,7 +32,7 @@ fn ctrl_c_then_resume_equals_an_uninterrupted_run() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
     let cut = tempdir("cut");
-    let mut child = Command::new(bin()).args(ARGS).arg(&cut).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let child = Command::new(bin()).args(ARGS).arg(&cut).stderr(std::process::Stdio::piped()).spawn().unwrap();
     // Wait until stepping has begun (the time series is being written), then interrupt.
     let t = Instant::now();
     while !names(&cut).iter().any(|n| n.starts_with(".timeseries.csv")) {
