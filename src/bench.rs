@@ -74,7 +74,13 @@ fn measure(name: &str, mut world: World, steps: u64) -> Result<Case> {
 /// contact's step). The drive and the rotation go along.
 fn dry_and_wet(world: &World) -> (World, World, World) {
     let copy = |effects: dem::Effects, numerics: dem::Numerics| {
-        let mut w = World::new(world.beads.clone(), world.walls.clone(), effects, numerics, world.dt);
+        let mut w = World::new(
+            world.beads.clone(),
+            world.walls.clone(),
+            effects,
+            numerics,
+            world.dt,
+        );
         w.drive = world.drive.clone();
         w.rotation = world.rotation;
         w.dt = w.auto_dt().0;
@@ -95,7 +101,10 @@ fn dry_and_wet(world: &World) -> (World, World, World) {
     dry.dt = world.dt;
     (
         dry,
-        copy(wet_effects.clone(), with(dem::LubricationIntegrator::Explicit)),
+        copy(
+            wet_effects.clone(),
+            with(dem::LubricationIntegrator::Explicit),
+        ),
         copy(wet_effects, with(dem::LubricationIntegrator::Implicit)),
     )
 }

@@ -65,14 +65,38 @@ struct Video {
 
 impl Video {
     fn start(dest: &Path, width: u32, height: u32, fps: f64) -> Result<Self> {
-        let name = dest.file_name().map_or("video.mp4".into(), |n| n.to_string_lossy().to_string());
+        let name = dest
+            .file_name()
+            .map_or("video.mp4".into(), |n| n.to_string_lossy().to_string());
         let tmp = dest.with_file_name(format!(".{name}.{}.tmp.mp4", std::process::id()));
         let child = Command::new("ffmpeg")
-            .args(["-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgba", "-s"])
+            .args([
+                "-y",
+                "-loglevel",
+                "error",
+                "-f",
+                "rawvideo",
+                "-pix_fmt",
+                "rgba",
+                "-s",
+            ])
             .arg(format!("{width}x{height}"))
             .arg("-r")
             .arg(format!("{fps}"))
-            .args(["-i", "-", "-c:v", "libx264", "-preset", "veryfast", "-crf", "20", "-pix_fmt", "yuv420p", "-movflags", "+faststart"])
+            .args([
+                "-i",
+                "-",
+                "-c:v",
+                "libx264",
+                "-preset",
+                "veryfast",
+                "-crf",
+                "20",
+                "-pix_fmt",
+                "yuv420p",
+                "-movflags",
+                "+faststart",
+            ])
             .arg(&tmp)
             .stdin(Stdio::piped())
             .stdout(Stdio::null())
@@ -159,14 +183,25 @@ pub fn camera_for(job: &Job, domain: (DVec3, DVec3)) -> Camera {
 }
 
 /// Renders `job.frames` frames of `world` (already settled).
-pub fn render(job: &Job, world: &mut World, domain: (DVec3, DVec3), regions: Option<Regions>, name: &str) -> Result<Done> {
+pub fn render(
+    job: &Job,
+    world: &mut World,
+    domain: (DVec3, DVec3),
+    regions: Option<Regions>,
+    name: &str,
+) -> Result<Done> {
     if job.video.is_some() {
         require_ffmpeg()?;
         if job.width % 2 == 1 || job.height % 2 == 1 {
-            bail!("--video needs an even width and height (H.264 in yuv420p), got {}×{}", job.width, job.height);
+            bail!(
+                "--video needs an even width and height (H.264 in yuv420p), got {}×{}",
+                job.width,
+                job.height
+            );
         }
     }
-    std::fs::create_dir_all(&job.out).with_context(|| format!("cannot create {}", job.out.display()))?;
+    std::fs::create_dir_all(&job.out)
+        .with_context(|| format!("cannot create {}", job.out.display()))?;
     let mut off = Offscreen::new(job.width, job.height, &world.walls, domain)?;
     let mut recorder = match &job.record {
         Some(sink) => {
@@ -208,7 +243,9 @@ pub fn render(job: &Job, world: &mut World, domain: (DVec3, DVec3), regions: Opt
     for k in 0..job.frames {
         if crate::run::STOP.load(std::sync::atomic::Ordering::Relaxed) {
             // Frames written so far are whole files; the unfinished video is removed.
-            anyhow::bail!("interrupted after {k} frames; the frames written are complete, no video was kept");
+            anyhow::bail!(
+                "interrupted after {k} frames; the frames written are complete, no video was kept"
+            );
         }
         let target = t0 + k as f64 * frame_dt;
         while world.time + 0.5 * world.dt < target {
@@ -241,7 +278,12 @@ pub fn render(job: &Job, world: &mut World, domain: (DVec3, DVec3), regions: Opt
         let pixels = off.render(&frame, &snap.beads)?;
         render_s += t.elapsed().as_secs_f64();
         if job.png {
-            save_png(&job.out.join(format!("frame_{k:05}.png")), pixels, job.width, job.height)?;
+            save_png(
+                &job.out.join(format!("frame_{k:05}.png")),
+                pixels,
+                job.width,
+                job.height,
+            )?;
         }
         if let Some(v) = &mut video {
             v.frame(pixels)?;

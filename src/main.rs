@@ -453,7 +453,8 @@ fn run_command(command: Command) -> Result<()> {
             });
             let source = SceneSource::resolve(&scene)?;
             let mut sc = load(&source, &set, beads)?;
-            let asks = |a: &scene::AnalysisSpec| a.collisions || a.regions || a.coarse_grain.is_some();
+            let asks =
+                |a: &scene::AnalysisSpec| a.collisions || a.regions || a.coarse_grain.is_some();
             if analysis && !sc.analysis.as_ref().is_some_and(asks) {
                 let (regions, coarse) = (sc.chamber().is_some(), sc.domain().is_some());
                 let a = sc.analysis.get_or_insert_with(Default::default);
@@ -478,9 +479,12 @@ fn run_command(command: Command) -> Result<()> {
             }
             #[cfg(feature = "gui")]
             if let Some(sink) = record.sink() {
-                let regions = sc
-                    .chamber()
-                    .map(|(radius, length)| beadmill::analysis::regions::Regions { radius, length });
+                let regions =
+                    sc.chamber()
+                        .map(|(radius, length)| beadmill::analysis::regions::Regions {
+                            radius,
+                            length,
+                        });
                 let r = beadmill::record::Recorder::new(
                     &sink,
                     &sc.name,
@@ -496,7 +500,15 @@ fn run_command(command: Command) -> Result<()> {
             if record.rrd.is_some() || record.connect.is_some() {
                 bail!("this beadmill was built without the `gui` feature: no rerun recordings");
             }
-            let s = beadmill::run::run(&sc, &source.origin, built, start, &out, progress, &mut observers)?;
+            let s = beadmill::run::run(
+                &sc,
+                &source.origin,
+                built,
+                start,
+                &out,
+                progress,
+                &mut observers,
+            )?;
             println!(
                 "{}: {} beads, {} steps of {:.4e} s, {:.3} s wall, {:.3e} particle-steps/s, energy balance error {:.2e}",
                 s.scene, s.beads, s.steps, s.dt, s.wall_time_s, s.particle_steps_per_s, s.energy_balance_error
@@ -618,7 +630,10 @@ fn run_command(command: Command) -> Result<()> {
                 set,
                 quiet,
             })?;
-            println!("wrote {}/{{tradeoff.csv,tradeoff.md,tradeoff.svg}}", out.display());
+            println!(
+                "wrote {}/{{tradeoff.csv,tradeoff.md,tradeoff.svg}}",
+                out.display()
+            );
         }
         Command::Sweep {
             scene,
@@ -676,8 +691,11 @@ fn print_check(sc: &scene::Scene, source: &SceneSource, built: &scene::Built) {
             lubrication: beadmill::dem::LubricationIntegrator::Explicit,
             ..w.numerics
         };
-        let bounds = beadmill::dem::stability_bounds(&w.beads, !w.walls.is_empty(), &w.effects, &explicit);
-        let lub = bounds.iter().find(|b| matches!(b, beadmill::dem::DtBound::Lubrication { .. }));
+        let bounds =
+            beadmill::dem::stability_bounds(&w.beads, !w.walls.is_empty(), &w.effects, &explicit);
+        let lub = bounds
+            .iter()
+            .find(|b| matches!(b, beadmill::dem::DtBound::Lubrication { .. }));
         match (w.lubrication_implicit(), lub) {
             (true, Some(b)) => println!(
                 "lubrication implicit (exact decay of each pair's modes); explicitly it would need dt ≤ {:.4e} s",
@@ -762,11 +780,19 @@ fn render(a: RenderArgs) -> Result<()> {
                 .map(|t| t.trim().parse::<f32>())
                 .collect::<std::result::Result<_, _>>()
                 .ok()
-                .filter(|v: &Vec<f32>| (2..=3).contains(&v.len()) && v.iter().all(|x| x.is_finite()))
+                .filter(|v: &Vec<f32>| {
+                    (2..=3).contains(&v.len()) && v.iter().all(|x| x.is_finite())
+                })
                 .with_context(|| {
-                    format!("--camera `{}`: expected default, x, y, z or YAW,PITCH[,ZOOM] in degrees", a.camera)
+                    format!(
+                        "--camera `{}`: expected default, x, y, z or YAW,PITCH[,ZOOM] in degrees",
+                        a.camera
+                    )
                 })?;
-            (View::Perspective, Some((v[0], v[1], v.get(2).copied().unwrap_or(1.0))))
+            (
+                View::Perspective,
+                Some((v[0], v[1], v.get(2).copied().unwrap_or(1.0))),
+            )
         }
     };
     let cut = match &a.cut_plane {
@@ -789,7 +815,9 @@ fn render(a: RenderArgs) -> Result<()> {
         .chamber()
         .map(|(radius, length)| beadmill::analysis::regions::Regions { radius, length });
     if colour_by == ColourBy::Region && regions.is_none() {
-        bail!("--color-by region needs a mill or drum scene (regions divide a cylindrical chamber)");
+        bail!(
+            "--color-by region needs a mill or drum scene (regions divide a cylindrical chamber)"
+        );
     }
     if a.video.is_some() {
         beadmill::headless::require_ffmpeg()?;
@@ -834,7 +862,11 @@ fn render(a: RenderArgs) -> Result<()> {
         done.adapter
     );
     if job.png {
-        println!("wrote {}/frame_00000.png … frame_{:05}.png", a.out.display(), frames - 1);
+        println!(
+            "wrote {}/frame_00000.png … frame_{:05}.png",
+            a.out.display(),
+            frames - 1
+        );
     }
     if let Some(v) = &a.video {
         println!("wrote {}", v.display());

@@ -18,7 +18,9 @@ pub fn tick_step(span: f64) -> f64 {
 /// Renders an SVG file to PNG with `rsvg-convert`, atomically; false if that is not possible
 /// (the tool is missing or failed), in which case no PNG is left behind.
 pub fn svg_to_png(svg: &Path, png: &Path) -> bool {
-    let name = png.file_name().map_or("plot".into(), |n| n.to_string_lossy());
+    let name = png
+        .file_name()
+        .map_or("plot".into(), |n| n.to_string_lossy());
     let tmp = png.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
     let ok = Command::new("rsvg-convert")
         .arg(svg)
@@ -66,7 +68,9 @@ pub fn colour_hex(t: f64) -> String {
 
 /// Escapes text for SVG.
 pub fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 /// A vertical colour bar at (x, y) of size w × h from `lo` (bottom) to `hi` (top), with its

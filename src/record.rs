@@ -49,7 +49,13 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    pub fn new(sink: &Sink, name: &str, subsample: usize, colour_by: ColourBy, regions: Option<Regions>) -> Result<Self> {
+    pub fn new(
+        sink: &Sink,
+        name: &str,
+        subsample: usize,
+        colour_by: ColourBy,
+        regions: Option<Regions>,
+    ) -> Result<Self> {
         let builder = rerun::RecordingStreamBuilder::new("beadmill").recording_name(name);
         let rec = match sink {
             Sink::File(path) => builder
@@ -76,7 +82,8 @@ impl Recorder {
 
     /// Logs the static parts: view coordinates and the wall meshes.
     pub fn log_geometry(&self, world: &World, domain: (DVec3, DVec3)) -> Result<()> {
-        self.rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        self.rec
+            .log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
         let (fixed, turning) = mesh::build(&world.walls, domain);
         for (path, m, colour) in [
             ("world/chamber", &fixed, [140u8, 158, 184, 60u8]),
@@ -91,7 +98,9 @@ impl Recorder {
                 path,
                 &rerun::Mesh3D::new(pos)
                     .with_vertex_normals(nrm)
-                    .with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(colour[0], colour[1], colour[2], colour[3])),
+                    .with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(
+                        colour[0], colour[1], colour[2], colour[3],
+                    )),
             )?;
         }
         Ok(())
@@ -116,7 +125,9 @@ impl Recorder {
                 ColourBy::Region => self.regions.map_or(0.0, |g| g.index(x) as f32),
             });
         }
-        let hi = scale_max.unwrap_or_else(|| values.iter().copied().fold(0.0, f32::max)).max(1e-12);
+        let hi = scale_max
+            .unwrap_or_else(|| values.iter().copied().fold(0.0, f32::max))
+            .max(1e-12);
         self.colours.clear();
         self.colours.extend(values.iter().map(|v| {
             let [r, g, b] = crate::plot::colour((*v / hi) as f64);
@@ -126,7 +137,11 @@ impl Recorder {
             "world/beads",
             &rerun::Points3D::new(self.positions.iter().copied())
                 .with_radii(self.radii.iter().copied())
-                .with_colors(self.colours.iter().map(|c| rerun::Color::from_unmultiplied_rgba(c[0], c[1], c[2], c[3]))),
+                .with_colors(
+                    self.colours
+                        .iter()
+                        .map(|c| rerun::Color::from_unmultiplied_rgba(c[0], c[1], c[2], c[3])),
+                ),
         )?;
         rec.log(
             "world/stirrer",
@@ -145,11 +160,20 @@ impl Recorder {
         self.last_dissipated = (world.time, dissipated);
         for (path, v) in [
             ("metrics/stirrer_torque", world.last.stirrer_torque),
-            ("metrics/stirrer_power", world.last.stirrer_torque * world.rotation.omega),
+            (
+                "metrics/stirrer_power",
+                world.last.stirrer_torque * world.rotation.omega,
+            ),
             ("metrics/kinetic_energy", b.kinetic_energy()),
             ("metrics/rotational_energy", b.rotational_energy()),
-            ("metrics/contacts", (world.last.contacts + world.last.wall_contacts) as f64),
-            ("metrics/lubricated_pairs", world.last.lubricated_pairs as f64),
+            (
+                "metrics/contacts",
+                (world.last.contacts + world.last.wall_contacts) as f64,
+            ),
+            (
+                "metrics/lubricated_pairs",
+                world.last.lubricated_pairs as f64,
+            ),
             ("metrics/dissipated_power", power),
         ] {
             rec.log(path, &rerun::Scalars::single(v))?;
@@ -159,7 +183,10 @@ impl Recorder {
             let secs = world.timers.seconds(s);
             let per_step = (secs - self.last_stage_seconds[s as usize]).max(0.0) / steps;
             self.last_stage_seconds[s as usize] = secs;
-            rec.log(format!("timing/{}", s.name()), &rerun::Scalars::single(per_step))?;
+            rec.log(
+                format!("timing/{}", s.name()),
+                &rerun::Scalars::single(per_step),
+            )?;
         }
         self.last_steps = world.steps;
         self.samples += 1;
@@ -168,18 +195,22 @@ impl Recorder {
 
     /// Logs a rendered frame (PNG bytes) at the current time.
     pub fn log_frame(&self, png: Vec<u8>) -> Result<()> {
-        self.rec
-            .log("camera/frame", &rerun::EncodedImage::from_file_contents(png))?;
+        self.rec.log(
+            "camera/frame",
+            &rerun::EncodedImage::from_file_contents(png),
+        )?;
         Ok(())
     }
 
     /// Logs the analysis results at the current time.
     pub fn log_analysis(&self, r: &Results, maps: &[(String, Vec<u8>, [u32; 2])]) -> Result<()> {
         let shares: Vec<f64> = r.modes.iter().map(|m| 100.0 * m.share).collect();
-        self.rec.log("analysis/mode_share", &rerun::BarChart::new(shares))?;
+        self.rec
+            .log("analysis/mode_share", &rerun::BarChart::new(shares))?;
         if let Some(rows) = &r.regions {
             let p: Vec<f64> = rows.iter().map(|x| x.percent).collect();
-            self.rec.log("analysis/region_percent", &rerun::BarChart::new(p))?;
+            self.rec
+                .log("analysis/region_percent", &rerun::BarChart::new(p))?;
         }
         for (name, rgba, size) in maps {
             self.rec.log(

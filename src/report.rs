@@ -41,22 +41,44 @@ pub fn write(dir: &Path) -> Result<PathBuf> {
     let num = |k: &str| summary[k].as_f64();
     let rows: [(&str, Option<String>); 13] = [
         ("beads", num("beads").map(|v| format!("{v}"))),
-        ("effects", summary["effects"].as_array().map(|a| {
-            a.iter().filter_map(|v| v.as_str()).collect::<Vec<_>>().join(", ")
-        })),
+        (
+            "effects",
+            summary["effects"].as_array().map(|a| {
+                a.iter()
+                    .filter_map(|v| v.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            }),
+        ),
         ("steps", num("steps").map(|v| format!("{v}"))),
         ("time step (s)", num("dt").map(|v| format!("{v:.4e}"))),
         ("set by", summary["dt_bound"].as_str().map(String::from)),
         ("simulated time (s)", num("simulated_time").map(short)),
         ("wall time (s)", num("wall_time_s").map(short)),
-        ("particle-steps/s", num("particle_steps_per_s").map(|v| format!("{v:.3e}"))),
+        (
+            "particle-steps/s",
+            num("particle_steps_per_s").map(|v| format!("{v:.3e}")),
+        ),
         ("stirrer speed (rpm)", num("rpm").map(short)),
-        ("steady window (s)", summary["steady_window"].as_array().map(|w| {
-            format!("{} … {}", short(w[0].as_f64().unwrap_or(0.0)), short(w[1].as_f64().unwrap_or(0.0)))
-        })),
-        ("stirrer torque (N m)", num("stirrer_torque_Nm").map(|v| format!("{v:.4e}"))),
+        (
+            "steady window (s)",
+            summary["steady_window"].as_array().map(|w| {
+                format!(
+                    "{} … {}",
+                    short(w[0].as_f64().unwrap_or(0.0)),
+                    short(w[1].as_f64().unwrap_or(0.0))
+                )
+            }),
+        ),
+        (
+            "stirrer torque (N m)",
+            num("stirrer_torque_Nm").map(|v| format!("{v:.4e}")),
+        ),
         ("stirrer power (W)", num("stirrer_power_W").map(short)),
-        ("energy balance error", num("energy_balance_error").map(|v| format!("{v:.2e}"))),
+        (
+            "energy balance error",
+            num("energy_balance_error").map(|v| format!("{v:.2e}")),
+        ),
     ];
     for (k, v) in rows {
         if let Some(v) = v {
@@ -77,7 +99,11 @@ pub fn write(dir: &Path) -> Result<PathBuf> {
                 100.0 * share,
                 esc(&s["effects"]
                     .as_array()
-                    .map(|a| a.iter().filter_map(|v| v.as_str()).collect::<Vec<_>>().join(", "))
+                    .map(|a| a
+                        .iter()
+                        .filter_map(|v| v.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", "))
                     .unwrap_or_default())
             )?;
         }
@@ -123,9 +149,17 @@ pub fn write(dir: &Path) -> Result<PathBuf> {
         h += "<h2>Plots</h2>\n";
     }
     for p in svgs {
-        let svg = std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
-        let name = p.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-        writeln!(h, "<figure>{svg}<figcaption><code>{}</code></figcaption></figure>", esc(&name))?;
+        let svg =
+            std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
+        let name = p
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default();
+        writeln!(
+            h,
+            "<figure>{svg}<figcaption><code>{}</code></figcaption></figure>",
+            esc(&name)
+        )?;
     }
     h += "</body></html>\n";
     let page = dir.join("report.html");
@@ -215,7 +249,10 @@ fn power_svg(ts: &str) -> Option<String> {
         );
         t += xstep;
     }
-    let path: Vec<String> = pts.iter().map(|(t, p)| format!("{:.1},{:.1}", sx(*t), sy(*p))).collect();
+    let path: Vec<String> = pts
+        .iter()
+        .map(|(t, p)| format!("{:.1},{:.1}", sx(*t), sy(*p)))
+        .collect();
     s += &format!(
         "<polyline points=\"{}\" fill=\"none\" stroke=\"#1f77b4\"/>\
          <text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">t (s)</text>\

@@ -373,10 +373,13 @@ pub fn run(
         Start::Resume => {
             let path = out.join("resume.json");
             let text = std::fs::read_to_string(&path).with_context(|| {
-                format!("nothing to resume in {}: no resume.json (was the run interrupted?)", out.display())
+                format!(
+                    "nothing to resume in {}: no resume.json (was the run interrupted?)",
+                    out.display()
+                )
             })?;
-            let r: Resume =
-                serde_json::from_str(&text).with_context(|| format!("{} is damaged", path.display()))?;
+            let r: Resume = serde_json::from_str(&text)
+                .with_context(|| format!("{} is damaged", path.display()))?;
             if scene.analysis_config().is_some() {
                 anyhow::bail!("a run with [analysis] cannot be resumed (its samples are not saved); run it again");
             }
@@ -408,7 +411,9 @@ pub fn run(
     match &resume {
         Some(r) => {
             for row in &r.rows {
-                samples.push(Sample::parse(row).with_context(|| format!("resume.json: bad row `{row}`"))?);
+                samples.push(
+                    Sample::parse(row).with_context(|| format!("resume.json: bad row `{row}`"))?,
+                );
                 rows.push(row.clone());
                 ts.write_all(row.as_bytes())?;
             }
@@ -467,7 +472,10 @@ pub fn run(
                 rows,
             };
             crate::checkpoint::save(&world, &out.join("resume.state"))?;
-            write_atomic(&out.join("resume.json"), serde_json::to_string(&r)?.as_bytes())?;
+            write_atomic(
+                &out.join("resume.json"),
+                serde_json::to_string(&r)?.as_bytes(),
+            )?;
             anyhow::bail!(
                 "interrupted at t = {:.6e} s (step {k} of {steps}); the state is saved in {}: continue with \
                  the same command and --resume",
@@ -596,10 +604,13 @@ pub fn run(
             max_speed: watch.max_speed,
             fast_samples: watch.fast,
             speed_cap: watch.cap,
-            lubrication_integrator: world
-                .effects
-                .lubrication
-                .map(|_| if world.lubrication_implicit() { "implicit" } else { "explicit" }),
+            lubrication_integrator: world.effects.lubrication.map(|_| {
+                if world.lubrication_implicit() {
+                    "implicit"
+                } else {
+                    "explicit"
+                }
+            }),
         },
         stages: stage_times(&world, analysis.as_ref()),
         analysis: analysis_results,

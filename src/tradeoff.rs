@@ -81,7 +81,10 @@ fn mean_power(path: &Path, t0: f64, t1: f64) -> Result<f64> {
     let (mut sum, mut n) = (0.0, 0usize);
     for l in text.lines().skip(1) {
         let c: Vec<&str> = l.split(',').collect();
-        if let (Some(t), Some(p)) = (c.first().and_then(|x| x.parse::<f64>().ok()), c.get(4).and_then(|x| x.parse::<f64>().ok())) {
+        if let (Some(t), Some(p)) = (
+            c.first().and_then(|x| x.parse::<f64>().ok()),
+            c.get(4).and_then(|x| x.parse::<f64>().ok()),
+        ) {
             if t >= t0 - 1e-12 && t <= t1 + 1e-12 {
                 sum += p;
                 n += 1;
@@ -101,7 +104,10 @@ fn read_json(path: &Path) -> Result<serde_json::Value> {
 
 fn modes(dir: &Path) -> Option<Vec<f64>> {
     let text = std::fs::read_to_string(dir.join("collisions.csv")).ok()?;
-    text.lines().skip(1).map(|l| l.split(',').nth(3)?.parse().ok()).collect()
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(3)?.parse().ok())
+        .collect()
 }
 
 fn field(dir: &Path) -> Option<Vec<(f64, f64)>> {
@@ -120,32 +126,49 @@ pub fn run(t: Tradeoff) -> Result<Vec<Row>> {
         .knob
         .split_once('=')
         .with_context(|| format!("--knob `{}`: expected NAME=v1,v2,...", t.knob))?;
-    let values: Vec<String> = values.split(',').map(|v| v.trim().to_string()).filter(|v| !v.is_empty()).collect();
+    let values: Vec<String> = values
+        .split(',')
+        .map(|v| v.trim().to_string())
+        .filter(|v| !v.is_empty())
+        .collect();
     if values.len() < 2 {
         bail!("--knob {name}: give at least two values to compare");
     }
     let source = SceneSource::resolve(&t.scene)?;
     let sc = scene::load(&source, &t.set)?;
     sc.build(&source)?; // refuse a bad scene before anything runs
-    let sets: Vec<String> = values.iter().map(|v| knob_override(&sc, name, v)).collect::<Result<_>>()?;
+    let sets: Vec<String> = values
+        .iter()
+        .map(|v| knob_override(&sc, name, v))
+        .collect::<Result<_>>()?;
     for s in &sets {
         let mut all = t.set.clone();
         all.push(s.clone());
         scene::load(&source, &all)?.build(&source)?;
     }
     let reference = match &t.reference {
-        Some(r) => values.iter().position(|v| v == r).with_context(|| format!("--reference {r} is not among the values"))?,
+        Some(r) => values
+            .iter()
+            .position(|v| v == r)
+            .with_context(|| format!("--reference {r} is not among the values"))?,
         None => 0,
     };
-    std::fs::create_dir_all(&t.out).with_context(|| format!("cannot create {}", t.out.display()))?;
+    std::fs::create_dir_all(&t.out)
+        .with_context(|| format!("cannot create {}", t.out.display()))?;
     let exe = std::env::current_exe()?;
     let state = t.out.join("fill.state");
     ensure_fill(&exe, &t.scene, &t.set, &state)?;
     let mut common = t.set.clone();
     if t.analysis {
-        common.extend(["analysis.collisions=true".to_string(), "analysis.coarse_grain={}".to_string()]);
+        common.extend([
+            "analysis.collisions=true".to_string(),
+            "analysis.coarse_grain={}".to_string(),
+        ]);
     }
-    let dirs: Vec<PathBuf> = values.iter().map(|v| t.out.join("runs").join(format!("{name}={v}"))).collect();
+    let dirs: Vec<PathBuf> = values
+        .iter()
+        .map(|v| t.out.join("runs").join(format!("{name}={v}")))
+        .collect();
     let jobs = values
         .iter()
         .zip(&sets)
@@ -157,7 +180,9 @@ pub fn run(t: Tradeoff) -> Result<Vec<Row>> {
             label: format!("{name}={v}"),
         })
         .collect();
-    let failed = run_jobs(&exe, &t.scene, &state, &common, jobs, 1, t.quiet, "tradeoff")?;
+    let failed = run_jobs(
+        &exe, &t.scene, &state, &common, jobs, 1, t.quiet, "tradeoff",
+    )?;
     if !failed.is_empty() {
         bail!("{} setting(s) failed:\n{}", failed.len(), failed.join("\n"));
     }
@@ -194,7 +219,12 @@ pub fn run(t: Tradeoff) -> Result<Vec<Row>> {
     for (k, r) in rows.iter_mut().enumerate() {
         r.error = ((r.metric - m_ref) / m_ref).abs();
         if let (Some(a), Some(b)) = (&modes_ref, modes(&dirs[k])) {
-            r.mode_error = Some(a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max));
+            r.mode_error = Some(
+                a.iter()
+                    .zip(&b)
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f64::max),
+            );
         }
         if let (Some(a), Some(b)) = (&field_ref, field(&dirs[k])) {
             let (mut num, mut den) = (0.0, 0.0);
@@ -208,12 +238,18 @@ pub fn run(t: Tradeoff) -> Result<Vec<Row>> {
         }
     }
     for k in 0..rows.len() {
-        rows[k].pareto = !rows
-            .iter()
-            .enumerate()
-            .any(|(j, o)| j != k && o.wall_s <= rows[k].wall_s && o.error <= rows[k].error && (o.wall_s < rows[k].wall_s || o.error < rows[k].error));
+        rows[k].pareto = !rows.iter().enumerate().any(|(j, o)| {
+            j != k
+                && o.wall_s <= rows[k].wall_s
+                && o.error <= rows[k].error
+                && (o.wall_s < rows[k].wall_s || o.error < rows[k].error)
+        });
     }
-    let what = if stirred { "steady power" } else { "final kinetic energy" };
+    let what = if stirred {
+        "steady power"
+    } else {
+        "final kinetic energy"
+    };
     let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:e}"));
     let mut csv = String::from("knob,value,wall_time_s,particle_steps_per_s,dt,metric,metric_value,error,mode_share_error,field_error,pareto,reference\n");
     let mut md = format!(
@@ -244,7 +280,8 @@ pub fn run(t: Tradeoff) -> Result<Vec<Row>> {
             short(r.metric),
             100.0 * r.error,
             r.mode_error.map_or("–".into(), |e| format!("{e:.4}")),
-            r.field_error.map_or("–".into(), |e| format!("{:.2}%", 100.0 * e)),
+            r.field_error
+                .map_or("–".into(), |e| format!("{:.2}%", 100.0 * e)),
             if r.pareto { "yes" } else { "" }
         );
     }
@@ -262,10 +299,20 @@ pub fn run(t: Tradeoff) -> Result<Vec<Row>> {
 /// Error against wall time, log-log, the Pareto front joined.
 fn plot(name: &str, what: &str, rows: &[Row]) -> String {
     let (w, h, left, top, pw, ph) = (640.0, 420.0, 80.0, 30.0, 500.0, 320.0);
-    let floor = rows.iter().map(|r| r.error).filter(|e| *e > 0.0).fold(f64::INFINITY, f64::min).min(1e-3) / 3.0;
+    let floor = rows
+        .iter()
+        .map(|r| r.error)
+        .filter(|e| *e > 0.0)
+        .fold(f64::INFINITY, f64::min)
+        .min(1e-3)
+        / 3.0;
     let e = |r: &Row| r.error.max(floor);
-    let (t0, t1) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r.wall_s), b.max(r.wall_s)));
-    let (e0, e1) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(e(r)), b.max(e(r))));
+    let (t0, t1) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| {
+        (a.min(r.wall_s), b.max(r.wall_s))
+    });
+    let (e0, e1) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| {
+        (a.min(e(r)), b.max(e(r)))
+    });
     let (lt0, lt1) = ((t0 * 0.8).log10(), (t1 * 1.25).log10());
     let (le0, le1) = ((e0 * 0.5).log10(), (e1 * 2.0).max(e0 * 10.0).log10());
     let sx = |t: f64| left + (t.log10() - lt0) / (lt1 - lt0) * pw;
@@ -277,8 +324,14 @@ fn plot(name: &str, what: &str, rows: &[Row]) -> String {
     );
     let mut front: Vec<&Row> = rows.iter().filter(|r| r.pareto).collect();
     front.sort_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
-    let path: Vec<String> = front.iter().map(|r| format!("{:.1},{:.1}", sx(r.wall_s), sy(e(r)))).collect();
-    s += &format!("<polyline points=\"{}\" fill=\"none\" stroke=\"#2ca02c\" stroke-width=\"2\"/>\n", path.join(" "));
+    let path: Vec<String> = front
+        .iter()
+        .map(|r| format!("{:.1},{:.1}", sx(r.wall_s), sy(e(r))))
+        .collect();
+    s += &format!(
+        "<polyline points=\"{}\" fill=\"none\" stroke=\"#2ca02c\" stroke-width=\"2\"/>\n",
+        path.join(" ")
+    );
     for r in rows {
         let c = if r.pareto { "#2ca02c" } else { "#1f77b4" };
         s += &format!(
@@ -292,7 +345,11 @@ fn plot(name: &str, what: &str, rows: &[Row]) -> String {
     }
     for k in (le0.ceil() as i32)..=(le1.floor() as i32) {
         let y = sy(10f64.powi(k));
-        s += &format!("<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">1e{k}</text>\n", left - 6.0, y + 4.0);
+        s += &format!(
+            "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">1e{k}</text>\n",
+            left - 6.0,
+            y + 4.0
+        );
     }
     s += &format!(
         "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">wall time (s), {} … {}</text>\n\

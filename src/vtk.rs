@@ -65,7 +65,10 @@ pub fn polydata(world: &World) -> String {
     for i in 0..n {
         let _ = writeln!(s, "1 {i}");
     }
-    let _ = writeln!(s, "POINT_DATA {n}\nSCALARS radius double 1\nLOOKUP_TABLE default");
+    let _ = writeln!(
+        s,
+        "POINT_DATA {n}\nSCALARS radius double 1\nLOOKUP_TABLE default"
+    );
     for a in &b.radius {
         let _ = writeln!(s, "{a:e}");
     }

@@ -16,7 +16,10 @@ fn tempdir(tag: &str) -> PathBuf {
 }
 
 fn rows(text: &str) -> Vec<Vec<String>> {
-    text.lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect()
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect()
 }
 
 #[test]
@@ -52,7 +55,10 @@ fn ls1_small_dry_at_1500_rpm_dissipates_by_shearing_and_rolling() {
     for r in &modes {
         let e: f64 = r[2].parse().unwrap();
         let (t, rot): (f64, f64) = (r[4].parse().unwrap(), r[5].parse().unwrap());
-        assert!(e >= 0.0 && (t + rot - e).abs() <= 1e-9 * e.max(1e-300), "{r:?}");
+        assert!(
+            e >= 0.0 && (t + rot - e).abs() <= 1e-9 * e.max(1e-300),
+            "{r:?}"
+        );
         let p: f64 = r[6].parse().unwrap();
         assert!(p >= 0.0 && p.is_finite());
     }
@@ -62,7 +68,11 @@ fn ls1_small_dry_at_1500_rpm_dissipates_by_shearing_and_rolling() {
     // resists), and over ten times what head-on impacts carry.
     let tangential = share(2) + share(3);
     assert!(tangential >= 0.80, "shearing + rolling = {tangential}");
-    assert!(tangential > 10.0 * share(0), "impact {} vs tangential {tangential}", share(0));
+    assert!(
+        tangential > 10.0 * share(0),
+        "impact {} vs tangential {tangential}",
+        share(0)
+    );
 
     let regions = rows(&std::fs::read_to_string(out.join("regions.csv")).unwrap());
     assert_eq!(regions.len(), 9);
@@ -71,28 +81,58 @@ fn ls1_small_dry_at_1500_rpm_dissipates_by_shearing_and_rolling() {
     let pct: f64 = regions.iter().map(|r| r[2].parse::<f64>().unwrap()).sum();
     assert!((pct - 100.0).abs() < 1e-9, "percent sum {pct}");
     // The bed lies against the outer wall: the outer ring holds more contacts than the inner.
-    let ring = |k: usize| -> f64 { regions[3 * k..3 * k + 3].iter().map(|r| r[2].parse::<f64>().unwrap()).sum() };
-    assert!(ring(2) > ring(0), "ring 3 {} vs ring 1 {}", ring(2), ring(0));
+    let ring = |k: usize| -> f64 {
+        regions[3 * k..3 * k + 3]
+            .iter()
+            .map(|r| r[2].parse::<f64>().unwrap())
+            .sum()
+    };
+    assert!(
+        ring(2) > ring(0),
+        "ring 3 {} vs ring 1 {}",
+        ring(2),
+        ring(0)
+    );
 
     let coarse = std::fs::read_to_string(out.join("coarse.csv")).unwrap();
     assert!(coarse.starts_with("y,z,solid_fraction,"));
     let cells = rows(&coarse);
     assert!(cells.len() > 100);
-    let phi_max = cells.iter().map(|r| r[2].parse::<f64>().unwrap()).fold(0.0, f64::max);
-    assert!(phi_max > 0.3 && phi_max < 0.75, "largest solid fraction {phi_max}");
+    let phi_max = cells
+        .iter()
+        .map(|r| r[2].parse::<f64>().unwrap())
+        .fold(0.0, f64::max);
+    assert!(
+        phi_max > 0.3 && phi_max < 0.75,
+        "largest solid fraction {phi_max}"
+    );
 
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    let effects: Vec<&str> = summary["effects"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    let effects: Vec<&str> = summary["effects"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
     for e in ["collisions", "regions", "coarse_grain"] {
         assert!(effects.contains(&e), "{effects:?}");
     }
-    let stage = summary["stages"].as_array().unwrap().iter().find(|s| s["stage"] == "analysis").expect("analysis stage");
+    let stage = summary["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["stage"] == "analysis")
+        .expect("analysis stage");
     assert!(stage["seconds"].as_f64().unwrap() > 0.0);
     assert!(summary["analysis"]["dissipated_power_W"].as_f64().unwrap() > 0.0);
 
     // The report inlines the plots and the tables.
-    let o = Command::new(bin()).arg("report").arg(&out).output().unwrap();
+    let o = Command::new(bin())
+        .arg("report")
+        .arg(&out)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     for needle in ["<svg", "collisions.csv", "regions.csv", "shearing", "3F"] {
@@ -105,7 +145,14 @@ fn ls1_small_dry_at_1500_rpm_dissipates_by_shearing_and_rolling() {
 fn no_analysis_unless_asked() {
     let out = tempdir("none");
     let o = Command::new(bin())
-        .args(["run", "box-settle", "-q", "--set", "run.duration=0.002", "--out"])
+        .args([
+            "run",
+            "box-settle",
+            "-q",
+            "--set",
+            "run.duration=0.002",
+            "--out",
+        ])
         .arg(&out)
         .output()
         .unwrap();
@@ -114,7 +161,11 @@ fn no_analysis_unless_asked() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert!(summary["analysis"].is_null());
-    assert!(!summary["stages"].as_array().unwrap().iter().any(|s| s["stage"] == "analysis"));
+    assert!(!summary["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|s| s["stage"] == "analysis"));
 }
 
 /// Regions need a cylindrical chamber: asked of a box, the scene is refused before stepping.
@@ -122,12 +173,22 @@ fn no_analysis_unless_asked() {
 fn regions_of_a_box_are_refused() {
     let out = tempdir("refused");
     let o = Command::new(bin())
-        .args(["run", "box-settle", "-q", "--set", "analysis.regions=true", "--out"])
+        .args([
+            "run",
+            "box-settle",
+            "-q",
+            "--set",
+            "analysis.regions=true",
+            "--out",
+        ])
         .arg(&out)
         .output()
         .unwrap();
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("analysis.regions") && err.contains("cylindrical"), "{err}");
+    assert!(
+        err.contains("analysis.regions") && err.contains("cylindrical"),
+        "{err}"
+    );
     assert!(!out.join("summary.json").exists());
 }

@@ -218,7 +218,10 @@ fn same_seed_same_result_for_any_thread_count() {
 #[test]
 fn beads_flag_keeps_the_solid_fraction() {
     let fraction = |out: &str| -> f64 {
-        let line = out.lines().find(|l| l.starts_with("fill")).expect("fill line");
+        let line = out
+            .lines()
+            .find(|l| l.starts_with("fill"))
+            .expect("fill line");
         let k = line.find("solid fraction ").unwrap() + "solid fraction ".len();
         line[k..].split(';').next().unwrap().trim().parse().unwrap()
     };
@@ -227,7 +230,10 @@ fn beads_flag_keeps_the_solid_fraction() {
     let (ok, small, err) = beadmill(&["check", "ls1", "--beads", "20000"]);
     assert!(ok, "{err}");
     assert!(small.contains("beads      20000"), "{small}");
-    assert!((fraction(&small) - fraction(&full)).abs() < 0.002, "{small}");
+    assert!(
+        (fraction(&small) - fraction(&full)).abs() < 0.002,
+        "{small}"
+    );
     let (ok, fewer, _) = beadmill(&["check", "ls1", "--set", "beads.count=20000"]);
     assert!(ok);
     assert!(fraction(&fewer) < 0.5 * fraction(&full), "{fewer}");
@@ -245,12 +251,25 @@ fn bench_quick_reports_well_formed_numbers() {
     let cases = r["cases"].as_array().unwrap();
     assert_eq!(cases.len(), 3);
     for c in cases {
-        for k in ["particle_steps_per_s", "wall_s", "dt", "sim_seconds_per_wall_s"] {
+        for k in [
+            "particle_steps_per_s",
+            "wall_s",
+            "dt",
+            "sim_seconds_per_wall_s",
+        ] {
             let v = c[k].as_f64().unwrap();
             assert!(v.is_finite() && v > 0.0, "{k} = {v}");
         }
-        let share: f64 = c["stages"].as_array().unwrap().iter().map(|s| s[1].as_f64().unwrap()).sum();
+        let share: f64 = c["stages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s[1].as_f64().unwrap())
+            .sum();
         assert!((share - 1.0).abs() < 1e-6, "stage shares sum to {share}");
     }
-    assert!(cases[2]["dt"].as_f64() > cases[1]["dt"].as_f64(), "implicit takes the contact's step");
+    assert!(
+        cases[2]["dt"].as_f64() > cases[1]["dt"].as_f64(),
+        "implicit takes the contact's step"
+    );
 }

@@ -22,28 +22,54 @@ fn tempdir(tag: &str) -> PathBuf {
 
 fn beadmill(args: &[&str]) -> String {
     let runtime = tempdir("xdg");
-    let o = Command::new(bin()).args(args).env("XDG_RUNTIME_DIR", &runtime).output().unwrap();
-    assert!(o.status.success(), "beadmill {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    let o = Command::new(bin())
+        .args(args)
+        .env("XDG_RUNTIME_DIR", &runtime)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "beadmill {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     String::from_utf8_lossy(&o.stdout).into()
 }
 
 fn python() -> PathBuf {
-    let p = std::env::var_os("BEADMILL_PYTHON").map(PathBuf::from).unwrap_or_else(|| {
-        PathBuf::from(std::env::var_os("HOME").expect("HOME")).join(".cache/beadmill-venv/bin/python")
-    });
-    assert!(p.exists(), "{} not found: run scripts/setup-debian.sh --render (it installs the rerun SDK)", p.display());
+    let p = std::env::var_os("BEADMILL_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(std::env::var_os("HOME").expect("HOME"))
+                .join(".cache/beadmill-venv/bin/python")
+        });
+    assert!(
+        p.exists(),
+        "{} not found: run scripts/setup-debian.sh --render (it installs the rerun SDK)",
+        p.display()
+    );
     p
 }
 
 fn rrd_summary(file: &Path) -> serde_json::Value {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tools/rrd_summary.py");
-    let o = Command::new(python()).arg(script).arg(file).env("RERUN_ANALYTICS", "0").output().unwrap();
-    assert!(o.status.success(), "rrd_summary: {}", String::from_utf8_lossy(&o.stderr));
+    let o = Command::new(python())
+        .arg(script)
+        .arg(file)
+        .env("RERUN_ANALYTICS", "0")
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "rrd_summary: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     serde_json::from_slice(&o.stdout).unwrap()
 }
 
 fn png(path: &Path) -> image::RgbaImage {
-    image::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())).to_rgba8()
+    image::open(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .to_rgba8()
 }
 
 /// Pixels of a saturated colour (beads: the colour map), as opposed to greys (background,
@@ -66,7 +92,17 @@ fn render_writes_exactly_the_frames_asked_and_the_same_seed_gives_the_same_pixel
         let mut args = vec!["render"];
         args.extend_from_slice(SCENE);
         // The cut plane opens the chamber towards the camera: the beads show in full colour.
-        args.extend_from_slice(&["--frames", "4", "--width", "320", "--height", "200", "--cut-plane", "y=0", "-q"]);
+        args.extend_from_slice(&[
+            "--frames",
+            "4",
+            "--width",
+            "320",
+            "--height",
+            "200",
+            "--cut-plane",
+            "y=0",
+            "-q",
+        ]);
         args.extend_from_slice(&["--out", d.to_str().unwrap()]);
         beadmill(&args);
     }
@@ -76,13 +112,28 @@ fn render_writes_exactly_the_frames_asked_and_the_same_seed_gives_the_same_pixel
         .filter(|n| n.ends_with(".png"))
         .collect();
     names.sort();
-    assert_eq!(names, ["frame_00000.png", "frame_00001.png", "frame_00002.png", "frame_00003.png"]);
+    assert_eq!(
+        names,
+        [
+            "frame_00000.png",
+            "frame_00001.png",
+            "frame_00002.png",
+            "frame_00003.png"
+        ]
+    );
     for n in &names {
         let (ia, ib) = (png(&a.join(n)), png(&b.join(n)));
         assert_eq!(ia.dimensions(), (320, 200));
         assert!(coloured(&ia, 0, 320) > 500, "{n}: no bead pixels");
-        let differ = ia.pixels().zip(ib.pixels()).filter(|(p, q)| p.0.iter().zip(q.0).any(|(x, y)| x.abs_diff(y) > 2)).count();
-        assert!(differ <= 32, "{n}: {differ} pixels differ between identical runs");
+        let differ = ia
+            .pixels()
+            .zip(ib.pixels())
+            .filter(|(p, q)| p.0.iter().zip(q.0).any(|(x, y)| x.abs_diff(y) > 2))
+            .count();
+        assert!(
+            differ <= 32,
+            "{n}: {differ} pixels differ between identical runs"
+        );
     }
 }
 
@@ -92,18 +143,37 @@ fn video_is_h264_of_the_requested_size_and_frame_count() {
     let video = d.join("mill.mp4");
     let mut args = vec!["render"];
     args.extend_from_slice(SCENE);
-    args.extend_from_slice(&["--frames", "12", "--width", "320", "--height", "240", "--no-png", "-q", "--out"]);
+    args.extend_from_slice(&[
+        "--frames", "12", "--width", "320", "--height", "240", "--no-png", "-q", "--out",
+    ]);
     args.push(d.to_str().unwrap());
     args.extend_from_slice(&["--video", video.to_str().unwrap()]);
     beadmill(&args);
     let o = Command::new("ffprobe")
-        .args(["-v", "error", "-select_streams", "v:0", "-count_frames", "-show_entries"])
-        .args(["stream=codec_name,width,height,pix_fmt,nb_read_frames", "-of", "default=nw=1"])
+        .args([
+            "-v",
+            "error",
+            "-select_streams",
+            "v:0",
+            "-count_frames",
+            "-show_entries",
+        ])
+        .args([
+            "stream=codec_name,width,height,pix_fmt,nb_read_frames",
+            "-of",
+            "default=nw=1",
+        ])
         .arg(&video)
         .output()
         .expect("ffprobe (Debian package ffmpeg)");
     let info = String::from_utf8_lossy(&o.stdout);
-    for want in ["codec_name=h264", "width=320", "height=240", "pix_fmt=yuv420p", "nb_read_frames=12"] {
+    for want in [
+        "codec_name=h264",
+        "width=320",
+        "height=240",
+        "pix_fmt=yuv420p",
+        "nb_read_frames=12",
+    ] {
         assert!(info.contains(want), "{want} not in {info}");
     }
     assert!(!d.join("frame_00000.png").exists(), "--no-png wrote frames");
@@ -115,7 +185,12 @@ fn video_is_h264_of_the_requested_size_and_frame_count() {
 fn parse_vtk(text: &str) -> (usize, Vec<String>) {
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some("# vtk DataFile Version 3.0"));
-    assert!(lines.next().is_some_and(|l| !l.is_empty() && l.len() <= 256), "title line");
+    assert!(
+        lines
+            .next()
+            .is_some_and(|l| !l.is_empty() && l.len() <= 256),
+        "title line"
+    );
     assert_eq!(lines.next(), Some("ASCII"));
     assert_eq!(lines.next(), Some("DATASET POLYDATA"));
     let head: Vec<&str> = lines.next().unwrap().split(' ').collect();
@@ -151,7 +226,11 @@ fn parse_vtk(text: &str) -> (usize, Vec<String>) {
             other => panic!("unexpected section {other}"),
         };
         for l in &rest[k + skip..k + skip + n] {
-            assert_eq!(l.split(' ').filter(|x| x.parse::<f64>().is_ok()).count(), width, "{name}: `{l}`");
+            assert_eq!(
+                l.split(' ').filter(|x| x.parse::<f64>().is_ok()).count(),
+                width,
+                "{name}: `{l}`"
+            );
         }
         arrays.push(name.to_string());
         k += skip + n;
@@ -165,10 +244,23 @@ fn vtk_files_parse_and_hold_every_bead() {
     let vtk = d.join("vtk");
     let out = d.join("run");
     beadmill(&[
-        "run", "box-settle", "--set", "run.duration=0.004", "--set", "run.sample_every=0.001", "-q", "--out",
-        out.to_str().unwrap(), "--vtk", vtk.to_str().unwrap(),
+        "run",
+        "box-settle",
+        "--set",
+        "run.duration=0.004",
+        "--set",
+        "run.sample_every=0.001",
+        "-q",
+        "--out",
+        out.to_str().unwrap(),
+        "--vtk",
+        vtk.to_str().unwrap(),
     ]);
-    let beads = std::fs::read_to_string(out.join("beads.csv")).unwrap().lines().count() - 1;
+    let beads = std::fs::read_to_string(out.join("beads.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
     let mut files: Vec<PathBuf> = std::fs::read_dir(&vtk)
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -179,9 +271,14 @@ fn vtk_files_parse_and_hold_every_bead() {
     for f in &files {
         let (n, arrays) = parse_vtk(&std::fs::read_to_string(f).unwrap());
         assert_eq!(n, beads);
-        assert_eq!(arrays, ["radius", "diameter", "velocity", "angular_velocity"]);
+        assert_eq!(
+            arrays,
+            ["radius", "diameter", "velocity", "angular_velocity"]
+        );
     }
-    let series: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(vtk.join("beads.vtk.series")).unwrap()).unwrap();
+    let series: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(vtk.join("beads.vtk.series")).unwrap())
+            .unwrap();
     assert_eq!(series["files"].as_array().unwrap().len(), 5);
 }
 
@@ -190,12 +287,35 @@ fn a_recording_holds_the_entities_beads_and_steps_logged() {
     let d = tempdir("rrd");
     let rrd = d.join("run.rrd");
     beadmill(&[
-        "run", "ls1-small", "--set", "beads.settle=0.002", "--set", "run.duration=0.002", "--set",
-        "run.sample_every=5e-4", "-q", "--out", d.join("run").to_str().unwrap(), "--rrd", rrd.to_str().unwrap(),
+        "run",
+        "ls1-small",
+        "--set",
+        "beads.settle=0.002",
+        "--set",
+        "run.duration=0.002",
+        "--set",
+        "run.sample_every=5e-4",
+        "-q",
+        "--out",
+        d.join("run").to_str().unwrap(),
+        "--rrd",
+        rrd.to_str().unwrap(),
     ]);
     let s = rrd_summary(&rrd);
-    let entities: Vec<&str> = s["entities"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
-    for e in ["/world/beads", "/world/stirrer", "/metrics/stirrer_torque", "/metrics/stirrer_power", "/metrics/kinetic_energy", "/timing/pairs"] {
+    let entities: Vec<&str> = s["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    for e in [
+        "/world/beads",
+        "/world/stirrer",
+        "/metrics/stirrer_torque",
+        "/metrics/stirrer_power",
+        "/metrics/kinetic_energy",
+        "/timing/pairs",
+    ] {
         assert!(entities.contains(&e), "{e} missing from {entities:?}");
     }
     let steps = s["steps"].as_array().unwrap();
@@ -212,7 +332,10 @@ fn a_recording_holds_the_entities_beads_and_steps_logged() {
 fn rerun_binary() -> PathBuf {
     let venv = python().parent().unwrap().parent().unwrap().to_path_buf();
     for lib in std::fs::read_dir(venv.join("lib")).unwrap() {
-        let p = lib.unwrap().path().join("site-packages/rerun_sdk/rerun_cli/rerun");
+        let p = lib
+            .unwrap()
+            .path()
+            .join("site-packages/rerun_sdk/rerun_cli/rerun");
         if p.exists() {
             return p;
         }
@@ -224,7 +347,11 @@ fn rerun_binary() -> PathBuf {
 fn connect_streams_the_recording_to_a_server() {
     let d = tempdir("connect");
     let saved = d.join("received.rrd");
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
     let mut server = Command::new(rerun_binary())
         .args(["--bind", "127.0.0.1", "--port", &port.to_string(), "--save"])
         .arg(&saved)
@@ -240,14 +367,33 @@ fn connect_streams_the_recording_to_a_server() {
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
     let url = format!("rerun+http://127.0.0.1:{port}/proxy");
-    beadmill(&["render", "two-beads", "--frames", "3", "--width", "160", "--height", "120", "--no-png", "-q", "--out", d.to_str().unwrap(), "--connect", &url]);
+    beadmill(&[
+        "render",
+        "two-beads",
+        "--frames",
+        "3",
+        "--width",
+        "160",
+        "--height",
+        "120",
+        "--no-png",
+        "-q",
+        "--out",
+        d.to_str().unwrap(),
+        "--connect",
+        &url,
+    ]);
     // The server writes as it receives; give it a moment, then stop it by its own PID.
     std::thread::sleep(std::time::Duration::from_millis(800));
     server.kill().unwrap();
     server.wait().unwrap();
     let s = rrd_summary(&saved);
     assert_eq!(s["steps"].as_array().unwrap().len(), 3);
-    assert!(s["points"].as_array().unwrap().iter().all(|p| p.as_u64() == Some(2)));
+    assert!(s["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|p| p.as_u64() == Some(2)));
 }
 
 #[test]
@@ -267,8 +413,15 @@ fn the_window_under_xvfb_shows_panels_and_beads() {
     let img = png(&shot);
     assert_eq!(img.dimensions(), (1280, 800));
     // The left panel: egui's dark grey fills most of its column.
-    let panel = img.enumerate_pixels().filter(|(x, y, p)| *x < 200 && *y > 700 && p[0] == p[1] && p[1] == p[2] && p[0] < 60).count();
+    let panel = img
+        .enumerate_pixels()
+        .filter(|(x, y, p)| *x < 200 && *y > 700 && p[0] == p[1] && p[1] == p[2] && p[0] < 60)
+        .count();
     assert!(panel > 200 * 100 / 2, "panel pixels: {panel}");
     // The mill between the panels: beads in colour-map colours.
-    assert!(coloured(&img, 260, 990) > 5000, "bead pixels: {}", coloured(&img, 260, 990));
+    assert!(
+        coloured(&img, 260, 990) > 5000,
+        "bead pixels: {}",
+        coloured(&img, 260, 990)
+    );
 }

@@ -6,7 +6,21 @@
 use beadmill::scene::{self, presets, SceneSource};
 use proptest::prelude::*;
 
-const EXTREMES: &[&str] = &["1e308", "-1e308", "1e-320", "0", "-0.0", "18446744073709551617", "nan", "inf", "-1", "\"x\"", "[]", "{}", "true"];
+const EXTREMES: &[&str] = &[
+    "1e308",
+    "-1e308",
+    "1e-320",
+    "0",
+    "-0.0",
+    "18446744073709551617",
+    "nan",
+    "inf",
+    "-1",
+    "\"x\"",
+    "[]",
+    "{}",
+    "true",
+];
 
 /// Small presets only: a mutation must not be able to ask for a 128,000-bead fill every case.
 const SCENES: &[&str] = &["two-beads", "wall-impact", "drum", "ls1-small"];
@@ -24,9 +38,15 @@ fn check(text: String) -> Result<(), TestCaseError> {
         Err(e) => Err(e.to_string()),
     });
     match outcome {
-        Err(_) => Err(TestCaseError::fail(format!("panicked on:\n{}", source.text))),
+        Err(_) => Err(TestCaseError::fail(format!(
+            "panicked on:\n{}",
+            source.text
+        ))),
         Ok(Err(msg)) => {
-            prop_assert!(msg.contains("fuzzed.toml"), "message without the file: {msg}");
+            prop_assert!(
+                msg.contains("fuzzed.toml"),
+                "message without the file: {msg}"
+            );
             Ok(())
         }
         Ok(Ok(n)) => {
@@ -52,8 +72,13 @@ fn mutation() -> impl Strategy<Value = Mutation> {
         any::<usize>().prop_map(Mutation::Duplicate),
         any::<usize>().prop_map(Mutation::Truncate),
         (any::<usize>(), 0..EXTREMES.len()).prop_map(|(a, b)| Mutation::Number(a, b)),
-        (any::<usize>(), "[a-z_.\\[\\]={} 0-9\"-]{0,30}").prop_map(|(a, s)| Mutation::Garbage(a, s)),
-        (any::<usize>(), proptest::collection::vec(any::<u8>(), 0..12)).prop_map(|(a, b)| Mutation::Bytes(a, b)),
+        (any::<usize>(), "[a-z_.\\[\\]={} 0-9\"-]{0,30}")
+            .prop_map(|(a, s)| Mutation::Garbage(a, s)),
+        (
+            any::<usize>(),
+            proptest::collection::vec(any::<u8>(), 0..12)
+        )
+            .prop_map(|(a, b)| Mutation::Bytes(a, b)),
     ]
 }
 
@@ -79,7 +104,12 @@ fn apply(text: &str, m: &Mutation) -> String {
         Mutation::Number(k, e) => {
             // Replace the value of a key = number line.
             let nums: Vec<usize> = (0..lines.len())
-                .filter(|&i| lines[i].split_once('=').is_some_and(|(_, v)| v.trim().starts_with(|c: char| c.is_ascii_digit() || c == '-')))
+                .filter(|&i| {
+                    lines[i].split_once('=').is_some_and(|(_, v)| {
+                        v.trim()
+                            .starts_with(|c: char| c.is_ascii_digit() || c == '-')
+                    })
+                })
                 .collect();
             if !nums.is_empty() {
                 let i = nums[k % nums.len()];

@@ -71,12 +71,24 @@ fn one_bead_renders_the_disk_perspective_predicts() {
     let r = 0.004f32;
     let cam = camera();
     // On the axis: a circle of angular radius asin(r/d) about the centre of the frame.
-    let px = off.render(&frame(CutPlane::default(), (0.0, 1.0)), &[bead(Vec3::ZERO, r, 0.5)]).unwrap();
+    let px = off
+        .render(
+            &frame(CutPlane::default(), (0.0, 1.0)),
+            &[bead(Vec3::ZERO, r, 0.5)],
+        )
+        .unwrap();
     let (n, cx, cy) = lit(px);
-    let expect = (H as f64 / 2.0) * ((r as f64 / cam.distance as f64).asin().tan()) / (cam.fov_y as f64 / 2.0).tan();
+    let expect = (H as f64 / 2.0) * ((r as f64 / cam.distance as f64).asin().tan())
+        / (cam.fov_y as f64 / 2.0).tan();
     let radius = (n as f64 / std::f64::consts::PI).sqrt();
-    assert!((radius - expect).abs() <= 2.0, "radius {radius} px, expected {expect}");
-    assert!((cx - W as f64 / 2.0).abs() <= 2.0 && (cy - H as f64 / 2.0).abs() <= 2.0, "centre {cx}, {cy}");
+    assert!(
+        (radius - expect).abs() <= 2.0,
+        "radius {radius} px, expected {expect}"
+    );
+    assert!(
+        (cx - W as f64 / 2.0).abs() <= 2.0 && (cy - H as f64 / 2.0).abs() <= 2.0,
+        "centre {cx}, {cy}"
+    );
 
     // Off the axis, at a known place: the disk is centred where the centre projects.
     let p = Vec3::new(0.006, 0.0, -0.003);
@@ -84,8 +96,14 @@ fn one_bead_renders_the_disk_perspective_predicts() {
     let px = off.render(&f, &[bead(p, 0.002, 0.5)]).unwrap();
     let (_, cx, cy) = lit(px);
     let (ex, ey) = beadmill::render::project(&f, p).unwrap();
-    assert!((cx - ex as f64).abs() <= 2.0 && (cy - ey as f64).abs() <= 2.0, "centre ({cx}, {cy}) vs ({ex}, {ey})");
-    assert!(ex > W as f32 / 2.0 + 20.0 && ey > H as f32 / 2.0 + 5.0, "x right, z up: ({ex}, {ey})");
+    assert!(
+        (cx - ex as f64).abs() <= 2.0 && (cy - ey as f64).abs() <= 2.0,
+        "centre ({cx}, {cy}) vs ({ex}, {ey})"
+    );
+    assert!(
+        ex > W as f32 / 2.0 + 20.0 && ey > H as f32 / 2.0 + 5.0,
+        "x right, z up: ({ex}, {ey})"
+    );
 }
 
 #[test]
@@ -97,14 +115,19 @@ fn a_cut_plane_hides_exactly_the_beads_beyond_it() {
         let mut n = 0;
         for y in 0..H as usize {
             for x in 0..W as usize {
-                if (x >= W as usize / 2) == right && px[4 * (y * W as usize + x)..][..3].iter().any(|&c| c > 8) {
+                if (x >= W as usize / 2) == right
+                    && px[4 * (y * W as usize + x)..][..3].iter().any(|&c| c > 8)
+                {
                     n += 1;
                 }
             }
         }
         n
     };
-    let px = off.render(&frame(CutPlane::default(), (0.0, 1.0)), &beads).unwrap().to_vec();
+    let px = off
+        .render(&frame(CutPlane::default(), (0.0, 1.0)), &beads)
+        .unwrap()
+        .to_vec();
     let (left0, right0) = (half(&px, false), half(&px, true));
     assert!(left0 > 100 && right0 > 100);
     // x = 0 hides x > 0: the bead on the right goes, the one on the left stays whole.
@@ -113,16 +136,24 @@ fn a_cut_plane_hides_exactly_the_beads_beyond_it() {
         offset: 0.0,
         mode: CutMode::HideFar,
     };
-    let px = off.render(&frame(cut, (0.0, 1.0)), &beads).unwrap().to_vec();
+    let px = off
+        .render(&frame(cut, (0.0, 1.0)), &beads)
+        .unwrap()
+        .to_vec();
     assert_eq!(half(&px, true), 0);
     assert_eq!(half(&px, false), left0);
     // A slab about x = 0.008 keeps only the right one.
     let slab = CutPlane {
         normal: Vec3::X,
         offset: 0.008,
-        mode: CutMode::Slab { half_thickness: 0.001 },
+        mode: CutMode::Slab {
+            half_thickness: 0.001,
+        },
     };
-    let px = off.render(&frame(slab, (0.0, 1.0)), &beads).unwrap().to_vec();
+    let px = off
+        .render(&frame(slab, (0.0, 1.0)), &beads)
+        .unwrap()
+        .to_vec();
     assert_eq!(half(&px, false), 0);
     assert_eq!(half(&px, true), right0);
     // The plane is the same rule the CPU side uses.
@@ -134,7 +165,12 @@ fn the_colour_map_ends_are_the_legends_end_colours() {
     let mut off = offscreen();
     let (lo, hi) = (2.0f32, 7.0f32);
     for (value, t) in [(lo, 0.0), (hi, 1.0), (lo - 5.0, 0.0), (hi + 5.0, 1.0)] {
-        let px = off.render(&frame(CutPlane::default(), (lo, hi)), &[bead(Vec3::ZERO, 0.004, value)]).unwrap();
+        let px = off
+            .render(
+                &frame(CutPlane::default(), (lo, hi)),
+                &[bead(Vec3::ZERO, 0.004, value)],
+            )
+            .unwrap();
         let c = 4 * ((H as usize / 2) * W as usize + W as usize / 2);
         let got = [px[c], px[c + 1], px[c + 2]];
         let want = beadmill::plot::colour(t);
@@ -163,6 +199,10 @@ fn the_mill_renders_walls_and_beads_from_its_scene() {
     // The stirrer turns: a different angle gives a different picture.
     f.stirrer_angle = 0.5;
     let turned = off.render(&f, &[]).unwrap();
-    let differ = px.chunks(4).zip(turned.chunks(4)).filter(|(a, b)| a != b).count();
+    let differ = px
+        .chunks(4)
+        .zip(turned.chunks(4))
+        .filter(|(a, b)| a != b)
+        .count();
     assert!(differ > 100, "{differ} pixels changed");
 }

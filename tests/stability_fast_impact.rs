@@ -9,12 +9,16 @@
 mod common;
 use common::{build, stir};
 
-const LAUNCH: &str = "beads.list=[{position=[0.0,0.0,2.0e-3],velocity=[0.0,0.0,-50.0],diameter=1.8e-3}]";
+const LAUNCH: &str =
+    "beads.list=[{position=[0.0,0.0,2.0e-3],velocity=[0.0,0.0,-50.0],diameter=1.8e-3}]";
 
 #[test]
 fn a_50_m_per_s_impact_on_soft_beads_is_refused_naming_the_fix() {
     let err = build("wall-impact", &[LAUNCH]).err().expect("refused");
-    assert!(err.contains("moves at 50 m/s") && err.contains("pass through"), "{err}");
+    assert!(
+        err.contains("moves at 50 m/s") && err.contains("pass through"),
+        "{err}"
+    );
     assert!(err.contains("material.youngs_modulus ≥"), "{err}");
 }
 
@@ -22,7 +26,12 @@ fn a_50_m_per_s_impact_on_soft_beads_is_refused_naming_the_fix() {
 fn with_the_named_stiffness_the_bead_rebounds_outside_the_wall() {
     let built = build(
         "wall-impact",
-        &[LAUNCH, "material.characteristic_velocity=50", "material.youngs_modulus=2.2e9", "effects.friction=false"],
+        &[
+            LAUNCH,
+            "material.characteristic_velocity=50",
+            "material.youngs_modulus=2.2e9",
+            "effects.friction=false",
+        ],
     )
     .unwrap();
     let o = stir(built.world, 2e-4, 1e-7);

@@ -59,7 +59,10 @@ fn a_ten_percent_overlap_pushes_apart_without_creating_energy() {
     let gap = w.beads.x[0].distance(w.beads.x[1]) - 1.8e-3;
     assert!(gap > 0.0, "still overlapping");
     let ke = w.beads.kinetic_energy() + w.beads.rotational_energy();
-    assert!(ke > 0.0 && ke <= elastic * (1.0 + 1e-9), "kinetic {ke:.4e} J vs stored {elastic:.4e} J");
+    assert!(
+        ke > 0.0 && ke <= elastic * (1.0 + 1e-9),
+        "kinetic {ke:.4e} J vs stored {elastic:.4e} J"
+    );
     // Released from rest at its deepest, the pair runs the second half of a collision: the
     // dashpot takes energy at a steady rate, so half a collision (which returns e² = 0.25 of
     // the energy) returns e = 0.5.

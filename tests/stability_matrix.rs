@@ -30,31 +30,59 @@ fn max_overlap(eta: f64) -> f64 {
 }
 
 fn case(eta: f64, rpm: f64, walls: bool) {
-    let (e, r) = (format!("effects.lubrication.viscosity={eta}"), format!("stirrer.rpm={rpm}"));
+    let (e, r) = (
+        format!("effects.lubrication.viscosity={eta}"),
+        format!("stirrer.rpm={rpm}"),
+    );
     let w = format!("effects.lubrication.walls={walls}");
-    let world = ls1_small_from_settled(&[&e, &r, &w]).unwrap_or_else(|m| panic!("η = {eta}, {rpm} rpm: refused: {m}"));
+    let world = ls1_small_from_settled(&[&e, &r, &w])
+        .unwrap_or_else(|m| panic!("η = {eta}, {rpm} rpm: refused: {m}"));
     // The contact's step, or the explicit films' own bound while it is within 10× of it.
-    assert!(world.dt > 6.2e-6 / 10.0, "η = {eta}: dt {} is far below the contact's", world.dt);
+    assert!(
+        world.dt > 6.2e-6 / 10.0,
+        "η = {eta}: dt {} is far below the contact's",
+        world.dt
+    );
     if eta >= 10.0 {
-        assert!(world.dt > 6.2e-6 && world.lubrication_implicit(), "η = {eta}: the films must be implicit");
+        assert!(
+            world.dt > 6.2e-6 && world.lubrication_implicit(),
+            "η = {eta}: the films must be implicit"
+        );
     }
     let o = stir(world, 0.01, 5e-4);
     let label = format!("η = {eta} Pa s, {rpm} rpm, wall films {walls}");
     assert!(o.error.is_none(), "{label}: {}", o.error.unwrap());
     assert_eq!(o.escaped_max, 0, "{label}: beads outside the walls");
-    assert!(o.max_overlap < max_overlap(eta), "{label}: overlap {:.3} of a diameter", o.max_overlap);
-    assert!(o.balance < 0.02, "{label}: energy balance error {:.3e}", o.balance);
-    eprintln!("{label}: overlap {:.3}, balance {:.1e}", o.max_overlap, o.balance);
+    assert!(
+        o.max_overlap < max_overlap(eta),
+        "{label}: overlap {:.3} of a diameter",
+        o.max_overlap
+    );
+    assert!(
+        o.balance < 0.02,
+        "{label}: energy balance error {:.3e}",
+        o.balance
+    );
+    eprintln!(
+        "{label}: overlap {:.3}, balance {:.1e}",
+        o.max_overlap, o.balance
+    );
 }
 
 /// The preset as it is (walls without films); where that is refused, the refusal must name the
 /// fix, and the scene with wet walls must then pass.
 fn row(eta: f64, rpm: f64) {
-    let (e, r) = (format!("effects.lubrication.viscosity={eta}"), format!("stirrer.rpm={rpm}"));
+    let (e, r) = (
+        format!("effects.lubrication.viscosity={eta}"),
+        format!("stirrer.rpm={rpm}"),
+    );
     match ls1_small_from_settled(&[&e, &r]) {
         Ok(_) => case(eta, rpm, false),
         Err(m) => {
-            assert!(m.contains("effects.lubrication.walls = true"), "η = {eta}, {rpm} rpm refused without the fix: {m}");
+            assert!(
+                m.contains("effects.lubrication.walls = true"),
+                "η = {eta}, {rpm} rpm refused without the fix: {m}"
+            );
             eprintln!("η = {eta} Pa s, {rpm} rpm, dry walls: refused");
             case(eta, rpm, true);
         }

@@ -32,7 +32,14 @@ diameter = 1.8e-3
 "#;
 
 fn stopping_gap(dt: f64, integrator: &str) -> (f64, f64) {
-    let built = build(SCENE, &[&format!("run.dt={dt:e}"), &format!("numerics.lubrication=\"{integrator}\"")]).unwrap();
+    let built = build(
+        SCENE,
+        &[
+            &format!("run.dt={dt:e}"),
+            &format!("numerics.lubrication=\"{integrator}\""),
+        ],
+    )
+    .unwrap();
     let mut w = built.world;
     assert_eq!(w.lubrication_implicit(), integrator == "implicit");
     let e0 = w.beads.kinetic_energy();
@@ -41,10 +48,16 @@ fn stopping_gap(dt: f64, integrator: &str) -> (f64, f64) {
     }
     let gap = w.beads.x[0].distance(w.beads.x[1]) - 1.8e-3;
     let speed = (w.beads.v[0] - w.beads.v[1]).length();
-    assert!(speed < 1e-3 * 10.0, "{integrator}: still closing at {speed} m/s");
+    assert!(
+        speed < 1e-3 * 10.0,
+        "{integrator}: still closing at {speed} m/s"
+    );
     // Energy only leaves: what the ledger took is what the beads lost.
     let lost = e0 - w.beads.kinetic_energy();
-    assert!((lost - w.energy.dissipated_lubrication).abs() < 1e-6 * e0, "{integrator}: ledger");
+    assert!(
+        (lost - w.energy.dissipated_lubrication).abs() < 1e-6 * e0,
+        "{integrator}: ledger"
+    );
     (gap, lost)
 }
 
@@ -61,7 +74,9 @@ fn implicit_at_the_contact_step_stops_where_explicit_at_2_ns_does() {
     let (a, eta, u0) = (0.9e-3f64, 100.0, 10.0);
     let m_red = 0.5 * 6000.0 * 4.0 / 3.0 * std::f64::consts::PI * a.powi(3);
     let h_out = 0.05 * 2.0 * a;
-    let prim = |h: f64| 6.0 * std::f64::consts::PI * a * (a / 4.0 * h.ln() + 0.225 * (h * (a / h).ln() + h));
+    let prim = |h: f64| {
+        6.0 * std::f64::consts::PI * a * (a / 4.0 * h.ln() + 0.225 * (h * (a / h).ln() + h))
+    };
     let (mut lo, mut hi) = (1e-9, h_out);
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
@@ -71,5 +86,8 @@ fn implicit_at_the_contact_step_stops_where_explicit_at_2_ns_does() {
             hi = mid;
         }
     }
-    assert!((explicit - lo).abs() < 0.01 * lo, "explicit {explicit:.4e} vs analytic {lo:.4e}");
+    assert!(
+        (explicit - lo).abs() < 0.01 * lo,
+        "explicit {explicit:.4e} vs analytic {lo:.4e}"
+    );
 }

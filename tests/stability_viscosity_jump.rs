@@ -26,7 +26,10 @@ fn dry_to_100_pa_s_mid_run() {
     });
     world.set_effects(effects);
     let (auto, why) = world.auto_dt();
-    assert!(world.lubrication_implicit(), "the film is integrated implicitly");
+    assert!(
+        world.lubrication_implicit(),
+        "the film is integrated implicitly"
+    );
     assert_eq!(auto, dt, "the contact still sets the step: {why}");
     let wet = stir(world, 0.004, 2e-4);
     assert!(wet.error.is_none(), "{:?}", wet.error);

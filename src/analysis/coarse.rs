@@ -53,7 +53,9 @@ impl Slab {
     }
 
     pub fn dims(&self) -> [usize; 2] {
-        std::array::from_fn(|k| (((self.hi[k] - self.lo[k]) / self.cell).round() as usize).max(1) + 1)
+        std::array::from_fn(|k| {
+            (((self.hi[k] - self.lo[k]) / self.cell).round() as usize).max(1) + 1
+        })
     }
 
     /// Grid coordinate `i` along in-plane axis `k`.
@@ -141,10 +143,15 @@ pub fn snapshot(slab: &Slab, beads: &Beads) -> Field {
                     let span = |k: usize, ax: usize, n: usize| {
                         let lo = ((x[ax] - c - slab.lo[k]) / slab.cell).ceil().max(0.0) as usize;
                         let hi = ((x[ax] + c - slab.lo[k]) / slab.cell).floor();
-                        let hi = if hi < 0.0 { None } else { Some((hi as usize).min(n - 1)) };
+                        let hi = if hi < 0.0 {
+                            None
+                        } else {
+                            Some((hi as usize).min(n - 1))
+                        };
                         hi.filter(|&h| h >= lo).map(|h| (lo, h))
                     };
-                    let (Some((u0, u1)), Some((v0, v1))) = (span(0, au, nu), span(1, av, nv)) else {
+                    let (Some((u0, u1)), Some((v0, v1))) = (span(0, au, nu), span(1, av, nv))
+                    else {
                         continue;
                     };
                     for &s in &layers {
@@ -210,7 +217,8 @@ mod tests {
         // (2π w²)^{3/2} [erf(3/√2) − √(2/π)·3·e^{−9/2}], erf(3/√2) = 0.9973002039367398.
         let w = 1.3e-3;
         let closed = (2.0 * std::f64::consts::PI * w * w).powf(1.5)
-            * (0.997_300_203_936_739_8 - (2.0 / std::f64::consts::PI).sqrt() * 3.0 * (-4.5f64).exp());
+            * (0.997_300_203_936_739_8
+                - (2.0 / std::f64::consts::PI).sqrt() * 3.0 * (-4.5f64).exp());
         assert!((kernel_volume(w) / closed - 1.0).abs() < 1e-10);
     }
 

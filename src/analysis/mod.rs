@@ -126,7 +126,11 @@ pub fn sample_contacts(world: &World, regions: Option<&Regions>) -> ContactSampl
     let e = &world.energy;
     let mut s = ContactSample {
         t: world.time,
-        ledger: [e.dissipated_contact, e.dissipated_friction, e.dissipated_lubrication],
+        ledger: [
+            e.dissipated_contact,
+            e.dissipated_friction,
+            e.dissipated_lubrication,
+        ],
         regions: [RegionTally::default(); 9],
         spectra: [[0; BINS]; 4],
     };
@@ -198,7 +202,8 @@ impl Analysis {
         }
         if due_coarse {
             let slab = self.config.coarse.as_ref().expect("coarse asked");
-            self.snapshots.push((t, coarse::snapshot(slab, &world.beads)));
+            self.snapshots
+                .push((t, coarse::snapshot(slab, &world.beads)));
             while self.next_coarse <= t + tol {
                 self.next_coarse += self.config.coarse_every;
             }
@@ -229,7 +234,8 @@ impl Analysis {
         let (first, last) = (samples.first(), samples.last());
         let (power, ledger_power) = match (first, last) {
             (Some(a), Some(b)) if b.t > a.t => {
-                let d: [f64; 3] = std::array::from_fn(|k| (b.ledger[k] - a.ledger[k]) / (b.t - a.t));
+                let d: [f64; 3] =
+                    std::array::from_fn(|k| (b.ledger[k] - a.ledger[k]) / (b.t - a.t));
                 (Some(d.iter().sum::<f64>()), Some(d))
             }
             _ => (None, None),
@@ -237,7 +243,11 @@ impl Analysis {
         let energy: f64 = (0..4).map(|m| all.energy(m)).sum();
         let modes = (0..4)
             .map(|m| {
-                let share = if energy > 0.0 { all.energy(m) / energy } else { 0.0 };
+                let share = if energy > 0.0 {
+                    all.energy(m) / energy
+                } else {
+                    0.0
+                };
                 ModeRow {
                     mode: MODES[m],
                     count: all.dominant[m],
@@ -312,7 +322,11 @@ impl Analysis {
                 put(&name, svg)?;
             }
         }
-        let svgs: Vec<String> = wrote.iter().filter(|n| n.ends_with(".svg")).cloned().collect();
+        let svgs: Vec<String> = wrote
+            .iter()
+            .filter(|n| n.ends_with(".svg"))
+            .cloned()
+            .collect();
         for svg in svgs {
             let png = svg.replace(".svg", ".png");
             if crate::plot::svg_to_png(&out.join(&svg), &out.join(&png)) {
@@ -379,7 +393,8 @@ pub struct Results {
 
 impl Results {
     pub fn collisions_csv(&self) -> String {
-        let mut s = String::from("mode,count,energy_J,share,translational_J,rotational_J,power_W\n");
+        let mut s =
+            String::from("mode,count,energy_J,share,translational_J,rotational_J,power_W\n");
         for m in &self.modes {
             s += &format!(
                 "{},{},{},{},{},{},{}\n",
@@ -399,7 +414,12 @@ impl Results {
         let mut s = String::from("mode,bin_low_J,bin_high_J,count\n");
         for (m, name) in MODES.iter().enumerate() {
             for k in 0..BINS {
-                s += &format!("{name},{:e},{:e},{}\n", bin_low(k), bin_low(k + 1), self.spectra[m][k]);
+                s += &format!(
+                    "{name},{:e},{:e},{}\n",
+                    bin_low(k),
+                    bin_low(k + 1),
+                    self.spectra[m][k]
+                );
             }
         }
         s

@@ -77,7 +77,9 @@ pub fn modes_svg(r: &Results) -> String {
     s += &stacked_bar(bx, top, 90.0, ph, &shares);
     let label = r
         .dissipated_power_W
-        .map_or("dissipated power n/a".to_string(), |p| format!("{} W dissipated", short(p)));
+        .map_or("dissipated power n/a".to_string(), |p| {
+            format!("{} W dissipated", short(p))
+        });
     s += &format!(
         "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>\n",
         bx + 45.0,
@@ -136,7 +138,10 @@ pub fn regions_svg(r: &Results) -> String {
         );
         s += &stacked_bar(x + cw - 30.0, y + 8.0, 18.0, ch - 16.0, &row.share);
     }
-    for (c, name) in ["B (back, motor side)", "C (centre)", "F (front)"].iter().enumerate() {
+    for (c, name) in ["B (back, motor side)", "C (centre)", "F (front)"]
+        .iter()
+        .enumerate()
+    {
         s += &format!(
             "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{name}</text>\n",
             left + (c as f64 + 0.5) * cw,
@@ -176,7 +181,11 @@ pub fn coarse_svgs(slab: &Slab, f: &Field, density: f64) -> Vec<(String, String)
             }
         };
         let filled = |k: usize| f.rho[k] / density >= 0.05;
-        let hi = (0..nu * nv).filter(|&k| filled(k)).map(value).fold(0.0, f64::max).max(1e-12);
+        let hi = (0..nu * nv)
+            .filter(|&k| filled(k))
+            .map(value)
+            .fold(0.0, f64::max)
+            .max(1e-12);
         let px = (420.0 / nu.max(nv) as f64).floor().max(1.0);
         let (left, top) = (60.0, 50.0);
         let (pw, ph) = (px * nu as f64, px * nv as f64);
@@ -232,7 +241,15 @@ pub fn coarse_svgs(slab: &Slab, f: &Field, density: f64) -> Vec<(String, String)
                 short(1e3 * v)
             );
         }
-        s += &colour_bar(left + pw + 20.0, top, 18.0, ph, 0.0, hi, &format!("{label} ({unit})"));
+        s += &colour_bar(
+            left + pw + 20.0,
+            top,
+            18.0,
+            ph,
+            0.0,
+            hi,
+            &format!("{label} ({unit})"),
+        );
         out.push((name.to_string(), s + "</svg>\n"));
     }
     out
@@ -244,9 +261,19 @@ pub fn coarse_rgba(slab: &Slab, f: &Field, density: f64) -> Vec<(String, Vec<u8>
     let [nu, nv] = slab.dims();
     let mut out = Vec::new();
     for (name, spin) in [("coarse_speed", false), ("coarse_spin", true)] {
-        let value = |k: usize| if spin { f.spin(k).length() } else { f.velocity(k).length() };
+        let value = |k: usize| {
+            if spin {
+                f.spin(k).length()
+            } else {
+                f.velocity(k).length()
+            }
+        };
         let filled = |k: usize| f.rho[k] / density >= 0.05;
-        let hi = (0..nu * nv).filter(|&k| filled(k)).map(value).fold(0.0, f64::max).max(1e-12);
+        let hi = (0..nu * nv)
+            .filter(|&k| filled(k))
+            .map(value)
+            .fold(0.0, f64::max)
+            .max(1e-12);
         let mut px = vec![0u8; 4 * nu * nv];
         for iu in 0..nu {
             for iv in 0..nv {

@@ -45,7 +45,13 @@ impl ModeEnergies {
 
     /// The mode carrying the most energy (impact on a tie at zero).
     pub fn dominant(&self) -> usize {
-        (0..4).fold(0, |best, m| if self.total(m) > self.total(best) { m } else { best })
+        (0..4).fold(0, |best, m| {
+            if self.total(m) > self.total(best) {
+                m
+            } else {
+                best
+            }
+        })
     }
 }
 
@@ -127,7 +133,12 @@ mod tests {
 
     #[test]
     fn spin_about_the_normal_is_torsion() {
-        let e = pair(DVec3::ZERO, DVec3::X * 300.0, DVec3::ZERO, -DVec3::X * 100.0);
+        let e = pair(
+            DVec3::ZERO,
+            DVec3::X * 300.0,
+            DVec3::ZERO,
+            -DVec3::X * 100.0,
+        );
         only(&e, 1, 0.2 * M * A * A * 400.0 * 400.0);
     }
 
@@ -145,7 +156,12 @@ mod tests {
 
     #[test]
     fn counter_rotation_is_rolling() {
-        let e = pair(DVec3::ZERO, DVec3::Z * 500.0, DVec3::ZERO, -DVec3::Z * 500.0);
+        let e = pair(
+            DVec3::ZERO,
+            DVec3::Z * 500.0,
+            DVec3::ZERO,
+            -DVec3::Z * 500.0,
+        );
         only(&e, 3, 0.2 * M * (2.0 * A * 500.0f64).powi(2));
     }
 

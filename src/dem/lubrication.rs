@@ -198,7 +198,8 @@ impl PairModes {
             [-p.yb21, p.yb21, p.yc12, p.yc22],
         ];
         let sqrt_m = [mi.sqrt(), mj.sqrt(), ii.sqrt(), ij.sqrt()];
-        let s: [[f64; 4]; 4] = std::array::from_fn(|r| std::array::from_fn(|c| k[r][c] / (sqrt_m[r] * sqrt_m[c])));
+        let s: [[f64; 4]; 4] =
+            std::array::from_fn(|r| std::array::from_fn(|c| k[r][c] / (sqrt_m[r] * sqrt_m[c])));
         let (lambda, q) = sym_eigen4(s);
         PairModes {
             sqrt_m,
@@ -217,7 +218,10 @@ pub fn sym_eigen4(mut a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
         row[k] = 1.0;
     }
     for _ in 0..30 {
-        let off: f64 = (0..4).flat_map(|p| (p + 1..4).map(move |q| (p, q))).map(|(p, q)| a[p][q] * a[p][q]).sum();
+        let off: f64 = (0..4)
+            .flat_map(|p| (p + 1..4).map(move |q| (p, q)))
+            .map(|(p, q)| a[p][q] * a[p][q])
+            .sum();
         let scale: f64 = (0..4).map(|k| a[k][k] * a[k][k]).sum::<f64>().max(1e-300);
         if off <= 1e-30 * scale {
             break;
@@ -293,14 +297,25 @@ mod implicit_tests {
             ];
             for r in 0..4 {
                 for c in 0..4 {
-                    let s: f64 = (0..4).map(|l| modes.q[r][l] * modes.lambda[l] * modes.q[c][l]).sum();
+                    let s: f64 = (0..4)
+                        .map(|l| modes.q[r][l] * modes.lambda[l] * modes.q[c][l])
+                        .sum();
                     let want = k[r][c] / (modes.sqrt_m[r] * modes.sqrt_m[c]);
-                    assert!((s - want).abs() <= 1e-9 * want.abs().max(1e-3 * modes.lambda.iter().cloned().fold(0.0, f64::max)));
+                    assert!(
+                        (s - want).abs()
+                            <= 1e-9
+                                * want
+                                    .abs()
+                                    .max(1e-3 * modes.lambda.iter().cloned().fold(0.0, f64::max))
+                    );
                 }
             }
             assert!(modes.lambda.iter().all(|l| *l >= 0.0));
             // Rigid translation of the pair is a zero mode.
-            assert!(modes.lambda.iter().cloned().fold(f64::MAX, f64::min) < 1e-9 * modes.lambda.iter().cloned().fold(0.0, f64::max));
+            assert!(
+                modes.lambda.iter().cloned().fold(f64::MAX, f64::min)
+                    < 1e-9 * modes.lambda.iter().cloned().fold(0.0, f64::max)
+            );
         }
     }
 
@@ -309,7 +324,10 @@ mod implicit_tests {
         for x in [0.0, 1e-9, 1e-3, 0.5, 3.5, 40.0, 800.0] {
             let (f1, f2) = (mean_factor(x), end_factor(x));
             assert!((f1 * f2 - (-x).exp()).abs() < 1e-12, "{x}");
-            assert!((0.0..=1.0).contains(&f1) && (0.0..=1.0).contains(&f2), "{x}: {f1} {f2}");
+            assert!(
+                (0.0..=1.0).contains(&f1) && (0.0..=1.0).contains(&f2),
+                "{x}: {f1} {f2}"
+            );
         }
     }
 }
@@ -334,7 +352,14 @@ pub fn wall_xa_integral(a: f64, h_in: f64, h_out: f64, h1: f64, h0: f64) -> f64 
     film_integral(prim, at_in, h_in, h_out, h1, h0)
 }
 
-fn film_integral(prim: impl Fn(f64) -> f64, at_in: f64, h_in: f64, h_out: f64, h1: f64, h0: f64) -> f64 {
+fn film_integral(
+    prim: impl Fn(f64) -> f64,
+    at_in: f64,
+    h_in: f64,
+    h_out: f64,
+    h1: f64,
+    h0: f64,
+) -> f64 {
     let (lo, hi) = (h1.min(h0), h1.max(h0).min(h_out));
     if hi <= lo {
         return 0.0;
@@ -350,7 +375,14 @@ fn film_integral(prim: impl Fn(f64) -> f64, at_in: f64, h_in: f64, h_out: f64, h
 /// momentum balance over that travel gives c̄ = ∫ c dh / travel; the two are solved together
 /// by a few fixed-point iterations. `integral(h1, h0)` is ∫ η X dh. Exact for an isolated
 /// pair to the accuracy of the iteration even when the film stiffens tenfold within the step.
-pub fn swept_exponent(un: f64, h0: f64, dt: f64, m_red: f64, c0: f64, integral: impl Fn(f64, f64) -> f64) -> f64 {
+pub fn swept_exponent(
+    un: f64,
+    h0: f64,
+    dt: f64,
+    m_red: f64,
+    c0: f64,
+    integral: impl Fn(f64, f64) -> f64,
+) -> f64 {
     let x0 = c0 * dt / m_red;
     if x0 < 0.05 || un == 0.0 {
         return x0;

@@ -154,11 +154,17 @@ pub fn stability_bounds(
 
 /// Whether bead–bead lubrication is integrated implicitly: as asked, or with `Auto` when its
 /// explicit bound would be tighter than the contact's.
-fn implicit_lubrication(contact: Option<DtBound>, lubrication: DtBound, numerics: &Numerics) -> bool {
+fn implicit_lubrication(
+    contact: Option<DtBound>,
+    lubrication: DtBound,
+    numerics: &Numerics,
+) -> bool {
     match numerics.lubrication {
         LubricationIntegrator::Explicit => false,
         LubricationIntegrator::Implicit => true,
-        LubricationIntegrator::Auto => contact.is_some_and(|c| lubrication.dt() * AUTO_IMPLICIT_FACTOR < c.dt()),
+        LubricationIntegrator::Auto => {
+            contact.is_some_and(|c| lubrication.dt() * AUTO_IMPLICIT_FACTOR < c.dt())
+        }
     }
 }
 
@@ -206,8 +212,15 @@ pub const MAX_FILM_TO_WALL_CONTACT: f64 = 250.0;
 
 /// Whether a world with these beads, effects and numerics integrates its bead–bead
 /// lubrication implicitly (see [`LubricationIntegrator`]).
-pub fn lubrication_is_implicit(beads: &Beads, walls: bool, effects: &Effects, numerics: &Numerics) -> bool {
-    let Some(lm) = &effects.lubrication else { return false };
+pub fn lubrication_is_implicit(
+    beads: &Beads,
+    walls: bool,
+    effects: &Effects,
+    numerics: &Numerics,
+) -> bool {
+    let Some(lm) = &effects.lubrication else {
+        return false;
+    };
     if beads.is_empty() {
         return false;
     }
@@ -216,9 +229,16 @@ pub fn lubrication_is_implicit(beads: &Beads, walls: bool, effects: &Effects, nu
         ..*numerics
     };
     let bounds = stability_bounds(beads, walls, effects, &explicit);
-    let contact = bounds.iter().copied().find(|b| matches!(b, DtBound::Contact { .. }));
+    let contact = bounds
+        .iter()
+        .copied()
+        .find(|b| matches!(b, DtBound::Contact { .. }));
     let _ = lm;
-    match bounds.iter().copied().find(|b| matches!(b, DtBound::Lubrication { .. })) {
+    match bounds
+        .iter()
+        .copied()
+        .find(|b| matches!(b, DtBound::Lubrication { .. }))
+    {
         Some(lub) => implicit_lubrication(contact, lub, numerics),
         None => false,
     }
@@ -448,7 +468,8 @@ impl World {
             sweep_torque: (0.0, 0.0),
             uniform_modes: None,
         };
-        w.implicit_lub = lubrication_is_implicit(&w.beads, !w.walls.is_empty(), &w.effects, &w.numerics);
+        w.implicit_lub =
+            lubrication_is_implicit(&w.beads, !w.walls.is_empty(), &w.effects, &w.numerics);
         if let Some(f) = w.uniform_lub {
             let (m, ii) = (w.beads.mass[0], 1.0 / w.beads.inv_inertia[0]);
             w.uniform_modes = Some(PairModes::new(&f, m, m, ii, ii));
@@ -503,7 +524,11 @@ impl World {
 
     /// The largest bead speed now, m/s.
     pub fn max_speed(&self) -> f64 {
-        self.beads.v.par_iter().map(|v| v.length()).reduce(|| 0.0, f64::max)
+        self.beads
+            .v
+            .par_iter()
+            .map(|v| v.length())
+            .reduce(|| 0.0, f64::max)
     }
 
     /// Changes the effects of a running world (the viewer's toggles and sliders). When the
@@ -512,11 +537,15 @@ impl World {
     /// is missed. The time step is left alone: see [`World::auto_dt`].
     pub fn set_effects(&mut self, effects: Effects) {
         let range = effects.lubrication.map_or(0.0, |l| l.outer_cutoff);
-        let rebuild = range != self.neighbours.range_factor
-            || effects.friction != self.effects.friction;
+        let rebuild =
+            range != self.neighbours.range_factor || effects.friction != self.effects.friction;
         self.effects = effects;
-        self.implicit_lub =
-            lubrication_is_implicit(&self.beads, !self.walls.is_empty(), &self.effects, &self.numerics);
+        self.implicit_lub = lubrication_is_implicit(
+            &self.beads,
+            !self.walls.is_empty(),
+            &self.effects,
+            &self.numerics,
+        );
         if rebuild {
             self.neighbours.range_factor = range;
             self.rebuild_neighbours();
@@ -561,16 +590,29 @@ impl World {
                     let h_in = lm.inner_cutoff * aij;
                     let xi = 2.0 * h.clamp(h_in, h_out) / aij;
                     let m_red = b.mass[i] * b.mass[j] / (b.mass[i] + b.mass[j]);
-                    let factors = self.uniform_lub.unwrap_or_else(|| PairFactors::new(b.radius[i], b.radius[j]));
-                    let xn = lubrication::swept_exponent(un, h, dt, m_red, eta * factors.xa(xi), |h1, h0| {
-                        eta * lubrication::xa_integral(&factors, aij, h_in, h_out, h1, h0)
-                    });
+                    let factors = self
+                        .uniform_lub
+                        .unwrap_or_else(|| PairFactors::new(b.radius[i], b.radius[j]));
+                    let xn = lubrication::swept_exponent(
+                        un,
+                        h,
+                        dt,
+                        m_red,
+                        eta * factors.xa(xi),
+                        |h1, h0| eta * lubrication::xa_integral(&factors, aij, h_in, h_out, h1, h0),
+                    );
                     let tau = eta * dt * (1.0 / xi).ln();
                     let lambda = match &self.uniform_modes {
                         Some(m) => m.lambda,
                         None => {
-                            PairModes::new(&factors, b.mass[i], b.mass[j], 1.0 / b.inv_inertia[i], 1.0 / b.inv_inertia[j])
-                                .lambda
+                            PairModes::new(
+                                &factors,
+                                b.mass[i],
+                                b.mass[j],
+                                1.0 / b.inv_inertia[i],
+                                1.0 / b.inv_inertia[j],
+                            )
+                            .lambda
                         }
                     };
                     let mut pair = LubPair {
@@ -579,7 +621,10 @@ impl World {
                         first: [1.0; 5],
                         second: [1.0; 5],
                     };
-                    for (k, x) in std::iter::once(xn).chain(lambda.iter().map(|l| l * tau)).enumerate() {
+                    for (k, x) in std::iter::once(xn)
+                        .chain(lambda.iter().map(|l| l * tau))
+                        .enumerate()
+                    {
                         (pair.first[k], pair.second[k]) = halves(x);
                     }
                     self.lub_pairs.push(pair);
@@ -670,10 +715,12 @@ impl World {
                     let ratio = a / h.max(h_in);
                     let xa = 6.0 * PI * a * (ratio + 0.2 * ratio.ln());
                     let un = q.normal.dot(b.v[i] - q.velocity);
-                    let xn = lubrication::swept_exponent(un, h, dt, b.mass[i], eta * xa, |h1, h0| {
-                        eta * lubrication::wall_xa_integral(a, h_in, h_out, h1, h0)
-                    });
-                    self.lub_walls.push((i as u32, wi as u32, xn, eta * dt * ratio.ln()));
+                    let xn =
+                        lubrication::swept_exponent(un, h, dt, b.mass[i], eta * xa, |h1, h0| {
+                            eta * lubrication::wall_xa_integral(a, h_in, h_out, h1, h0)
+                        });
+                    self.lub_walls
+                        .push((i as u32, wi as u32, xn, eta * dt * ratio.ln()));
                 }
             }
         }
@@ -696,9 +743,16 @@ impl World {
             let mut v_rel = u + n * (un * (g - 1.0));
             // Tangential: x = (slip uᵗ, n × ω), M = (m, I), K₀ = [[YA, −YB], [−YB, YC]].
             let inertia = 1.0 / b.inv_inertia[i];
-            let (ya, yb, yc) = (6.0 * PI * a * 8.0 / 15.0, -4.0 * PI * a * a / 5.0, 8.0 * PI * a * a * a * 0.4);
+            let (ya, yb, yc) = (
+                6.0 * PI * a * 8.0 / 15.0,
+                -4.0 * PI * a * a / 5.0,
+                8.0 * PI * a * a * a * 0.4,
+            );
             let sm = [m.sqrt(), inertia.sqrt()];
-            let s = [[ya / m, -yb / (sm[0] * sm[1])], [-yb / (sm[0] * sm[1]), yc / inertia]];
+            let s = [
+                [ya / m, -yb / (sm[0] * sm[1])],
+                [-yb / (sm[0] * sm[1]), yc / inertia],
+            ];
             // Eigen-decomposition of the symmetric 2 × 2.
             let (tr, det) = (s[0][0] + s[1][1], s[0][0] * s[1][1] - s[0][1] * s[1][0]);
             let disc = (0.25 * tr * tr - det).max(0.0).sqrt();
@@ -758,10 +812,18 @@ impl World {
     /// at most a fifth of the smallest bead radius per step (no tunnelling). Returns the step
     /// and what set it.
     pub fn auto_dt(&self) -> (f64, String) {
-        let bounds = stability_bounds(&self.beads, !self.walls.is_empty(), &self.effects, &self.numerics);
+        let bounds = stability_bounds(
+            &self.beads,
+            !self.walls.is_empty(),
+            &self.effects,
+            &self.numerics,
+        );
         let (mut dt, mut why) = match tightest(&bounds) {
             Some(b) => (b.dt(), b.describe()),
-            None => (1e-5, "no stability bound (no contact or lubrication): 10 µs".to_string()),
+            None => (
+                1e-5,
+                "no stability bound (no contact or lubrication): 10 µs".to_string(),
+            ),
         };
         let speed = self.drive.max_omega() * self.rotating_reach();
         if speed > 0.0 && !self.beads.is_empty() {

@@ -88,7 +88,12 @@ impl Camera {
 
     pub fn projection(&self, aspect: f32) -> Mat4 {
         let near = (self.distance * 0.01).max(1e-5);
-        Mat4::perspective_rh(self.fov_y, aspect.max(1e-3), near, self.distance * 10.0 + 1.0)
+        Mat4::perspective_rh(
+            self.fov_y,
+            aspect.max(1e-3),
+            near,
+            self.distance * 10.0 + 1.0,
+        )
     }
 
     /// Orbit by a mouse drag of (dx, dy) pixels.

@@ -37,8 +37,13 @@ impl Mesh {
     /// inwards (−1), optionally offset to centre (cy, cz).
     fn cylinder(&mut self, radius: f32, x0: f32, x1: f32, centre: (f32, f32), segments: usize) {
         for k in 0..segments {
-            let (a0, a1) = (TAU * k as f32 / segments as f32, TAU * (k + 1) as f32 / segments as f32);
-            let p = |a: f32, x: f32| Vec3::new(x, centre.0 + radius * a.cos(), centre.1 + radius * a.sin());
+            let (a0, a1) = (
+                TAU * k as f32 / segments as f32,
+                TAU * (k + 1) as f32 / segments as f32,
+            );
+            let p = |a: f32, x: f32| {
+                Vec3::new(x, centre.0 + radius * a.cos(), centre.1 + radius * a.sin())
+            };
             let n = Vec3::new(0.0, (0.5 * (a0 + a1)).cos(), (0.5 * (a0 + a1)).sin());
             self.quad(p(a0, x0), p(a1, x0), p(a1, x1), p(a0, x1), n);
         }
@@ -49,12 +54,18 @@ impl Mesh {
     fn face(&mut self, x: f32, r0: f32, r1: f32, holes: &[(f32, f32, f32)], normal: Vec3) {
         let (nr, ns) = (28usize, 180usize);
         for i in 0..nr {
-            let (ra, rb) = (r0 + (r1 - r0) * i as f32 / nr as f32, r0 + (r1 - r0) * (i + 1) as f32 / nr as f32);
+            let (ra, rb) = (
+                r0 + (r1 - r0) * i as f32 / nr as f32,
+                r0 + (r1 - r0) * (i + 1) as f32 / nr as f32,
+            );
             for k in 0..ns {
                 let (a0, a1) = (TAU * k as f32 / ns as f32, TAU * (k + 1) as f32 / ns as f32);
                 let (rm, am) = (0.5 * (ra + rb), 0.5 * (a0 + a1));
                 let (ym, zm) = (rm * am.cos(), rm * am.sin());
-                if holes.iter().any(|&(hy, hz, hr)| (ym - hy).hypot(zm - hz) < hr) {
+                if holes
+                    .iter()
+                    .any(|&(hy, hz, hr)| (ym - hy).hypot(zm - hz) < hr)
+                {
                     continue;
                 }
                 let p = |r: f32, a: f32| Vec3::new(x, r * a.cos(), r * a.sin());
@@ -83,12 +94,22 @@ pub fn build(walls: &[Wall], domain: (DVec3, DVec3)) -> (Mesh, Mesh) {
     for w in walls {
         let m = if w.rotating { &mut turning } else { &mut fixed };
         match w.shape {
-            Shape::CylinderInside { radius } => m.cylinder(radius as f32 + pad, lo.x, hi.x, (0.0, 0.0), 128),
-            Shape::CylinderOutside { radius } => m.cylinder(radius as f32 - pad, lo.x, hi.x, (0.0, 0.0), 128),
+            Shape::CylinderInside { radius } => {
+                m.cylinder(radius as f32 + pad, lo.x, hi.x, (0.0, 0.0), 128)
+            }
+            Shape::CylinderOutside { radius } => {
+                m.cylinder(radius as f32 - pad, lo.x, hi.x, (0.0, 0.0), 128)
+            }
             Shape::Plane { point, normal } => {
                 let (n, p) = (normal.as_vec3(), point.as_vec3() - pad * normal.as_vec3());
                 if n.x.abs() > 0.999 && chamber.is_some() {
-                    m.face(p.x, shaft.unwrap_or(0.0), chamber.unwrap_or(0.0) + pad, &[], n);
+                    m.face(
+                        p.x,
+                        shaft.unwrap_or(0.0),
+                        chamber.unwrap_or(0.0) + pad,
+                        &[],
+                        n,
+                    );
                 } else {
                     plane_quad(m, p, n, lo, hi);
                 }
@@ -102,7 +123,11 @@ pub fn build(walls: &[Wall], domain: (DVec3, DVec3)) -> (Mesh, Mesh) {
                 pitch_radius,
             } => {
                 // Drawn a hair inside the true solid, for the same reason as the shell.
-                let (c, h, r) = (centre as f32, half_thickness as f32 - pad, radius as f32 - pad);
+                let (c, h, r) = (
+                    centre as f32,
+                    half_thickness as f32 - pad,
+                    radius as f32 - pad,
+                );
                 let list: Vec<(f32, f32, f32)> = (0..holes)
                     .map(|k| {
                         let a = TAU * k as f32 / holes as f32;
@@ -155,7 +180,10 @@ mod tests {
     #[test]
     fn the_mill_meshes_into_a_fixed_and_a_turning_part_with_holes() {
         let walls = crate::dem::walls::ls1(1.0);
-        let d = (DVec3::new(0.0, -0.042, -0.042), DVec3::new(0.2, 0.042, 0.042));
+        let d = (
+            DVec3::new(0.0, -0.042, -0.042),
+            DVec3::new(0.2, 0.042, 0.042),
+        );
         let (fixed, turning) = build(&walls, d);
         assert!(!fixed.vertices.is_empty() && !turning.vertices.is_empty());
         // No disk-face vertex lies strictly inside a hole.

@@ -27,7 +27,9 @@ pub enum CutMode {
     /// Hide what lies beyond the plane (dot(n, x) > offset).
     HideFar,
     /// Show only the slab |dot(n, x) − offset| ≤ half-thickness.
-    Slab { half_thickness: f32 },
+    Slab {
+        half_thickness: f32,
+    },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -62,9 +64,9 @@ impl CutPlane {
     /// Parses `AXIS=VALUE` (`y=0`), `AXIS=VALUE:THICKNESS` for a slab, or
     /// `NX,NY,NZ=VALUE` for a free normal; values in metres.
     pub fn parse(s: &str) -> Result<CutPlane, String> {
-        let (n, rest) = s
-            .split_once('=')
-            .ok_or_else(|| format!("cut plane `{s}`: expected AXIS=OFFSET[:THICKNESS], e.g. y=0 or x=0.1:0.0115"))?;
+        let (n, rest) = s.split_once('=').ok_or_else(|| {
+            format!("cut plane `{s}`: expected AXIS=OFFSET[:THICKNESS], e.g. y=0 or x=0.1:0.0115")
+        })?;
         let normal = match n.trim() {
             "x" => Vec3::X,
             "y" => Vec3::Y,
@@ -76,7 +78,9 @@ impl CutPlane {
                     .collect::<Result<_, _>>()
                     .map_err(|_| format!("cut plane `{s}`: normal must be x, y, z or NX,NY,NZ"))?;
                 if v.len() != 3 || Vec3::from_slice(&v).length() == 0.0 {
-                    return Err(format!("cut plane `{s}`: normal must be x, y, z or three numbers, not all zero"));
+                    return Err(format!(
+                        "cut plane `{s}`: normal must be x, y, z or three numbers, not all zero"
+                    ));
                 }
                 Vec3::from_slice(&v).normalize()
             }
@@ -92,13 +96,24 @@ impl CutPlane {
             Some((o, t)) => {
                 let t = num(t)?;
                 if t <= 0.0 {
-                    return Err(format!("cut plane `{s}`: the slab thickness must be positive"));
+                    return Err(format!(
+                        "cut plane `{s}`: the slab thickness must be positive"
+                    ));
                 }
-                (num(o)?, CutMode::Slab { half_thickness: 0.5 * t })
+                (
+                    num(o)?,
+                    CutMode::Slab {
+                        half_thickness: 0.5 * t,
+                    },
+                )
             }
             None => (num(rest)?, CutMode::HideFar),
         };
-        Ok(CutPlane { normal, offset, mode })
+        Ok(CutPlane {
+            normal,
+            offset,
+            mode,
+        })
     }
 }
 
@@ -336,7 +351,11 @@ impl Renderer {
         let vertex_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
         let wall_pipeline = |translucent: bool| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(if translucent { "walls, translucent" } else { "walls" }),
+                label: Some(if translucent {
+                    "walls, translucent"
+                } else {
+                    "walls"
+                }),
                 layout: Some(&wall_layout),
                 vertex: wgpu::VertexState {
                     module: &wall_shader,

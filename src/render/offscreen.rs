@@ -25,11 +25,19 @@ pub struct Offscreen {
 
 impl Offscreen {
     /// A device and targets of `width` × `height` for the walls of a scene.
-    pub fn new(width: u32, height: u32, walls: &[crate::dem::Wall], domain: (DVec3, DVec3)) -> Result<Self> {
+    pub fn new(
+        width: u32,
+        height: u32,
+        walls: &[crate::dem::Wall],
+        domain: (DVec3, DVec3),
+    ) -> Result<Self> {
         if width == 0 || height == 0 || width > 8192 || height > 8192 {
-            return Err(anyhow!("frame size {width}×{height}: width and height must be 1 … 8192"));
+            return Err(anyhow!(
+                "frame size {width}×{height}: width and height must be 1 … 8192"
+            ));
         }
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
             force_fallback_adapter: false,
@@ -49,7 +57,8 @@ impl Offscreen {
         }))
         .context("cannot open the graphics device")?;
         let renderer = Renderer::new(&device, &queue, FORMAT, walls, domain);
-        let padded_row = (4 * width).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let padded_row = (4 * width).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
+            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let size = wgpu::Extent3d {
             width,
             height,
@@ -72,7 +81,11 @@ impl Offscreen {
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
             "frame",
         );
-        let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT, "depth");
+        let depth = target(
+            DEPTH_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+            "depth",
+        );
         let readback = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("read-back"),
             size: (padded_row * height) as u64,
@@ -103,7 +116,8 @@ impl Offscreen {
         let mut frame = *frame;
         frame.width = self.width;
         frame.height = self.height;
-        self.renderer.prepare(&self.device, &self.queue, &frame, beads);
+        self.renderer
+            .prepare(&self.device, &self.queue, &frame, beads);
         let colour_view = self.colour.create_view(&Default::default());
         let depth_view = self.depth.create_view(&Default::default());
         let mut enc = self.device.create_command_encoder(&Default::default());
@@ -155,7 +169,9 @@ impl Offscreen {
         );
         self.queue.submit([enc.finish()]);
         let slice = self.readback.slice(..);
-        slice.map_async(wgpu::MapMode::Read, |r| r.expect("map the read-back buffer"));
+        slice.map_async(wgpu::MapMode::Read, |r| {
+            r.expect("map the read-back buffer")
+        });
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| anyhow!("graphics device lost: {e:?}"))?;

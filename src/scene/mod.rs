@@ -314,7 +314,8 @@ impl Scene {
         // its speed (twice it between two such beads) overlaps by v √(m*/k); refused beyond a
         // quarter of a diameter, where a bead would pass a wall's surface before stopping.
         if let Some(cm) = &contact {
-            let fastest = (0..beads.len()).max_by(|&i, &j| beads.v[i].length().total_cmp(&beads.v[j].length()));
+            let fastest = (0..beads.len())
+                .max_by(|&i, &j| beads.v[i].length().total_cmp(&beads.v[j].length()));
             if let Some(i) = fastest {
                 let (v, a, m) = (beads.v[i].length(), beads.radius[i], beads.mass[i]);
                 let wall = v * (m / cm.coeffs_raw(a, m, true).kn).sqrt();
@@ -843,7 +844,11 @@ impl Scene {
         let ext = region.1 - region.0;
         let lattice = ext.x * ext.y * ext.z / (s * s * s) * if fcc { 1.42 } else { 1.0 };
         if count as f64 > MAX_BEADS || !(lattice <= 4.0 * MAX_BEADS) {
-            let key = if spec.count.is_some() { "beads.count" } else { "beads.solid_fraction" };
+            let key = if spec.count.is_some() {
+                "beads.count"
+            } else {
+                "beads.solid_fraction"
+            };
             ck.fail(
                 key,
                 format!(
@@ -921,7 +926,9 @@ impl Scene {
                     return Err("--beads: a scene with beads.region cannot be scaled; use --set beads.count".into());
                 }
             }
-            GeometryKind::None => return Err("--beads needs a geometry (box, ls1 or drum) to scale".into()),
+            GeometryKind::None => {
+                return Err("--beads needs a geometry (box, ls1 or drum) to scale".into())
+            }
         }
         self.beads.count = Some(n);
         Ok(())
@@ -933,7 +940,10 @@ impl Scene {
         match g.kind {
             GeometryKind::Ls1 => {
                 let s = g.scale.unwrap_or(1.0);
-                Some((walls::ls1_dims::CHAMBER_RADIUS * s, walls::ls1_dims::LENGTH * s))
+                Some((
+                    walls::ls1_dims::CHAMBER_RADIUS * s,
+                    walls::ls1_dims::LENGTH * s,
+                ))
             }
             GeometryKind::Drum => Some((g.radius?, g.length?)),
             _ => None,
@@ -954,7 +964,8 @@ impl Scene {
         let a = self.analysis.as_ref()?;
         let every = a.every.unwrap_or(self.run.sample_every);
         let regions = if a.regions {
-            self.chamber().map(|(radius, length)| crate::analysis::regions::Regions { radius, length })
+            self.chamber()
+                .map(|(radius, length)| crate::analysis::regions::Regions { radius, length })
         } else {
             None
         };
@@ -962,7 +973,11 @@ impl Scene {
         let config = crate::analysis::Config {
             collisions: a.collisions,
             regions,
-            coarse_every: a.coarse_grain.as_ref().and_then(|c| c.every).unwrap_or(every),
+            coarse_every: a
+                .coarse_grain
+                .as_ref()
+                .and_then(|c| c.every)
+                .unwrap_or(every),
             coarse,
             every,
             density: self.material.density,
@@ -991,7 +1006,9 @@ impl Scene {
         } else {
             0.5 * (lo[axis] + hi[axis])
         });
-        let thickness = c.thickness.unwrap_or(if paper { 0.0115 * s } else { 2.0 * width });
+        let thickness = c
+            .thickness
+            .unwrap_or(if paper { 0.0115 * s } else { 2.0 * width });
         let plane = match axis {
             0 => [1, 2],
             1 => [0, 2],
@@ -1031,7 +1048,10 @@ impl Scene {
         }
         if let Some(t) = c.thickness {
             if t < 0.0 {
-                ck.fail("analysis.coarse_grain.thickness", format!("must be 0 or more, got {t}"));
+                ck.fail(
+                    "analysis.coarse_grain.thickness",
+                    format!("must be 0 or more, got {t}"),
+                );
             }
         }
         if let Some(p) = &c.plane {
@@ -1054,7 +1074,10 @@ impl Scene {
             return;
         }
         let Some(slab) = self.slab(c) else {
-            ck.fail("analysis.coarse_grain.width", "no bead diameter to default the width to: give width");
+            ck.fail(
+                "analysis.coarse_grain.width",
+                "no bead diameter to default the width to: give width",
+            );
             return;
         };
         let (lo, hi) = self.domain().expect("checked");

@@ -83,9 +83,19 @@ impl App {
     fn init_gpu(&mut self, event_loop: &ActiveEventLoop) -> Result<()> {
         let attrs = Window::default_attributes()
             .with_title(format!("beadmill — {}", self.status.scene))
-            .with_inner_size(winit::dpi::PhysicalSize::new(self.opts.width, self.opts.height));
-        let window = Arc::new(event_loop.create_window(attrs).context("cannot open a window")?);
-        let surface = self.instance.create_surface(window.clone()).context("cannot draw into the window")?;
+            .with_inner_size(winit::dpi::PhysicalSize::new(
+                self.opts.width,
+                self.opts.height,
+            ));
+        let window = Arc::new(
+            event_loop
+                .create_window(attrs)
+                .context("cannot open a window")?,
+        );
+        let surface = self
+            .instance
+            .create_surface(window.clone())
+            .context("cannot draw into the window")?;
         let adapter = pollster::block_on(self.instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
             force_fallback_adapter: false,
@@ -93,11 +103,12 @@ impl App {
             ..Default::default()
         }))
         .context("no graphics adapter for the window: install a Vulkan driver (Debian: mesa-vulkan-drivers)")?;
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("beadmill viewer"),
-            required_limits: adapter.limits(),
-            ..Default::default()
-        }))?;
+        let (device, queue) =
+            pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+                label: Some("beadmill viewer"),
+                required_limits: adapter.limits(),
+                ..Default::default()
+            }))?;
         let caps = surface.get_capabilities(&adapter);
         let format = caps
             .formats
@@ -119,7 +130,13 @@ impl App {
             view_formats: vec![],
         };
         surface.configure(&device, &config);
-        let renderer = Renderer::new(&device, &queue, format, &self.status.walls, self.status.domain);
+        let renderer = Renderer::new(
+            &device,
+            &queue,
+            format,
+            &self.status.walls,
+            self.status.domain,
+        );
         let egui_state = egui_winit::State::new(
             egui::Context::default(),
             egui::ViewportId::ROOT,
@@ -128,7 +145,8 @@ impl App {
             window.theme(),
             Some(device.limits().max_texture_dimension_2d as usize),
         );
-        let egui_renderer = egui_wgpu::Renderer::new(&device, format, egui_wgpu::RendererOptions::default());
+        let egui_renderer =
+            egui_wgpu::Renderer::new(&device, format, egui_wgpu::RendererOptions::default());
         let depth = depth_view(&device, config.width, config.height);
         self.gpu = Some(Gpu {
             window,
@@ -148,9 +166,17 @@ impl App {
     fn frame(&mut self, event_loop: &ActiveEventLoop) -> Result<()> {
         self.sim.take_snapshot(&mut self.snap);
         self.status = self.sim.status();
-        let Some(gpu) = self.gpu.as_mut() else { return Ok(()) };
+        let Some(gpu) = self.gpu.as_mut() else {
+            return Ok(());
+        };
         if gpu.generation != self.status.generation {
-            gpu.renderer = Renderer::new(&gpu.device, &gpu.queue, gpu.config.format, &self.status.walls, self.status.domain);
+            gpu.renderer = Renderer::new(
+                &gpu.device,
+                &gpu.queue,
+                gpu.config.format,
+                &self.status.walls,
+                self.status.domain,
+            );
             gpu.generation = self.status.generation;
             self.camera = Camera::framing_aspect(
                 self.status.domain.0.as_vec3(),
@@ -163,7 +189,11 @@ impl App {
         let now = Instant::now();
         let dt = now.duration_since(self.last_frame).as_secs_f64();
         self.last_frame = now;
-        self.fps = if self.fps == 0.0 { 1.0 / dt.max(1e-6) } else { 0.9 * self.fps + 0.1 / dt.max(1e-6) };
+        self.fps = if self.fps == 0.0 {
+            1.0 / dt.max(1e-6)
+        } else {
+            0.9 * self.fps + 0.1 / dt.max(1e-6)
+        };
         self.range = if self.controls.auto_range {
             match self.controls.colour_by {
                 ColourBy::Region => (0.0, 8.0),
@@ -185,36 +215,44 @@ impl App {
         let camera = &mut self.camera;
         let mut central = egui::Rect::NOTHING;
         let out = gpu.egui_state.egui_ctx().run_ui(raw, |ui| {
-            egui::Panel::left("controls").default_size(250.0).show(ui, |ui| {
-                egui::ScrollArea::vertical().show(ui, |ui| {
-                    actions = panels::controls_panel(ui, controls, status, &presets);
+            egui::Panel::left("controls")
+                .default_size(250.0)
+                .show(ui, |ui| {
+                    egui::ScrollArea::vertical().show(ui, |ui| {
+                        actions = panels::controls_panel(ui, controls, status, &presets);
+                    });
                 });
-            });
-            egui::Panel::right("readouts").default_size(280.0).show(ui, |ui| {
-                panels::readouts_panel(ui, status, fps, controls.colour_by, range);
-            });
-            egui::CentralPanel::default().frame(egui::Frame::NONE).show(ui, |ui| {
-                let rect = ui.max_rect();
-                central = rect;
-                let r = ui.allocate_rect(rect, egui::Sense::click_and_drag());
-                let d = r.drag_delta();
-                let pan = r.dragged_by(egui::PointerButton::Secondary)
-                    || r.dragged_by(egui::PointerButton::Middle)
-                    || (r.dragged_by(egui::PointerButton::Primary) && ui.input(|i| i.modifiers.shift));
-                if pan {
-                    camera.pan(d.x, d.y, rect.height());
-                } else if r.dragged_by(egui::PointerButton::Primary) {
-                    camera.orbit(d.x, d.y);
-                }
-                if r.hovered() {
-                    let scroll = ui.input(|i| i.smooth_scroll_delta.y);
-                    if scroll != 0.0 {
-                        camera.zoom(scroll / 50.0);
+            egui::Panel::right("readouts")
+                .default_size(280.0)
+                .show(ui, |ui| {
+                    panels::readouts_panel(ui, status, fps, controls.colour_by, range);
+                });
+            egui::CentralPanel::default()
+                .frame(egui::Frame::NONE)
+                .show(ui, |ui| {
+                    let rect = ui.max_rect();
+                    central = rect;
+                    let r = ui.allocate_rect(rect, egui::Sense::click_and_drag());
+                    let d = r.drag_delta();
+                    let pan = r.dragged_by(egui::PointerButton::Secondary)
+                        || r.dragged_by(egui::PointerButton::Middle)
+                        || (r.dragged_by(egui::PointerButton::Primary)
+                            && ui.input(|i| i.modifiers.shift));
+                    if pan {
+                        camera.pan(d.x, d.y, rect.height());
+                    } else if r.dragged_by(egui::PointerButton::Primary) {
+                        camera.orbit(d.x, d.y);
                     }
-                }
-            });
+                    if r.hovered() {
+                        let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+                        if scroll != 0.0 {
+                            camera.zoom(scroll / 50.0);
+                        }
+                    }
+                });
         });
-        gpu.egui_state.handle_platform_output(&gpu.window, out.platform_output);
+        gpu.egui_state
+            .handle_platform_output(&gpu.window, out.platform_output);
         for c in self.controls.commands(&before) {
             self.sim.send(c);
         }
@@ -228,14 +266,20 @@ impl App {
             self.aspect = central.width() / central.height();
         }
         if let Some(v) = actions.view {
-            self.camera = Camera::framing_aspect(self.status.domain.0.as_vec3(), self.status.domain.1.as_vec3(), v, self.aspect);
+            self.camera = Camera::framing_aspect(
+                self.status.domain.0.as_vec3(),
+                self.status.domain.1.as_vec3(),
+                v,
+                self.aspect,
+            );
         }
         if let Some(name) = actions.load {
             self.sim.send(Cmd::Load(name));
         }
 
         let frame = match gpu.surface.get_current_texture() {
-            wgpu::CurrentSurfaceTexture::Success(f) | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
+            wgpu::CurrentSurfaceTexture::Success(f)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
             _ => {
                 gpu.surface.configure(&gpu.device, &gpu.config);
                 gpu.window.request_redraw();
@@ -256,14 +300,24 @@ impl App {
                 let (w, h) = (gpu.config.width as f32, gpu.config.height as f32);
                 let x0 = (central.min.x * k).clamp(0.0, w - 1.0);
                 let y0 = (central.min.y * k).clamp(0.0, h - 1.0);
-                [x0, y0, (central.width() * k).min(w - x0), (central.height() * k).min(h - y0)]
+                [
+                    x0,
+                    y0,
+                    (central.width() * k).min(w - x0),
+                    (central.height() * k).min(h - y0),
+                ]
             }),
         };
-        gpu.renderer.prepare(&gpu.device, &gpu.queue, &params, &self.snap.beads);
-        let prims = gpu.egui_state.egui_ctx().tessellate(out.shapes, out.pixels_per_point);
+        gpu.renderer
+            .prepare(&gpu.device, &gpu.queue, &params, &self.snap.beads);
+        let prims = gpu
+            .egui_state
+            .egui_ctx()
+            .tessellate(out.shapes, out.pixels_per_point);
         for (id, delta) in &out.textures_delta.set {
             for d in delta {
-                gpu.egui_renderer.update_texture(&gpu.device, &gpu.queue, *id, d);
+                gpu.egui_renderer
+                    .update_texture(&gpu.device, &gpu.queue, *id, d);
             }
         }
         let sd = egui_wgpu::ScreenDescriptor {
@@ -289,10 +343,14 @@ impl App {
             })
         });
         let mut enc = gpu.device.create_command_encoder(&Default::default());
-        let cmds = gpu.egui_renderer.update_buffers(&gpu.device, &gpu.queue, &mut enc, &prims, &sd);
+        let cmds = gpu
+            .egui_renderer
+            .update_buffers(&gpu.device, &gpu.queue, &mut enc, &prims, &sd);
         let surface_view = frame.texture.create_view(&Default::default());
         let shot_view = shot.as_ref().map(|t| t.create_view(&Default::default()));
-        let views: Vec<&wgpu::TextureView> = std::iter::once(&surface_view).chain(shot_view.as_ref()).collect();
+        let views: Vec<&wgpu::TextureView> = std::iter::once(&surface_view)
+            .chain(shot_view.as_ref())
+            .collect();
         for view in views {
             {
                 let [r, g, b] = params.background;
@@ -338,7 +396,8 @@ impl App {
         }
         let readback = shot.as_ref().map(|t| {
             let (w, h) = (gpu.config.width, gpu.config.height);
-            let row = (4 * w).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+            let row = (4 * w).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
+                * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
             let buf = gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("screenshot read-back"),
                 size: (row * h) as u64,
@@ -451,14 +510,19 @@ pub fn run(opts: ViewOptions) -> Result<()> {
          under CI, run through xvfb-run)",
     )?;
     event_loop.set_control_flow(ControlFlow::Poll);
-    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(
-        event_loop.owned_display_handle(),
-    )));
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(
+        Box::new(event_loop.owned_display_handle()),
+    ));
     let sim = SimHandle::start(&opts.scene, &opts.set, opts.beads)?;
     let status = sim.status();
     // The panels take about 530 px of the width.
     let aspect = (opts.width as f32 - 530.0).max(200.0) / opts.height.max(1) as f32;
-    let camera = Camera::framing_aspect(status.domain.0.as_vec3(), status.domain.1.as_vec3(), View::Perspective, aspect);
+    let camera = Camera::framing_aspect(
+        status.domain.0.as_vec3(),
+        status.domain.1.as_vec3(),
+        View::Perspective,
+        aspect,
+    );
     let mut app = App {
         controls: Controls::from_status(&status),
         opts,
@@ -475,7 +539,9 @@ pub fn run(opts: ViewOptions) -> Result<()> {
         last_frame: Instant::now(),
         error: None,
     };
-    event_loop.run_app(&mut app).context("the window's event loop failed")?;
+    event_loop
+        .run_app(&mut app)
+        .context("the window's event loop failed")?;
     match app.error {
         Some(e) => Err(e),
         None => Ok(()),

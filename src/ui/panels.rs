@@ -67,7 +67,9 @@ impl Controls {
             1 => Vec3::X,
             2 => Vec3::Y,
             3 => Vec3::Z,
-            _ => Vec3::from_array(self.cut_normal).try_normalize().unwrap_or(Vec3::Y),
+            _ => Vec3::from_array(self.cut_normal)
+                .try_normalize()
+                .unwrap_or(Vec3::Y),
         };
         let mode = if self.cut_axis == 0 {
             CutMode::Off
@@ -114,7 +116,9 @@ impl Controls {
             c.push(Cmd::StepsPerFrame(self.steps_per_frame));
         }
         if (self.real_time, self.real_time_factor) != (before.real_time, before.real_time_factor) {
-            c.push(Cmd::RealTime(self.real_time.then_some(self.real_time_factor)));
+            c.push(Cmd::RealTime(
+                self.real_time.then_some(self.real_time_factor),
+            ));
         }
         if self.colour_by != before.colour_by {
             c.push(Cmd::ColourBy(self.colour_by));
@@ -124,7 +128,9 @@ impl Controls {
         }
         if self.integrator != before.integrator {
             use crate::dem::LubricationIntegrator as I;
-            c.push(Cmd::Integrator([I::Auto, I::Explicit, I::Implicit][self.integrator.min(2)]));
+            c.push(Cmd::Integrator(
+                [I::Auto, I::Explicit, I::Implicit][self.integrator.min(2)],
+            ));
         }
         c
     }
@@ -140,7 +146,12 @@ pub struct Actions {
 }
 
 /// The left panel: everything that steers the run.
-pub fn controls_panel(ui: &mut egui::Ui, c: &mut Controls, s: &Status, presets: &[&str]) -> Actions {
+pub fn controls_panel(
+    ui: &mut egui::Ui,
+    c: &mut Controls,
+    s: &Status,
+    presets: &[&str],
+) -> Actions {
     let mut a = Actions::default();
     ui.heading("beadmill");
     ui.label(RichText::new(&s.scene).strong());
@@ -166,7 +177,10 @@ pub fn controls_panel(ui: &mut egui::Ui, c: &mut Controls, s: &Status, presets: 
     ui.separator();
     ui.label("Effects");
     ui.checkbox(&mut c.gravity, "gravity");
-    ui.add_enabled(s.has_friction, egui::Checkbox::new(&mut c.friction, "friction"));
+    ui.add_enabled(
+        s.has_friction,
+        egui::Checkbox::new(&mut c.friction, "friction"),
+    );
     ui.checkbox(&mut c.lubrication, "lubrication");
     ui.label(format!("dt = {:.3e} s", s.dt));
     ui.label(RichText::new(format!("set by {}", s.dt_reason)).small());
@@ -180,7 +194,10 @@ pub fn controls_panel(ui: &mut egui::Ui, c: &mut Controls, s: &Status, presets: 
     egui::ComboBox::from_id_salt("integrator")
         .selected_text(["films: auto", "films: explicit", "films: implicit"][c.integrator.min(2)])
         .show_ui(ui, |ui| {
-            for (k, n) in ["films: auto", "films: explicit", "films: implicit"].iter().enumerate() {
+            for (k, n) in ["films: auto", "films: explicit", "films: implicit"]
+                .iter()
+                .enumerate()
+            {
                 ui.selectable_value(&mut c.integrator, k, *n);
             }
         });
@@ -189,7 +206,15 @@ pub fn controls_panel(ui: &mut egui::Ui, c: &mut Controls, s: &Status, presets: 
             "now: {:.3e} particle-steps/s, {:.2e} simulated s per s{}",
             s.particle_steps_per_s,
             s.sim_rate,
-            if s.lubrication { if s.implicit { ", films implicit" } else { ", films explicit" } } else { "" }
+            if s.lubrication {
+                if s.implicit {
+                    ", films implicit"
+                } else {
+                    ", films explicit"
+                }
+            } else {
+                ""
+            }
         ))
         .small(),
     );
@@ -199,14 +224,21 @@ pub fn controls_panel(ui: &mut egui::Ui, c: &mut Controls, s: &Status, presets: 
         if ui.button(label).clicked() {
             c.paused = !c.paused;
         }
-        if ui.add_enabled(c.paused, egui::Button::new("step")).clicked() {
+        if ui
+            .add_enabled(c.paused, egui::Button::new("step"))
+            .clicked()
+        {
             a.step = true;
         }
         if ui.button("reset").clicked() {
             a.reset = true;
         }
     });
-    ui.add(egui::Slider::new(&mut c.steps_per_frame, 1..=2000).logarithmic(true).text("steps/frame"));
+    ui.add(
+        egui::Slider::new(&mut c.steps_per_frame, 1..=2000)
+            .logarithmic(true)
+            .text("steps/frame"),
+    );
     ui.checkbox(&mut c.real_time, "limit to a real-time factor");
     if c.real_time {
         ui.add(
@@ -234,8 +266,15 @@ pub fn controls_panel(ui: &mut egui::Ui, c: &mut Controls, s: &Status, presets: 
     if c.cut_axis > 0 {
         let (lo, hi) = (s.domain.0.as_vec3(), s.domain.1.as_vec3());
         let n = c.cut().normal;
-        let ends = [lo.dot(n), hi.dot(n), Vec3::new(lo.x, hi.y, lo.z).dot(n), Vec3::new(hi.x, lo.y, hi.z).dot(n)];
-        let (a0, a1) = ends.iter().fold((f32::MAX, f32::MIN), |(l, h), v| (l.min(*v), h.max(*v)));
+        let ends = [
+            lo.dot(n),
+            hi.dot(n),
+            Vec3::new(lo.x, hi.y, lo.z).dot(n),
+            Vec3::new(hi.x, lo.y, hi.z).dot(n),
+        ];
+        let (a0, a1) = ends
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(l, h), v| (l.min(*v), h.max(*v)));
         ui.add(egui::Slider::new(&mut c.cut_offset, a0..=a1).text("position (m)"));
         ui.add(
             egui::Slider::new(&mut c.cut_thickness, 0.0..=0.5 * (a1 - a0))
@@ -255,14 +294,27 @@ pub fn controls_panel(ui: &mut egui::Ui, c: &mut Controls, s: &Status, presets: 
     ui.checkbox(&mut c.auto_range, "auto range");
     if !c.auto_range {
         ui.horizontal(|ui| {
-            ui.add(egui::DragValue::new(&mut c.range.0).speed(0.01).prefix("lo "));
-            ui.add(egui::DragValue::new(&mut c.range.1).speed(0.01).prefix("hi "));
+            ui.add(
+                egui::DragValue::new(&mut c.range.0)
+                    .speed(0.01)
+                    .prefix("lo "),
+            );
+            ui.add(
+                egui::DragValue::new(&mut c.range.1)
+                    .speed(0.01)
+                    .prefix("hi "),
+            );
         });
     }
     ui.separator();
     ui.label("View");
     ui.horizontal(|ui| {
-        for (name, v) in [("reset", View::Perspective), ("x", View::AlongX), ("y", View::AlongY), ("z", View::AlongZ)] {
+        for (name, v) in [
+            ("reset", View::Perspective),
+            ("x", View::AlongX),
+            ("y", View::AlongY),
+            ("z", View::AlongZ),
+        ] {
             if ui.button(name).clicked() {
                 a.view = Some(v);
             }
@@ -280,7 +332,11 @@ pub fn controls_panel(ui: &mut egui::Ui, c: &mut Controls, s: &Status, presets: 
             }
         });
     ui.horizontal(|ui| {
-        ui.add(egui::TextEdit::singleline(&mut c.scene_name).hint_text("scene.toml").desired_width(140.0));
+        ui.add(
+            egui::TextEdit::singleline(&mut c.scene_name)
+                .hint_text("scene.toml")
+                .desired_width(140.0),
+        );
         if ui.button("open").clicked() && !c.scene_name.trim().is_empty() {
             a.load = Some(c.scene_name.trim().to_string());
         }
@@ -291,7 +347,10 @@ pub fn controls_panel(ui: &mut egui::Ui, c: &mut Controls, s: &Status, presets: 
 /// The colour legend: the map from the range's low end (left) to its high end, with units.
 pub fn legend(ui: &mut egui::Ui, by: ColourBy, range: (f32, f32)) {
     ui.label(by.label());
-    let (rect, _) = ui.allocate_exact_size(egui::vec2(ui.available_width().min(240.0), 16.0), egui::Sense::hover());
+    let (rect, _) = ui.allocate_exact_size(
+        egui::vec2(ui.available_width().min(240.0), 16.0),
+        egui::Sense::hover(),
+    );
     let n = 64;
     let painter = ui.painter();
     for k in 0..n {
@@ -322,17 +381,29 @@ pub fn readouts_panel(ui: &mut egui::Ui, s: &Status, fps: f64, by: ColourBy, ran
     if let Some(&(_, t, p)) = s.history.back() {
         ui.label(format!("torque {:.3e} N m, power {:.3} W", t, p));
     }
-    let guard = if s.escaped > 0 { Color32::from_rgb(230, 80, 60) } else { ui.visuals().text_color() };
+    let guard = if s.escaped > 0 {
+        Color32::from_rgb(230, 80, 60)
+    } else {
+        ui.visuals().text_color()
+    };
     ui.colored_label(
         guard,
-        format!("{} beads outside the walls, deepest overlap {:.1}% of d", s.escaped, 100.0 * s.max_overlap),
+        format!(
+            "{} beads outside the walls, deepest overlap {:.1}% of d",
+            s.escaped,
+            100.0 * s.max_overlap
+        ),
     );
     ui.separator();
     ui.label("Where the step's time goes");
     for (name, share) in &s.stages {
         ui.horizontal(|ui| {
             ui.add_sized([80.0, 14.0], egui::Label::new(RichText::new(*name).small()));
-            ui.add(egui::ProgressBar::new(*share as f32).desired_width(140.0).text(format!("{:.0}%", 100.0 * share)));
+            ui.add(
+                egui::ProgressBar::new(*share as f32)
+                    .desired_width(140.0)
+                    .text(format!("{:.0}%", 100.0 * share)),
+            );
         });
     }
     ui.separator();
@@ -350,19 +421,29 @@ pub fn readouts_panel(ui: &mut egui::Ui, s: &Status, fps: f64, by: ColourBy, ran
     if let Some(p) = &s.region_percent {
         ui.label("% of contacts per region (rows: ring 3 … 1; columns B, C, F)");
         let max = p.iter().cloned().fold(1e-9, f64::max);
-        egui::Grid::new("regions").spacing([2.0, 2.0]).show(ui, |ui| {
-            for ring in (0..3).rev() {
-                for third in 0..3 {
-                    let k = 3 * ring + third;
-                    let [r, g, b] = crate::plot::colour(p[k] / max);
-                    let text = RichText::new(format!("{} {:.0}%", crate::analysis::regions::NAMES[k], p[k]))
-                        .color(if p[k] / max > 0.6 { Color32::BLACK } else { Color32::WHITE })
+        egui::Grid::new("regions")
+            .spacing([2.0, 2.0])
+            .show(ui, |ui| {
+                for ring in (0..3).rev() {
+                    for third in 0..3 {
+                        let k = 3 * ring + third;
+                        let [r, g, b] = crate::plot::colour(p[k] / max);
+                        let text = RichText::new(format!(
+                            "{} {:.0}%",
+                            crate::analysis::regions::NAMES[k],
+                            p[k]
+                        ))
+                        .color(if p[k] / max > 0.6 {
+                            Color32::BLACK
+                        } else {
+                            Color32::WHITE
+                        })
                         .background_color(Color32::from_rgb(r, g, b));
-                    ui.label(text);
+                        ui.label(text);
+                    }
+                    ui.end_row();
                 }
-                ui.end_row();
-            }
-        });
+            });
     }
     ui.separator();
     legend(ui, by, range);
@@ -401,7 +482,11 @@ mod tests {
         after.viscosity = 0.5;
         assert_eq!(
             after.commands(&before),
-            vec![Cmd::SetRpm(4000.0), Cmd::Lubrication(true), Cmd::SetViscosity(0.5)]
+            vec![
+                Cmd::SetRpm(4000.0),
+                Cmd::Lubrication(true),
+                Cmd::SetViscosity(0.5)
+            ]
         );
         assert!(after.lubrication);
         let mut same = before.clone();
@@ -422,7 +507,10 @@ mod tests {
         let mut c = Controls::from_status(&s);
         let before = c.clone();
         let raw = egui::RawInput {
-            screen_rect: Some(egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(1200.0, 900.0))),
+            screen_rect: Some(egui::Rect::from_min_size(
+                egui::Pos2::ZERO,
+                egui::vec2(1200.0, 900.0),
+            )),
             ..Default::default()
         };
         let mut actions = Actions::default();
@@ -434,6 +522,9 @@ mod tests {
         assert_eq!(actions, Actions::default());
         assert_eq!(c, before, "no input, no change");
         c.viscosity = 1.0;
-        assert_eq!(c.commands(&before), vec![Cmd::Lubrication(true), Cmd::SetViscosity(1.0)]);
+        assert_eq!(
+            c.commands(&before),
+            vec![Cmd::Lubrication(true), Cmd::SetViscosity(1.0)]
+        );
     }
 }

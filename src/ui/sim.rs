@@ -179,12 +179,15 @@ impl Sim {
         let source = SceneSource::resolve(name)?;
         let mut sc = scene::load(&source, set)?;
         if let Some(n) = beads {
-            sc.scale_to_beads(n).map_err(|e| anyhow::anyhow!("{}: {e}", source.origin))?;
+            sc.scale_to_beads(n)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", source.origin))?;
         }
         let built = sc.build(&source)?;
         let mut world = built.world;
         let domain = sc.domain().unwrap_or_else(|| world.beads.bounds());
-        let regions = sc.chamber().map(|(radius, length)| Regions { radius, length });
+        let regions = sc
+            .chamber()
+            .map(|(radius, length)| Regions { radius, length });
         let lubrication_model = world.effects.lubrication.unwrap_or(LubricationModel {
             viscosity: 0.0,
             inner_cutoff: 0.001,
@@ -252,7 +255,8 @@ impl Sim {
                 self.status.lubrication = eta > 0.0;
             }
             Cmd::Lubrication(on) => {
-                effects.lubrication = (on && self.lubrication_model.viscosity > 0.0).then_some(self.lubrication_model);
+                effects.lubrication = (on && self.lubrication_model.viscosity > 0.0)
+                    .then_some(self.lubrication_model);
                 self.status.lubrication = effects.lubrication.is_some();
             }
             Cmd::Gravity(on) => {
@@ -287,7 +291,11 @@ impl Sim {
         }
         let changes_effects = matches!(
             c,
-            Cmd::SetViscosity(_) | Cmd::Lubrication(_) | Cmd::Gravity(_) | Cmd::Friction(_) | Cmd::SetRpm(_)
+            Cmd::SetViscosity(_)
+                | Cmd::Lubrication(_)
+                | Cmd::Gravity(_)
+                | Cmd::Friction(_)
+                | Cmd::SetRpm(_)
         );
         if changes_effects {
             // Films between beads strong enough to drive beads through the walls' contacts
@@ -302,8 +310,11 @@ impl Sim {
                 if strong && !l.walls && !self.world.walls.is_empty() {
                     l.walls = true;
                     self.lubrication_model.walls = true;
-                    self.status.note = Some("wall films switched on: at this viscosity and speed the beads' films \
-                        would drive them through the walls".into());
+                    self.status.note = Some(
+                        "wall films switched on: at this viscosity and speed the beads' films \
+                        would drive them through the walls"
+                            .into(),
+                    );
                 }
             }
             self.world.set_effects(effects);
@@ -317,11 +328,16 @@ impl Sim {
     }
 
     fn publish(&mut self, shared: &Mutex<Shared>) {
-        self.back.fill(&self.world, self.colour_by, self.status.regions.as_ref());
+        self.back
+            .fill(&self.world, self.colour_by, self.status.regions.as_ref());
         let w = &self.world;
         self.status.time = w.time;
         self.status.steps = w.steps;
-        self.status.history.push_back((w.time, w.last.stirrer_torque, w.last.stirrer_torque * w.rotation.omega));
+        self.status.history.push_back((
+            w.time,
+            w.last.stirrer_torque,
+            w.last.stirrer_torque * w.rotation.omega,
+        ));
         while self.status.history.len() > 4000 {
             self.status.history.pop_front();
         }
@@ -414,7 +430,11 @@ impl Sim {
                     continue;
                 }
             }
-            let n = if step_once { 1 } else { self.status.steps_per_frame };
+            let n = if step_once {
+                1
+            } else {
+                self.status.steps_per_frame
+            };
             self.advance(n);
             let el = window.0.elapsed().as_secs_f64();
             if el > 0.5 {
@@ -422,23 +442,35 @@ impl Sim {
                 self.status.steps_per_s = steps / el;
                 self.status.particle_steps_per_s = steps * self.world.beads.len() as f64 / el;
                 self.status.sim_rate = steps * self.world.dt / el;
-                let now: [f64; 7] = std::array::from_fn(|k| self.world.timers.seconds(Stage::ALL[k]));
+                let now: [f64; 7] =
+                    std::array::from_fn(|k| self.world.timers.seconds(Stage::ALL[k]));
                 let d: Vec<f64> = (0..7).map(|k| now[k] - window.2[k]).collect();
                 let total = d.iter().sum::<f64>().max(1e-12);
-                self.status.stages = Stage::ALL.iter().zip(&d).map(|(s, x)| (s.name(), x / total)).collect();
+                self.status.stages = Stage::ALL
+                    .iter()
+                    .zip(&d)
+                    .map(|(s, x)| (s.name(), x / total))
+                    .collect();
                 self.status.escaped = self.world.escaped();
                 self.status.max_overlap = self.world.max_overlap();
                 let c = crate::analysis::sample_contacts(&self.world, self.status.regions.as_ref());
                 let energy: [f64; 4] = std::array::from_fn(|m| {
-                    c.regions.iter().map(|r| r.translational[m] + r.rotational[m]).sum()
+                    c.regions
+                        .iter()
+                        .map(|r| r.translational[m] + r.rotational[m])
+                        .sum()
                 });
                 let total: f64 = energy.iter().sum();
                 if total > 0.0 {
                     self.status.mode_shares = energy.map(|e| e / total);
                 }
                 let contacts: u64 = c.regions.iter().map(|r| r.contacts).sum();
-                self.status.region_percent = (self.status.regions.is_some() && contacts > 0)
-                    .then(|| std::array::from_fn(|k| 100.0 * c.regions[k].contacts as f64 / contacts as f64));
+                self.status.region_percent =
+                    (self.status.regions.is_some() && contacts > 0).then(|| {
+                        std::array::from_fn(|k| {
+                            100.0 * c.regions[k].contacts as f64 / contacts as f64
+                        })
+                    });
                 window = (Instant::now(), self.world.steps, now);
             }
             self.publish(&shared);
@@ -462,12 +494,21 @@ mod tests {
         sim.apply(&Cmd::SetViscosity(50.0));
         let l = sim.world.effects.lubrication.expect("lubricated");
         assert_eq!(l.viscosity, 50.0);
-        let bounds = crate::dem::stability_bounds(&sim.world.beads, true, &sim.world.effects, &sim.world.numerics);
+        let bounds = crate::dem::stability_bounds(
+            &sim.world.beads,
+            true,
+            &sim.world.effects,
+            &sim.world.numerics,
+        );
         let b = crate::dem::tightest(&bounds).unwrap();
         assert!(sim.world.dt <= b.dt() * (1.0 + 1e-12));
         // 50 Pa s: the films go implicit, the contact keeps setting dt, and the walls are wetted.
         assert!(sim.world.lubrication_implicit());
-        assert!(sim.status.dt_reason.starts_with("contact"), "{}", sim.status.dt_reason);
+        assert!(
+            sim.status.dt_reason.starts_with("contact"),
+            "{}",
+            sim.status.dt_reason
+        );
         assert!(l.walls && sim.status.note.is_some());
         assert!(sim.world.interaction_range_factor() > 0.0);
         sim.apply(&Cmd::SetViscosity(0.0));
