@@ -257,25 +257,24 @@ pub fn sym_eigen4(mut a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
     ([a[0][0], a[1][1], a[2][2], a[3][3]], v)
 }
 
-/// The factor of the first half of the split exponential update: the mean of e^{−xs} over
-/// s ∈ [0, 1], (1 − e^{−x})/x, so that the drift moves by the step's exact mean velocity.
+/// The two factors of the split exponential update of a mode decaying by e^{−x} over a step:
+/// first the mean of e^{−xs} over s ∈ [0, 1], (1 − e^{−x})/x, so that the drift moves by the
+/// step's exact mean velocity, then e^{−x} divided by it, so both together make e^{−x}.
 #[inline]
-pub fn mean_factor(x: f64) -> f64 {
+pub fn halves(x: f64) -> (f64, f64) {
     if x < 1e-6 {
-        1.0 - 0.5 * x
+        let f = 1.0 - 0.5 * x;
+        (f, f)
     } else {
-        -(-x).exp_m1() / x
+        let mean = -(-x).exp_m1() / x;
+        (mean, (-x).exp() / mean)
     }
 }
 
-/// The factor of the second half: e^{−x} / [`mean_factor`], so both halves make e^{−x}.
+/// The first of [`halves`].
 #[inline]
-pub fn end_factor(x: f64) -> f64 {
-    if x < 1e-6 {
-        1.0 - 0.5 * x
-    } else {
-        x * (-x).exp() / -(-x).exp_m1()
-    }
+pub fn mean_factor(x: f64) -> f64 {
+    halves(x).0
 }
 
 #[cfg(test)]
@@ -322,7 +321,7 @@ mod implicit_tests {
     #[test]
     fn the_two_halves_make_the_exponential() {
         for x in [0.0, 1e-9, 1e-3, 0.5, 3.5, 40.0, 800.0] {
-            let (f1, f2) = (mean_factor(x), end_factor(x));
+            let (f1, f2) = halves(x);
             assert!((f1 * f2 - (-x).exp()).abs() < 1e-12, "{x}");
             assert!(
                 (0.0..=1.0).contains(&f1) && (0.0..=1.0).contains(&f2),

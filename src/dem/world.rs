@@ -367,19 +367,6 @@ struct LubPair {
     second: [f64; 5],
 }
 
-/// The two halves' factors of a mode decaying by e^{−x} over the step.
-#[inline]
-fn halves(x: f64) -> (f64, f64) {
-    if x < 1e-6 {
-        let f = 1.0 - 0.5 * x;
-        (f, f)
-    } else {
-        let e = (-x).exp();
-        let mean = (1.0 - e) / x;
-        (mean, e / mean)
-    }
-}
-
 /// A simulated system: beads, walls, the declared effects and the integrator state.
 pub struct World {
     pub beads: Beads,
@@ -625,7 +612,7 @@ impl World {
                         .chain(lambda.iter().map(|l| l * tau))
                         .enumerate()
                     {
-                        (pair.first[k], pair.second[k]) = halves(x);
+                        (pair.first[k], pair.second[k]) = lubrication::halves(x);
                     }
                     self.lub_pairs.push(pair);
                 }
@@ -730,10 +717,11 @@ impl World {
             let q = wall.query(b.x[i], rot);
             let (n, vw, a, m) = (q.normal, q.velocity, b.radius[i], b.mass[i]);
             let f = |x: f64| {
+                let (mean, end) = lubrication::halves(x);
                 if first {
-                    lubrication::mean_factor(x)
+                    mean
                 } else {
-                    lubrication::end_factor(x)
+                    end
                 }
             };
             let u = b.v[i] - vw;
