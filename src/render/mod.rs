@@ -488,6 +488,40 @@ impl Renderer {
         queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&g));
     }
 
+    /// A pass into `view` and `depth` that clears both (to `background`, linear RGB) and draws
+    /// the frame prepared by [`Renderer::prepare`].
+    pub fn draw_frame(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        depth: &wgpu::TextureView,
+        background: [f64; 3],
+    ) {
+        let [r, g, b] = background;
+        let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("mill"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color { r, g, b, a: 1.0 }),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: depth,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Store,
+                }),
+                stencil_ops: None,
+            }),
+            ..Default::default()
+        });
+        self.draw(&mut pass);
+    }
+
     /// Records the draws into a pass whose targets have this renderer's format and
     /// [`DEPTH_FORMAT`]: beads and the stirrer first, then the translucent chamber.
     pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>) {
