@@ -29,7 +29,8 @@ fn beadmill(args: &[&str]) -> String {
         .unwrap();
     assert!(
         o.status.success(),
-        "beadmill {args:?}: {}",
+        "beadmill {args:?} ended with {}: {}",
+        o.status,
         String::from_utf8_lossy(&o.stderr)
     );
     String::from_utf8_lossy(&o.stdout).into()
