@@ -204,6 +204,14 @@ enum Command {
         /// the geometry × (N/count)^(1/3)); `--set beads.count=N` instead keeps the geometry.
         #[arg(long, value_name = "N")]
         beads: Option<usize>,
+        /// Start with this cut plane (as `render --cut-plane`): AXIS=OFFSET hides what lies
+        /// beyond, AXIS=OFFSET:THICKNESS shows only a slab; metres.
+        #[arg(long, value_name = "PLANE")]
+        cut_plane: Option<String>,
+        /// Start with the coarse-grained field (speed, or spin when colouring by spin) drawn
+        /// on the cut plane; needs an x, y or z plane.
+        #[arg(long, requires = "cut_plane")]
+        field: bool,
     },
     /// Turn a finished run folder into one self-contained page, DIR/report.html: the summary
     /// numbers, the analysis tables and every plot of the run.
@@ -362,8 +370,21 @@ fn real_main(cli: Cli) -> Result<()> {
         width,
         height,
         beads,
+        cut_plane,
+        field,
     } = command
     {
+        let cut = cut_plane
+            .as_deref()
+            .map(beadmill::render::CutPlane::parse)
+            .transpose()
+            .map_err(anyhow::Error::msg)?;
+        if field
+            && !cut
+                .is_some_and(|c| [glam::Vec3::X, glam::Vec3::Y, glam::Vec3::Z].contains(&c.normal))
+        {
+            bail!("--field needs a cut plane normal to x, y or z (e.g. --cut-plane x=0.03)");
+        }
         if let Some(n) = cli.threads {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(n)
@@ -381,6 +402,8 @@ fn real_main(cli: Cli) -> Result<()> {
             screenshot,
             width,
             height,
+            cut,
+            field,
         });
     }
     let mut builder = rayon::ThreadPoolBuilder::new();
@@ -421,6 +444,8 @@ fn no_command(threads: Option<usize>) -> Result<()> {
                 width: 1280,
                 height: 800,
                 beads: None,
+                cut_plane: None,
+                field: false,
             }),
         });
     }

@@ -426,3 +426,56 @@ fn the_window_under_xvfb_shows_panels_and_beads() {
         coloured(&img, 260, 990)
     );
 }
+
+/// Coloured pixels between the panels whose four neighbours have exactly their colour: the
+/// flat cells of a coarse-grained map (beads are shaded, so few of their pixels qualify).
+fn flat_coloured(img: &image::RgbaImage, x0: u32, x1: u32) -> usize {
+    let (w, h) = img.dimensions();
+    let mut n = 0;
+    for y in 1..h - 1 {
+        for x in x0.max(1)..x1.min(w - 1) {
+            let p = img.get_pixel(x, y);
+            let (hi, lo) = (p[0].max(p[1]).max(p[2]), p[0].min(p[1]).min(p[2]));
+            if hi - lo > 40
+                && [(x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)]
+                    .iter()
+                    .all(|&(u, v)| img.get_pixel(u, v) == p)
+            {
+                n += 1;
+            }
+        }
+    }
+    n
+}
+
+/// `view --cut-plane x=… --field` draws the coarse-grained speed on the plane: the frame gains
+/// a large area of flat map-coloured cells that the same view without the field lacks.
+#[test]
+fn the_window_draws_the_coarse_grained_field_on_the_cut_plane() {
+    let d = tempdir("view-field");
+    let runtime = tempdir("view-field-xdg");
+    let mut flat = Vec::new();
+    for field in [false, true] {
+        let shot = d.join(format!("shot-{field}.png"));
+        let mut args: Vec<&str> = vec!["view"];
+        args.extend(SCENE);
+        args.extend(["--frames", "40", "--cut-plane", "x=0.03", "--screenshot"]);
+        let o = Command::new("xvfb-run")
+            .args(["-a", "-s", "-screen 0 1280x800x24"])
+            .arg(bin())
+            .args(&args)
+            .arg(&shot)
+            .args(field.then_some("--field"))
+            .env("XDG_RUNTIME_DIR", &runtime)
+            .output()
+            .expect("xvfb-run (Debian packages xvfb xauth)");
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        flat.push(flat_coloured(&png(&shot), 330, 960));
+    }
+    assert!(
+        flat[1] > 3 * flat[0] + 5000,
+        "flat map-coloured pixels without the field {}, with it {}",
+        flat[0],
+        flat[1]
+    );
+}

@@ -206,3 +206,77 @@ fn the_mill_renders_walls_and_beads_from_its_scene() {
         .count();
     assert!(differ > 100, "{differ} pixels changed");
 }
+
+/// The coarse-grained field lands on the cut plane the right way round and coloured like the
+/// beads: a 3 × 3 grid on the plane y = 0 whose speed grows with z (0, 1, 2 m/s) shows, with
+/// the colour range 0 … 2 m/s, the map's top colour along its top row, its middle along the
+/// middle row, its bottom colour at the bottom, and the background where a node holds no beads.
+#[test]
+fn a_coarse_grained_field_is_drawn_on_its_plane_the_right_way_up() {
+    use beadmill::analysis::coarse::{Field, Slab};
+    let mut off = offscreen();
+    let slab = Slab {
+        axis: 1,
+        at: 0.0,
+        thickness: 0.0,
+        width: 0.002,
+        cell: 0.005,
+        lo: [-0.005, -0.005],
+        hi: [0.005, 0.005],
+    };
+    let [nu, nv] = slab.dims();
+    assert_eq!([nu, nv], [3, 3]);
+    let density = 3800.0;
+    let mut f = Field::zeros(nu * nv);
+    for iu in 0..nu {
+        for iv in 0..nv {
+            let k = iu * nv + iv;
+            // Node (x = +5 mm, z = −5 mm) is empty.
+            if (iu, iv) != (2, 0) {
+                f.rho[k] = 0.5 * density;
+                f.p[k] = f.rho[k] * DVec3::new(0.0, 0.0, iv as f64);
+            }
+        }
+    }
+    let image = beadmill::render::FieldImage::on_slab(&slab, &f, density, false);
+    assert_eq!(image.size, [3, 3]);
+    assert_eq!(image.max(), 2.0);
+    off.renderer
+        .set_field(&off.device, &off.queue, Some(&image));
+    // Coloured through the beads' range: 0 … 2 m/s.
+    let fr = frame(CutPlane::default(), (0.0, 2.0));
+    let px = off.render(&fr, &[]).unwrap().to_vec();
+    let at = |x: f32, z: f32| {
+        let (u, v) = beadmill::render::project(&fr, Vec3::new(x, 0.0, z)).unwrap();
+        let c = 4 * (v as usize * W as usize + u as usize);
+        [px[c], px[c + 1], px[c + 2]]
+    };
+    let close = |got: [u8; 3], t: f64| {
+        let want = beadmill::plot::colour(t);
+        (0..3).all(|k| (got[k] as i32 - want[k] as i32).abs() <= 3)
+    };
+    for x in [-0.005, 0.0, 0.005] {
+        assert!(
+            close(at(x, 0.005), 1.0),
+            "top row at x = {x}: {:?}",
+            at(x, 0.005)
+        );
+        assert!(
+            close(at(x, 0.0), 0.5),
+            "middle row at x = {x}: {:?}",
+            at(x, 0.0)
+        );
+    }
+    assert!(close(at(-0.005, -0.005), 0.0), "{:?}", at(-0.005, -0.005));
+    assert_eq!(
+        at(0.005, -0.005),
+        [0, 0, 0],
+        "the empty node shows the background"
+    );
+    // Outside the grid's rectangle nothing is drawn.
+    assert_eq!(at(0.0, 0.0095), [0, 0, 0]);
+    // Removed again, the frame is empty.
+    off.renderer.set_field(&off.device, &off.queue, None);
+    let (n, _, _) = lit(off.render(&fr, &[]).unwrap());
+    assert_eq!(n, 0);
+}

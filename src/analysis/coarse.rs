@@ -191,6 +191,28 @@ pub fn snapshot(slab: &Slab, beads: &Beads) -> Field {
         )
 }
 
+/// Solid fraction below which a grid node counts as empty in the maps.
+pub const EMPTY_FRACTION: f64 = 0.05;
+
+/// The speed (m/s) or, with `spin`, the rotational speed (rad/s) of a field as an image:
+/// row-major, rows top to bottom with the second in-plane axis pointing up, columns along the
+/// first; None where the solid fraction (ρ over the bead density) is under 5%. Returns the
+/// pixels and [width, height].
+pub fn image(slab: &Slab, f: &Field, density: f64, spin: bool) -> (Vec<Option<f64>>, [usize; 2]) {
+    let [nu, nv] = slab.dims();
+    let mut px = vec![None; nu * nv];
+    for iu in 0..nu {
+        for iv in 0..nv {
+            let k = iu * nv + iv;
+            if f.rho[k] / density >= EMPTY_FRACTION {
+                let value = if spin { f.spin(k) } else { f.velocity(k) };
+                px[(nv - 1 - iv) * nu + iu] = Some(value.length());
+            }
+        }
+    }
+    (px, [nu, nv])
+}
+
 /// The mean of snapshots.
 pub fn mean(fields: &[&Field]) -> Option<Field> {
     let first = fields.first()?;

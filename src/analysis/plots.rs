@@ -258,34 +258,36 @@ pub fn coarse_svgs(slab: &Slab, f: &Field, density: f64) -> Vec<(String, String)
 /// The coarse-grained speed and spin maps as RGBA images (second in-plane axis up), with
 /// empty nodes (solid fraction under 5%) transparent: (name, pixels, [width, height]).
 pub fn coarse_rgba(slab: &Slab, f: &Field, density: f64) -> Vec<(String, Vec<u8>, [u32; 2])> {
-    let [nu, nv] = slab.dims();
-    let mut out = Vec::new();
-    for (name, spin) in [("coarse_speed", false), ("coarse_spin", true)] {
-        let value = |k: usize| {
-            if spin {
-                f.spin(k).length()
-            } else {
-                f.velocity(k).length()
+    [("coarse_speed", false), ("coarse_spin", true)]
+        .into_iter()
+        .map(|(name, spin)| {
+            let (px, size, _) = field_rgba(slab, f, density, spin);
+            (name.to_string(), px, size)
+        })
+        .collect()
+}
+
+/// One coarse-grained map as RGBA (8-bit sRGB, laid out as [`coarse::image`]), coloured from
+/// 0 to its largest value, which comes back with it; empty nodes are transparent. `spin`: the
+/// rotational field (rad/s) instead of the speed (m/s).
+///
+/// [`coarse::image`]: crate::analysis::coarse::image
+pub fn field_rgba(slab: &Slab, f: &Field, density: f64, spin: bool) -> (Vec<u8>, [u32; 2], f64) {
+    let (values, [nu, nv]) = crate::analysis::coarse::image(slab, f, density, spin);
+    let hi = values
+        .iter()
+        .flatten()
+        .fold(0.0, |a: f64, &b| a.max(b))
+        .max(1e-12);
+    let px = values
+        .iter()
+        .flat_map(|v| match v {
+            Some(v) => {
+                let [r, g, b] = crate::plot::colour(v / hi);
+                [r, g, b, 255]
             }
-        };
-        let filled = |k: usize| f.rho[k] / density >= 0.05;
-        let hi = (0..nu * nv)
-            .filter(|&k| filled(k))
-            .map(value)
-            .fold(0.0, f64::max)
-            .max(1e-12);
-        let mut px = vec![0u8; 4 * nu * nv];
-        for iu in 0..nu {
-            for iv in 0..nv {
-                let k = iu * nv + iv;
-                if filled(k) {
-                    let [r, g, b] = crate::plot::colour(value(k) / hi);
-                    let row = nv - 1 - iv;
-                    px[4 * (row * nu + iu)..][..4].copy_from_slice(&[r, g, b, 255]);
-                }
-            }
-        }
-        out.push((name.to_string(), px, [nu as u32, nv as u32]));
-    }
-    out
+            None => [0; 4],
+        })
+        .collect();
+    (px, [nu as u32, nv as u32], hi)
 }

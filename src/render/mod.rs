@@ -6,11 +6,13 @@
 //! the pixels back, with no window or display.
 
 pub mod camera;
+pub mod field;
 pub mod mesh;
 pub mod offscreen;
 pub mod snapshot;
 
 pub use camera::{Camera, View};
+pub use field::FieldImage;
 pub use offscreen::Offscreen;
 pub use snapshot::{ColourBy, Instance, Snapshot};
 
@@ -173,6 +175,10 @@ pub struct Renderer {
     meshes: Vec<MeshDraw>,
     show_walls: bool,
     viewport: Option<[f32; 4]>,
+    field_pipeline: wgpu::RenderPipeline,
+    field_layout: wgpu::BindGroupLayout,
+    /// The coarse-grained field on the cut plane, when one is set.
+    field: Option<wgpu::BindGroup>,
 }
 
 /// The colour map as a 256 × 1 sRGB texture (the same map as [`crate::plot::colour`]).
@@ -386,6 +392,8 @@ impl Renderer {
         };
         let walls_opaque = wall_pipeline(false);
         let walls_translucent = wall_pipeline(true);
+        let (field_pipeline, field_layout) = field_pipeline(device, &globals_layout, format);
+
         let (fixed, turning) = mesh::build(walls, domain);
         let mut meshes = Vec::new();
         for (m, colour, turns, translucent) in [
@@ -437,7 +445,62 @@ impl Renderer {
             meshes,
             show_walls: true,
             viewport: None,
+            field_pipeline,
+            field_layout,
+            field: None,
         }
+    }
+
+    /// Sets (or, with None, removes) the coarse-grained field drawn on the cut plane. Its
+    /// texture is made anew on each call: the field changes a few times a second at most.
+    pub fn set_field(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        field: Option<&FieldImage>,
+    ) {
+        self.field = field.filter(|f| f.size[0] > 0 && f.size[1] > 0).map(|f| {
+            let texture = device.create_texture_with_data(
+                queue,
+                &wgpu::TextureDescriptor {
+                    label: Some("field"),
+                    size: wgpu::Extent3d {
+                        width: f.size[0],
+                        height: f.size[1],
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: wgpu::TextureFormat::R32Float,
+                    usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                    view_formats: &[],
+                },
+                wgpu::util::TextureDataOrder::LayerMajor,
+                bytemuck::cast_slice(&f.values),
+            );
+            let corners: [[f32; 4]; 4] = f.corners.map(|c| c.extend(1.0).to_array());
+            let quad = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("field quad"),
+                contents: bytemuck::cast_slice(&corners),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+            let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("field"),
+                layout: &self.field_layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: quad.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::TextureView(&view),
+                    },
+                ],
+            })
+        });
     }
 
     fn instance_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
@@ -534,10 +597,17 @@ impl Renderer {
             pass.set_vertex_buffer(0, self.instances.slice(..));
             pass.draw(0..6, 0..self.count);
         }
-        if !self.show_walls {
-            return;
-        }
         for translucent in [false, true] {
+            if translucent {
+                if let Some(bind) = &self.field {
+                    pass.set_pipeline(&self.field_pipeline);
+                    pass.set_bind_group(1, bind, &[]);
+                    pass.draw(0..6, 0..1);
+                }
+            }
+            if !self.show_walls {
+                continue;
+            }
             for m in self.meshes.iter().filter(|m| m.translucent == translucent) {
                 pass.set_pipeline(if translucent {
                     &self.walls_translucent
@@ -550,6 +620,82 @@ impl Renderer {
             }
         }
     }
+}
+
+/// The pipeline of the field overlay and the layout of its bind group (corners, values): no
+/// depth test or write, drawn over the opaque parts.
+fn field_pipeline(
+    device: &wgpu::Device,
+    globals_layout: &wgpu::BindGroupLayout,
+    format: wgpu::TextureFormat,
+) -> (wgpu::RenderPipeline, wgpu::BindGroupLayout) {
+    let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("field.wgsl"),
+        source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/field.wgsl").into()),
+    });
+    let visible = wgpu::ShaderStages::VERTEX_FRAGMENT;
+    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("field"),
+        entries: &[
+            wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: visible,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            },
+            wgpu::BindGroupLayoutEntry {
+                binding: 1,
+                visibility: visible,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            },
+        ],
+    });
+    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("field"),
+        bind_group_layouts: &[Some(globals_layout), Some(&layout)],
+        immediate_size: 0,
+    });
+    let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("field"),
+        layout: Some(&pipeline_layout),
+        vertex: wgpu::VertexState {
+            module: &shader,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &[],
+        },
+        primitive: wgpu::PrimitiveState::default(),
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(false),
+            depth_compare: Some(wgpu::CompareFunction::Always),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &shader,
+            entry_point: Some("fs_main"),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format,
+                blend: None,
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    });
+    (pipeline, layout)
 }
 
 /// The projection of a world point to pixel coordinates (x right, y down) of a frame.

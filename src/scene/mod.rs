@@ -985,6 +985,29 @@ impl Scene {
         (!config.names().is_empty()).then_some(config)
     }
 
+    /// A coarse-graining slab normal to `axis` (0 = x, 1 = y, 2 = z) centred at `at`, with the
+    /// width and cell of the scene's `[analysis.coarse_grain]` (or their defaults) and the
+    /// given thickness (None: the scene's, or its default). None without a domain.
+    pub fn slab_at(
+        &self,
+        axis: usize,
+        at: f64,
+        thickness: Option<f64>,
+    ) -> Option<crate::analysis::coarse::Slab> {
+        let base = self
+            .analysis
+            .as_ref()
+            .and_then(|a| a.coarse_grain.clone())
+            .unwrap_or_default();
+        let spec = CoarseGrainSpec {
+            plane: Some(["x", "y", "z"].get(axis)?.to_string()),
+            at: Some(at),
+            thickness: thickness.or(base.thickness),
+            ..base
+        };
+        self.slab(&spec)
+    }
+
     fn slab(&self, c: &CoarseGrainSpec) -> Option<crate::analysis::coarse::Slab> {
         let (lo, hi) = self.domain()?;
         let axis = match c.plane.as_deref().unwrap_or("x") {

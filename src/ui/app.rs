@@ -27,6 +27,10 @@ pub struct ViewOptions {
     pub screenshot: Option<PathBuf>,
     pub width: u32,
     pub height: u32,
+    /// The cut plane to start with.
+    pub cut: Option<crate::render::CutPlane>,
+    /// Start with the coarse-grained field on the cut plane.
+    pub field: bool,
 }
 
 struct Gpu {
@@ -38,6 +42,8 @@ struct Gpu {
     depth: wgpu::TextureView,
     renderer: Renderer,
     generation: u64,
+    /// The coarse-grained field the renderer shows (compared by identity with the status's).
+    field: Option<Arc<super::sim::LiveField>>,
     egui_state: egui_winit::State,
     egui_renderer: egui_wgpu::Renderer,
 }
@@ -157,6 +163,7 @@ impl App {
             depth,
             renderer,
             generation: self.status.generation,
+            field: None,
             egui_state,
             egui_renderer,
         });
@@ -178,6 +185,7 @@ impl App {
                 self.status.domain,
             );
             gpu.generation = self.status.generation;
+            gpu.field = None;
             self.camera = Camera::framing_aspect(
                 self.status.domain.0.as_vec3(),
                 self.status.domain.1.as_vec3(),
@@ -308,6 +316,19 @@ impl App {
                 ]
             }),
         };
+        let wanted = self.status.field.clone().filter(|_| {
+            self.controls.field_plane().is_some() && self.controls.colour_by != ColourBy::Region
+        });
+        let same = match (&wanted, &gpu.field) {
+            (Some(a), Some(b)) => Arc::ptr_eq(a, b),
+            (None, None) => true,
+            _ => false,
+        };
+        if !same {
+            gpu.renderer
+                .set_field(&gpu.device, &gpu.queue, wanted.as_deref().map(|f| &f.image));
+            gpu.field = wanted;
+        }
         gpu.renderer
             .prepare(&gpu.device, &gpu.queue, &params, &self.snap.beads);
         let prims = gpu
@@ -500,8 +521,16 @@ pub fn run(opts: ViewOptions) -> Result<()> {
         View::Perspective,
         aspect,
     );
+    let mut controls = Controls::from_status(&status);
+    if let Some(c) = opts.cut {
+        controls.set_cut(c);
+        controls.field = opts.field;
+        if controls.field_plane().is_some() {
+            sim.send(Cmd::Field(controls.field_plane()));
+        }
+    }
     let mut app = App {
-        controls: Controls::from_status(&status),
+        controls,
         opts,
         instance,
         sim,

@@ -33,6 +33,8 @@ pub struct Controls {
     pub steps_per_contact: f64,
     /// 0 auto, 1 explicit, 2 implicit.
     pub integrator: usize,
+    /// Show the coarse-grained field on the cut plane (x, y or z planes).
+    pub field: bool,
 }
 
 impl Controls {
@@ -58,7 +60,36 @@ impl Controls {
             scene_name: String::new(),
             steps_per_contact: s.steps_per_contact,
             integrator: 0,
+            field: false,
         }
+    }
+
+    /// Sets the cut plane controls to show `c`.
+    pub fn set_cut(&mut self, c: CutPlane) {
+        self.cut_axis = match c.normal {
+            n if n == Vec3::X => 1,
+            n if n == Vec3::Y => 2,
+            n if n == Vec3::Z => 3,
+            _ => 4,
+        };
+        self.cut_normal = c.normal.to_array();
+        self.cut_offset = c.offset;
+        (self.cut_axis, self.cut_thickness) = match c.mode {
+            CutMode::Off => (0, 0.0),
+            CutMode::HideFar => (self.cut_axis, 0.0),
+            CutMode::Slab { half_thickness } => (self.cut_axis, 2.0 * half_thickness),
+        };
+    }
+
+    /// The plane the coarse-grained field is asked on: (axis, position, slab thickness).
+    pub fn field_plane(&self) -> Option<(usize, f64, f64)> {
+        (self.field && (1..=3).contains(&self.cut_axis)).then(|| {
+            (
+                self.cut_axis - 1,
+                self.cut_offset as f64,
+                self.cut_thickness as f64,
+            )
+        })
     }
 
     /// The cut plane these controls describe.
@@ -125,6 +156,9 @@ impl Controls {
         }
         if self.steps_per_contact != before.steps_per_contact {
             c.push(Cmd::StepsPerContact(self.steps_per_contact));
+        }
+        if self.field_plane() != before.field_plane() {
+            c.push(Cmd::Field(self.field_plane()));
         }
         if self.integrator != before.integrator {
             use crate::dem::LubricationIntegrator as I;
@@ -280,6 +314,25 @@ pub fn controls_panel(
             egui::Slider::new(&mut c.cut_thickness, 0.0..=0.5 * (a1 - a0))
                 .text("slab (m, 0 = half space)"),
         );
+    }
+    ui.add_enabled(
+        (1..=3).contains(&c.cut_axis),
+        egui::Checkbox::new(&mut c.field, "coarse-grained field on the plane"),
+    );
+    if c.field_plane().is_some() {
+        let text = match (&s.field, c.colour_by) {
+            (_, ColourBy::Region) => "the field shows when colouring by speed or spin".to_string(),
+            (Some(f), _) => format!(
+                "{} up to {} {}, mean of {} snapshot{}; colours as the legend",
+                if f.spin { "spin" } else { "speed" },
+                crate::plot::short(f.hi),
+                if f.spin { "rad/s" } else { "m/s" },
+                f.snapshots,
+                if f.snapshots == 1 { "" } else { "s" }
+            ),
+            (None, _) => "no field: this scene has no domain to grid".to_string(),
+        };
+        ui.label(RichText::new(text).small());
     }
     ui.checkbox(&mut c.show_walls, "walls");
     ui.separator();

@@ -39,6 +39,10 @@ pub enum Cmd {
     StepsPerContact(f64),
     /// Accuracy knob: how the films are integrated.
     Integrator(crate::dem::LubricationIntegrator),
+    /// Coarse-grain the beads on a plane normal to an axis (0 = x, 1 = y, 2 = z) at a
+    /// position, m, across a slab of a thickness, m (0: the scene's default), and show it on
+    /// the cut plane; None stops it.
+    Field(Option<(usize, f64, f64)>),
     /// Load another scene (file or preset) by name.
     Load(String),
     Quit,
@@ -91,7 +95,24 @@ pub struct Status {
     pub mode_shares: [f64; 4],
     pub region_percent: Option<[f64; 9]>,
     pub steps_per_frame: u32,
+    /// The coarse-grained field on the cut plane, when asked for.
+    pub field: Option<Arc<LiveField>>,
 }
+
+/// The coarse-grained speed (or spin, when beads are coloured by spin) on a plane, averaged
+/// over the last few snapshots, as an image for the cut plane (coloured like the beads).
+#[derive(Clone, Debug)]
+pub struct LiveField {
+    pub image: crate::render::FieldImage,
+    /// The largest value: m/s, or rad/s for spin.
+    pub hi: f64,
+    pub spin: bool,
+    /// Snapshots in the average.
+    pub snapshots: usize,
+}
+
+/// Snapshots the live field averages.
+const FIELD_SNAPSHOTS: usize = 8;
 
 /// What the simulation thread and the UI share.
 pub struct Shared {
@@ -171,6 +192,8 @@ pub struct Sim {
     real_time: Option<f64>,
     lubrication_model: LubricationModel,
     gravity: DVec3,
+    field_slab: Option<crate::analysis::coarse::Slab>,
+    field_snapshots: VecDeque<crate::analysis::coarse::Field>,
 }
 
 impl Sim {
@@ -235,7 +258,37 @@ impl Sim {
             real_time: None,
             lubrication_model,
             gravity,
+            field_slab: None,
+            field_snapshots: VecDeque::new(),
         })
+    }
+
+    /// Adds a snapshot of the coarse-grained field (when one is asked for) and publishes the
+    /// mean of the last few as an image.
+    fn sample_field(&mut self) {
+        let Some(slab) = &self.field_slab else {
+            self.status.field = None;
+            return;
+        };
+        use crate::analysis::coarse;
+        self.field_snapshots
+            .push_back(coarse::snapshot(slab, &self.world.beads));
+        while self.field_snapshots.len() > FIELD_SNAPSHOTS {
+            self.field_snapshots.pop_front();
+        }
+        let all: Vec<&coarse::Field> = self.field_snapshots.iter().collect();
+        let Some(mean) = coarse::mean(&all) else {
+            return;
+        };
+        let spin = self.colour_by == ColourBy::Spin;
+        let image =
+            crate::render::FieldImage::on_slab(slab, &mean, self.scene.material.density, spin);
+        self.status.field = Some(Arc::new(LiveField {
+            hi: image.max() as f64,
+            image,
+            spin,
+            snapshots: all.len(),
+        }));
     }
 
     /// Applies one command to the world.
@@ -270,7 +323,20 @@ impl Sim {
             Cmd::Pause(p) => self.status.paused = p,
             Cmd::StepsPerFrame(n) => self.status.steps_per_frame = n.max(1),
             Cmd::RealTime(r) => self.real_time = r.filter(|r| *r > 0.0),
-            Cmd::ColourBy(b) => self.colour_by = b,
+            Cmd::ColourBy(b) => {
+                self.colour_by = b;
+                if self.field_slab.is_some() {
+                    self.sample_field();
+                }
+            }
+            Cmd::Field(plane) => {
+                self.field_snapshots.clear();
+                self.field_slab = plane.and_then(|(axis, at, thickness)| {
+                    self.scene
+                        .slab_at(axis, at, (thickness > 0.0).then_some(thickness))
+                });
+                self.sample_field();
+            }
             Cmd::StepsPerContact(n) => {
                 self.world.numerics.steps_per_contact = n.max(1.0);
                 self.status.steps_per_contact = self.world.numerics.steps_per_contact;
@@ -360,15 +426,34 @@ impl Sim {
         true
     }
 
+    /// Another scene's simulation, next in the generation count and coloured the same.
+    fn next(&self, name: &str, set: &[String]) -> anyhow::Result<Sim> {
+        let mut next = Sim::load(name, set, None)?;
+        next.status.generation = self.status.generation + 1;
+        next.colour_by = self.colour_by;
+        Ok(next)
+    }
+
     fn run(mut self, rx: Receiver<Cmd>, shared: Arc<Mutex<Shared>>, set: Vec<String>) {
         // Settle first (rotating parts still), publishing as it goes so the window shows it.
+        let mut pending = Vec::new();
         if self.settle > 0.0 {
             let drive = std::mem::take(&mut self.world.drive);
             let steps = (self.settle / self.world.dt).ceil() as u64;
             let mut done = 0;
             while done < steps {
-                if let Ok(Cmd::Quit) = rx.try_recv() {
-                    return;
+                // Commands wait for the settled state (all but Quit).
+                while let Ok(c) = rx.try_recv() {
+                    match c {
+                        Cmd::Quit => return,
+                        Cmd::Load(name) => match self.next(&name, &set) {
+                            Ok(next) => return next.run(rx, shared, set),
+                            Err(e) => {
+                                self.status.error = Some(format!("cannot load {name}: {e:#}"))
+                            }
+                        },
+                        c => pending.push(c),
+                    }
                 }
                 let n = 200.min(steps - done);
                 if !self.advance(n as u32) {
@@ -383,6 +468,9 @@ impl Sim {
         self.status.settling = false;
         self.status.history.clear();
         self.start = Some(self.world.dynamic_state());
+        for c in pending.iter().filter(|c| **c != Cmd::Step) {
+            self.apply(c);
+        }
         self.publish(&shared);
         let mut window = (Instant::now(), self.world.steps, [0.0f64; 7]);
         let wall0 = Instant::now();
@@ -406,12 +494,8 @@ impl Sim {
                 match &c {
                     Cmd::Quit => return,
                     Cmd::Step => step_once = true,
-                    Cmd::Load(name) => match Sim::load(name, &set, None) {
-                        Ok(mut next) => {
-                            next.status.generation = self.status.generation + 1;
-                            next.colour_by = self.colour_by;
-                            return next.run(rx, shared, set);
-                        }
+                    Cmd::Load(name) => match self.next(name, &set) {
+                        Ok(next) => return next.run(rx, shared, set),
                         Err(e) => self.status.error = Some(format!("cannot load {name}: {e:#}")),
                     },
                     _ => {}
@@ -471,6 +555,7 @@ impl Sim {
                             100.0 * c.regions[k].contacts as f64 / contacts as f64
                         })
                     });
+                self.sample_field();
                 window = (Instant::now(), self.world.steps, now);
             }
             self.publish(&shared);
@@ -518,6 +603,30 @@ mod tests {
         for _ in 0..3 {
             sim.world.step().unwrap();
         }
+    }
+
+    /// Asking for the field grids the beads on that plane at once: an image on x = 30 mm,
+    /// beads in it, speeds of moving beads; switching to spin colouring regrids the spin, and
+    /// None takes it away.
+    #[test]
+    fn the_field_command_grids_the_beads_on_the_plane() {
+        let mut sim = Sim::load("ls1-small", &["beads.settle=0".into()], None).unwrap();
+        for _ in 0..200 {
+            sim.world.step().unwrap();
+        }
+        sim.apply(&Cmd::Field(Some((0, 0.03, 0.0))));
+        let f = sim.status.field.clone().expect("a field");
+        assert!(!f.spin && f.snapshots == 1);
+        assert!(f.image.corners.iter().all(|c| (c.x - 0.03).abs() < 1e-7));
+        let [w, h] = f.image.size;
+        assert_eq!(f.image.values.len(), (w * h) as usize);
+        let filled = f.image.values.iter().filter(|v| **v >= 0.0).count();
+        assert!(filled > f.image.values.len() / 4, "{filled} of {} nodes", w * h);
+        assert!(f.hi > 0.0 && f.hi < 20.0, "{}", f.hi);
+        sim.apply(&Cmd::ColourBy(ColourBy::Spin));
+        assert!(sim.status.field.as_ref().unwrap().spin);
+        sim.apply(&Cmd::Field(None));
+        assert!(sim.status.field.is_none());
     }
 
     /// The thread takes commands while it runs and hands back fresh snapshots.
