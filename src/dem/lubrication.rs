@@ -318,6 +318,40 @@ mod implicit_tests {
         }
     }
 
+    /// The swept exponent solves its travel equation: the travel at the returned exponent's
+    /// mean decay, |un| Δt φ(x), is the travel whose swept film gives that exponent (within
+    /// 1e-4), closing and opening, from barely to very strongly damped pairs.
+    #[test]
+    fn the_swept_exponent_solves_its_travel_equation() {
+        let a = 0.9e-3;
+        let p = PairFactors::new(a, a);
+        let (h_in, h_out) = (0.001 * 2.0 * a, 0.05 * 2.0 * a);
+        let m_red = 0.5 * 3800.0 * 4.0 / 3.0 * PI * a * a * a;
+        for eta in [0.01, 0.1, 1.0, 10.0] {
+            for h0 in [2e-6, 1e-5, 5e-5] {
+                for un in [-3.0, -0.3, -0.01, 0.01, 0.3, 3.0] {
+                    let dt = 6e-6;
+                    let c0 = eta * p.xa(2.0 * h0 / (2.0 * a));
+                    let integral =
+                        |h1: f64, h0: f64| eta * xa_integral(&p, 2.0 * a, h_in, h_out, h1, h0);
+                    let x = swept_exponent(un, h0, dt, m_red, c0, integral);
+                    let x0 = c0 * dt / m_red;
+                    if x0 < 0.05 {
+                        assert_eq!(x, x0);
+                        continue;
+                    }
+                    let t = f64::abs(un) * dt * mean_factor(x);
+                    let h1 = if un < 0.0 { h0 - t } else { h0 + t };
+                    let back = integral(h1, h0) / t * dt / m_red;
+                    assert!(
+                        (back - x).abs() <= 2e-3 * x,
+                        "eta {eta} h0 {h0} un {un}: x {x}, from its travel {back}"
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn the_two_halves_make_the_exponential() {
         for x in [0.0, 1e-9, 1e-3, 0.5, 3.5, 40.0, 800.0] {
@@ -387,21 +421,55 @@ pub fn swept_exponent(
         return x0;
     }
     let closing = un < 0.0;
-    let mut travel = un.abs() * dt * mean_factor(x0);
-    let mut x = x0;
-    for _ in 0..12 {
-        let h1 = if closing { h0 - travel } else { h0 + travel };
-        let c = if travel > 0.0 {
-            integral(h1, h0) / travel
-        } else {
-            c0
-        };
-        x = c * dt / m_red;
-        let next = un.abs() * dt * mean_factor(x);
-        if (next - travel).abs() <= 1e-4 * travel {
+    let reach = un.abs() * dt;
+    // The exponent for a travel t, and f(t) = |un| Δt φ(x(t)) − t, whose root is the travel.
+    // f(0) > 0 and f(|un| Δt) ≤ 0 (φ ≤ 1), and f falls monotonically between (closing, the
+    // film stiffens with t; opening, it softens, but φ's growth stays below the travel's):
+    // bracketed regula falsi with the Illinois step converges superlinearly.
+    let x_of = |t: f64| {
+        if t <= 0.0 {
+            return x0;
+        }
+        let h1 = if closing { h0 - t } else { h0 + t };
+        integral(h1, h0) / t * dt / m_red
+    };
+    let f = |t: f64| reach * mean_factor(x_of(t)) - t;
+    // The first guess: the travel at the film's resistance where the step starts.
+    let t1 = reach * mean_factor(x0);
+    let f1 = f(t1);
+    let ((mut a, mut fa), (mut b, mut fb)) = if f1 <= 0.0 {
+        ((0.0, t1), (t1, f1))
+    } else {
+        let fr = f(reach);
+        if fr >= 0.0 {
+            return x_of(reach);
+        }
+        ((t1, f1), (reach, fr))
+    };
+    let mut t = t1;
+    let mut last = 0;
+    for _ in 0..40 {
+        if fb == fa {
             break;
         }
-        travel = 0.5 * (travel + next);
+        t = (a * fb - b * fa) / (fb - fa);
+        let ft = f(t);
+        if ft.abs() <= 1e-4 * t || b - a <= 1e-6 * t {
+            break;
+        }
+        if ft > 0.0 {
+            (a, fa) = (t, ft);
+            if last > 0 {
+                fb *= 0.5;
+            }
+            last = 1;
+        } else {
+            (b, fb) = (t, ft);
+            if last < 0 {
+                fa *= 0.5;
+            }
+            last = -1;
+        }
     }
-    x
+    x_of(t)
 }

@@ -621,7 +621,11 @@ mod tests {
         let [w, h] = f.image.size;
         assert_eq!(f.image.values.len(), (w * h) as usize);
         let filled = f.image.values.iter().filter(|v| **v >= 0.0).count();
-        assert!(filled > f.image.values.len() / 4, "{filled} of {} nodes", w * h);
+        assert!(
+            filled > f.image.values.len() / 4,
+            "{filled} of {} nodes",
+            w * h
+        );
         assert!(f.hi > 0.0 && f.hi < 20.0, "{}", f.hi);
         sim.apply(&Cmd::ColourBy(ColourBy::Spin));
         assert!(sim.status.field.as_ref().unwrap().spin);

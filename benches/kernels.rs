@@ -1,0 +1,171 @@
+//! Micro-benchmarks of the pair kernels and the neighbour search: the work a step does per
+//! contact, per lubricated pair and per bead, apart from the rest of the step. Run with
+//! `cargo bench --bench kernels`; the whole-step figures (particle-steps/s on the fixed suite of
+//! scenes) come from `beadmill bench`.
+
+use beadmill::dem::contact::{contact, ContactMaterial, ContactModel, RelativeMotion, Stiffness};
+use beadmill::dem::lubrication::{self, LubricationModel, PairFactors, PairModes};
+use beadmill::dem::neighbour::NeighbourList;
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use glam::DVec3;
+use std::hint::black_box;
+
+/// Zirconium-silicate beads of 1.8 mm (spec: parameters).
+const A: f64 = 0.9e-3;
+const DENSITY: f64 = 3800.0;
+
+fn mass() -> f64 {
+    DENSITY * 4.0 / 3.0 * std::f64::consts::PI * A * A * A
+}
+
+fn kernels(c: &mut Criterion) {
+    let model = ContactModel::new(
+        ContactMaterial {
+            stiffness: Stiffness::Hooke {
+                youngs_modulus: 5e6,
+                poisson: 0.45,
+                characteristic_velocity: 1.0,
+            },
+            kt_ratio: 2.0 / 7.0,
+            gamma_t_ratio: 1.0,
+            restitution: 0.9,
+            friction: 0.3,
+        },
+        Some((A, mass())),
+    );
+    let coeffs = model.pair(A, A, mass(), mass());
+    let n = DVec3::new(0.6, 0.8, 0.0);
+    let motion = RelativeMotion {
+        v: DVec3::new(-0.3, 0.1, 0.05),
+        w_arm: DVec3::new(0.0, 1e-3, -2e-3),
+    };
+    let dt = 6e-6;
+    let mut g = c.benchmark_group("pair kernels");
+    g.throughput(Throughput::Elements(1));
+    g.bench_function("contact, frictionless", |b| {
+        let mut hist = DVec3::ZERO;
+        b.iter(|| {
+            contact::<false>(
+                &coeffs,
+                black_box(n),
+                black_box(1e-6),
+                motion,
+                motion,
+                A,
+                A,
+                dt,
+                &mut hist,
+            )
+        })
+    });
+    g.bench_function("contact, Coulomb friction", |b| {
+        let mut hist = DVec3::new(0.0, 0.0, 1e-7);
+        b.iter(|| {
+            contact::<true>(
+                &coeffs,
+                black_box(n),
+                black_box(1e-6),
+                motion,
+                motion,
+                A,
+                A,
+                dt,
+                &mut hist,
+            )
+        })
+    });
+    let factors = PairFactors::new(A, A);
+    g.bench_function("lubrication pair (squeeze + shear + rotation)", |b| {
+        b.iter(|| {
+            lubrication::pair(
+                &factors,
+                black_box(1.0),
+                black_box(2e-5),
+                1.8e-6,
+                A,
+                A,
+                n,
+                motion.v,
+                DVec3::ZERO,
+                DVec3::new(10.0, 0.0, 0.0),
+                DVec3::ZERO,
+            )
+        })
+    });
+    g.bench_function("lubrication wall", |b| {
+        b.iter(|| {
+            lubrication::wall(
+                black_box(1.0),
+                black_box(2e-5),
+                0.9e-6,
+                A,
+                n,
+                motion.v,
+                DVec3::ZERO,
+                DVec3::new(10.0, 0.0, 0.0),
+            )
+        })
+    });
+    let inertia = 0.4 * mass() * A * A;
+    g.bench_function("implicit film: modal decomposition (4 × 4 Jacobi)", |b| {
+        b.iter(|| PairModes::new(black_box(&factors), mass(), mass(), inertia, inertia))
+    });
+    let lm = LubricationModel {
+        viscosity: 1.0,
+        inner_cutoff: 0.001,
+        outer_cutoff: 0.05,
+        walls: false,
+    };
+    let (h_in, h_out) = (lm.inner_cutoff * 2.0 * A, lm.outer_cutoff * 2.0 * A);
+    g.bench_function("implicit film: swept squeeze exponent", |b| {
+        b.iter(|| {
+            lubrication::swept_exponent(
+                black_box(-0.3),
+                black_box(2e-5),
+                dt,
+                0.5 * mass(),
+                lm.viscosity * factors.xa(2.0 * 2e-5 / (2.0 * A)),
+                |h1, h0| {
+                    lm.viscosity * lubrication::xa_integral(&factors, 2.0 * A, h_in, h_out, h1, h0)
+                },
+            )
+        })
+    });
+    g.finish();
+}
+
+/// A cubic lattice of `side`³ beads with gaps of 2% of a diameter, jittered.
+fn packing(side: usize) -> (Vec<DVec3>, Vec<f64>) {
+    let mut rng = beadmill::rng::SplitMix64::new(7);
+    let pitch = 2.04 * A;
+    let mut x = Vec::new();
+    for i in 0..side {
+        for j in 0..side {
+            for k in 0..side {
+                let jitter = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) - 0.5;
+                x.push(DVec3::new(i as f64, j as f64, k as f64) * pitch + jitter * 0.01 * A);
+            }
+        }
+    }
+    let r = vec![A; x.len()];
+    (x, r)
+}
+
+fn neighbours(c: &mut Criterion) {
+    let mut g = c.benchmark_group("neighbour list");
+    for side in [16usize, 32] {
+        let (x, r) = packing(side);
+        g.throughput(Throughput::Elements(x.len() as u64));
+        g.bench_function(format!("build, {} beads (per bead)", x.len()), |b| {
+            b.iter_batched_ref(
+                || NeighbourList::new(0.05, 0.1 * A),
+                |list| list.build(black_box(&x), &r, true),
+                BatchSize::LargeInput,
+            )
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, kernels, neighbours);
+criterion_main!(benches);
