@@ -103,6 +103,7 @@ fn kernels(c: &mut Criterion) {
                 motion.v,
                 DVec3::ZERO,
                 DVec3::new(10.0, 0.0, 0.0),
+                1.0,
             )
         })
     });
@@ -115,6 +116,7 @@ fn kernels(c: &mut Criterion) {
         inner_cutoff: 0.001,
         outer_cutoff: 0.05,
         walls: false,
+        log_terms: true,
     };
     let (h_in, h_out) = (lm.inner_cutoff * 2.0 * A, lm.outer_cutoff * 2.0 * A);
     g.bench_function("implicit film: swept squeeze exponent", |b| {

@@ -92,6 +92,7 @@ fn dry_and_wet(world: &World) -> (World, World, World) {
         inner_cutoff: 0.001,
         outer_cutoff: 0.05,
         walls: false,
+        log_terms: true,
     });
     let with = |l| dem::Numerics {
         lubrication: l,

@@ -126,7 +126,16 @@ pub fn run(c: Calibrate) -> Result<()> {
             .into_iter()
             .filter(|j| !j.dir.join("summary.json").exists())
             .collect();
-        let failed = run_jobs(&exe, &c.scene, &state, &c.set, todo, c.jobs, c.quiet, what)?;
+        let failed = run_jobs(
+            &exe,
+            &c.scene,
+            Some(&state),
+            &c.set,
+            todo,
+            c.jobs,
+            c.quiet,
+            what,
+        )?;
         if !failed.is_empty() {
             bail!("{} runs failed:\n{}", failed.len(), failed.join("\n"));
         }

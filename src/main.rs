@@ -147,15 +147,19 @@ enum Command {
         /// lacks; a misspelt key is an error.
         #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
         set: Vec<String>,
-        /// Start from a checkpoint written by `beadmill fill` (or an earlier state) instead of
-        /// filling and settling. It must come from a scene with the same beads and walls;
-        /// effects, speed and time step may differ.
         /// Scale the scene to N beads at the same solid fraction and bead size (every length of
         /// the geometry × (N/count)^(1/3)); `--set beads.count=N` instead keeps the geometry.
         #[arg(long, value_name = "N")]
         beads: Option<usize>,
+        /// Start from a checkpoint written by `beadmill fill` (or `--save-state`) instead of
+        /// filling and settling. It must come from a scene with the same beads and walls;
+        /// effects, speed and time step may differ.
         #[arg(long, value_name = "STATE")]
         from: Option<PathBuf>,
+        /// Save the final state as this checkpoint (e.g. a mill run into its steady state, to
+        /// start studies from with `--from`).
+        #[arg(long, value_name = "STATE")]
+        save_state: Option<PathBuf>,
         /// Continue a run into the same --out folder that was interrupted (Ctrl-C or SIGTERM),
         /// from the checkpoint it saved there; the outputs equal those of an uninterrupted run.
         #[arg(long, conflicts_with = "from")]
@@ -313,8 +317,11 @@ enum Command {
         /// Scene file or preset name.
         scene: String,
         /// NAME=v1,v2,...: dt (seconds, or a factor of the automatic step like 0.5x),
-        /// steps_per_contact, skin, outer_cutoff, stiffness (× youngs_modulus), lubrication
-        /// (explicit, implicit), or any scene key path. List the finest value first.
+        /// steps_per_contact, skin, outer_cutoff, log_terms (on, off: the films' logarithmic
+        /// terms, i.e. all but the leading squeeze term), stiffness (× youngs_modulus),
+        /// bead_scale (× bead diameter at the same fill; each setting fills its own beads),
+        /// lubrication (explicit, implicit), precision (f64 only), or any scene key path. List
+        /// the finest value first.
         #[arg(long)]
         knob: String,
         /// The value the others are measured against (default: the first).
@@ -330,6 +337,10 @@ enum Command {
         set: Vec<String>,
         #[arg(long, short)]
         quiet: bool,
+        /// Start every setting from this checkpoint (e.g. a steady state saved by
+        /// `run --save-state`) instead of a fresh fill of the scene.
+        #[arg(long, value_name = "STATE")]
+        from: Option<PathBuf>,
     },
     /// List the built-in scenes.
     Presets,
@@ -469,6 +480,7 @@ fn run_command(command: Command) -> Result<()> {
             record,
             vtk,
             quiet,
+            save_state,
         } => {
             let out = out.unwrap_or_else(|| {
                 let stem = std::path::Path::new(&scene)
@@ -501,6 +513,9 @@ fn run_command(command: Command) -> Result<()> {
             let mut observers: Vec<Box<dyn beadmill::run::Observer>> = Vec::new();
             if let Some(dir) = &vtk {
                 observers.push(Box::new(beadmill::vtk::VtkSeries::create(dir)?));
+            }
+            if let Some(p) = save_state {
+                observers.push(Box::new(beadmill::run::SaveState(p)));
             }
             #[cfg(feature = "gui")]
             if let Some(sink) = record.sink() {
@@ -645,6 +660,7 @@ fn run_command(command: Command) -> Result<()> {
             analysis,
             set,
             quiet,
+            from,
         } => {
             tradeoff::run(tradeoff::Tradeoff {
                 scene,
@@ -654,6 +670,7 @@ fn run_command(command: Command) -> Result<()> {
                 analysis,
                 set,
                 quiet,
+                from,
             })?;
             println!(
                 "wrote {}/{{tradeoff.csv,tradeoff.md,tradeoff.svg}}",

@@ -306,6 +306,20 @@ pub trait Observer {
     }
 }
 
+/// Saves the run's final state as a checkpoint (`run --save-state`), for `run --from` or
+/// `tradeoff --from`: e.g. a mill already at its steady state.
+pub struct SaveState(pub std::path::PathBuf);
+
+impl Observer for SaveState {
+    fn sample(&mut self, _world: &World) -> anyhow::Result<()> {
+        Ok(())
+    }
+    fn finish(&mut self, world: &World, _summary: &Summary) -> anyhow::Result<()> {
+        crate::checkpoint::save(world, &self.0)?;
+        Ok(())
+    }
+}
+
 /// Writes a VTK file per sample (see [`crate::vtk`]).
 impl Observer for crate::vtk::VtkSeries {
     fn sample(&mut self, world: &World) -> anyhow::Result<()> {
@@ -442,6 +456,8 @@ pub fn run(
     let mut last_good = world.dynamic_state();
     let mut next_sample = resume.as_ref().map_or(every, |r| r.next_sample);
     let (done, wall_before) = resume.as_ref().map_or((0, 0.0), |r| (r.done, r.wall_s));
+    // The step count at this run's t = 0 (a checkpoint carries the steps that made it).
+    let steps0 = world.steps.saturating_sub(done);
 
     let bar = progress.then(|| {
         let bar = indicatif::ProgressBar::new(steps);
@@ -572,13 +588,14 @@ pub fn run(
         scene: scene.name.clone(),
         origin: origin.to_string(),
         beads: world.beads.len(),
-        steps: world.steps,
+        steps: world.steps - steps0,
         dt: world.dt,
         dt_auto: built.dt_auto,
         dt_bound: built.dt_bound.map(|b| b.describe()),
         simulated_time: world.time,
         wall_time_s: wall,
-        particle_steps_per_s: world.beads.len() as f64 * world.steps as f64 / wall.max(1e-12),
+        particle_steps_per_s: world.beads.len() as f64 * (world.steps - steps0) as f64
+            / wall.max(1e-12),
         threads: rayon::current_num_threads(),
         effects,
         rpm: omega / RAD_PER_S_PER_RPM,

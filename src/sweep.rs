@@ -86,13 +86,13 @@ pub fn ensure_fill(exe: &Path, scene: &str, set: &[String], state: &Path) -> Res
 }
 
 /// Runs `jobs` (each `beadmill run SCENE --from STATE` with the common and its own
-/// overrides), `parallel` at a time with the cores shared out, a progress bar on a terminal.
+/// overrides; without a state, each fills and settles its own beads), `parallel` at a time with the cores shared out, a progress bar on a terminal.
 /// Returns the failures, one line each.
 #[allow(clippy::too_many_arguments)]
 pub fn run_jobs(
     exe: &Path,
     scene: &str,
-    state: &Path,
+    state: Option<&Path>,
     common: &[String],
     jobs: Vec<Job>,
     parallel: usize,
@@ -119,11 +119,11 @@ pub fn run_jobs(
             let Some(job) = queue.next() else { break };
             let mut c = Command::new(exe);
             c.arg("--threads").arg(threads.to_string());
-            c.args(["run", scene, "--from"])
-                .arg(state)
-                .arg("--out")
-                .arg(&job.dir)
-                .arg("-q");
+            c.args(["run", scene]);
+            if let Some(state) = state {
+                c.arg("--from").arg(state);
+            }
+            c.arg("--out").arg(&job.dir).arg("-q");
             for s in common.iter().chain(&job.sets) {
                 c.args(["--set", s]);
             }
@@ -220,7 +220,14 @@ pub fn run(sw: Sweep) -> Result<()> {
         })
         .collect();
     let failed = run_jobs(
-        &exe, &sw.scene, &state, &sw.set, jobs, sw.jobs, sw.quiet, "sweep",
+        &exe,
+        &sw.scene,
+        Some(&state),
+        &sw.set,
+        jobs,
+        sw.jobs,
+        sw.quiet,
+        "sweep",
     )?;
     let (rows, points, missing) = collect(&sw.out, &grid)?;
     write_atomic(&sw.out.join("power.csv"), rows.as_bytes())?;

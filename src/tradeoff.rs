@@ -22,10 +22,18 @@ pub struct Tradeoff {
     pub analysis: bool,
     pub set: Vec<String>,
     pub quiet: bool,
+    /// Start every setting from this checkpoint instead of a fresh fill.
+    pub from: Option<PathBuf>,
 }
 
-/// The scene override a knob value stands for.
-pub fn knob_override(sc: &scene::Scene, name: &str, value: &str) -> Result<String> {
+/// Knobs that change the beads themselves: each of their settings fills its own packing
+/// instead of starting from the shared checkpoint.
+pub fn changes_beads(name: &str) -> bool {
+    name == "bead_scale"
+}
+
+/// The scene overrides a knob value stands for.
+pub fn knob_override(sc: &scene::Scene, name: &str, value: &str) -> Result<Vec<String>> {
     let num = || -> Result<f64> {
         value
             .trim_end_matches('x')
@@ -34,31 +42,66 @@ pub fn knob_override(sc: &scene::Scene, name: &str, value: &str) -> Result<Strin
             .filter(|v| v.is_finite() && *v > 0.0)
             .with_context(|| format!("--knob {name}: `{value}` is not a positive number"))
     };
-    Ok(match name {
+    let one = |s: String| Ok(vec![s]);
+    match name {
         "dt" if value.ends_with('x') => {
             // × the automatic step: the contact bound scales as 1 / steps_per_contact.
             let spc = sc.numerics.steps_per_contact.unwrap_or(50.0);
-            format!("numerics.steps_per_contact={}", spc / num()?)
+            one(format!("numerics.steps_per_contact={}", spc / num()?))
         }
-        "dt" => format!("run.dt={}", num()?),
-        "steps_per_contact" => format!("numerics.steps_per_contact={}", num()?),
-        "skin" => format!("numerics.skin={}", num()?),
-        "outer_cutoff" | "lubrication.outer_cutoff" => format!("effects.lubrication.outer_cutoff={}", num()?),
+        "dt" => one(format!("run.dt={}", num()?)),
+        "steps_per_contact" => one(format!("numerics.steps_per_contact={}", num()?)),
+        "skin" => one(format!("numerics.skin={}", num()?)),
+        "outer_cutoff" | "lubrication.outer_cutoff" => {
+            one(format!("effects.lubrication.outer_cutoff={}", num()?))
+        }
+        "log_terms" | "lubrication.log_terms" => match value {
+            "on" | "true" => one("effects.lubrication.log_terms=true".into()),
+            "off" | "false" => one("effects.lubrication.log_terms=false".into()),
+            _ => bail!("--knob log_terms: values are on and off"),
+        },
         "stiffness" => {
-            let e = sc.material.youngs_modulus.context("--knob stiffness scales material.youngs_modulus, which this scene does not give")?;
-            format!("material.youngs_modulus={}", e * num()?)
+            let e = sc.material.youngs_modulus.context(
+                "--knob stiffness scales material.youngs_modulus, which this scene does not give",
+            )?;
+            one(format!("material.youngs_modulus={}", e * num()?))
         }
+        "bead_scale" => {
+            // Larger beads at the same fill: diameter × s, and the count / s³ when the scene
+            // gives a count (a solid fraction stays as it is).
+            let s = num()?;
+            let d = sc.beads.diameter.context(
+                "--knob bead_scale scales beads.diameter: this scene's beads have no single diameter",
+            )?;
+            let mut v = vec![format!("beads.diameter={}", d * s)];
+            if let Some(n) = sc.beads.count {
+                let scaled = (n as f64 / (s * s * s)).round() as usize;
+                if scaled < 2 {
+                    bail!("--knob bead_scale={value}: {n} beads become {scaled}");
+                }
+                v.push(format!("beads.count={scaled}"));
+            }
+            Ok(v)
+        }
+        "precision" => match value {
+            "f64" => Ok(vec![]),
+            _ => bail!(
+                "--knob precision: the engine computes in f64 only (the value `{value}` is not \
+                 available); f64 is the only setting"
+            ),
+        },
         "lubrication" | "integrator" => match value {
-            "explicit" | "implicit" => format!("numerics.lubrication=\"{value}\""),
+            "explicit" | "implicit" => one(format!("numerics.lubrication=\"{value}\"")),
             _ => bail!("--knob lubrication: values are explicit and implicit"),
         },
-        key if key.contains('.') => format!("{key}={value}"),
+        key if key.contains('.') => one(format!("{key}={value}")),
         _ => bail!(
-            "unknown knob `{name}`: dt (seconds, or a factor of the automatic step like 0.5x), steps_per_contact, \
-             skin, outer_cutoff, stiffness (factor of youngs_modulus), lubrication (explicit, implicit), or any \
-             scene key path"
+            "unknown knob `{name}`: dt (seconds, or a factor of the automatic step like 0.5x), \
+             steps_per_contact, skin, outer_cutoff, log_terms (on, off), stiffness (factor of \
+             youngs_modulus), bead_scale (factor of the bead diameter at the same fill), \
+             lubrication (explicit, implicit), precision (f64), or any scene key path"
         ),
-    })
+    }
 }
 
 /// One row of the study.
@@ -75,26 +118,50 @@ pub struct Row {
     pub pareto: bool,
 }
 
-/// Mean stirrer power over [t0, t1] from a `timeseries.csv`.
-fn mean_power(path: &Path, t0: f64, t1: f64) -> Result<f64> {
+/// Mean stirrer power over [t0, t1] from a `timeseries.csv`: the stirrer's work over the
+/// window (its cumulative `work_stirrer`, interpolated linearly to t0 and t1) divided by the
+/// window's length. Unlike a mean of the sampled instantaneous power it does not depend on
+/// which samples fall inside the window, nor on the torque's spikes between samples.
+pub fn mean_power(path: &Path, t0: f64, t1: f64) -> Result<f64> {
     let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
-    let (mut sum, mut n) = (0.0, 0usize);
-    for l in text.lines().skip(1) {
-        let c: Vec<&str> = l.split(',').collect();
-        if let (Some(t), Some(p)) = (
-            c.first().and_then(|x| x.parse::<f64>().ok()),
-            c.get(4).and_then(|x| x.parse::<f64>().ok()),
-        ) {
-            if t >= t0 - 1e-12 && t <= t1 + 1e-12 {
-                sum += p;
-                n += 1;
-            }
-        }
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .with_context(|| format!("{}: no `{name}` column", path.display()))
+    };
+    let (ct, cw) = (col("t")?, col("work_stirrer")?);
+    let rows: Vec<(f64, f64)> = lines
+        .filter_map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            Some((c.get(ct)?.parse().ok()?, c.get(cw)?.parse().ok()?))
+        })
+        .collect();
+    let work_at = |t: f64| -> Option<f64> {
+        let k = rows.windows(2).position(|w| w[0].0 <= t && t <= w[1].0)?;
+        let ((ta, wa), (tb, wb)) = (rows[k], rows[k + 1]);
+        Some(if tb > ta {
+            wa + (wb - wa) * (t - ta) / (tb - ta)
+        } else {
+            wa
+        })
+    };
+    // Runs end within a step of each other: clip the window to this run's samples, allowing
+    // it to lose at most a tenth.
+    let (first, last) = match (rows.first(), rows.last()) {
+        (Some(a), Some(b)) => (a.0, b.0),
+        _ => bail!("{}: no samples", path.display()),
+    };
+    let (a, b) = (t0.max(first), t1.min(last));
+    match (b - a >= 0.9 * (t1 - t0) && t1 > t0, work_at(a), work_at(b)) {
+        (true, Some(w0), Some(w1)) => Ok((w1 - w0) / (b - a)),
+        _ => bail!(
+            "{}: the samples do not cover the window {t0} … {t1} s",
+            path.display()
+        ),
     }
-    if n == 0 {
-        bail!("{}: no samples in the window {t0} … {t1} s", path.display());
-    }
-    Ok(sum / n as f64)
 }
 
 fn read_json(path: &Path) -> Result<serde_json::Value> {
@@ -137,14 +204,17 @@ pub fn run(t: Tradeoff) -> Result<Vec<Row>> {
     let source = SceneSource::resolve(&t.scene)?;
     let sc = scene::load(&source, &t.set)?;
     sc.build(&source)?; // refuse a bad scene before anything runs
-    let sets: Vec<String> = values
+    let sets: Vec<Vec<String>> = values
         .iter()
         .map(|v| knob_override(&sc, name, v))
         .collect::<Result<_>>()?;
     for s in &sets {
         let mut all = t.set.clone();
-        all.push(s.clone());
+        all.extend(s.iter().cloned());
         scene::load(&source, &all)?.build(&source)?;
+    }
+    if t.from.is_some() && changes_beads(name) {
+        bail!("--knob {name} changes the beads, so every setting fills its own: --from does not apply");
     }
     let reference = match &t.reference {
         Some(r) => values
@@ -156,8 +226,17 @@ pub fn run(t: Tradeoff) -> Result<Vec<Row>> {
     std::fs::create_dir_all(&t.out)
         .with_context(|| format!("cannot create {}", t.out.display()))?;
     let exe = std::env::current_exe()?;
-    let state = t.out.join("fill.state");
-    ensure_fill(&exe, &t.scene, &t.set, &state)?;
+    let state = match &t.from {
+        Some(p) => p.clone(),
+        None => t.out.join("fill.state"),
+    };
+    if changes_beads(name) {
+        // Each run fills and settles its own beads.
+    } else if t.from.is_none() {
+        ensure_fill(&exe, &t.scene, &t.set, &state)?;
+    } else if !state.exists() {
+        bail!("--from {}: no such checkpoint", state.display());
+    }
     let mut common = t.set.clone();
     if t.analysis {
         common.extend([
@@ -176,13 +255,12 @@ pub fn run(t: Tradeoff) -> Result<Vec<Row>> {
         .filter(|(_, d)| !d.join("summary.json").exists())
         .map(|((v, s), d)| Job {
             dir: d.clone(),
-            sets: vec![s.clone()],
+            sets: s.clone(),
             label: format!("{name}={v}"),
         })
         .collect();
-    let failed = run_jobs(
-        &exe, &t.scene, &state, &common, jobs, 1, t.quiet, "tradeoff",
-    )?;
+    let from = (!changes_beads(name)).then_some(state.as_path());
+    let failed = run_jobs(&exe, &t.scene, from, &common, jobs, 1, t.quiet, "tradeoff")?;
     if !failed.is_empty() {
         bail!("{} setting(s) failed:\n{}", failed.len(), failed.join("\n"));
     }
@@ -364,4 +442,61 @@ fn plot(name: &str, what: &str, rows: &[Row]) -> String {
         esc(name)
     );
     s + "</svg>\n"
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ls1_small() -> scene::Scene {
+        scene::load(&SceneSource::resolve("ls1-small").unwrap(), &[]).unwrap()
+    }
+
+    #[test]
+    fn knobs_become_the_overrides_they_stand_for() {
+        let sc = ls1_small();
+        // Twice the diameter at the same fill: an eighth of the beads.
+        assert_eq!(
+            knob_override(&sc, "bead_scale", "2").unwrap(),
+            vec!["beads.diameter=0.0036", "beads.count=500"]
+        );
+        assert!(changes_beads("bead_scale") && !changes_beads("dt"));
+        assert_eq!(
+            knob_override(&sc, "log_terms", "off").unwrap(),
+            vec!["effects.lubrication.log_terms=false"]
+        );
+        assert_eq!(
+            knob_override(&sc, "dt", "0.5x").unwrap(),
+            vec!["numerics.steps_per_contact=100"]
+        );
+        assert!(knob_override(&sc, "precision", "f64").unwrap().is_empty());
+        let e = knob_override(&sc, "precision", "f32")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("f64 only"), "{e}");
+        assert!(knob_override(&sc, "bead_scale", "30").is_err());
+        assert!(knob_override(&sc, "log_terms", "maybe").is_err());
+    }
+
+    /// The window's mean power is the stirrer's work over it, interpolated between samples:
+    /// exact for a constant power whatever the samples' spacing, and not the mean of the
+    /// sampled power spikes.
+    #[test]
+    fn the_mean_power_is_the_work_over_the_window() {
+        let d = std::env::temp_dir().join(format!("beadmill-meanpower-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let path = d.join("timeseries.csv");
+        let mut csv = String::from("t,stirrer_power,work_stirrer\n");
+        for k in 0..=40 {
+            let t = 0.1 + 0.001 * k as f64 + if k % 3 == 0 { 3e-5 } else { 0.0 };
+            // 2 W throughout; the sampled power shows a spike every fifth sample.
+            let spike = if k % 5 == 0 { 50.0 } else { 2.0 };
+            csv += &format!("{t},{spike},{}\n", 2.0 * (t - 0.1));
+        }
+        std::fs::write(&path, csv).unwrap();
+        let p = mean_power(&path, 0.105, 0.1301).unwrap();
+        assert!((p - 2.0).abs() < 1e-9, "{p}");
+        assert!(mean_power(&path, 0.12, 0.2).is_err(), "beyond the samples");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
 }

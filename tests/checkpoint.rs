@@ -70,6 +70,47 @@ fn fill_save_load_run_equals_an_uninterrupted_run() {
         "effects.lubrication.viscosity=0.1",
     ]);
     assert!(ok, "{err}");
+    // A run's final state (--save-state) starts another run, whose summary counts only its
+    // own steps.
+    let saved = d.join("later.state");
+    let (ok, err) = beadmill(&[
+        "run",
+        "ls1-small",
+        "--from",
+        s,
+        "--out",
+        d.join("first").to_str().unwrap(),
+        "-q",
+        "--set",
+        "run.duration=0.003",
+        "--save-state",
+        saved.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let second = d.join("second");
+    let (ok, err) = beadmill(&[
+        "run",
+        "ls1-small",
+        "--from",
+        saved.to_str().unwrap(),
+        "--out",
+        second.to_str().unwrap(),
+        "-q",
+        "--set",
+        "run.duration=0.002",
+    ]);
+    assert!(ok, "{err}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(second.join("summary.json")).unwrap())
+            .unwrap();
+    let (steps, dt) = (
+        summary["steps"].as_u64().unwrap(),
+        summary["dt"].as_f64().unwrap(),
+    );
+    assert_eq!(steps, (0.002 / dt).ceil() as u64);
+    let rate = summary["particle_steps_per_s"].as_f64().unwrap();
+    let wall = summary["wall_time_s"].as_f64().unwrap();
+    assert!((rate * wall / (4000.0 * steps as f64) - 1.0).abs() < 1e-9);
 }
 
 #[test]

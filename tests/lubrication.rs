@@ -387,6 +387,7 @@ fn wall_squeeze_matches_its_closed_form() {
             DVec3::new(0.0, 0.0, -u),
             DVec3::ZERO,
             DVec3::ZERO,
+            1.0,
         );
         let r = 1.0 / h_over_a;
         let expect = 6.0 * PI * eta * a * (r + 0.2 * r.ln()) * u;
@@ -514,4 +515,102 @@ fn wall_squeeze_trajectory_stops_at_the_analytic_gap() {
         "stopped at {gap:e}, analytic {target:e}"
     );
     assert!(w.energy.dissipated_lubrication > 0.0);
+}
+
+/// Without the logarithmic terms only the leading squeeze term is left: a pair sliding past
+/// each other at a fixed gap keeps its relative tangential velocity and spin (explicitly and
+/// implicitly integrated alike), while with them the film brakes the sliding; an approaching
+/// pair meets X11A's leading term alone, less than the full function.
+#[test]
+fn without_log_terms_only_the_leading_squeeze_term_acts() {
+    let p = PairFactors::new(A, A).with_log_weight(0.0);
+    let (h, h_in, eta) = (0.02 * A, 0.002 * A, 0.5);
+    let slide = lubrication::pair(
+        &p,
+        eta,
+        h,
+        h_in,
+        A,
+        A,
+        DVec3::Z,
+        DVec3::new(0.1, 0.0, 0.0),
+        DVec3::ZERO,
+        DVec3::new(0.0, 30.0, 0.0),
+        DVec3::ZERO,
+    );
+    assert_eq!(slide.force_i, DVec3::ZERO);
+    assert_eq!(slide.torque_i, DVec3::ZERO);
+    assert_eq!(slide.torque_j, DVec3::ZERO);
+    let squeeze = |p: &PairFactors| {
+        lubrication::pair(
+            p,
+            eta,
+            h,
+            h_in,
+            A,
+            A,
+            DVec3::Z,
+            DVec3::new(0.0, 0.0, -0.1),
+            DVec3::ZERO,
+            DVec3::ZERO,
+            DVec3::ZERO,
+        )
+        .force_i
+        .z
+    };
+    let xi = 2.0 * h / (2.0 * A);
+    let leading = eta * PairFactors::new(A, A).xa_sing / xi * 0.1;
+    assert!(rel(squeeze(&p), leading) < 1e-12);
+    // At h = 0.02 a the log term adds 7% for equal beads.
+    assert!(squeeze(&PairFactors::new(A, A)) > 1.05 * leading);
+
+    for integrator in [
+        beadmill::dem::LubricationIntegrator::Explicit,
+        beadmill::dem::LubricationIntegrator::Implicit,
+    ] {
+        let slip_after = |log_terms: bool| {
+            let mut beads = Beads::default();
+            let gap = 0.02 * A;
+            beads.push(
+                DVec3::ZERO,
+                DVec3::new(0.05, 0.0, 0.0),
+                DVec3::ZERO,
+                D,
+                DENSITY,
+            );
+            beads.push(
+                DVec3::new(0.0, 0.0, D + gap),
+                DVec3::new(-0.05, 0.0, 0.0),
+                DVec3::ZERO,
+                D,
+                DENSITY,
+            );
+            let effects = Effects {
+                lubrication: Some(beadmill::dem::LubricationModel {
+                    log_terms,
+                    ..lubrication(1.0)
+                }),
+                ..Default::default()
+            };
+            let mut w = world(beads, vec![], effects, Some(1e-7));
+            w.numerics.lubrication = integrator;
+            let e = w.effects.clone();
+            w.set_effects(e);
+            for _ in 0..200 {
+                w.step().unwrap();
+            }
+            (w.beads.v[0].x - w.beads.v[1].x, w.beads.w[0].length())
+        };
+        let (kept, spin) = slip_after(false);
+        // (The squeeze term alone acts as the sliding tilts the normal: a 1e-7 effect here.)
+        assert!(
+            rel(kept, 0.1) < 1e-5 && spin == 0.0,
+            "{integrator:?}: {kept} {spin}"
+        );
+        let (braked, spin) = slip_after(true);
+        assert!(
+            braked < 0.99 * 0.1 && spin > 0.0,
+            "{integrator:?}: {braked} {spin}"
+        );
+    }
 }

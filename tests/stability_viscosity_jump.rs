@@ -23,6 +23,7 @@ fn dry_to_100_pa_s_mid_run() {
         inner_cutoff: 0.001,
         outer_cutoff: 0.05,
         walls: true,
+        log_terms: true,
     });
     world.set_effects(effects);
     let (auto, why) = world.auto_dt();

@@ -21,6 +21,21 @@ pub struct LubricationModel {
     pub outer_cutoff: f64,
     /// Lubricate bead–wall gaps too (bead diameter 2a in place of a_i + a_j).
     pub walls: bool,
+    /// Keep the logarithmic terms: the ln(1/ξ) correction of the squeeze and every
+    /// tangential and rotational resistance (all of them are logarithmic). Without them only
+    /// the leading squeeze term 1/ξ is left (an accuracy knob, `tradeoff --knob log_terms`).
+    pub log_terms: bool,
+}
+
+impl LubricationModel {
+    /// 1 with the logarithmic terms, 0 without.
+    pub fn log_weight(&self) -> f64 {
+        if self.log_terms {
+            1.0
+        } else {
+            0.0
+        }
+    }
 }
 
 /// The λ-dependent factors of the resistance functions of one pair (all but the gap
@@ -61,6 +76,24 @@ impl PairFactors {
             yc11: 8.0 * PI * a * a * a * 2.0 * l / (5.0 * (1.0 + l)),
             yc12: PI * (a + b).powi(3) * 4.0 * l * l / (5.0 * (1.0 + l).powi(4)),
             yc22: 8.0 * PI * b * b * b * 2.0 * li / (5.0 * (1.0 + li)),
+        }
+    }
+
+    /// These factors with the logarithmic ones multiplied by `w` (1: as they are, 0: the
+    /// leading squeeze term alone).
+    pub fn with_log_weight(self, w: f64) -> Self {
+        if w == 1.0 {
+            return self;
+        }
+        Self {
+            xa_sing: self.xa_sing,
+            xa_log: w * self.xa_log,
+            ya: w * self.ya,
+            yb11: w * self.yb11,
+            yb21: w * self.yb21,
+            yc11: w * self.yc11,
+            yc12: w * self.yc12,
+            yc22: w * self.yc22,
         }
     }
 
@@ -123,7 +156,8 @@ pub fn pair(
 }
 
 /// Lubrication between a bead of radius `a` and a wall at gap `h` (ξ = h/a), with `n` the
-/// wall normal pointing at the bead and `vw` the wall velocity at the gap.
+/// wall normal pointing at the bead and `vw` the wall velocity at the gap; `log_weight`
+/// multiplies the logarithmic terms (1, or 0 for the leading squeeze term alone).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn wall(
@@ -135,9 +169,10 @@ pub fn wall(
     v: DVec3,
     vw: DVec3,
     w: DVec3,
+    log_weight: f64,
 ) -> LubOut {
     let r = a / h.max(h_in);
-    let log = r.ln();
+    let log = log_weight * r.ln();
     let xa = 6.0 * PI * a * (r + 0.2 * log);
     let ya = 6.0 * PI * a * (8.0 / 15.0) * log;
     let yb = -4.0 * PI * a * a * 0.2 * log;
@@ -266,8 +301,10 @@ pub fn halves(x: f64) -> (f64, f64) {
         let f = 1.0 - 0.5 * x;
         (f, f)
     } else {
-        let mean = -(-x).exp_m1() / x;
-        (mean, (-x).exp() / mean)
+        // One transcendental call: e^{−x} = 1 + expm1(−x).
+        let em1 = (-x).exp_m1();
+        let mean = -em1 / x;
+        (mean, (1.0 + em1) / mean)
     }
 }
 
@@ -378,10 +415,11 @@ pub fn xa_integral(p: &PairFactors, aij: f64, h_in: f64, h_out: f64, h1: f64, h0
 
 /// The same for a bead of radius `a` facing a wall: X = 6πa (a/h + ln(a/h)/5), whose
 /// primitive is 6πa (a ln h + h (1 − ln(h/a))/5).
-pub fn wall_xa_integral(a: f64, h_in: f64, h_out: f64, h1: f64, h0: f64) -> f64 {
+pub fn wall_xa_integral(a: f64, h_in: f64, h_out: f64, h1: f64, h0: f64, log_weight: f64) -> f64 {
     let six_pi_a = 6.0 * PI * a;
-    let prim = |h: f64| six_pi_a * (a * h.ln() + 0.2 * h * (1.0 - (h / a).ln()));
-    let at_in = six_pi_a * (a / h_in + 0.2 * (a / h_in).ln());
+    let l = 0.2 * log_weight;
+    let prim = |h: f64| six_pi_a * (a * h.ln() + l * h * (1.0 - (h / a).ln()));
+    let at_in = six_pi_a * (a / h_in + l * (a / h_in).ln());
     film_integral(prim, at_in, h_in, h_out, h1, h0)
 }
 

@@ -557,66 +557,78 @@ impl World {
         };
         let (eta, dt) = (lm.viscosity, self.dt);
         if first {
-            self.lub_pairs.clear();
+            // The pairs' decay factors, in list order; independent of each other, so in
+            // parallel over chunks of beads.
             let (nl, b) = (&self.neighbours, &self.beads);
-            for i in 0..nl.start.len().saturating_sub(1) {
-                for p in nl.start[i]..nl.start[i + 1] {
-                    let j = nl.j[p] as usize;
-                    let aij = b.radius[i] + b.radius[j];
-                    let r = b.x[i].distance(b.x[j]);
-                    let h = r - aij;
-                    if r <= 1e-12 * aij {
-                        continue;
-                    }
-                    let h_out = lm.outer_cutoff * aij;
-                    // In the film now, or entering it within the step.
-                    let un = (b.x[i] - b.x[j]).dot(b.v[i] - b.v[j]) / r;
-                    if h >= h_out && h + un.min(0.0) * dt >= h_out {
-                        continue;
-                    }
-                    let h_in = lm.inner_cutoff * aij;
-                    let xi = 2.0 * h.clamp(h_in, h_out) / aij;
-                    let m_red = b.mass[i] * b.mass[j] / (b.mass[i] + b.mass[j]);
-                    let factors = self
-                        .uniform_lub
-                        .unwrap_or_else(|| PairFactors::new(b.radius[i], b.radius[j]));
-                    let xn = lubrication::swept_exponent(
-                        un,
-                        h,
-                        dt,
-                        m_red,
-                        eta * factors.xa(xi),
-                        |h1, h0| eta * lubrication::xa_integral(&factors, aij, h_in, h_out, h1, h0),
-                    );
-                    let tau = eta * dt * (1.0 / xi).ln();
-                    let lambda = match &self.uniform_modes {
-                        Some(m) => m.lambda,
-                        None => {
-                            PairModes::new(
-                                &factors,
-                                b.mass[i],
-                                b.mass[j],
-                                1.0 / b.inv_inertia[i],
-                                1.0 / b.inv_inertia[j],
-                            )
-                            .lambda
-                        }
-                    };
-                    let mut pair = LubPair {
-                        i: i as u32,
-                        j: j as u32,
-                        first: [1.0; 5],
-                        second: [1.0; 5],
-                    };
-                    for (k, x) in std::iter::once(xn)
-                        .chain(lambda.iter().map(|l| l * tau))
-                        .enumerate()
-                    {
-                        (pair.first[k], pair.second[k]) = lubrication::halves(x);
-                    }
-                    self.lub_pairs.push(pair);
+            let (uniform_lub, uniform_modes) = (self.uniform_lub, &self.uniform_modes);
+            let lw = lm.log_weight();
+            let pair_of = |i: usize, p: usize| -> Option<LubPair> {
+                let j = nl.j[p] as usize;
+                let aij = b.radius[i] + b.radius[j];
+                let r = b.x[i].distance(b.x[j]);
+                let h = r - aij;
+                if r <= 1e-12 * aij {
+                    return None;
                 }
-            }
+                let h_out = lm.outer_cutoff * aij;
+                // In the film now, or entering it within the step.
+                let un = (b.x[i] - b.x[j]).dot(b.v[i] - b.v[j]) / r;
+                if h >= h_out && h + un.min(0.0) * dt >= h_out {
+                    return None;
+                }
+                let h_in = lm.inner_cutoff * aij;
+                let xi = 2.0 * h.clamp(h_in, h_out) / aij;
+                let m_red = b.mass[i] * b.mass[j] / (b.mass[i] + b.mass[j]);
+                let factors = uniform_lub
+                    .unwrap_or_else(|| PairFactors::new(b.radius[i], b.radius[j]))
+                    .with_log_weight(lw);
+                let xn = lubrication::swept_exponent(
+                    un,
+                    h,
+                    dt,
+                    m_red,
+                    eta * factors.xa(xi),
+                    |h1, h0| eta * lubrication::xa_integral(&factors, aij, h_in, h_out, h1, h0),
+                );
+                let tau = lw * eta * dt * (1.0 / xi).ln();
+                let lambda = match uniform_modes {
+                    Some(m) => m.lambda,
+                    None => {
+                        PairModes::new(
+                            &factors,
+                            b.mass[i],
+                            b.mass[j],
+                            1.0 / b.inv_inertia[i],
+                            1.0 / b.inv_inertia[j],
+                        )
+                        .lambda
+                    }
+                };
+                let mut pair = LubPair {
+                    i: i as u32,
+                    j: j as u32,
+                    first: [1.0; 5],
+                    second: [1.0; 5],
+                };
+                for (k, x) in std::iter::once(xn)
+                    .chain(lambda.iter().map(|l| l * tau))
+                    .enumerate()
+                {
+                    (pair.first[k], pair.second[k]) = lubrication::halves(x);
+                }
+                Some(pair)
+            };
+            let n = nl.start.len().saturating_sub(1);
+            self.lub_pairs.clear();
+            self.lub_pairs
+                .par_extend(
+                    (0..n)
+                        .into_par_iter()
+                        .with_min_len(CHUNK)
+                        .flat_map_iter(|i| {
+                            (nl.start[i]..nl.start[i + 1]).filter_map(move |p| pair_of(i, p))
+                        }),
+                );
         }
         let b = &mut self.beads;
         let mut lost = 0.0;
@@ -700,14 +712,15 @@ impl World {
                     }
                     let (h_in, h_out) = (lm.inner_cutoff * 2.0 * a, lm.outer_cutoff * 2.0 * a);
                     let ratio = a / h.max(h_in);
-                    let xa = 6.0 * PI * a * (ratio + 0.2 * ratio.ln());
+                    let lw = lm.log_weight();
+                    let xa = 6.0 * PI * a * (ratio + 0.2 * lw * ratio.ln());
                     let un = q.normal.dot(b.v[i] - q.velocity);
                     let xn =
                         lubrication::swept_exponent(un, h, dt, b.mass[i], eta * xa, |h1, h0| {
-                            eta * lubrication::wall_xa_integral(a, h_in, h_out, h1, h0)
+                            eta * lubrication::wall_xa_integral(a, h_in, h_out, h1, h0, lw)
                         });
                     self.lub_walls
-                        .push((i as u32, wi as u32, xn, eta * dt * ratio.ln()));
+                        .push((i as u32, wi as u32, xn, lw * eta * dt * ratio.ln()));
                 }
             }
         }
@@ -1165,7 +1178,9 @@ impl World {
             j: &nl.j,
             contact: self.effects.contact,
             lub: self.effects.lubrication,
-            uniform_lub: self.uniform_lub,
+            uniform_lub: self.uniform_lub.map(|u| {
+                u.with_log_weight(self.effects.lubrication.map_or(1.0, |l| l.log_weight()))
+            }),
             implicit_lub: self.implicit_lub,
             dt: self.dt,
         };
@@ -1427,6 +1442,7 @@ impl BeadCtx<'_> {
                             vi,
                             q.velocity,
                             wi,
+                            lm.log_weight(),
                         );
                         fw += out.force_i;
                         ti += out.torque_i;
@@ -1548,7 +1564,8 @@ impl PairCtx<'_> {
                     } else if L && h < outer * aij {
                         let factors = match self.uniform_lub {
                             Some(u) => u,
-                            None => PairFactors::new(ai, aj),
+                            None => PairFactors::new(ai, aj)
+                                .with_log_weight(self.lub.map_or(1.0, |l| l.log_weight())),
                         };
                         let out = lubrication::pair(
                             &factors,

@@ -305,6 +305,7 @@ impl Scene {
             inner_cutoff: l.inner_cutoff,
             outer_cutoff: l.outer_cutoff,
             walls: l.walls,
+            log_terms: l.log_terms,
         });
         if lubrication.is_some_and(|l| l.viscosity == 0.0) {
             lubrication = None;

@@ -151,6 +151,14 @@ pub struct LubricationSpec {
     pub outer_cutoff: f64,
     #[serde(default)]
     pub walls: bool,
+    /// Keep the films' logarithmic terms (default true); false leaves the leading squeeze
+    /// term alone.
+    #[serde(default = "default_true")]
+    pub log_terms: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 fn default_inner() -> f64 {

@@ -216,6 +216,7 @@ impl Sim {
             inner_cutoff: 0.001,
             outer_cutoff: 0.05,
             walls: false,
+            log_terms: true,
         });
         let gravity = world.effects.gravity.unwrap_or(DVec3::new(0.0, 0.0, -9.81));
         let (dt, why) = world.auto_dt();

@@ -40,6 +40,7 @@ pub fn lubrication(eta: f64) -> LubricationModel {
         inner_cutoff: 0.001,
         outer_cutoff: 0.05,
         walls: false,
+        log_terms: true,
     }
 }
 
