@@ -39,7 +39,13 @@ pub struct Job {
     pub record_subsample: usize,
     pub vtk: Option<PathBuf>,
     pub progress: bool,
+    /// Draw the coarse-grained field of this slab on the cut plane (with the bead density,
+    /// kg/m³, that tells empty nodes).
+    pub field: Option<(crate::analysis::coarse::Slab, f64)>,
 }
+
+/// Frames the coarse-grained field on the cut plane averages.
+const FIELD_FRAMES: usize = 8;
 
 /// Fails early, naming the Debian package, when ffmpeg is not installed.
 pub fn require_ffmpeg() -> Result<()> {
@@ -239,6 +245,7 @@ pub fn render(
     let mut render_s = 0.0;
     let range = job.range;
     let mut auto_hi = 0.0f32;
+    let mut fields = std::collections::VecDeque::new();
     crate::run::install_interrupt_handler();
     for k in 0..job.frames {
         if crate::run::STOP.load(std::sync::atomic::Ordering::Relaxed) {
@@ -274,6 +281,19 @@ pub fn render(
             show_walls: true,
             viewport: None,
         };
+        if let Some((slab, density)) = &job.field {
+            use crate::analysis::coarse;
+            fields.push_back(coarse::snapshot(slab, &world.beads));
+            if fields.len() > FIELD_FRAMES {
+                fields.pop_front();
+            }
+            let all: Vec<&coarse::Field> = fields.iter().collect();
+            if let Some(mean) = coarse::mean(&all) {
+                let spin = job.colour_by == ColourBy::Spin;
+                let image = crate::render::FieldImage::on_slab(slab, &mean, *density, spin);
+                off.renderer.set_field(&off.device, &off.queue, Some(&image));
+            }
+        }
         let t = Instant::now();
         let pixels = off.render(&frame, &snap.beads)?;
         render_s += t.elapsed().as_secs_f64();

@@ -96,6 +96,10 @@ struct RenderArgs {
     /// only a slab (x=0.1:0.0115), NX,NY,NZ=OFFSET a free normal; metres.
     #[arg(long, value_name = "PLANE")]
     cut_plane: Option<String>,
+    /// Draw the coarse-grained speed (or spin, with --color-by spin) on the cut plane, averaged
+    /// over the last 8 frames and coloured like the beads; needs an x, y or z --cut-plane.
+    #[arg(long, requires = "cut_plane")]
+    field: bool,
     /// Colour beads by speed (m/s), spin (rad/s) or region (1B … 3F).
     #[arg(long, default_value = "speed", value_parser = ["speed", "spin", "region"])]
     color_by: String,
@@ -864,6 +868,26 @@ fn render(a: RenderArgs) -> Result<()> {
     if a.video.is_some() {
         beadmill::headless::require_ffmpeg()?;
     }
+    let field = if a.field {
+        let axis = [glam::Vec3::X, glam::Vec3::Y, glam::Vec3::Z]
+            .iter()
+            .position(|n| *n == cut.normal)
+            .context("--field needs a cut plane normal to x, y or z (e.g. --cut-plane x=0.03)")?;
+        if colour_by == ColourBy::Region {
+            bail!("--field shows speed or spin: use it with --color-by speed or spin");
+        }
+        let thickness = match cut.mode {
+            beadmill::render::CutMode::Slab { half_thickness } => Some(2.0 * half_thickness as f64),
+            _ => None,
+        };
+        Some((
+            sc.slab_at(axis, cut.offset as f64, thickness)
+                .context("--field: this scene has no domain to grid")?,
+            sc.material.density,
+        ))
+    } else {
+        None
+    };
     let progress = !a.quiet && std::io::stderr().is_terminal();
     let domain = sc.domain().unwrap_or_else(|| built.world.beads.bounds());
     let mut world = built.world;
@@ -890,6 +914,7 @@ fn render(a: RenderArgs) -> Result<()> {
         record_subsample: a.record.rrd_subsample,
         vtk: a.vtk.clone(),
         progress,
+        field,
     };
     let done = beadmill::headless::render(&job, &mut world, domain, regions, &sc.name)?;
     println!(

@@ -479,3 +479,56 @@ fn the_window_draws_the_coarse_grained_field_on_the_cut_plane() {
         flat[1]
     );
 }
+
+/// `render --field` draws the coarse-grained field on the cut plane (flat map-coloured cells
+/// the same frame without it lacks) and refuses a plane it cannot grid or a region colouring.
+#[test]
+fn render_draws_the_coarse_grained_field_and_refuses_what_it_cannot_grid() {
+    let mut flat = Vec::new();
+    for field in [false, true] {
+        let d = tempdir(&format!("render-field-{field}"));
+        let mut args = vec!["render"];
+        args.extend_from_slice(SCENE);
+        args.extend_from_slice(&[
+            "--frames",
+            "1",
+            "--width",
+            "480",
+            "--height",
+            "320",
+            "--cut-plane",
+            "x=0.03",
+            "-q",
+            "--out",
+            d.to_str().unwrap(),
+        ]);
+        if field {
+            args.push("--field");
+        }
+        beadmill(&args);
+        flat.push(flat_coloured(&png(&d.join("frame_00000.png")), 0, 480));
+    }
+    assert!(
+        flat[1] > 3 * flat[0] + 2000,
+        "flat map-coloured pixels without the field {}, with it {}",
+        flat[0],
+        flat[1]
+    );
+    let d = tempdir("render-field-refused");
+    for (extra, says) in [
+        (&["--cut-plane", "1,1,0=0", "--field"][..], "normal to x, y or z"),
+        (
+            &["--cut-plane", "x=0.03", "--field", "--color-by", "region"][..],
+            "speed or spin",
+        ),
+    ] {
+        let o = Command::new(bin())
+            .args(["render", "ls1-small", "--frames", "1", "-q", "--out"])
+            .arg(&d)
+            .args(extra)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(says), "{extra:?}: {err}");
+    }
+}
