@@ -291,7 +291,8 @@ pub fn render(
             if let Some(mean) = coarse::mean(&all) {
                 let spin = job.colour_by == ColourBy::Spin;
                 let image = crate::render::FieldImage::on_slab(slab, &mean, *density, spin);
-                off.renderer.set_field(&off.device, &off.queue, Some(&image));
+                off.renderer
+                    .set_field(&off.device, &off.queue, Some(&image));
             }
         }
         let t = Instant::now();

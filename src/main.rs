@@ -359,7 +359,24 @@ enum Command {
     },
 }
 
+/// Restores the default action of SIGPIPE (Rust ignores it, so that a `println!` into a
+/// closed pipe panics): `beadmill check ls1 | head -3` then ends quietly, as Unix tools do.
+#[cfg(unix)]
+fn default_sigpipe() {
+    extern "C" {
+        fn signal(signum: i32, handler: usize) -> usize;
+    }
+    const SIGPIPE: i32 = 13;
+    const SIG_DFL: usize = 0;
+    // SAFETY: setting a signal's disposition to the default before any thread starts.
+    unsafe {
+        signal(SIGPIPE, SIG_DFL);
+    }
+}
+
 fn main() {
+    #[cfg(unix)]
+    default_sigpipe();
     let cli = Cli::parse();
     if let Err(e) = real_main(cli) {
         eprintln!("error: {e:#}");

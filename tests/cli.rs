@@ -273,3 +273,29 @@ fn bench_quick_reports_well_formed_numbers() {
         "implicit takes the contact's step"
     );
 }
+
+/// Output into a pipe closed early (`beadmill check ls1 | head -1`) ends the program quietly,
+/// not with a panic about a broken pipe.
+#[test]
+fn a_closed_pipe_ends_the_output_quietly() {
+    use std::io::Read;
+    use std::process::Stdio;
+    for args in [&["check", "ls1"][..], &["presets"][..]] {
+        let mut child = std::process::Command::new(bin())
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let mut err = String::new();
+        child
+            .stderr
+            .take()
+            .unwrap()
+            .read_to_string(&mut err)
+            .unwrap();
+        child.wait().unwrap();
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}

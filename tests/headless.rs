@@ -516,7 +516,10 @@ fn render_draws_the_coarse_grained_field_and_refuses_what_it_cannot_grid() {
     );
     let d = tempdir("render-field-refused");
     for (extra, says) in [
-        (&["--cut-plane", "1,1,0=0", "--field"][..], "normal to x, y or z"),
+        (
+            &["--cut-plane", "1,1,0=0", "--field"][..],
+            "normal to x, y or z",
+        ),
         (
             &["--cut-plane", "x=0.03", "--field", "--color-by", "region"][..],
             "speed or spin",
@@ -529,6 +532,9 @@ fn render_draws_the_coarse_grained_field_and_refuses_what_it_cannot_grid() {
             .output()
             .unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
-        assert!(!o.status.success() && err.contains(says), "{extra:?}: {err}");
+        assert!(
+            !o.status.success() && err.contains(says),
+            "{extra:?}: {err}"
+        );
     }
 }
