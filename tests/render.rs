@@ -196,6 +196,8 @@ fn the_mill_renders_walls_and_beads_from_its_scene() {
     let px = off.render(&f, &[]).unwrap().to_vec();
     let (n, _, _) = lit(&px);
     assert!(n > (W * H / 10) as usize, "walls cover {n} pixels");
+    // Frames are opaque, under the translucent chamber too.
+    assert!(px.chunks(4).all(|p| p[3] == 255));
     // The stirrer turns: a different angle gives a different picture.
     f.stirrer_angle = 0.5;
     let turned = off.render(&f, &[]).unwrap();

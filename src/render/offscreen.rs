@@ -18,9 +18,92 @@ pub struct Offscreen {
     height: u32,
     colour: wgpu::Texture,
     depth: wgpu::Texture,
-    readback: wgpu::Buffer,
-    padded_row: u32,
+    readback: ReadBack,
     pixels: Vec<u8>,
+}
+
+/// A buffer a frame is copied into and read back from: wgpu pads each row to
+/// `COPY_BYTES_PER_ROW_ALIGNMENT`, and the read strips the padding. Shared by the offscreen
+/// target and the window's screenshot.
+pub struct ReadBack {
+    buffer: wgpu::Buffer,
+    padded_row: u32,
+    width: u32,
+    height: u32,
+}
+
+impl ReadBack {
+    pub fn new(device: &wgpu::Device, width: u32, height: u32) -> Self {
+        let padded_row = (4 * width).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
+            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("read-back"),
+            size: (padded_row * height) as u64,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        ReadBack {
+            buffer,
+            padded_row,
+            width,
+            height,
+        }
+    }
+
+    /// Records the copy of `texture` (8-bit, 4 channels, this size) into the buffer.
+    pub fn copy_from(&self, enc: &mut wgpu::CommandEncoder, texture: &wgpu::Texture) {
+        enc.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.buffer,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(self.padded_row),
+                    rows_per_image: Some(self.height),
+                },
+            },
+            wgpu::Extent3d {
+                width: self.width,
+                height: self.height,
+                depth_or_array_layers: 1,
+            },
+        );
+    }
+
+    /// Waits for the submitted copy and writes the pixels into `out` as RGBA, rows top to
+    /// bottom, opaque (`bgra`: the texture's channels are in B, G, R order).
+    pub fn read(&self, device: &wgpu::Device, bgra: bool, out: &mut Vec<u8>) -> Result<()> {
+        let slice = self.buffer.slice(..);
+        slice.map_async(wgpu::MapMode::Read, |r| {
+            r.expect("map the read-back buffer")
+        });
+        device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| anyhow!("graphics device lost: {e:?}"))?;
+        out.clear();
+        {
+            let view = slice
+                .get_mapped_range()
+                .map_err(|e| anyhow!("cannot read the frame back: {e:?}"))?;
+            for y in 0..self.height as usize {
+                let row = &view[y * self.padded_row as usize..][..4 * self.width as usize];
+                for px in row.chunks_exact(4) {
+                    out.extend_from_slice(&if bgra {
+                        [px[2], px[1], px[0], 255]
+                    } else {
+                        [px[0], px[1], px[2], 255]
+                    });
+                }
+            }
+        }
+        self.buffer.unmap();
+        Ok(())
+    }
 }
 
 impl Offscreen {
@@ -57,8 +140,6 @@ impl Offscreen {
         }))
         .context("cannot open the graphics device")?;
         let renderer = Renderer::new(&device, &queue, FORMAT, walls, domain);
-        let padded_row = (4 * width).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
-            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let size = wgpu::Extent3d {
             width,
             height,
@@ -86,12 +167,7 @@ impl Offscreen {
             wgpu::TextureUsages::RENDER_ATTACHMENT,
             "depth",
         );
-        let readback = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("read-back"),
-            size: (padded_row * height) as u64,
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
+        let readback = ReadBack::new(&device, width, height);
         Ok(Offscreen {
             device,
             queue,
@@ -102,8 +178,7 @@ impl Offscreen {
             colour,
             depth,
             readback,
-            padded_row,
-            pixels: vec![0; (4 * width * height) as usize],
+            pixels: Vec::with_capacity((4 * width * height) as usize),
         })
     }
 
@@ -111,7 +186,7 @@ impl Offscreen {
         (self.width, self.height)
     }
 
-    /// Renders one frame and returns its pixels: RGBA, 8 bits sRGB, rows top to bottom.
+    /// Renders one frame and returns its pixels: RGBA, 8 bits sRGB, rows top to bottom, opaque.
     pub fn render(&mut self, frame: &FrameParams, beads: &[Instance]) -> Result<&[u8]> {
         let mut frame = *frame;
         frame.width = self.width;
@@ -123,46 +198,9 @@ impl Offscreen {
         let mut enc = self.device.create_command_encoder(&Default::default());
         self.renderer
             .draw_frame(&mut enc, &colour_view, &depth_view, frame.background);
-        enc.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture: &self.colour,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &self.readback,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(self.padded_row),
-                    rows_per_image: Some(self.height),
-                },
-            },
-            wgpu::Extent3d {
-                width: self.width,
-                height: self.height,
-                depth_or_array_layers: 1,
-            },
-        );
+        self.readback.copy_from(&mut enc, &self.colour);
         self.queue.submit([enc.finish()]);
-        let slice = self.readback.slice(..);
-        slice.map_async(wgpu::MapMode::Read, |r| {
-            r.expect("map the read-back buffer")
-        });
-        self.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| anyhow!("graphics device lost: {e:?}"))?;
-        {
-            let view = slice
-                .get_mapped_range()
-                .map_err(|e| anyhow!("cannot read the frame back: {e:?}"))?;
-            let row = (4 * self.width) as usize;
-            for y in 0..self.height as usize {
-                let src = &view[y * self.padded_row as usize..][..row];
-                self.pixels[y * row..][..row].copy_from_slice(src);
-            }
-        }
-        self.readback.unmap();
+        self.readback.read(&self.device, false, &mut self.pixels)?;
         Ok(&self.pixels)
     }
 }

@@ -4,6 +4,7 @@
 
 use super::panels::{self, Actions, Controls};
 use super::sim::{Cmd, SimHandle, Status};
+use crate::render::offscreen::ReadBack;
 use crate::render::{Camera, ColourBy, FrameParams, Renderer, Snapshot, View, DEPTH_FORMAT};
 use anyhow::{anyhow, Context, Result};
 use std::path::PathBuf;
@@ -393,70 +394,23 @@ impl App {
             gpu.egui_renderer.render(&mut pass, &prims, &sd);
         }
         let readback = shot.as_ref().map(|t| {
-            let (w, h) = (gpu.config.width, gpu.config.height);
-            let row = (4 * w).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
-                * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-            let buf = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("screenshot read-back"),
-                size: (row * h) as u64,
-                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-                mapped_at_creation: false,
-            });
-            enc.copy_texture_to_buffer(
-                wgpu::TexelCopyTextureInfo {
-                    texture: t,
-                    mip_level: 0,
-                    origin: wgpu::Origin3d::ZERO,
-                    aspect: wgpu::TextureAspect::All,
-                },
-                wgpu::TexelCopyBufferInfo {
-                    buffer: &buf,
-                    layout: wgpu::TexelCopyBufferLayout {
-                        offset: 0,
-                        bytes_per_row: Some(row),
-                        rows_per_image: Some(h),
-                    },
-                },
-                wgpu::Extent3d {
-                    width: w,
-                    height: h,
-                    depth_or_array_layers: 1,
-                },
-            );
-            (buf, row)
+            let r = ReadBack::new(&gpu.device, gpu.config.width, gpu.config.height);
+            r.copy_from(&mut enc, t);
+            r
         });
         gpu.queue.submit(cmds.into_iter().chain([enc.finish()]));
         gpu.queue.present(frame);
         for id in &out.textures_delta.free {
             gpu.egui_renderer.free_texture(id);
         }
-        if let (Some((buf, row)), Some(path)) = (readback, &self.opts.screenshot) {
-            let slice = buf.slice(..);
-            slice.map_async(wgpu::MapMode::Read, |r| r.expect("map the screenshot"));
-            gpu.device
-                .poll(wgpu::PollType::wait_indefinitely())
-                .map_err(|e| anyhow!("graphics device lost: {e:?}"))?;
-            let (w, h) = (gpu.config.width, gpu.config.height);
-            let mut rgba = Vec::with_capacity((4 * w * h) as usize);
-            {
-                let view = slice
-                    .get_mapped_range()
-                    .map_err(|e| anyhow!("cannot read the screenshot back: {e:?}"))?;
-                let bgra = matches!(
-                    gpu.config.format,
-                    wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
-                );
-                for y in 0..h as usize {
-                    for px in view[y * row as usize..][..4 * w as usize].chunks_exact(4) {
-                        if bgra {
-                            rgba.extend_from_slice(&[px[2], px[1], px[0], 255]);
-                        } else {
-                            rgba.extend_from_slice(&[px[0], px[1], px[2], 255]);
-                        }
-                    }
-                }
-            }
-            crate::headless::save_png(path, &rgba, w, h)?;
+        if let (Some(r), Some(path)) = (readback, &self.opts.screenshot) {
+            let bgra = matches!(
+                gpu.config.format,
+                wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+            );
+            let mut rgba = Vec::new();
+            r.read(&gpu.device, bgra, &mut rgba)?;
+            crate::headless::save_png(path, &rgba, gpu.config.width, gpu.config.height)?;
         }
         self.frames += 1;
         if last {
