@@ -539,6 +539,14 @@ impl World {
         }
     }
 
+    /// Sets the Verlet skin (× the largest diameter) and rebuilds the list. Only which pairs
+    /// are listed changes, never a force: a knob of speed alone.
+    pub fn set_skin(&mut self, factor: f64) {
+        self.numerics.skin = factor;
+        self.neighbours.skin = factor * 2.0 * self.beads.max_radius();
+        self.rebuild_neighbours();
+    }
+
     /// Whether bead–bead lubrication is being integrated implicitly.
     pub fn lubrication_implicit(&self) -> bool {
         self.implicit_lub && self.effects.lubrication.is_some()

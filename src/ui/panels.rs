@@ -35,6 +35,10 @@ pub struct Controls {
     pub integrator: usize,
     /// Show the coarse-grained field on the cut plane (x, y or z planes).
     pub field: bool,
+    /// Verlet skin, × the largest diameter.
+    pub skin: f64,
+    /// The films' outer cut-off, × (a_i + a_j).
+    pub outer_cutoff: f64,
 }
 
 impl Controls {
@@ -61,6 +65,8 @@ impl Controls {
             steps_per_contact: s.steps_per_contact,
             integrator: 0,
             field: false,
+            skin: s.skin,
+            outer_cutoff: s.outer_cutoff,
         }
     }
 
@@ -157,6 +163,12 @@ impl Controls {
         if self.steps_per_contact != before.steps_per_contact {
             c.push(Cmd::StepsPerContact(self.steps_per_contact));
         }
+        if self.skin != before.skin {
+            c.push(Cmd::Skin(self.skin));
+        }
+        if self.outer_cutoff != before.outer_cutoff {
+            c.push(Cmd::OuterCutoff(self.outer_cutoff));
+        }
         if self.field_plane() != before.field_plane() {
             c.push(Cmd::Field(self.field_plane()));
         }
@@ -201,10 +213,16 @@ pub fn controls_panel(
     }
     ui.separator();
     ui.label("Stirrer speed (rpm)");
-    ui.add(egui::Slider::new(&mut c.rpm, 0.0..=5000.0).step_by(10.0));
+    // A scene's value outside a slider's range stays as it is until the user drags.
+    ui.add(
+        egui::Slider::new(&mut c.rpm, 0.0..=5000.0)
+            .step_by(10.0)
+            .clamping(egui::SliderClamping::Edits),
+    );
     ui.label("Viscosity (Pa s)");
     ui.add(
         egui::Slider::new(&mut c.viscosity, 0.0..=2.0)
+            .clamping(egui::SliderClamping::Edits)
             .logarithmic(true)
             .smallest_positive(1e-3),
     );
@@ -222,6 +240,7 @@ pub fn controls_panel(
     ui.label("Accuracy and its price");
     ui.add(
         egui::Slider::new(&mut c.steps_per_contact, 5.0..=400.0)
+            .clamping(egui::SliderClamping::Edits)
             .logarithmic(true)
             .text("steps per contact"),
     );
@@ -235,6 +254,19 @@ pub fn controls_panel(
                 ui.selectable_value(&mut c.integrator, k, *n);
             }
         });
+    ui.add(
+        egui::Slider::new(&mut c.skin, 0.02..=1.0)
+            .clamping(egui::SliderClamping::Edits)
+            .logarithmic(true)
+            .text("Verlet skin (× d; speed only)"),
+    );
+    ui.add_enabled(
+        s.lubrication,
+        egui::Slider::new(&mut c.outer_cutoff, 0.01..=0.2)
+            .clamping(egui::SliderClamping::Edits)
+            .logarithmic(true)
+            .text("film cut-off (× (a_i + a_j))"),
+    );
     ui.label(
         RichText::new(format!(
             "now: {:.3e} particle-steps/s, {:.2e} simulated s per s{}",
@@ -555,6 +587,10 @@ mod tests {
             rpm: 1000.0,
             steps_per_frame: 20,
             steps_per_contact: 50.0,
+            skin: 0.2,
+            outer_cutoff: 0.05,
+            // Beyond the sliders' ranges: kept, not clamped, until the user drags.
+            viscosity: 10.0,
             ..Default::default()
         };
         let mut c = Controls::from_status(&s);

@@ -39,6 +39,10 @@ pub enum Cmd {
     StepsPerContact(f64),
     /// Accuracy knob: how the films are integrated.
     Integrator(crate::dem::LubricationIntegrator),
+    /// Speed knob: the Verlet skin, × the largest bead diameter.
+    Skin(f64),
+    /// Accuracy knob: the films' outer cut-off, × (a_i + a_j).
+    OuterCutoff(f64),
     /// Coarse-grain the beads on a plane normal to an axis (0 = x, 1 = y, 2 = z) at a
     /// position, m, across a slab of a thickness, m (0: the scene's default), and show it on
     /// the cut plane; None stops it.
@@ -75,6 +79,10 @@ pub struct Status {
     pub sim_rate: f64,
     pub steps_per_contact: f64,
     pub implicit: bool,
+    /// Verlet skin, × the largest diameter.
+    pub skin: f64,
+    /// The films' outer cut-off, × (a_i + a_j).
+    pub outer_cutoff: f64,
     /// Share of the step's wall time per stage, over the last second.
     pub stages: Vec<(&'static str, f64)>,
     /// (t, torque N m, power W).
@@ -245,6 +253,8 @@ impl Sim {
             steps_per_frame: 20,
             steps_per_contact: world.numerics.steps_per_contact,
             implicit: world.lubrication_implicit(),
+            skin: world.numerics.skin,
+            outer_cutoff: lubrication_model.outer_cutoff,
             settling: built.settle > 0.0,
             ..Default::default()
         };
@@ -347,6 +357,20 @@ impl Sim {
                 let e = self.world.effects.clone();
                 self.world.set_effects(e);
             }
+            Cmd::Skin(s) => {
+                let s = s.clamp(0.01, 2.0);
+                self.world.set_skin(s);
+                self.status.skin = s;
+            }
+            Cmd::OuterCutoff(c) => {
+                // The scene's rule: below half the pair's radii sum, above the inner cut-off.
+                let c = c.clamp(2.0 * self.lubrication_model.inner_cutoff, 0.45);
+                self.lubrication_model.outer_cutoff = c;
+                self.status.outer_cutoff = c;
+                if let Some(l) = effects.lubrication.as_mut() {
+                    l.outer_cutoff = c;
+                }
+            }
             Cmd::Reset => {
                 if let Some(s) = &self.start {
                     let _ = self.world.restore(s.clone());
@@ -359,6 +383,7 @@ impl Sim {
         let changes_effects = matches!(
             c,
             Cmd::SetViscosity(_)
+                | Cmd::OuterCutoff(_)
                 | Cmd::Lubrication(_)
                 | Cmd::Gravity(_)
                 | Cmd::Friction(_)
@@ -601,6 +626,28 @@ mod tests {
         assert!(sim.world.effects.lubrication.is_none());
         sim.apply(&Cmd::Gravity(false));
         assert!(sim.world.effects.gravity.is_none());
+        for _ in 0..3 {
+            sim.world.step().unwrap();
+        }
+    }
+
+    /// The speed and accuracy knobs beside their cost reach the world: the skin re-lists the
+    /// pairs, the film cut-off changes the lubrication and the listed range (and is held
+    /// below half the radii sum).
+    #[test]
+    fn the_skin_and_cut_off_knobs_change_the_world() {
+        let mut sim = Sim::load("ls1-small", &["beads.settle=0".into()], None).unwrap();
+        let pairs = sim.world.neighbour_pairs();
+        sim.apply(&Cmd::Skin(0.5));
+        assert_eq!(sim.world.numerics.skin, 0.5);
+        assert!((sim.world.skin() - 0.5 * 1.8e-3).abs() < 1e-12);
+        assert!(sim.world.neighbour_pairs() > pairs);
+        sim.apply(&Cmd::SetViscosity(0.1));
+        sim.apply(&Cmd::OuterCutoff(0.1));
+        assert_eq!(sim.world.effects.lubrication.unwrap().outer_cutoff, 0.1);
+        assert_eq!(sim.world.interaction_range_factor(), 0.1);
+        sim.apply(&Cmd::OuterCutoff(3.0));
+        assert_eq!(sim.status.outer_cutoff, 0.45);
         for _ in 0..3 {
             sim.world.step().unwrap();
         }
