@@ -376,6 +376,7 @@ impl Sim {
                     let _ = self.world.restore(s.clone());
                     self.status.history.clear();
                     self.status.error = None;
+                    self.field_snapshots.clear();
                 }
             }
             Cmd::Step | Cmd::Load(_) | Cmd::Quit => {}
