@@ -97,9 +97,68 @@ impl PairFactors {
         }
     }
 
+    /// K₀ of [`PairModes`]: the tangential resistance of the pair acting on
+    /// (v_iᵗ, v_jᵗ, n × ω_i, n × ω_j), every entry a factor of ln(1/ξ).
+    pub fn tangential_matrix(&self) -> [[f64; 4]; 4] {
+        [
+            [self.ya, -self.ya, -self.yb11, -self.yb21],
+            [-self.ya, self.ya, self.yb11, self.yb21],
+            [-self.yb11, self.yb11, self.yc11, self.yc12],
+            [-self.yb21, self.yb21, self.yc12, self.yc22],
+        ]
+    }
+
     /// X11A (dimensional, without η) at dimensionless gap ξ = 2h/(a+b).
     pub fn xa(&self, xi: f64) -> f64 {
         self.xa_sing / xi + self.xa_log * (1.0 / xi).ln()
+    }
+}
+
+/// The factors of a bead of radius `a` facing a wall (λ → ∞, ξ = h/a), in the form of
+/// [`PairFactors`]: XA = `xa_sing`/h + `xa_log` ln(a/h), and YA, YB, YC = the factor · ln(a/h).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WallFactors {
+    pub a: f64,
+    /// 6πa · a (multiplies 1/h in XA)
+    pub xa_sing: f64,
+    /// 6πa / 5 (multiplies ln(a/h) in XA)
+    pub xa_log: f64,
+    /// 6πa · 8/15
+    pub ya: f64,
+    /// −4πa² / 5
+    pub yb: f64,
+    /// 8πa³ · 2/5
+    pub yc: f64,
+}
+
+impl WallFactors {
+    pub fn new(a: f64) -> Self {
+        Self {
+            a,
+            xa_sing: 6.0 * PI * a * a,
+            xa_log: 6.0 * PI * a / 5.0,
+            ya: 6.0 * PI * a * 8.0 / 15.0,
+            yb: -4.0 * PI * a * a / 5.0,
+            yc: 8.0 * PI * a * a * a * 0.4,
+        }
+    }
+
+    /// These factors with the logarithmic ones multiplied by `w` (see
+    /// [`PairFactors::with_log_weight`]).
+    pub fn with_log_weight(self, w: f64) -> Self {
+        Self {
+            a: self.a,
+            xa_sing: self.xa_sing,
+            xa_log: w * self.xa_log,
+            ya: w * self.ya,
+            yb: w * self.yb,
+            yc: w * self.yc,
+        }
+    }
+
+    /// XA (dimensional, without η) at gap `h`.
+    pub fn xa(&self, h: f64) -> f64 {
+        self.xa_sing / h + self.xa_log * (self.a / h).ln()
     }
 }
 
@@ -171,12 +230,11 @@ pub fn wall(
     w: DVec3,
     log_weight: f64,
 ) -> LubOut {
-    let r = a / h.max(h_in);
-    let log = log_weight * r.ln();
-    let xa = 6.0 * PI * a * (r + 0.2 * log);
-    let ya = 6.0 * PI * a * (8.0 / 15.0) * log;
-    let yb = -4.0 * PI * a * a * 0.2 * log;
-    let yc = 8.0 * PI * a * a * a * 0.4 * log;
+    let p = WallFactors::new(a).with_log_weight(log_weight);
+    let h = h.max(h_in);
+    let log = (a / h).ln();
+    let xa = p.xa(h);
+    let (ya, yb, yc) = (p.ya * log, p.yb * log, p.yc * log);
     let u = v - vw;
     let un = u.dot(n);
     let ut = u - n * un;
@@ -200,8 +258,7 @@ pub fn squeeze_damping_at_inner(model: &LubricationModel, a: f64, b: f64) -> f64
 
 /// The same for a bead facing a wall: η 6πa (a/h_in + ln(a/h_in)/5), h_in = inner · 2a.
 pub fn wall_squeeze_damping_at_inner(model: &LubricationModel, a: f64) -> f64 {
-    let r = 1.0 / (2.0 * model.inner_cutoff);
-    model.viscosity * 6.0 * PI * a * (r + 0.2 * r.ln())
+    model.viscosity * WallFactors::new(a).xa(2.0 * model.inner_cutoff * a)
 }
 
 /// The tangential lubrication of one pair as a linear system, in the form the implicit
@@ -226,12 +283,7 @@ pub struct PairModes {
 
 impl PairModes {
     pub fn new(p: &PairFactors, mi: f64, mj: f64, ii: f64, ij: f64) -> Self {
-        let k = [
-            [p.ya, -p.ya, -p.yb11, -p.yb21],
-            [-p.ya, p.ya, p.yb11, p.yb21],
-            [-p.yb11, p.yb11, p.yc11, p.yc12],
-            [-p.yb21, p.yb21, p.yc12, p.yc22],
-        ];
+        let k = p.tangential_matrix();
         let sqrt_m = [mi.sqrt(), mj.sqrt(), ii.sqrt(), ij.sqrt()];
         let s: [[f64; 4]; 4] =
             std::array::from_fn(|r| std::array::from_fn(|c| k[r][c] / (sqrt_m[r] * sqrt_m[c])));
@@ -325,12 +377,14 @@ mod implicit_tests {
             let m = |r: f64| 6000.0 * 4.0 / 3.0 * PI * r * r * r;
             let (mi, mj) = (m(a), m(b));
             let modes = PairModes::new(&p, mi, mj, 0.4 * mi * a * a, 0.4 * mj * b * b);
+            // K₀ as the literature writes it (not through the code under test).
             let k = [
                 [p.ya, -p.ya, -p.yb11, -p.yb21],
                 [-p.ya, p.ya, p.yb11, p.yb21],
                 [-p.yb11, p.yb11, p.yc11, p.yc12],
                 [-p.yb21, p.yb21, p.yc12, p.yc22],
             ];
+            assert_eq!(k, p.tangential_matrix());
             for r in 0..4 {
                 for c in 0..4 {
                     let s: f64 = (0..4)
@@ -346,7 +400,13 @@ mod implicit_tests {
                     );
                 }
             }
-            assert!(modes.lambda.iter().all(|l| *l >= 0.0));
+            // Positive semi-definite before the clamp (PairModes clamps rounding negatives).
+            let s: [[f64; 4]; 4] = std::array::from_fn(|r| {
+                std::array::from_fn(|c| k[r][c] / (modes.sqrt_m[r] * modes.sqrt_m[c]))
+            });
+            let (raw, _) = sym_eigen4(s);
+            let top = raw.iter().cloned().fold(0.0, f64::max);
+            assert!(raw.iter().all(|l| *l >= -1e-12 * top), "{raw:?}");
             // Rigid translation of the pair is a zero mode.
             assert!(
                 modes.lambda.iter().cloned().fold(f64::MAX, f64::min)
@@ -415,12 +475,10 @@ pub fn xa_integral(p: &PairFactors, aij: f64, h_in: f64, h_out: f64, h1: f64, h0
 
 /// The same for a bead of radius `a` facing a wall: X = 6πa (a/h + ln(a/h)/5), whose
 /// primitive is 6πa (a ln h + h (1 − ln(h/a))/5).
-pub fn wall_xa_integral(a: f64, h_in: f64, h_out: f64, h1: f64, h0: f64, log_weight: f64) -> f64 {
-    let six_pi_a = 6.0 * PI * a;
-    let l = 0.2 * log_weight;
-    let prim = |h: f64| six_pi_a * (a * h.ln() + l * h * (1.0 - (h / a).ln()));
-    let at_in = six_pi_a * (a / h_in + l * (a / h_in).ln());
-    film_integral(prim, at_in, h_in, h_out, h1, h0)
+pub fn wall_xa_integral(p: &WallFactors, h_in: f64, h_out: f64, h1: f64, h0: f64) -> f64 {
+    let a = p.a;
+    let prim = |h: f64| p.xa_sing * h.ln() + p.xa_log * h * (1.0 - (h / a).ln());
+    film_integral(prim, p.xa(h_in), h_in, h_out, h1, h0)
 }
 
 fn film_integral(

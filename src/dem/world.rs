@@ -8,7 +8,7 @@
 
 use super::contact::{self, ContactModel, RelativeMotion};
 use super::drive::Drive;
-use super::lubrication::{self, LubricationModel, PairFactors, PairModes};
+use super::lubrication::{self, LubricationModel, PairFactors, PairModes, WallFactors};
 use super::neighbour::{NeighbourList, CHUNK};
 use super::params::{LubricationIntegrator, Numerics};
 use super::state::Beads;
@@ -170,8 +170,9 @@ fn implicit_lubrication(
 
 /// `Auto` integrates the films implicitly once explicit integration would need this many times
 /// more steps than the contact: below that, the explicit path (validated, and cheap enough) is
-/// kept. (On ls1-small at 1 Pa s with dry walls the two differ by 15% in late-window power, see
-/// docs/tradeoff.md, an open question; with wet walls they agree within 1%.)
+/// kept. (At the contact's step the implicit split biases a slowly evolving wet bed: on
+/// ls1-small at 1 Pa s with dry walls 16% less late-window power than explicit, 3.7% at a third
+/// of the step, see docs/tradeoff.md; with wet walls they agree within 1%.)
 pub const AUTO_IMPLICIT_FACTOR: f64 = 10.0;
 
 /// How strongly the bead–bead films hold beads together compared with what a wall contact
@@ -218,10 +219,7 @@ pub fn lubrication_is_implicit(
     effects: &Effects,
     numerics: &Numerics,
 ) -> bool {
-    let Some(lm) = &effects.lubrication else {
-        return false;
-    };
-    if beads.is_empty() {
+    if effects.lubrication.is_none() || beads.is_empty() {
         return false;
     }
     let explicit = Numerics {
@@ -233,7 +231,6 @@ pub fn lubrication_is_implicit(
         .iter()
         .copied()
         .find(|b| matches!(b, DtBound::Contact { .. }));
-    let _ = lm;
     match bounds
         .iter()
         .copied()
@@ -703,8 +700,7 @@ impl World {
     /// decay exactly as for a pair. The wall's impulse does work and, on the stirrer, adds to
     /// its torque; only the bead's motion relative to the wall loses energy.
     fn wall_lubrication_sweep(&mut self, first: bool, lm: &LubricationModel) -> f64 {
-        use std::f64::consts::PI;
-        let (eta, dt, rot) = (lm.viscosity, self.dt, self.rotation);
+        let (eta, dt, rot, lw) = (lm.viscosity, self.dt, self.rotation, lm.log_weight());
         let b = &mut self.beads;
         if first {
             self.lub_walls.clear();
@@ -719,16 +715,14 @@ impl World {
                         continue;
                     }
                     let (h_in, h_out) = (lm.inner_cutoff * 2.0 * a, lm.outer_cutoff * 2.0 * a);
-                    let ratio = a / h.max(h_in);
-                    let lw = lm.log_weight();
-                    let xa = 6.0 * PI * a * (ratio + 0.2 * lw * ratio.ln());
+                    let p = WallFactors::new(a).with_log_weight(lw);
                     let un = q.normal.dot(b.v[i] - q.velocity);
-                    let xn =
-                        lubrication::swept_exponent(un, h, dt, b.mass[i], eta * xa, |h1, h0| {
-                            eta * lubrication::wall_xa_integral(a, h_in, h_out, h1, h0, lw)
-                        });
-                    self.lub_walls
-                        .push((i as u32, wi as u32, xn, lw * eta * dt * ratio.ln()));
+                    let c0 = eta * p.xa(h.max(h_in));
+                    let xn = lubrication::swept_exponent(un, h, dt, b.mass[i], c0, |h1, h0| {
+                        eta * lubrication::wall_xa_integral(&p, h_in, h_out, h1, h0)
+                    });
+                    let tau = lw * eta * dt * (a / h.max(h_in)).ln();
+                    self.lub_walls.push((i as u32, wi as u32, xn, tau));
                 }
             }
         }
@@ -752,11 +746,7 @@ impl World {
             let mut v_rel = u + n * (un * (g - 1.0));
             // Tangential: x = (slip uᵗ, n × ω), M = (m, I), K₀ = [[YA, −YB], [−YB, YC]].
             let inertia = 1.0 / b.inv_inertia[i];
-            let (ya, yb, yc) = (
-                6.0 * PI * a * 8.0 / 15.0,
-                -4.0 * PI * a * a / 5.0,
-                8.0 * PI * a * a * a * 0.4,
-            );
+            let WallFactors { ya, yb, yc, .. } = WallFactors::new(a);
             let sm = [m.sqrt(), inertia.sqrt()];
             let s = [
                 [ya / m, -yb / (sm[0] * sm[1])],
