@@ -420,7 +420,6 @@ pub fn run(
     let mut ts = AtomicFile::create(&out.join("timeseries.csv"))
         .with_context(|| format!("cannot write into {}", out.display()))?;
     writeln!(ts, "{TIMESERIES_HEADER}")?;
-    let mut rows: Vec<String> = Vec::new();
     let mut samples = Vec::new();
     match &resume {
         Some(r) => {
@@ -428,13 +427,11 @@ pub fn run(
                 samples.push(
                     Sample::parse(row).with_context(|| format!("resume.json: bad row `{row}`"))?,
                 );
-                rows.push(row.clone());
                 ts.write_all(row.as_bytes())?;
             }
         }
         None => {
             let first = Sample::of(&world);
-            rows.push(first.csv_row());
             ts.write_all(first.csv_row().as_bytes())?;
             samples.push(first);
         }
@@ -485,7 +482,9 @@ pub fn run(
                 wall_s: wall_before + t_wall.elapsed().as_secs_f64(),
                 settled,
                 watch,
-                rows,
+                // Rows print f64 in their shortest round-trip form: re-printing the parsed
+                // samples gives the rows back to the byte.
+                rows: samples.iter().map(Sample::csv_row).collect(),
             };
             crate::checkpoint::save(&world, &out.join("resume.state"))?;
             write_atomic(
@@ -526,7 +525,6 @@ pub fn run(
         if world.time + 1e-9 * world.dt >= next_sample || k + 1 == steps {
             last = Sample::of(&world);
             ts.write_all(last.csv_row().as_bytes())?;
-            rows.push(last.csv_row());
             samples.push(last);
             watch.look(&world);
             last_good = world.dynamic_state();
