@@ -411,10 +411,7 @@ fn real_main(cli: Cli) -> Result<()> {
             .map(beadmill::render::CutPlane::parse)
             .transpose()
             .map_err(anyhow::Error::msg)?;
-        if field
-            && !cut
-                .is_some_and(|c| [glam::Vec3::X, glam::Vec3::Y, glam::Vec3::Z].contains(&c.normal))
-        {
+        if field && cut.and_then(|c| c.axis()).is_none() {
             bail!("--field needs a cut plane normal to x, y or z (e.g. --cut-plane x=0.03)");
         }
         if let Some(n) = cli.threads {
@@ -886,9 +883,8 @@ fn render(a: RenderArgs) -> Result<()> {
         beadmill::headless::require_ffmpeg()?;
     }
     let field = if a.field {
-        let axis = [glam::Vec3::X, glam::Vec3::Y, glam::Vec3::Z]
-            .iter()
-            .position(|n| *n == cut.normal)
+        let axis = cut
+            .axis()
             .context("--field needs a cut plane normal to x, y or z (e.g. --cut-plane x=0.03)")?;
         if colour_by == ColourBy::Region {
             bail!("--field shows speed or spin: use it with --color-by speed or spin");

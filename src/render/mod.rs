@@ -53,6 +53,13 @@ impl Default for CutPlane {
 }
 
 impl CutPlane {
+    /// 0, 1 or 2 when the plane is normal to x, y or z (the planes a field can be gridded on).
+    pub fn axis(&self) -> Option<usize> {
+        [Vec3::X, Vec3::Y, Vec3::Z]
+            .iter()
+            .position(|a| *a == self.normal)
+    }
+
     /// Whether a bead centre is hidden (the same rule as the shaders).
     pub fn hides(&self, p: Vec3) -> bool {
         let d = self.normal.dot(p) - self.offset;

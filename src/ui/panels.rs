@@ -72,12 +72,7 @@ impl Controls {
 
     /// Sets the cut plane controls to show `c`.
     pub fn set_cut(&mut self, c: CutPlane) {
-        self.cut_axis = match c.normal {
-            n if n == Vec3::X => 1,
-            n if n == Vec3::Y => 2,
-            n if n == Vec3::Z => 3,
-            _ => 4,
-        };
+        self.cut_axis = c.axis().map_or(4, |k| k + 1);
         self.cut_normal = c.normal.to_array();
         self.cut_offset = c.offset;
         (self.cut_axis, self.cut_thickness) = match c.mode {
