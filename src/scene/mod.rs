@@ -235,7 +235,21 @@ struct Check<'a> {
     problems: Vec<Problem>,
 }
 
-impl Check<'_> {
+impl<'a> Check<'a> {
+    fn new(source: &'a SceneSource) -> Self {
+        Check {
+            source,
+            problems: Vec::new(),
+        }
+    }
+
+    /// The error of a scene refused for one reason.
+    fn refusal(source: &SceneSource, key: &str, message: impl Into<String>) -> SceneError {
+        let mut ck = Check::new(source);
+        ck.fail(key, message);
+        ck.problems_err()
+    }
+
     fn fail(&mut self, key: &str, message: impl Into<String>) {
         let line = locate::line_of(&self.source.text, key);
         self.problems.push(Problem {
@@ -266,29 +280,19 @@ impl Check<'_> {
 impl Scene {
     /// Validates the scene and builds its world. Nothing is stepped.
     pub fn build(&self, source: &SceneSource) -> Result<Built, SceneError> {
-        let mut ck = Check {
-            source,
-            problems: Vec::new(),
-        };
+        let mut ck = Check::new(source);
         let mut notes = Vec::new();
         self.check_values(&mut ck);
         ck.done()?;
-        let mut ck = Check {
-            source,
-            problems: Vec::new(),
-        };
+        let mut ck = Check::new(source);
 
         let numerics = self.numerics.resolve();
         let walls = self.walls();
         let beads = self.beads(&mut ck);
         ck.done()?;
-        let mut ck = Check {
-            source,
-            problems: Vec::new(),
-        };
+        let mut ck = Check::new(source);
         if beads.is_empty() {
-            ck.fail("beads", "the scene has no beads");
-            return Err(ck.problems_err());
+            return Err(Check::refusal(source, "beads", "the scene has no beads"));
         }
         self.check_placement(&mut ck, &beads, &walls, &numerics);
         ck.done()?;
@@ -327,10 +331,6 @@ impl Scene {
                 };
                 let depth = wall.max(pair) / (2.0 * a);
                 if depth > MAX_IMPACT_OVERLAP {
-                    let mut ck = Check {
-                        source,
-                        problems: Vec::new(),
-                    };
                     let m = &self.material;
                     let advice = match m.youngs_modulus {
                         // Hooke rule: k ∝ E^{4/5} V_c^{2/5}, so the overlap goes as E^{-2/5} V_c^{-1/5}.
@@ -346,8 +346,14 @@ impl Scene {
                             m.kn.unwrap_or(0.0) * (depth / MAX_IMPACT_OVERLAP).powi(2)
                         ),
                     };
-                    ck.fail(
-                        if self.beads.list.is_some() { "beads.list" } else { "beads.velocity" },
+                    let key = if self.beads.list.is_some() {
+                        "beads.list"
+                    } else {
+                        "beads.velocity"
+                    };
+                    return Err(Check::refusal(
+                        source,
+                        key,
                         format!(
                             "bead {i} moves at {v} m/s: with these contacts a head-on impact at that speed \
                              would overlap by up to {:.0}% of a diameter (more than {:.0}%), and the bead \
@@ -355,8 +361,7 @@ impl Scene {
                             100.0 * depth,
                             100.0 * MAX_IMPACT_OVERLAP,
                         ),
-                    );
-                    return Err(ck.problems_err());
+                    ));
                 }
             }
         }
@@ -375,34 +380,29 @@ impl Scene {
             dem::film_to_wall_contact_ratio(&beads, &effects),
         ) {
             if ratio > dem::MAX_FILM_TO_WALL_CONTACT {
-                let mut ck = Check {
+                return Err(Check::refusal(
                     source,
-                    problems: Vec::new(),
-                };
-                ck.fail(
                     "effects.lubrication.viscosity",
                     format!(
-                        "at {} Pa s the films between beads damp {ratio:.0}× more than a wall contact can resist (limit {}), and the walls have no film: beads would be driven through them. Set effects.lubrication.walls = true (the liquid wets the walls too), stiffen the contacts (material.youngs_modulus), or lower the viscosity",
+                        "at {} Pa s the films between beads damp {ratio:.0}× more than a wall contact \
+                         can resist (limit {}), and the walls have no film: beads would be driven \
+                         through them. Set effects.lubrication.walls = true (the liquid wets the walls \
+                         too), stiffen the contacts (material.youngs_modulus), or lower the viscosity",
                         effects.lubrication.map_or(0.0, |l| l.viscosity),
                         dem::MAX_FILM_TO_WALL_CONTACT
                     ),
-                );
-                return Err(ck.problems_err());
+                ));
             }
         }
         let bounds = dem::stability_bounds(&beads, !walls.is_empty(), &effects, &numerics);
         let tight = dem::tightest(&bounds);
         let (dt, dt_bound, dt_auto) = match (self.run.dt.clone(), tight) {
             (DtSpec::Word(ref w), _) if w != "auto" => {
-                let mut ck = Check {
+                return Err(Check::refusal(
                     source,
-                    problems: Vec::new(),
-                };
-                ck.fail(
                     "run.dt",
                     format!("expected a time step in seconds or \"auto\", got \"{w}\""),
-                );
-                return Err(ck.problems_err());
+                ));
             }
             (DtSpec::Word(_), Some(b)) => (b.dt(), Some(b), true),
             (DtSpec::Word(_), None) => (
@@ -411,10 +411,7 @@ impl Scene {
                 true,
             ),
             (DtSpec::Seconds(dt), b) => {
-                let mut ck = Check {
-                    source,
-                    problems: Vec::new(),
-                };
+                let mut ck = Check::new(source);
                 ck.positive("run.dt", dt);
                 if let Some(b) = b {
                     if dt > b.dt() {
@@ -442,18 +439,14 @@ impl Scene {
             let per_step = drive.max_omega() * reach * dt;
             let a = beads.min_radius();
             if per_step > 0.2 * a {
-                let mut ck = Check {
+                return Err(Check::refusal(
                     source,
-                    problems: Vec::new(),
-                };
-                ck.fail(
                     "run.dt",
                     format!(
                         "the rotating walls move {per_step:.3e} m per step at their top speed, more than \
                          a fifth of the smallest bead radius ({a:.3e} m): lower dt or the speed"
                     ),
-                );
-                return Err(ck.problems_err());
+                ));
             }
         }
         let mut world = World::new(beads, walls, effects, numerics, dt);
@@ -467,20 +460,17 @@ impl Scene {
         if let Some(limit) = dem::dry_wall_speed_limit(&world.beads, &world.walls, &world.effects) {
             let surface = world.drive.max_omega() * world.rotating_reach();
             if surface > limit {
-                let mut ck = Check {
+                return Err(Check::refusal(
                     source,
-                    problems: Vec::new(),
-                };
-                ck.fail(
                     "effects.lubrication.walls",
                     format!(
-                        "the walls move at up to {surface:.2} m/s through a liquid of {} Pa s that wets the beads but \
-                         not the walls: above {limit:.2} m/s the beads' films drive them through the walls' soft \
-                         contacts. Set effects.lubrication.walls = true, or lower the speed or the viscosity",
+                        "the walls move at up to {surface:.2} m/s through a liquid of {} Pa s that wets \
+                         the beads but not the walls: above {limit:.2} m/s the beads' films drive them \
+                         through the walls' soft contacts. Set effects.lubrication.walls = true, or \
+                         lower the speed or the viscosity",
                         world.effects.lubrication.map_or(0.0, |l| l.viscosity)
                     ),
-                );
-                return Err(ck.problems_err());
+                ));
             }
         }
         Ok(Built {
