@@ -470,51 +470,69 @@ fn invariant6_squeeze_trajectory_stops_at_the_analytic_gap() {
     }
 }
 
+/// Explicitly at a twentieth of its bound, and implicitly at a step that covers 2% of the
+/// starting gap (the bead closes tenfold within a few steps): both stop at the analytic gap.
 #[test]
 fn wall_squeeze_trajectory_stops_at_the_analytic_gap() {
-    use beadmill::dem::Wall;
+    use beadmill::dem::{LubricationIntegrator, Wall};
     // Bead–wall film: m du/dt = −η 6πa (a/h + ln(a/h)/5) u, so
     // ∫_{h_s}^{h0} 6πa (a/h + ln(a/h)/5) dh = m u0 / η.
     let (a, h0, u0) = (A, 0.08 * A, 0.05);
     let prim = |h: f64| 6.0 * PI * a * (a * h.ln() - 0.2 * (h * (h / a).ln() - h));
-    let mut beads = Beads::default();
-    beads.push(
-        DVec3::new(0.0, 0.0, a + h0),
-        DVec3::new(0.0, 0.0, -u0),
-        DVec3::ZERO,
-        D,
-        DENSITY,
-    );
-    let m = beads.mass[0];
-    let target = 0.01 * a;
-    let eta = m * u0 / (prim(h0) - prim(target));
-    let lm = beadmill::dem::LubricationModel {
-        walls: true,
-        ..lubrication(eta)
-    };
-    let effects = Effects {
-        lubrication: Some(lm),
-        ..Default::default()
-    };
-    let mut w = world(
-        beads,
-        vec![Wall::plane(DVec3::ZERO, DVec3::Z)],
-        effects,
-        None,
-    );
-    w.dt /= 20.0;
-    for _ in 0..2_000_000 {
-        w.step().unwrap();
-        if w.beads.v[0].z >= -1e-4 * u0 {
-            break;
+    for (integrator, tolerance) in [
+        (LubricationIntegrator::Explicit, 0.01),
+        (LubricationIntegrator::Implicit, 0.02),
+    ] {
+        let mut beads = Beads::default();
+        beads.push(
+            DVec3::new(0.0, 0.0, a + h0),
+            DVec3::new(0.0, 0.0, -u0),
+            DVec3::ZERO,
+            D,
+            DENSITY,
+        );
+        let m = beads.mass[0];
+        let target = 0.01 * a;
+        let eta = m * u0 / (prim(h0) - prim(target));
+        let lm = beadmill::dem::LubricationModel {
+            walls: true,
+            ..lubrication(eta)
+        };
+        let effects = Effects {
+            lubrication: Some(lm),
+            ..Default::default()
+        };
+        let mut w = world(
+            beads,
+            vec![Wall::plane(DVec3::ZERO, DVec3::Z)],
+            effects,
+            None,
+        );
+        w.numerics.lubrication = integrator;
+        let e = w.effects.clone();
+        w.set_effects(e);
+        assert_eq!(
+            w.lubrication_implicit(),
+            integrator == LubricationIntegrator::Implicit
+        );
+        if w.lubrication_implicit() {
+            w.dt = 0.02 * h0 / u0;
+        } else {
+            w.dt /= 20.0;
         }
+        for _ in 0..2_000_000 {
+            w.step().unwrap();
+            if w.beads.v[0].z >= -1e-4 * u0 {
+                break;
+            }
+        }
+        let gap = w.beads.x[0].z - a;
+        assert!(
+            rel(gap, target) < tolerance,
+            "{integrator:?}: stopped at {gap:e}, analytic {target:e}"
+        );
+        assert!(w.energy.dissipated_lubrication > 0.0);
     }
-    let gap = w.beads.x[0].z - a;
-    assert!(
-        rel(gap, target) < 0.01,
-        "stopped at {gap:e}, analytic {target:e}"
-    );
-    assert!(w.energy.dissipated_lubrication > 0.0);
 }
 
 /// Without the logarithmic terms only the leading squeeze term is left: a pair sliding past

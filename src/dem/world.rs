@@ -364,6 +364,18 @@ struct LubPair {
     second: [f64; 5],
 }
 
+/// One lubricated bead–wall gap of the implicit sweeps: the bead, the wall, the factors of the
+/// first and second half of the step for the squeeze mode and the two tangential modes of
+/// (slip, n × ω), and the rotation (cos, sin) of those modes in the symmetric coordinates.
+#[derive(Clone, Copy, Debug)]
+struct LubWall {
+    i: u32,
+    wall: u32,
+    first: [f64; 3],
+    second: [f64; 3],
+    rotation: (f64, f64),
+}
+
 /// A simulated system: beads, walls, the declared effects and the integrator state.
 pub struct World {
     pub beads: Beads,
@@ -398,8 +410,8 @@ pub struct World {
     /// The lubricated pairs of the step for the implicit lubrication: (i, j, the squeeze
     /// mode's decay exponent c Δt / m*, the tangential modes' η Δt L), frozen at its start.
     lub_pairs: Vec<LubPair>,
-    /// The same for lubricated bead–wall gaps: (bead, wall, exponents).
-    lub_walls: Vec<(u32, u32, f64, f64)>,
+    /// The same for lubricated bead–wall gaps.
+    lub_walls: Vec<LubWall>,
     /// Stirrer and chamber torque of the first implicit sweep, added to the step's tally.
     sweep_torque: (f64, f64),
     /// The tangential modes of a pair of equal beads.
@@ -722,49 +734,51 @@ impl World {
                         eta * lubrication::wall_xa_integral(&p, h_in, h_out, h1, h0)
                     });
                     let tau = lw * eta * dt * (a / h.max(h_in)).ln();
-                    self.lub_walls.push((i as u32, wi as u32, xn, tau));
+                    // Tangential: x = (slip uᵗ, n × ω), M = (m, I), K₀ = [[YA, −YB], [−YB, YC]];
+                    // the modes of the symmetric 2 × 2 S = M^{−1/2} K₀ M^{−1/2}.
+                    let (m, inertia) = (b.mass[i], 1.0 / b.inv_inertia[i]);
+                    let WallFactors { ya, yb, yc, .. } = WallFactors::new(a);
+                    let s = [
+                        [ya / m, -yb / (m * inertia).sqrt()],
+                        [-yb / (m * inertia).sqrt(), yc / inertia],
+                    ];
+                    let (tr, det) = (s[0][0] + s[1][1], s[0][0] * s[1][1] - s[0][1] * s[1][0]);
+                    let disc = (0.25 * tr * tr - det).max(0.0).sqrt();
+                    let lam = [0.5 * tr + disc, (0.5 * tr - disc).max(0.0)];
+                    let (sn, cs) = (0.5 * (2.0 * s[0][1]).atan2(s[0][0] - s[1][1])).sin_cos();
+                    let mut film = LubWall {
+                        i: i as u32,
+                        wall: wi as u32,
+                        first: [1.0; 3],
+                        second: [1.0; 3],
+                        rotation: (cs, sn),
+                    };
+                    for (k, x) in [xn, lam[0] * tau, lam[1] * tau].into_iter().enumerate() {
+                        (film.first[k], film.second[k]) = lubrication::halves(x);
+                    }
+                    self.lub_walls.push(film);
                 }
             }
         }
         let (mut lost, mut work, mut torque) = (0.0, 0.0, (0.0, 0.0));
-        for &(i, wi, xn, tau) in &self.lub_walls {
-            let (i, wall) = (i as usize, &self.walls[wi as usize]);
+        for film in &self.lub_walls {
+            let (i, wall) = (film.i as usize, &self.walls[film.wall as usize]);
             let q = wall.query(b.x[i], rot);
-            let (n, vw, a, m) = (q.normal, q.velocity, b.radius[i], b.mass[i]);
-            let f = |x: f64| {
-                let (mean, end) = lubrication::halves(x);
-                if first {
-                    mean
-                } else {
-                    end
-                }
-            };
+            let (n, vw, m) = (q.normal, q.velocity, b.mass[i]);
+            let g = if first { &film.first } else { &film.second };
             let u = b.v[i] - vw;
             let un = n.dot(u);
-            let g = f(xn);
-            lost += 0.5 * m * un * un * (1.0 - g * g);
-            let mut v_rel = u + n * (un * (g - 1.0));
-            // Tangential: x = (slip uᵗ, n × ω), M = (m, I), K₀ = [[YA, −YB], [−YB, YC]].
-            let inertia = 1.0 / b.inv_inertia[i];
-            let WallFactors { ya, yb, yc, .. } = WallFactors::new(a);
-            let sm = [m.sqrt(), inertia.sqrt()];
-            let s = [
-                [ya / m, -yb / (sm[0] * sm[1])],
-                [-yb / (sm[0] * sm[1]), yc / inertia],
-            ];
-            // Eigen-decomposition of the symmetric 2 × 2.
-            let (tr, det) = (s[0][0] + s[1][1], s[0][0] * s[1][1] - s[0][1] * s[1][0]);
-            let disc = (0.25 * tr * tr - det).max(0.0).sqrt();
-            let lam = [0.5 * tr + disc, (0.5 * tr - disc).max(0.0)];
-            let angle = 0.5 * (2.0 * s[0][1]).atan2(s[0][0] - s[1][1]);
-            let (sn, cs) = angle.sin_cos();
+            lost += 0.5 * m * un * un * (1.0 - g[0] * g[0]);
+            let mut v_rel = u + n * (un * (g[0] - 1.0));
+            let sm = [m.sqrt(), (1.0 / b.inv_inertia[i]).sqrt()];
+            let (cs, sn) = film.rotation;
             let qm = [[cs, -sn], [sn, cs]];
             let ut = v_rel - n * n.dot(v_rel);
             let wn = n * n.dot(b.w[i]);
             let y = [ut * sm[0], n.cross(b.w[i]) * sm[1]];
             let mut out = y;
             for l in 0..2 {
-                let g = f(lam[l] * tau);
+                let g = g[l + 1];
                 let z = y[0] * qm[0][l] + y[1] * qm[1][l];
                 lost += 0.5 * z.length_squared() * (1.0 - g * g);
                 out[0] += z * ((g - 1.0) * qm[0][l]);
