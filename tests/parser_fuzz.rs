@@ -86,6 +86,8 @@ fn apply(text: &str, m: &Mutation) -> String {
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
     let n = lines.len().max(1);
     match m {
+        // A text truncated to nothing has no line to delete or duplicate.
+        Mutation::Delete(_) | Mutation::Duplicate(_) if lines.is_empty() => {}
         Mutation::Delete(k) => {
             lines.remove(k % n);
         }
@@ -139,5 +141,20 @@ proptest! {
     #[test]
     fn random_text_never_panics(text in "[a-z_.\\[\\]={}\\n 0-9\"e+-]{0,200}") {
         check(text)?;
+    }
+}
+
+/// The mutations themselves never fail: an emptied text takes every mutation.
+#[test]
+fn an_empty_text_takes_every_mutation() {
+    for m in [
+        Mutation::Delete(3),
+        Mutation::Duplicate(3),
+        Mutation::Truncate(3),
+        Mutation::Number(3, 0),
+        Mutation::Garbage(3, "x = ".into()),
+    ] {
+        let out = apply("", &m);
+        assert!(out.len() <= 4, "{m:?}: {out:?}");
     }
 }
