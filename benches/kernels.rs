@@ -4,7 +4,7 @@
 //! scenes) come from `beadmill bench`.
 
 use beadmill::dem::contact::{contact, ContactMaterial, ContactModel, RelativeMotion, Stiffness};
-use beadmill::dem::lubrication::{self, LubricationModel, PairFactors, PairModes};
+use beadmill::dem::lubrication::{self, LubricationModel, PairFactors};
 use beadmill::dem::neighbour::NeighbourList;
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use glam::DVec3;
@@ -107,10 +107,6 @@ fn kernels(c: &mut Criterion) {
             )
         })
     });
-    let inertia = 0.4 * mass() * A * A;
-    g.bench_function("implicit film: modal decomposition (4 × 4 Jacobi)", |b| {
-        b.iter(|| PairModes::new(black_box(&factors), mass(), mass(), inertia, inertia))
-    });
     let lm = LubricationModel {
         viscosity: 1.0,
         inner_cutoff: 0.001,
@@ -127,6 +123,7 @@ fn kernels(c: &mut Criterion) {
                 dt,
                 0.5 * mass(),
                 lm.viscosity * factors.xa(2.0 * 2e-5 / (2.0 * A)),
+                beadmill::dem::films::drift_factor,
                 |h1, h0| {
                     lm.viscosity * lubrication::xa_integral(&factors, 2.0 * A, h_in, h_out, h1, h0)
                 },

@@ -44,7 +44,7 @@ fn cpu_model() -> String {
 }
 
 fn measure(name: &str, mut world: World, steps: u64) -> Result<Case> {
-    world.timers.reset();
+    world.reset_counters();
     let t = Instant::now();
     for _ in 0..steps {
         world.step()?;

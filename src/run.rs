@@ -194,6 +194,16 @@ pub struct Guards {
     pub speed_cap: f64,
     /// "explicit" or "implicit": how the bead–bead lubrication was integrated.
     pub lubrication_integrator: Option<&'static str>,
+    /// Implicit films: the linear solves (two a step), their mean and largest iteration
+    /// counts, and the solves stopped at `numerics.film_max_iterations` (0 in a sound run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub film_solves: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub film_iterations_mean: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub film_iterations_max: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub film_solves_unconverged: Option<u64>,
 }
 
 /// An overlap deeper than this fraction of a diameter is counted as a warning.
@@ -467,7 +477,7 @@ pub fn run(
         );
         bar
     });
-    world.timers.reset();
+    world.reset_counters();
     let t_wall = Instant::now();
     let mut last = *samples.last().expect("a first sample");
     for k in done..steps {
@@ -582,6 +592,8 @@ pub fn run(
     if let Some(a) = &analysis {
         effects.extend(a.config.names());
     }
+    let films = world.film_stats();
+    let implicit = world.lubrication_implicit();
     let summary = Summary {
         scene: scene.name.clone(),
         origin: origin.to_string(),
@@ -626,6 +638,11 @@ pub fn run(
                     "explicit"
                 }
             }),
+            film_solves: implicit.then_some(films.solves),
+            film_iterations_mean: implicit
+                .then(|| films.iterations as f64 / films.solves.max(1) as f64),
+            film_iterations_max: implicit.then_some(films.max_iterations),
+            film_solves_unconverged: implicit.then_some(films.unconverged),
         },
         stages: stage_times(&world, analysis.as_ref()),
         analysis: analysis_results,

@@ -3,7 +3,9 @@
 //! early or too late — and one that creates energy.
 //!
 //! Two beads close head-on at 10 m/s through a 100 Pa s film (no contact force, so only the film
-//! stops them). The implicit path at dt = 6.27 µs (the contact's step for this material, 880×
+//! stops them), and are looked at after 50 µs (8 contact steps: the implicit films damp a mode
+//! of exponent x ≈ 3 per step by 0.2 where e^{−x} is 0.05, so the closing speed is below 1e-3
+//! of its start only after some 5 steps; the gap it still travels then is below 0.1 µm). The implicit path at dt = 6.27 µs (the contact's step for this material, 880×
 //! the explicit bound of 7.1 ns) must stop them at the same gap as the explicit path at
 //! dt = 2 ns, within 2%, and both close to the analytic stopping gap of
 //! m* u₀ = ∫ η X11A(h) dh.
@@ -14,7 +16,7 @@ use common::build;
 const SCENE: &str = r#"
 name = "squeeze at 100 Pa s"
 [run]
-duration = 2.5e-5
+duration = 5e-5
 sample_every = 1e-5
 [material]
 density = 6000.0
@@ -43,7 +45,7 @@ fn stopping_gap(dt: f64, integrator: &str) -> (f64, f64) {
     let mut w = built.world;
     assert_eq!(w.lubrication_implicit(), integrator == "implicit");
     let e0 = w.beads.kinetic_energy();
-    while w.time < 2.5e-5 {
+    while w.time < 5e-5 {
         w.step().unwrap();
     }
     let gap = w.beads.x[0].distance(w.beads.x[1]) - 1.8e-3;

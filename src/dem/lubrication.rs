@@ -97,17 +97,6 @@ impl PairFactors {
         }
     }
 
-    /// K₀ of [`PairModes`]: the tangential resistance of the pair acting on
-    /// (v_iᵗ, v_jᵗ, n × ω_i, n × ω_j), every entry a factor of ln(1/ξ).
-    pub fn tangential_matrix(&self) -> [[f64; 4]; 4] {
-        [
-            [self.ya, -self.ya, -self.yb11, -self.yb21],
-            [-self.ya, self.ya, self.yb11, self.yb21],
-            [-self.yb11, self.yb11, self.yc11, self.yc12],
-            [-self.yb21, self.yb21, self.yc12, self.yc22],
-        ]
-    }
-
     /// X11A (dimensional, without η) at dimensionless gap ξ = 2h/(a+b).
     pub fn xa(&self, xi: f64) -> f64 {
         self.xa_sing / xi + self.xa_log * (1.0 / xi).ln()
@@ -172,6 +161,68 @@ pub struct LubOut {
     pub power: f64,
 }
 
+/// The resistance of one bead–bead film at its gap: the resistance functions of the pair
+/// (without η), its normal and η, as the linear map from the beads' velocities to the film's
+/// forces and torques. The explicit kernel evaluates it once per step at the step's
+/// velocities; the implicit films ([`super::films`]) apply it to the solver's trial
+/// velocities. The map is symmetric and positive semi-definite (physics.md §2).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairResistance {
+    /// Unit normal from j to i.
+    pub n: DVec3,
+    pub eta: f64,
+    /// X11A, YA, YB11, YB21 (translational), YC11, YC12, YC22 (rotational), dimensional,
+    /// without η, at the clamped gap.
+    pub xa: f64,
+    pub ya: f64,
+    pub yb11: f64,
+    pub yb21: f64,
+    pub yc11: f64,
+    pub yc12: f64,
+    pub yc22: f64,
+}
+
+impl PairResistance {
+    /// The film of the pair with factors `p` at gap `h` (held at `h_in` below it), a + b =
+    /// `aij`, normal `n` from j to i.
+    #[inline(always)]
+    pub fn new(p: &PairFactors, eta: f64, h: f64, h_in: f64, aij: f64, n: DVec3) -> Self {
+        let xi = 2.0 * h.max(h_in) / aij;
+        let log = (1.0 / xi).ln();
+        Self {
+            n,
+            eta,
+            xa: p.xa_sing / xi + p.xa_log * log,
+            ya: p.ya * log,
+            yb11: p.yb11 * log,
+            yb21: p.yb21 * log,
+            yc11: p.yc11 * log,
+            yc12: p.yc12 * log,
+            yc22: p.yc22 * log,
+        }
+    }
+
+    /// (force on i, torque on i, torque on j) for bead velocities and spins; the force on j is
+    /// −(force on i).
+    #[inline(always)]
+    pub fn forces(&self, vi: DVec3, vj: DVec3, wi: DVec3, wj: DVec3) -> (DVec3, DVec3, DVec3) {
+        let (n, eta) = (self.n, self.eta);
+        let u = vi - vj;
+        let un = u.dot(n);
+        let ut = u - n * un;
+        let wi_t = wi - n * wi.dot(n);
+        let wj_t = wj - n * wj.dot(n);
+        let nxu = n.cross(u);
+        let force_i = -eta
+            * (n * (self.xa * un) + ut * self.ya
+                - n.cross(wi) * self.yb11
+                - n.cross(wj) * self.yb21);
+        let torque_i = -eta * (nxu * self.yb11 + wi_t * self.yc11 + wj_t * self.yc12);
+        let torque_j = -eta * (nxu * self.yb21 + wi_t * self.yc12 + wj_t * self.yc22);
+        (force_i, torque_i, torque_j)
+    }
+}
+
 /// Lubrication between bead i (radius a) and bead j (radius b) with the factors of that pair,
 /// at gap `h` (already known to be below the outer cut-off), normal `n` from j to i.
 /// The force on j is −`force_i`.
@@ -190,27 +241,58 @@ pub fn pair(
     wi: DVec3,
     wj: DVec3,
 ) -> LubOut {
-    let xi = 2.0 * h.max(h_in) / (a + b);
-    let log = (1.0 / xi).ln();
-    let xa = p.xa_sing / xi + p.xa_log * log;
-    let ya = p.ya * log;
-    let yb11 = p.yb11 * log;
-    let yb21 = p.yb21 * log;
-    let u = vi - vj;
-    let un = u.dot(n);
-    let ut = u - n * un;
-    let wi_t = wi - n * wi.dot(n);
-    let wj_t = wj - n * wj.dot(n);
-    let nxu = n.cross(u);
-    let force_i = -eta * (n * (xa * un) + ut * ya - n.cross(wi) * yb11 - n.cross(wj) * yb21);
-    let torque_i = -eta * (nxu * yb11 + wi_t * (p.yc11 * log) + wj_t * (p.yc12 * log));
-    let torque_j = -eta * (nxu * yb21 + wi_t * (p.yc12 * log) + wj_t * (p.yc22 * log));
-    let power = -(force_i.dot(u) + torque_i.dot(wi) + torque_j.dot(wj));
+    let (force_i, torque_i, torque_j) =
+        PairResistance::new(p, eta, h, h_in, a + b, n).forces(vi, vj, wi, wj);
+    let power = -(force_i.dot(vi - vj) + torque_i.dot(wi) + torque_j.dot(wj));
     LubOut {
         force_i,
         torque_i,
         torque_j,
         power,
+    }
+}
+
+/// The resistance of a bead's film against a wall, in the form of [`PairResistance`]: the
+/// wall is a partner of infinite mass moving at `vw` (its velocity at the gap) without spin.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WallResistance {
+    /// The wall normal, pointing at the bead.
+    pub n: DVec3,
+    pub eta: f64,
+    pub xa: f64,
+    pub ya: f64,
+    pub yb: f64,
+    pub yc: f64,
+}
+
+impl WallResistance {
+    /// The film of a bead of radius `a` at gap `h` (held at `h_in` below it, ξ = h/a);
+    /// `log_weight` multiplies the logarithmic terms (1, or 0 for the leading squeeze term).
+    #[inline(always)]
+    pub fn new(eta: f64, h: f64, h_in: f64, a: f64, n: DVec3, log_weight: f64) -> Self {
+        let p = WallFactors::new(a).with_log_weight(log_weight);
+        let h = h.max(h_in);
+        let log = (a / h).ln();
+        Self {
+            n,
+            eta,
+            xa: p.xa(h),
+            ya: p.ya * log,
+            yb: p.yb * log,
+            yc: p.yc * log,
+        }
+    }
+
+    /// (force, torque) on the bead moving at `u` relative to the wall with spin `w`.
+    #[inline(always)]
+    pub fn forces(&self, u: DVec3, w: DVec3) -> (DVec3, DVec3) {
+        let (n, eta) = (self.n, self.eta);
+        let un = u.dot(n);
+        let ut = u - n * un;
+        let w_t = w - n * w.dot(n);
+        let force = -eta * (n * (self.xa * un) + ut * self.ya - n.cross(w) * self.yb);
+        let torque = -eta * (n.cross(u) * self.yb + w_t * self.yc);
+        (force, torque)
     }
 }
 
@@ -230,17 +312,8 @@ pub fn wall(
     w: DVec3,
     log_weight: f64,
 ) -> LubOut {
-    let p = WallFactors::new(a).with_log_weight(log_weight);
-    let h = h.max(h_in);
-    let log = (a / h).ln();
-    let xa = p.xa(h);
-    let (ya, yb, yc) = (p.ya * log, p.yb * log, p.yc * log);
     let u = v - vw;
-    let un = u.dot(n);
-    let ut = u - n * un;
-    let w_t = w - n * w.dot(n);
-    let force_i = -eta * (n * (xa * un) + ut * ya - n.cross(w) * yb);
-    let torque_i = -eta * (n.cross(u) * yb + w_t * yc);
+    let (force_i, torque_i) = WallResistance::new(eta, h, h_in, a, n, log_weight).forces(u, w);
     let power = -(force_i.dot(u) + torque_i.dot(w));
     LubOut {
         force_i,
@@ -259,207 +332,6 @@ pub fn squeeze_damping_at_inner(model: &LubricationModel, a: f64, b: f64) -> f64
 /// The same for a bead facing a wall: η 6πa (a/h_in + ln(a/h_in)/5), h_in = inner · 2a.
 pub fn wall_squeeze_damping_at_inner(model: &LubricationModel, a: f64) -> f64 {
     model.viscosity * WallFactors::new(a).xa(2.0 * model.inner_cutoff * a)
-}
-
-/// The tangential lubrication of one pair as a linear system, in the form the implicit
-/// integrator needs. In the tangential plane the state is x = (v_iᵗ, v_jᵗ, n × ω_i, n × ω_j)
-/// (each a vector in the plane), and the lubrication alone gives M dx/dt = −η L K₀ x with
-/// M = diag(m_i, m_j, I_i, I_j), L = ln(1/ξ) and the symmetric positive semi-definite
-/// K₀ = [[YA, −YA, −YB11, −YB21], [−YA, YA, YB11, YB21], [−YB11, YB11, YC11, YC12],
-/// [−YB21, YB21, YC12, YC22]] (the factors of [`PairFactors`], which all multiply L). With
-/// S = M^{−1/2} K₀ M^{−1/2} = Q Λ Qᵀ, the exact update over a step is
-/// x' = M^{−1/2} Q exp(−η Δt L Λ) Qᵀ M^{1/2} x: every mode decays, none grows.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PairModes {
-    /// √M of (v_i, v_j, w_i, w_j).
-    pub sqrt_m: [f64; 4],
-    /// Eigenvalues of S (≥ 0; rounding negatives are clamped to 0).
-    pub lambda: [f64; 4],
-    /// Eigenvectors of S, as columns: q[row][mode].
-    pub q: [[f64; 4]; 4],
-    /// Reduced mass m_i m_j / (m_i + m_j) of the normal (squeeze) mode.
-    pub m_red: f64,
-}
-
-impl PairModes {
-    pub fn new(p: &PairFactors, mi: f64, mj: f64, ii: f64, ij: f64) -> Self {
-        let k = p.tangential_matrix();
-        let sqrt_m = [mi.sqrt(), mj.sqrt(), ii.sqrt(), ij.sqrt()];
-        let s: [[f64; 4]; 4] =
-            std::array::from_fn(|r| std::array::from_fn(|c| k[r][c] / (sqrt_m[r] * sqrt_m[c])));
-        let (lambda, q) = sym_eigen4(s);
-        PairModes {
-            sqrt_m,
-            lambda: lambda.map(|l| l.max(0.0)),
-            q,
-            m_red: mi * mj / (mi + mj),
-        }
-    }
-}
-
-/// Eigen-decomposition of a symmetric 4 × 4 matrix by cyclic Jacobi rotations: (eigenvalues,
-/// eigenvectors as columns). Converges to rounding in a few sweeps.
-pub fn sym_eigen4(mut a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
-    let mut v = [[0.0; 4]; 4];
-    for (k, row) in v.iter_mut().enumerate() {
-        row[k] = 1.0;
-    }
-    for _ in 0..30 {
-        let off: f64 = (0..4)
-            .flat_map(|p| (p + 1..4).map(move |q| (p, q)))
-            .map(|(p, q)| a[p][q] * a[p][q])
-            .sum();
-        let scale: f64 = (0..4).map(|k| a[k][k] * a[k][k]).sum::<f64>().max(1e-300);
-        if off <= 1e-30 * scale {
-            break;
-        }
-        for p in 0..4 {
-            for q in p + 1..4 {
-                if a[p][q].abs() < 1e-300 {
-                    continue;
-                }
-                let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
-                let sign = if theta >= 0.0 { 1.0 } else { -1.0 };
-                let t = sign / (theta.abs() + (theta * theta + 1.0).sqrt());
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let s = t * c;
-                for k in 0..4 {
-                    let (akp, akq) = (a[k][p], a[k][q]);
-                    a[k][p] = c * akp - s * akq;
-                    a[k][q] = s * akp + c * akq;
-                }
-                for k in 0..4 {
-                    let (apk, aqk) = (a[p][k], a[q][k]);
-                    a[p][k] = c * apk - s * aqk;
-                    a[q][k] = s * apk + c * aqk;
-                }
-                for row in v.iter_mut() {
-                    let (vp, vq) = (row[p], row[q]);
-                    row[p] = c * vp - s * vq;
-                    row[q] = s * vp + c * vq;
-                }
-            }
-        }
-    }
-    ([a[0][0], a[1][1], a[2][2], a[3][3]], v)
-}
-
-/// The two factors of the split exponential update of a mode decaying by e^{−x} over a step:
-/// first the mean of e^{−xs} over s ∈ [0, 1], (1 − e^{−x})/x, so that the drift moves by the
-/// step's exact mean velocity, then e^{−x} divided by it, so both together make e^{−x}.
-#[inline]
-pub fn halves(x: f64) -> (f64, f64) {
-    if x < 1e-6 {
-        let f = 1.0 - 0.5 * x;
-        (f, f)
-    } else {
-        // One transcendental call: e^{−x} = 1 + expm1(−x).
-        let em1 = (-x).exp_m1();
-        let mean = -em1 / x;
-        (mean, (1.0 + em1) / mean)
-    }
-}
-
-/// The first of [`halves`].
-#[inline]
-pub fn mean_factor(x: f64) -> f64 {
-    halves(x).0
-}
-
-#[cfg(test)]
-mod implicit_tests {
-    use super::*;
-
-    #[test]
-    fn the_modes_reassemble_the_tangential_matrix_and_are_non_negative() {
-        for (a, b) in [(0.9e-3, 0.9e-3), (0.9e-3, 0.45e-3), (0.6e-3, 1.2e-3)] {
-            let p = PairFactors::new(a, b);
-            let m = |r: f64| 6000.0 * 4.0 / 3.0 * PI * r * r * r;
-            let (mi, mj) = (m(a), m(b));
-            let modes = PairModes::new(&p, mi, mj, 0.4 * mi * a * a, 0.4 * mj * b * b);
-            // K₀ as the literature writes it (not through the code under test).
-            let k = [
-                [p.ya, -p.ya, -p.yb11, -p.yb21],
-                [-p.ya, p.ya, p.yb11, p.yb21],
-                [-p.yb11, p.yb11, p.yc11, p.yc12],
-                [-p.yb21, p.yb21, p.yc12, p.yc22],
-            ];
-            assert_eq!(k, p.tangential_matrix());
-            for r in 0..4 {
-                for c in 0..4 {
-                    let s: f64 = (0..4)
-                        .map(|l| modes.q[r][l] * modes.lambda[l] * modes.q[c][l])
-                        .sum();
-                    let want = k[r][c] / (modes.sqrt_m[r] * modes.sqrt_m[c]);
-                    assert!(
-                        (s - want).abs()
-                            <= 1e-9
-                                * want
-                                    .abs()
-                                    .max(1e-3 * modes.lambda.iter().cloned().fold(0.0, f64::max))
-                    );
-                }
-            }
-            // Positive semi-definite before the clamp (PairModes clamps rounding negatives).
-            let s: [[f64; 4]; 4] = std::array::from_fn(|r| {
-                std::array::from_fn(|c| k[r][c] / (modes.sqrt_m[r] * modes.sqrt_m[c]))
-            });
-            let (raw, _) = sym_eigen4(s);
-            let top = raw.iter().cloned().fold(0.0, f64::max);
-            assert!(raw.iter().all(|l| *l >= -1e-12 * top), "{raw:?}");
-            // Rigid translation of the pair is a zero mode.
-            assert!(
-                modes.lambda.iter().cloned().fold(f64::MAX, f64::min)
-                    < 1e-9 * modes.lambda.iter().cloned().fold(0.0, f64::max)
-            );
-        }
-    }
-
-    /// The swept exponent solves its travel equation: the travel at the returned exponent's
-    /// mean decay, |un| Δt φ(x), is the travel whose swept film gives that exponent (within
-    /// 1e-4), closing and opening, from barely to very strongly damped pairs.
-    #[test]
-    fn the_swept_exponent_solves_its_travel_equation() {
-        let a = 0.9e-3;
-        let p = PairFactors::new(a, a);
-        let (h_in, h_out) = (0.001 * 2.0 * a, 0.05 * 2.0 * a);
-        let m_red = 0.5 * 3800.0 * 4.0 / 3.0 * PI * a * a * a;
-        for eta in [0.01, 0.1, 1.0, 10.0] {
-            for h0 in [2e-6, 1e-5, 5e-5] {
-                for un in [-3.0, -0.3, -0.01, 0.01, 0.3, 3.0] {
-                    let dt = 6e-6;
-                    let c0 = eta * p.xa(2.0 * h0 / (2.0 * a));
-                    let integral =
-                        |h1: f64, h0: f64| eta * xa_integral(&p, 2.0 * a, h_in, h_out, h1, h0);
-                    let x = swept_exponent(un, h0, dt, m_red, c0, integral);
-                    let x0 = c0 * dt / m_red;
-                    if x0 < 0.05 {
-                        assert_eq!(x, x0);
-                        continue;
-                    }
-                    let t = f64::abs(un) * dt * mean_factor(x);
-                    let h1 = if un < 0.0 { h0 - t } else { h0 + t };
-                    let back = integral(h1, h0) / t * dt / m_red;
-                    assert!(
-                        (back - x).abs() <= 2e-3 * x,
-                        "eta {eta} h0 {h0} un {un}: x {x}, from its travel {back}"
-                    );
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn the_two_halves_make_the_exponential() {
-        for x in [0.0, 1e-9, 1e-3, 0.5, 3.5, 40.0, 800.0] {
-            let (f1, f2) = halves(x);
-            assert!((f1 * f2 - (-x).exp()).abs() < 1e-12, "{x}");
-            assert!(
-                (0.0..=1.0).contains(&f1) && (0.0..=1.0).contains(&f2),
-                "{x}: {f1} {f2}"
-            );
-        }
-    }
 }
 
 /// ∫ X11A dh over [h1, h0] (dimensional, without η) for a pair of factors `p` and a_i + a_j =
@@ -498,18 +370,20 @@ fn film_integral(
     below + if hi > lo { prim(hi) - prim(lo) } else { 0.0 }
 }
 
-/// The squeeze mode's decay exponent c̄ Δt / m* over one step, with c̄ the film's resistance
-/// averaged over the gap the pair actually sweeps in the step. A pair closing at `un` < 0
-/// (or opening) from gap `h0` moves |un| Δt φ(x) in the step under exponential decay, and
-/// momentum balance over that travel gives c̄ = ∫ c dh / travel; the two are solved together
-/// by a few fixed-point iterations. `integral(h1, h0)` is ∫ η X dh. Exact for an isolated
-/// pair to the accuracy of the iteration even when the film stiffens tenfold within the step.
+/// The squeeze mode's exponent c̄ Δt / m* over one step, with c̄ the film's resistance averaged
+/// over the gap the pair actually sweeps in the step. A free pair closing at `un` < 0 (or
+/// opening) from gap `h0` moves |un| Δt φ(x) in a step whose drift velocity is φ(x) times the
+/// starting one (`mean` = φ, the integrator's), and momentum balance over that travel gives
+/// c̄ = ∫ c dh / travel; the two are solved together. `integral(h1, h0)` is ∫ η X dh. The
+/// film's impulse c̄ · travel is then ∫ c dh over the swept gap, as in the exact motion, even
+/// when the film stiffens tenfold within the step.
 pub fn swept_exponent(
     un: f64,
     h0: f64,
     dt: f64,
     m_red: f64,
     c0: f64,
+    mean: impl Fn(f64) -> f64,
     integral: impl Fn(f64, f64) -> f64,
 ) -> f64 {
     let x0 = c0 * dt / m_red;
@@ -529,9 +403,9 @@ pub fn swept_exponent(
         let h1 = if closing { h0 - t } else { h0 + t };
         integral(h1, h0) / t * dt / m_red
     };
-    let f = |t: f64| reach * mean_factor(x_of(t)) - t;
+    let f = |t: f64| reach * mean(x_of(t)) - t;
     // The first guess: the travel at the film's resistance where the step starts.
-    let t1 = reach * mean_factor(x0);
+    let t1 = reach * mean(x0);
     let f1 = f(t1);
     let ((mut a, mut fa), (mut b, mut fb)) = if f1 <= 0.0 {
         ((0.0, t1), (t1, f1))
@@ -568,4 +442,45 @@ pub fn swept_exponent(
         }
     }
     x_of(t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The swept exponent solves its travel equation: the travel at the returned exponent's
+    /// drift, |un| Δt φ(x), is the travel whose swept film gives that exponent (within the
+    /// iteration's 1e-4, checked at 2e-3), closing and opening, from barely to very strongly
+    /// damped pairs.
+    #[test]
+    fn the_swept_exponent_solves_its_travel_equation() {
+        let a = 0.9e-3;
+        let p = PairFactors::new(a, a);
+        let (h_in, h_out) = (0.001 * 2.0 * a, 0.05 * 2.0 * a);
+        let m_red = 0.5 * 3800.0 * 4.0 / 3.0 * PI * a * a * a;
+        let mean = super::super::films::drift_factor;
+        for eta in [0.01, 0.1, 1.0, 10.0] {
+            for h0 in [2e-6, 1e-5, 5e-5] {
+                for un in [-3.0, -0.3, -0.01, 0.01, 0.3, 3.0] {
+                    let dt = 6e-6;
+                    let c0 = eta * p.xa(2.0 * h0 / (2.0 * a));
+                    let integral =
+                        |h1: f64, h0: f64| eta * xa_integral(&p, 2.0 * a, h_in, h_out, h1, h0);
+                    let x = swept_exponent(un, h0, dt, m_red, c0, mean, integral);
+                    let x0 = c0 * dt / m_red;
+                    if x0 < 0.05 {
+                        assert_eq!(x, x0);
+                        continue;
+                    }
+                    let t = f64::abs(un) * dt * mean(x);
+                    let h1 = if un < 0.0 { h0 - t } else { h0 + t };
+                    let back = integral(h1, h0) / t * dt / m_red;
+                    assert!(
+                        (back - x).abs() <= 2e-3 * x,
+                        "eta {eta} h0 {h0} un {un}: x {x}, from its travel {back}"
+                    );
+                }
+            }
+        }
+    }
 }

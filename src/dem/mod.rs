@@ -3,6 +3,7 @@
 
 pub mod contact;
 pub mod drive;
+pub mod films;
 pub mod lubrication;
 pub mod neighbour;
 pub mod params;
@@ -19,6 +20,6 @@ pub use state::Beads;
 pub use timing::{Stage, StageTimers};
 pub use walls::{Rotation, Shape, Wall};
 pub use world::{
-    dry_wall_speed_limit, film_to_wall_contact_ratio, stability_bounds, tightest, DtBound,
-    DynamicState, Effects, EnergyLedger, StepError, Tally, World, MAX_FILM_TO_WALL_CONTACT,
+    stability_bounds, tightest, DtBound, DynamicState, Effects, EnergyLedger, StepError, Tally,
+    World,
 };

@@ -22,6 +22,15 @@ pub struct Numerics {
     /// bound is within 10× of the contact's, implicitly beyond, so the contact alone sets the
     /// time step at any high viscosity.
     pub lubrication: LubricationIntegrator,
+    /// Relative tolerance of the implicit films' conjugate-gradient solves (the residual in the
+    /// preconditioner's norm against the right-hand side's). Default 1e-6: on ls1-small at
+    /// 1 Pa s the stirrer's work moves in the eighth digit between 1e-6 and 1e-10, and each
+    /// decade below costs about 3 iterations more of the 12 a solve takes
+    /// (`beadmill tradeoff --knob film_tolerance`, docs/tradeoff.md).
+    pub film_tolerance: f64,
+    /// The most conjugate-gradient iterations a solve may take; a solve stopped there is
+    /// counted in the run's summary (`guards.film_solves_unconverged`). Default 500.
+    pub film_max_iterations: u64,
 }
 
 /// The integrator of the bead–bead lubrication damping.
@@ -31,9 +40,9 @@ pub enum LubricationIntegrator {
     Auto,
     /// Forces evaluated with the other forces; needs Δt ≤ 2 m*/(z c).
     Explicit,
-    /// Each lubricated pair's damping solved exactly (its modes decay exponentially over the
-    /// step, split around the drift so the drift sees the step's mean velocity), pair after
-    /// pair in a fixed order: unconditionally stable and dissipative.
+    /// Every film of the step (bead–bead and, when lubricated, bead–wall) solved together
+    /// with the other forces carried through (see `dem::films`): stable at any viscosity,
+    /// and under a sustained load the beads drift at exactly the rate their films allow.
     Implicit,
 }
 
@@ -45,6 +54,8 @@ impl Default for Numerics {
             lubrication_coordination: 12.0,
             max_initial_overlap: 0.02,
             lubrication: LubricationIntegrator::Auto,
+            film_tolerance: 1e-6,
+            film_max_iterations: 500,
         }
     }
 }

@@ -5,6 +5,9 @@ use std::time::{Duration, Instant};
 /// The stages of [`crate::dem::World::step`], in the order they run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stage {
+    /// Implicit films: collecting them and solving for the drift velocities (with implicit
+    /// lubrication only), and their energy and torques after the kick.
+    Films,
     /// First half kick and drift.
     Drift,
     /// Verlet-list check and rebuild.
@@ -24,7 +27,8 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub const ALL: [Stage; 7] = [
+    pub const ALL: [Stage; Stage::COUNT] = [
+        Stage::Films,
         Stage::Drift,
         Stage::Neighbours,
         Stage::Pairs,
@@ -34,8 +38,12 @@ impl Stage {
         Stage::Kick,
     ];
 
+    /// How many stages a step has.
+    pub const COUNT: usize = 8;
+
     pub fn name(self) -> &'static str {
         match self {
+            Stage::Films => "films",
             Stage::Drift => "drift",
             Stage::Neighbours => "neighbours",
             Stage::Pairs => "pairs",
@@ -50,7 +58,7 @@ impl Stage {
 /// Accumulated wall time per stage.
 #[derive(Clone, Debug, Default)]
 pub struct StageTimers {
-    total: [Duration; 7],
+    total: [Duration; Stage::COUNT],
 }
 
 impl StageTimers {

@@ -8,7 +8,8 @@
 
 use super::contact::{self, ContactModel, RelativeMotion};
 use super::drive::Drive;
-use super::lubrication::{self, LubricationModel, PairFactors, PairModes, WallFactors};
+use super::films::{FilmMotion, FilmStats, Films};
+use super::lubrication::{self, LubricationModel, PairFactors};
 use super::neighbour::{NeighbourList, CHUNK};
 use super::params::{LubricationIntegrator, Numerics};
 use super::state::Beads;
@@ -175,42 +176,6 @@ fn implicit_lubrication(
 /// of the step, see docs/tradeoff.md; with wet walls they agree within 1%.)
 pub const AUTO_IMPLICIT_FACTOR: f64 = 10.0;
 
-/// How strongly the bead–bead films hold beads together compared with what a wall contact
-/// can resist: the squeeze damping at the inner cut-off over the critical damping
-/// 2√(k_w m) of the lightest bead's wall contact. None without contact or lubrication.
-pub fn film_to_wall_contact_ratio(beads: &Beads, effects: &Effects) -> Option<f64> {
-    let (cm, lm) = (effects.contact.as_ref()?, effects.lubrication.as_ref()?);
-    if beads.is_empty() {
-        return None;
-    }
-    let (a, m) = lightest(beads);
-    let kw = cm.coeffs_raw(a, m, true).kn;
-    Some(lubrication::squeeze_damping_at_inner(lm, a, a) / (2.0 * (kw * m).sqrt()))
-}
-
-/// The fastest a rotating wall may move through a liquid that wets the beads but not the walls:
-/// a √(k_w/m) · ρ^{−1/5}, with a √(k_w/m) the speed at which a bare head-on wall impact of the
-/// lightest bead overlaps by its radius and ρ the [`film_to_wall_contact_ratio`]. The exponent is
-/// fitted to the leaks measured on ls1-small (1 Pa s at 9.2 m/s and 10 Pa s at 4.6 m/s lose
-/// beads into the disks within 10 ms; 1 Pa s at 4.6 m/s and 10 Pa s at 2.9 m/s do not). None
-/// when it does not apply (no films, wet walls, no walls or no contact).
-pub fn dry_wall_speed_limit(beads: &Beads, walls: &[Wall], effects: &Effects) -> Option<f64> {
-    let lm = effects.lubrication.as_ref()?;
-    if lm.walls || walls.is_empty() || beads.is_empty() {
-        return None;
-    }
-    let cm = effects.contact.as_ref()?;
-    let ratio = film_to_wall_contact_ratio(beads, effects)?;
-    let (a, m) = lightest(beads);
-    Some(a * (cm.coeffs_raw(a, m, true).kn / m).sqrt() * ratio.max(1e-12).powf(-0.2))
-}
-
-/// Above this [`film_to_wall_contact_ratio`], a scene whose walls have no film of their own is
-/// refused: the beads' films drive them into the walls faster than the contacts push back
-/// (measured on ls1-small at 2500 rpm: beads end inside the disks at 100 Pa s, ratio 580,
-/// none at 30 Pa s, ratio 175).
-pub const MAX_FILM_TO_WALL_CONTACT: f64 = 250.0;
-
 /// Whether a world with these beads, effects and numerics integrates its bead–bead
 /// lubrication implicitly (see [`LubricationIntegrator`]).
 pub fn lubrication_is_implicit(
@@ -353,29 +318,6 @@ pub struct Guards {
     pub coincident_centres: u64,
 }
 
-/// One lubricated pair of the implicit sweeps: its beads, and for the squeeze mode and the four
-/// tangential modes the factors of the first and the second half of the step (from one
-/// exponential each, computed in the first sweep).
-#[derive(Clone, Copy, Debug)]
-struct LubPair {
-    i: u32,
-    j: u32,
-    first: [f64; 5],
-    second: [f64; 5],
-}
-
-/// One lubricated bead–wall gap of the implicit sweeps: the bead, the wall, the factors of the
-/// first and second half of the step for the squeeze mode and the two tangential modes of
-/// (slip, n × ω), and the rotation (cos, sin) of those modes in the symmetric coordinates.
-#[derive(Clone, Copy, Debug)]
-struct LubWall {
-    i: u32,
-    wall: u32,
-    first: [f64; 3],
-    second: [f64; 3],
-    rotation: (f64, f64),
-}
-
 /// A simulated system: beads, walls, the declared effects and the integrator state.
 pub struct World {
     pub beads: Beads,
@@ -407,15 +349,15 @@ pub struct World {
     wall_mask: Vec<u64>,
     /// Bead–bead lubrication solved implicitly (see [`LubricationIntegrator`]).
     implicit_lub: bool,
-    /// The lubricated pairs of the step for the implicit lubrication: (i, j, the squeeze
-    /// mode's decay exponent c Δt / m*, the tangential modes' η Δt L), frozen at its start.
-    lub_pairs: Vec<LubPair>,
-    /// The same for lubricated bead–wall gaps.
-    lub_walls: Vec<LubWall>,
-    /// Stirrer and chamber torque of the first implicit sweep, added to the step's tally.
-    sweep_torque: (f64, f64),
-    /// The tangential modes of a pair of equal beads.
-    uniform_modes: Option<PairModes>,
+    /// The implicit films of the step and their solver.
+    films: Films,
+    /// With implicit films: what the second half kick adds to each bead's drift velocity
+    /// besides the forces' half kick (see [`FilmMotion`]).
+    kick_v: Vec<DVec3>,
+    kick_w: Vec<DVec3>,
+    /// With implicit films: the drift velocities of the step.
+    v_mid: Vec<DVec3>,
+    w_mid: Vec<DVec3>,
 }
 
 impl World {
@@ -459,17 +401,14 @@ impl World {
             w_end: Vec::new(),
             wall_mask: Vec::new(),
             implicit_lub: false,
-            lub_pairs: Vec::new(),
-            lub_walls: Vec::new(),
-            sweep_torque: (0.0, 0.0),
-            uniform_modes: None,
+            films: Films::default(),
+            kick_v: Vec::new(),
+            kick_w: Vec::new(),
+            v_mid: Vec::new(),
+            w_mid: Vec::new(),
         };
         w.implicit_lub =
             lubrication_is_implicit(&w.beads, !w.walls.is_empty(), &w.effects, &w.numerics);
-        if let Some(f) = w.uniform_lub {
-            let (m, ii) = (w.beads.mass[0], 1.0 / w.beads.inv_inertia[0]);
-            w.uniform_modes = Some(PairModes::new(&f, m, m, ii, ii));
-        }
         w.v_end = w.beads.v.clone();
         w.w_end = w.beads.w.clone();
         w.wall_mask = vec![0; w.beads.len()];
@@ -561,249 +500,74 @@ impl World {
         self.implicit_lub && self.effects.lubrication.is_some()
     }
 
-    /// One half of the implicit lubrication: every lubricated pair in list order, its squeeze
-    /// mode and its four tangential modes (see [`PairModes`]) multiplied by the mean factor
-    /// (`first`: at the start of the step, before the half kick and the drift, which then moves
-    /// the beads by the step's mean velocity) or by the end factor (after the second half kick),
-    /// which together make the exact decay e^{−λΔt} of each mode over the step, with the
-    /// coefficients frozen at the step's start. The velocity-Verlet kick–drift–kick in between
-    /// is untouched. Momentum is kept and energy only removed; returns the energy removed, J.
-    fn lubrication_sweep(&mut self, first: bool) -> f64 {
-        let Some(lm) = self.effects.lubrication else {
-            return 0.0;
-        };
-        let (eta, dt) = (lm.viscosity, self.dt);
-        if first {
-            // The pairs' decay factors, in list order; independent of each other, so in
-            // parallel over chunks of beads.
-            let (nl, b) = (&self.neighbours, &self.beads);
-            let (uniform_lub, uniform_modes) = (self.uniform_lub, &self.uniform_modes);
-            let lw = lm.log_weight();
-            let pair_of = |i: usize, p: usize| -> Option<LubPair> {
-                let j = nl.j[p] as usize;
-                let aij = b.radius[i] + b.radius[j];
-                let r = b.x[i].distance(b.x[j]);
-                let h = r - aij;
-                if r <= 1e-12 * aij {
-                    return None;
-                }
-                let h_out = lm.outer_cutoff * aij;
-                // In the film now, or entering it within the step.
-                let un = (b.x[i] - b.x[j]).dot(b.v[i] - b.v[j]) / r;
-                if h >= h_out && h + un.min(0.0) * dt >= h_out {
-                    return None;
-                }
-                let h_in = lm.inner_cutoff * aij;
-                let xi = 2.0 * h.clamp(h_in, h_out) / aij;
-                let m_red = b.mass[i] * b.mass[j] / (b.mass[i] + b.mass[j]);
-                let factors = uniform_lub
-                    .unwrap_or_else(|| PairFactors::new(b.radius[i], b.radius[j]))
-                    .with_log_weight(lw);
-                let xn = lubrication::swept_exponent(
-                    un,
-                    h,
-                    dt,
-                    m_red,
-                    eta * factors.xa(xi),
-                    |h1, h0| eta * lubrication::xa_integral(&factors, aij, h_in, h_out, h1, h0),
-                );
-                let tau = lw * eta * dt * (1.0 / xi).ln();
-                let lambda = match uniform_modes {
-                    Some(m) => m.lambda,
-                    None => {
-                        PairModes::new(
-                            &factors,
-                            b.mass[i],
-                            b.mass[j],
-                            1.0 / b.inv_inertia[i],
-                            1.0 / b.inv_inertia[j],
-                        )
-                        .lambda
-                    }
-                };
-                let mut pair = LubPair {
-                    i: i as u32,
-                    j: j as u32,
-                    first: [1.0; 5],
-                    second: [1.0; 5],
-                };
-                for (k, x) in std::iter::once(xn)
-                    .chain(lambda.iter().map(|l| l * tau))
-                    .enumerate()
-                {
-                    (pair.first[k], pair.second[k]) = lubrication::halves(x);
-                }
-                Some(pair)
-            };
-            let n = nl.start.len().saturating_sub(1);
-            self.lub_pairs.clear();
-            self.lub_pairs
-                .par_extend(
-                    (0..n)
-                        .into_par_iter()
-                        .with_min_len(CHUNK)
-                        .flat_map_iter(|i| {
-                            (nl.start[i]..nl.start[i + 1]).filter_map(move |p| pair_of(i, p))
-                        }),
-                );
-        }
-        let b = &mut self.beads;
-        let mut lost = 0.0;
-        for p in &self.lub_pairs {
-            let (i, j) = (p.i as usize, p.j as usize);
-            let d = b.x[i] - b.x[j];
-            let r = d.length();
-            if r <= 1e-12 * (b.radius[i] + b.radius[j]) {
-                continue;
-            }
-            let factor = if first { &p.first } else { &p.second };
-            let n = d / r;
-            let own;
-            let modes = match &self.uniform_modes {
-                Some(m) => m,
-                None => {
-                    own = PairModes::new(
-                        &PairFactors::new(b.radius[i], b.radius[j]),
-                        b.mass[i],
-                        b.mass[j],
-                        1.0 / b.inv_inertia[i],
-                        1.0 / b.inv_inertia[j],
-                    );
-                    &own
-                }
-            };
-            // The squeeze mode.
-            let un = n.dot(b.v[i] - b.v[j]);
-            let g = factor[0];
-            let jn = modes.m_red * un * (g - 1.0);
-            b.v[i] += n * (jn * b.inv_mass[i]);
-            b.v[j] -= n * (jn * b.inv_mass[j]);
-            lost += 0.5 * modes.m_red * un * un * (1.0 - g * g);
-            // The tangential modes, in symmetric coordinates y = √M x.
-            let (vni, vnj) = (n * n.dot(b.v[i]), n * n.dot(b.v[j]));
-            let (wni, wnj) = (n * n.dot(b.w[i]), n * n.dot(b.w[j]));
-            let x = [b.v[i] - vni, b.v[j] - vnj, n.cross(b.w[i]), n.cross(b.w[j])];
-            let y: [DVec3; 4] = std::array::from_fn(|k| x[k] * modes.sqrt_m[k]);
-            let mut out = y;
-            for l in 0..4 {
-                let g = factor[l + 1];
-                if g == 1.0 {
-                    continue;
-                }
-                let z: DVec3 = (0..4).map(|k| y[k] * modes.q[k][l]).sum();
-                lost += 0.5 * z.length_squared() * (1.0 - g * g);
-                for (k, o) in out.iter_mut().enumerate() {
-                    *o += z * ((g - 1.0) * modes.q[k][l]);
-                }
-            }
-            b.v[i] = vni + out[0] / modes.sqrt_m[0];
-            b.v[j] = vnj + out[1] / modes.sqrt_m[1];
-            b.w[i] = wni - n.cross(out[2] / modes.sqrt_m[2]);
-            b.w[j] = wnj - n.cross(out[3] / modes.sqrt_m[3]);
-        }
-        if lm.walls {
-            lost += self.wall_lubrication_sweep(first, &lm);
-        }
-        lost
+    /// The implicit films' solver figures since the counters were last reset.
+    pub fn film_stats(&self) -> FilmStats {
+        self.films.stats
     }
 
-    /// The walls' films in the implicit sweeps: the wall is a partner of infinite mass moving
-    /// at its surface velocity; the squeeze mode and the two tangential modes of (slip, n × ω)
-    /// decay exactly as for a pair. The wall's impulse does work and, on the stirrer, adds to
-    /// its torque; only the bead's motion relative to the wall loses energy.
-    fn wall_lubrication_sweep(&mut self, first: bool, lm: &LubricationModel) -> f64 {
-        let (eta, dt, rot, lw) = (lm.viscosity, self.dt, self.rotation, lm.log_weight());
+    /// Starts the stage timers and the films' solver figures afresh.
+    pub fn reset_counters(&mut self) {
+        self.timers.reset();
+        self.films.stats = FilmStats::default();
+    }
+
+    /// The implicit films of the step: collects them at the step's start, solves for the
+    /// drift velocities and moves the beads by them (see [`super::films`]). Returns the largest
+    /// squared displacement since the last list build.
+    fn film_drift(&mut self, lm: &LubricationModel) -> f64 {
+        let dt = self.dt;
+        let uniform = self.uniform_lub;
+        self.films.build(
+            lm,
+            uniform,
+            &self.beads,
+            &self.neighbours,
+            &self.walls,
+            &self.wall_mask,
+            self.rotation,
+            dt,
+        );
+        let n = self.beads.len();
+        for v in [
+            &mut self.v_mid,
+            &mut self.w_mid,
+            &mut self.kick_v,
+            &mut self.kick_w,
+        ] {
+            v.resize(n, DVec3::ZERO);
+        }
+        self.films.step(
+            &self.beads,
+            self.numerics.film_tolerance,
+            self.numerics.film_max_iterations,
+            FilmMotion {
+                v_mid: &mut self.v_mid,
+                w_mid: &mut self.w_mid,
+                v_end: &mut self.v_end,
+                w_end: &mut self.w_end,
+                kick_v: &mut self.kick_v,
+                kick_w: &mut self.kick_w,
+            },
+        );
+        let x_build = self.neighbours.positions_at_build();
         let b = &mut self.beads;
-        if first {
-            self.lub_walls.clear();
-            for i in 0..b.len() {
-                let (mut mask, a) = (self.wall_mask[i], b.radius[i]);
-                while mask != 0 {
-                    let wi = mask.trailing_zeros() as usize;
-                    mask &= mask - 1;
-                    let q = self.walls[wi].query(b.x[i], rot);
-                    let h = q.distance - a;
-                    if h >= lm.outer_cutoff * 2.0 * a {
-                        continue;
-                    }
-                    let (h_in, h_out) = (lm.inner_cutoff * 2.0 * a, lm.outer_cutoff * 2.0 * a);
-                    let p = WallFactors::new(a).with_log_weight(lw);
-                    let un = q.normal.dot(b.v[i] - q.velocity);
-                    let c0 = eta * p.xa(h.max(h_in));
-                    let xn = lubrication::swept_exponent(un, h, dt, b.mass[i], c0, |h1, h0| {
-                        eta * lubrication::wall_xa_integral(&p, h_in, h_out, h1, h0)
-                    });
-                    let tau = lw * eta * dt * (a / h.max(h_in)).ln();
-                    // Tangential: x = (slip uᵗ, n × ω), M = (m, I), K₀ = [[YA, −YB], [−YB, YC]];
-                    // the modes of the symmetric 2 × 2 S = M^{−1/2} K₀ M^{−1/2}.
-                    let (m, inertia) = (b.mass[i], 1.0 / b.inv_inertia[i]);
-                    let WallFactors { ya, yb, yc, .. } = WallFactors::new(a);
-                    let s = [
-                        [ya / m, -yb / (m * inertia).sqrt()],
-                        [-yb / (m * inertia).sqrt(), yc / inertia],
-                    ];
-                    let (tr, det) = (s[0][0] + s[1][1], s[0][0] * s[1][1] - s[0][1] * s[1][0]);
-                    let disc = (0.25 * tr * tr - det).max(0.0).sqrt();
-                    let lam = [0.5 * tr + disc, (0.5 * tr - disc).max(0.0)];
-                    let (sn, cs) = (0.5 * (2.0 * s[0][1]).atan2(s[0][0] - s[1][1])).sin_cos();
-                    let mut film = LubWall {
-                        i: i as u32,
-                        wall: wi as u32,
-                        first: [1.0; 3],
-                        second: [1.0; 3],
-                        rotation: (cs, sn),
-                    };
-                    for (k, x) in [xn, lam[0] * tau, lam[1] * tau].into_iter().enumerate() {
-                        (film.first[k], film.second[k]) = lubrication::halves(x);
-                    }
-                    self.lub_walls.push(film);
+        b.x.par_chunks_mut(CHUNK)
+            .zip(b.v.par_chunks_mut(CHUNK))
+            .zip(b.w.par_chunks_mut(CHUNK))
+            .zip(self.v_mid.par_chunks(CHUNK))
+            .zip(self.w_mid.par_chunks(CHUNK))
+            .zip(x_build.par_chunks(CHUNK))
+            .map(|(((((x, v), w), vm), wm), xb)| {
+                let mut moved2 = 0.0f64;
+                for k in 0..x.len() {
+                    v[k] = vm[k];
+                    w[k] = wm[k];
+                    x[k] += v[k] * dt;
+                    moved2 = moved2.max((x[k] - xb[k]).length_squared());
                 }
-            }
-        }
-        let (mut lost, mut work, mut torque) = (0.0, 0.0, (0.0, 0.0));
-        for film in &self.lub_walls {
-            let (i, wall) = (film.i as usize, &self.walls[film.wall as usize]);
-            let q = wall.query(b.x[i], rot);
-            let (n, vw, m) = (q.normal, q.velocity, b.mass[i]);
-            let g = if first { &film.first } else { &film.second };
-            let u = b.v[i] - vw;
-            let un = n.dot(u);
-            lost += 0.5 * m * un * un * (1.0 - g[0] * g[0]);
-            let mut v_rel = u + n * (un * (g[0] - 1.0));
-            let sm = [m.sqrt(), (1.0 / b.inv_inertia[i]).sqrt()];
-            let (cs, sn) = film.rotation;
-            let qm = [[cs, -sn], [sn, cs]];
-            let ut = v_rel - n * n.dot(v_rel);
-            let wn = n * n.dot(b.w[i]);
-            let y = [ut * sm[0], n.cross(b.w[i]) * sm[1]];
-            let mut out = y;
-            for l in 0..2 {
-                let g = g[l + 1];
-                let z = y[0] * qm[0][l] + y[1] * qm[1][l];
-                lost += 0.5 * z.length_squared() * (1.0 - g * g);
-                out[0] += z * ((g - 1.0) * qm[0][l]);
-                out[1] += z * ((g - 1.0) * qm[1][l]);
-            }
-            v_rel = v_rel - ut + out[0] / sm[0];
-            let impulse = (v_rel - u) * m;
-            b.v[i] = vw + v_rel;
-            b.w[i] = wn - n.cross(out[1] / sm[1]);
-            work += impulse.dot(vw);
-            let p = b.x[i] - n * q.distance;
-            if wall.rotating {
-                torque.0 += p.cross(impulse).x / dt;
-            } else {
-                torque.1 -= p.cross(impulse).x / dt;
-            }
-        }
-        self.energy.work_walls += work;
-        if first {
-            self.sweep_torque = torque;
-        } else {
-            self.last.stirrer_torque += torque.0 + self.sweep_torque.0;
-            self.last.wall_torque += torque.1 + self.sweep_torque.1;
-        }
-        lost
+                moved2
+            })
+            .reduce(|| 0.0, f64::max)
     }
 
     /// The largest radius of a rotating wall (0 without any).
@@ -979,7 +743,7 @@ impl World {
         self.steps = 0;
         self.rotation = Rotation::new(0.0, self.drive.omega_at(0.0));
         self.energy = EnergyLedger::default();
-        self.timers.reset();
+        self.reset_counters();
     }
 
     /// Mechanical energy: kinetic + rotational + gravitational + elastic, J.
@@ -1007,41 +771,18 @@ impl World {
     /// Advances one time step.
     pub fn step(&mut self) -> Result<(), StepError> {
         let dt = self.dt;
-        let mut t0 = Instant::now();
-        let implicit = self.lubrication_implicit();
-        if implicit {
-            self.energy.dissipated_lubrication += self.lubrication_sweep(true);
-            t0 = self.timers.add(Stage::Pairs, t0);
-        }
-        let x_build = self.neighbours.positions_at_build();
-        let b = &mut self.beads;
-        let moved2 =
-            b.x.par_chunks_mut(CHUNK)
-                .zip(b.v.par_chunks_mut(CHUNK))
-                .zip(b.w.par_chunks_mut(CHUNK))
-                .zip(self.v_end.par_chunks_mut(CHUNK))
-                .zip(self.w_end.par_chunks_mut(CHUNK))
-                .zip(b.f.par_chunks(CHUNK))
-                .zip(b.t.par_chunks(CHUNK))
-                .zip(b.inv_mass.par_chunks(CHUNK))
-                .zip(b.inv_inertia.par_chunks(CHUNK))
-                .zip(x_build.par_chunks(CHUNK))
-                .map(|(((((((((x, v), w), ve), we), f), t), im), ii), xb)| {
-                    let mut moved2 = 0.0f64;
-                    for k in 0..x.len() {
-                        let dv = f[k] * (0.5 * dt * im[k]);
-                        let dw = t[k] * (0.5 * dt * ii[k]);
-                        v[k] += dv;
-                        w[k] += dw;
-                        x[k] += v[k] * dt;
-                        ve[k] = v[k] + dv;
-                        we[k] = w[k] + dw;
-                        moved2 = moved2.max((x[k] - xb[k]).length_squared());
-                    }
-                    moved2
-                })
-                .reduce(|| 0.0, f64::max);
-        let t0 = self.timers.add(Stage::Drift, t0);
+        let t0 = Instant::now();
+        let films = self.effects.lubrication.filter(|_| self.implicit_lub);
+        let (moved2, t0) = match &films {
+            Some(lm) => {
+                let moved2 = self.film_drift(lm);
+                (moved2, self.timers.add(Stage::Films, t0))
+            }
+            None => {
+                let moved2 = self.kick_and_drift();
+                (moved2, self.timers.add(Stage::Drift, t0))
+            }
+        };
         self.time += dt;
         self.steps += 1;
         let omega = self.drive.omega_at(self.time);
@@ -1049,10 +790,16 @@ impl World {
         // Rebuild when some bead has moved more than half the skin.
         let rebuild = moved2 > 0.25 * self.neighbours.skin * self.neighbours.skin;
         let bad = self.compute_forces::<true>(t0, rebuild);
-        if implicit {
+        if films.is_some() {
             let t0 = Instant::now();
-            self.energy.dissipated_lubrication += self.lubrication_sweep(false);
-            self.timers.add(Stage::Pairs, t0);
+            let ft = self.films.tally(&self.beads, &self.walls);
+            self.energy.dissipated_lubrication += ft.dissipated;
+            self.energy.work_walls += ft.work_walls;
+            self.last.dissipated_lubrication += ft.dissipated;
+            self.last.work_walls += ft.work_walls;
+            self.last.stirrer_torque += ft.stirrer_torque;
+            self.last.wall_torque += ft.wall_torque;
+            self.timers.add(Stage::Films, t0);
         }
         match bad {
             Some((bead, what)) => Err(StepError::NonFinite {
@@ -1063,6 +810,39 @@ impl World {
             }),
             None => Ok(()),
         }
+    }
+
+    /// Velocity Verlet's first half kick and drift; returns the largest squared displacement
+    /// since the last list build.
+    fn kick_and_drift(&mut self) -> f64 {
+        let dt = self.dt;
+        let x_build = self.neighbours.positions_at_build();
+        let b = &mut self.beads;
+        b.x.par_chunks_mut(CHUNK)
+            .zip(b.v.par_chunks_mut(CHUNK))
+            .zip(b.w.par_chunks_mut(CHUNK))
+            .zip(self.v_end.par_chunks_mut(CHUNK))
+            .zip(self.w_end.par_chunks_mut(CHUNK))
+            .zip(b.f.par_chunks(CHUNK))
+            .zip(b.t.par_chunks(CHUNK))
+            .zip(b.inv_mass.par_chunks(CHUNK))
+            .zip(b.inv_inertia.par_chunks(CHUNK))
+            .zip(x_build.par_chunks(CHUNK))
+            .map(|(((((((((x, v), w), ve), we), f), t), im), ii), xb)| {
+                let mut moved2 = 0.0f64;
+                for k in 0..x.len() {
+                    let dv = f[k] * (0.5 * dt * im[k]);
+                    let dw = t[k] * (0.5 * dt * ii[k]);
+                    v[k] += dv;
+                    w[k] += dw;
+                    x[k] += v[k] * dt;
+                    ve[k] = v[k] + dv;
+                    we[k] = w[k] + dw;
+                    moved2 = moved2.max((x[k] - xb[k]).length_squared());
+                }
+                moved2
+            })
+            .reduce(|| 0.0, f64::max)
     }
 
     /// Neighbours (rebuilt if `rebuild`), pairs, then one pass per bead that gathers the j-side
@@ -1265,6 +1045,8 @@ impl World {
             lub: self.effects.lubrication,
             gravity: self.effects.gravity,
             dt: self.dt,
+            film_kick: (self.implicit_lub && self.effects.lubrication.is_some())
+                .then_some((&self.kick_v[..], &self.kick_w[..])),
         };
         let nchunks = n.div_ceil(CHUNK);
         let hist: Vec<&mut [DVec3]> = if F && C {
@@ -1317,6 +1099,8 @@ struct BeadCtx<'a> {
     lub: Option<LubricationModel>,
     gravity: Option<DVec3>,
     dt: f64,
+    /// With implicit films, what the kick adds besides the forces' half kick.
+    film_kick: Option<(&'a [DVec3], &'a [DVec3])>,
 }
 
 impl BeadCtx<'_> {
@@ -1362,6 +1146,12 @@ impl BeadCtx<'_> {
         let mut bad = None;
         if KICK {
             let dt = self.dt;
+            if let Some((kv, kw)) = self.film_kick {
+                for k in 0..f.len() {
+                    v[k] += kv[i0 + k];
+                    w[k] += kw[i0 + k];
+                }
+            }
             for k in 0..f.len() {
                 let i = i0 + k;
                 v[k] += f[k] * (0.5 * dt * self.inv_mass[i]);

@@ -375,25 +375,6 @@ impl Scene {
             notes.push("friction dropped: material.friction is 0".to_string());
         }
 
-        if let (false, Some(ratio)) = (
-            walls.is_empty() || effects.lubrication.is_some_and(|l| l.walls),
-            dem::film_to_wall_contact_ratio(&beads, &effects),
-        ) {
-            if ratio > dem::MAX_FILM_TO_WALL_CONTACT {
-                return Err(Check::refusal(
-                    source,
-                    "effects.lubrication.viscosity",
-                    format!(
-                        "at {} Pa s the films between beads damp {ratio:.0}× more than a wall contact \
-                         can resist (limit {}), and the walls have no film: beads would be driven \
-                         through them. Set effects.lubrication.walls = true (the liquid wets the walls \
-                         too), stiffen the contacts (material.youngs_modulus), or lower the viscosity",
-                        effects.lubrication.map_or(0.0, |l| l.viscosity),
-                        dem::MAX_FILM_TO_WALL_CONTACT
-                    ),
-                ));
-            }
-        }
         let bounds = dem::stability_bounds(&beads, !walls.is_empty(), &effects, &numerics);
         let tight = dem::tightest(&bounds);
         let (dt, dt_bound, dt_auto) = match (self.run.dt.clone(), tight) {
@@ -451,28 +432,6 @@ impl Scene {
         }
         let mut world = World::new(beads, walls, effects, numerics, dt);
         world.drive = drive;
-        // Films between beads but none on the walls: fast rotating walls drive the film-bound
-        // clusters into the walls' contacts. Refused when the top surface speed exceeds
-        // a √(k_w/m) · ρ^{-1/5} (a √(k_w/m) is the speed at which a bare head-on wall impact
-        // overlaps by a radius, ρ the film-to-wall-contact damping ratio); the exponent is fitted
-        // to the leaks measured on ls1-small (1 Pa s at 9.2 m/s and 10 Pa s at 4.6 m/s leak,
-        // 1 Pa s at 4.6 m/s and 10 Pa s at 2.9 m/s do not).
-        if let Some(limit) = dem::dry_wall_speed_limit(&world.beads, &world.walls, &world.effects) {
-            let surface = world.drive.max_omega() * world.rotating_reach();
-            if surface > limit {
-                return Err(Check::refusal(
-                    source,
-                    "effects.lubrication.walls",
-                    format!(
-                        "the walls move at up to {surface:.2} m/s through a liquid of {} Pa s that wets \
-                         the beads but not the walls: above {limit:.2} m/s the beads' films drive them \
-                         through the walls' soft contacts. Set effects.lubrication.walls = true, or \
-                         lower the speed or the viscosity",
-                        world.effects.lubrication.map_or(0.0, |l| l.viscosity)
-                    ),
-                ));
-            }
-        }
         Ok(Built {
             world,
             bounds,
@@ -662,10 +621,14 @@ impl Scene {
                 n.lubrication_coordination,
             ),
             ("numerics.max_initial_overlap", n.max_initial_overlap),
+            ("numerics.film_tolerance", n.film_tolerance),
         ] {
             if let Some(v) = v {
                 ck.positive(key, v);
             }
+        }
+        if n.film_max_iterations == Some(0) {
+            ck.fail("numerics.film_max_iterations", "must be at least 1");
         }
         if let Some(m) = &n.lubrication {
             if !["auto", "explicit", "implicit"].contains(&m.as_str()) {

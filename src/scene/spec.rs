@@ -253,6 +253,10 @@ pub struct NumericsSpec {
     pub max_initial_overlap: Option<f64>,
     /// "auto" (default), "explicit" or "implicit": how bead–bead lubrication is integrated.
     pub lubrication: Option<String>,
+    /// Relative tolerance of the implicit films' solves (default 1e-8).
+    pub film_tolerance: Option<f64>,
+    /// Iteration limit of one implicit film solve (default 500).
+    pub film_max_iterations: Option<u64>,
 }
 
 impl NumericsSpec {
@@ -270,6 +274,8 @@ impl NumericsSpec {
                 Some("implicit") => crate::dem::LubricationIntegrator::Implicit,
                 _ => crate::dem::LubricationIntegrator::Auto,
             },
+            film_tolerance: self.film_tolerance.unwrap_or(d.film_tolerance),
+            film_max_iterations: self.film_max_iterations.unwrap_or(d.film_max_iterations),
         }
     }
 }

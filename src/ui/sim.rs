@@ -391,25 +391,6 @@ impl Sim {
                 | Cmd::SetRpm(_)
         );
         if changes_effects {
-            // Films between beads strong enough to drive beads through the walls' contacts
-            // need films on the walls too (the scene loader refuses such a scene; live, the
-            // walls are wetted instead, and the panel says so).
-            let surface = self.world.drive.max_omega() * self.world.rotating_reach();
-            let strong = crate::dem::film_to_wall_contact_ratio(&self.world.beads, &effects)
-                .is_some_and(|r| r > crate::dem::MAX_FILM_TO_WALL_CONTACT)
-                || crate::dem::dry_wall_speed_limit(&self.world.beads, &self.world.walls, &effects)
-                    .is_some_and(|v| surface > v);
-            if let Some(l) = effects.lubrication.as_mut() {
-                if strong && !l.walls && !self.world.walls.is_empty() {
-                    l.walls = true;
-                    self.lubrication_model.walls = true;
-                    self.status.note = Some(
-                        "wall films switched on: at this viscosity and speed the beads' films \
-                        would drive them through the walls"
-                            .into(),
-                    );
-                }
-            }
             self.world.set_effects(effects);
         }
         // Live changes never break the stability bound: dt follows it.
@@ -499,7 +480,7 @@ impl Sim {
             self.apply(c);
         }
         self.publish(&shared);
-        let mut window = (Instant::now(), self.world.steps, [0.0f64; 7]);
+        let mut window = (Instant::now(), self.world.steps, [0.0f64; Stage::COUNT]);
         let wall0 = Instant::now();
         let sim0 = self.world.time;
         loop {
@@ -553,7 +534,7 @@ impl Sim {
                 self.status.steps_per_s = steps / el;
                 self.status.particle_steps_per_s = steps * self.world.beads.len() as f64 / el;
                 self.status.sim_rate = steps * self.world.dt / el;
-                let now: [f64; 7] =
+                let now: [f64; Stage::COUNT] =
                     std::array::from_fn(|k| self.world.timers.seconds(Stage::ALL[k]));
                 let d: Vec<f64> = (0..7).map(|k| now[k] - window.2[k]).collect();
                 let total = d.iter().sum::<f64>().max(1e-12);

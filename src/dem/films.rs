@@ -1,0 +1,773 @@
+//! Implicit films: the lubrication of every film of a step (bead–bead and bead–wall) solved
+//! together, so that beads move at the rate their films allow under any load, with any number
+//! of films per bead, at the contact's time step and at any viscosity.
+//!
+//! With q = (v, ω) of every bead, M its masses and moments of inertia, the films give the
+//! force −C q + g: C the assembled resistance (symmetric positive semi-definite, physics.md §2)
+//! frozen at the step's start, g the drag of the moving walls' films. Every other force P
+//! (contacts, walls, gravity) is taken from the last evaluation, as in velocity Verlet. With
+//! A = Δt M⁻¹C and α = 1 + 1/√2, a step is
+//!
+//! ```text
+//! (1 + αA)² q_d = (1 + α²A) q_n + Δt (½ + α²A) M⁻¹P       the drift velocity
+//! x_{n+1} = x_n + Δt v_d
+//! J = Δt (g − C q_d)                                       the films' impulse
+//! q_{n+1} = q_n + M⁻¹ (½Δt (P_n + P_{n+1}) + J)
+//! ```
+//!
+//! Without films it is velocity Verlet. For a film alone (P = 0) each mode of A decays by
+//! (1 + (2α−1)x)/(1 + αx)² per step, x its exponent: the L-stable, second-order accurate
+//! approximation of e^{−x}, so a film of any stiffness stops its pair without overshoot. The
+//! impulse is the film's resistance times the distance actually travelled, so with the squeeze
+//! resistance averaged over the gap a pair sweeps in the step ([`lubrication::swept_exponent`])
+//! the momentum a film takes is ∫ c dh, as in the exact motion. Under a sustained load the
+//! steady state is C q_d = P exactly: the beads drift at the rate their films allow, with
+//! q_{n+1} = q_d, whatever x (a split that decays the films before and after the other forces'
+//! kicks drifts (x/2)·coth(x/2) times too fast, physics.md §2).
+//!
+//! The two factors (1 + αA) make two solves of the symmetric positive definite
+//! K = M + αΔt C by conjugate gradients, preconditioned by K's 3 × 3 blocks of each bead's
+//! translation and rotation. Only beads with a film enter the solve; pair sums run over fixed
+//! chunks of beads in a fixed order, so the result does not depend on the thread count.
+
+use super::lubrication::{
+    self, LubricationModel, PairFactors, PairResistance, WallFactors, WallResistance,
+};
+use super::neighbour::{NeighbourList, CHUNK};
+use super::state::Beads;
+use super::walls::{Rotation, Wall};
+use glam::{DMat3, DVec3};
+use rayon::prelude::*;
+
+/// The scheme's α = 1 + 1/√2: both factors of (1 + αx)² real, and second order.
+pub const ALPHA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
+
+/// The drift velocity of a free mode of exponent x = cΔt/m as a fraction of its velocity at
+/// the step's start: φ(x) = (1 + α²x)/(1 + αx)².
+#[inline]
+pub fn drift_factor(x: f64) -> f64 {
+    let d = 1.0 + ALPHA * x;
+    (1.0 + ALPHA * ALPHA * x) / (d * d)
+}
+
+/// The velocity of a free mode of exponent x at the step's end as a fraction of its velocity at
+/// the start: 1 − x φ(x) = (1 + (2α − 1)x)/(1 + αx)², in (0, 1] and falling to 0 as x grows.
+#[inline]
+pub fn decay_factor(x: f64) -> f64 {
+    1.0 - x * drift_factor(x)
+}
+
+/// Solver figures, summed over a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FilmStats {
+    /// Linear solves (two per step).
+    pub solves: u64,
+    /// Conjugate-gradient iterations over all solves.
+    pub iterations: u64,
+    /// Solves stopped at the iteration limit before reaching the tolerance.
+    pub unconverged: u64,
+    /// The most iterations one solve took.
+    pub max_iterations: u64,
+}
+
+/// A bead–bead film: compact indices i < j and its resistance.
+#[derive(Clone, Copy, Debug)]
+struct PairFilm {
+    i: u32,
+    j: u32,
+    r: PairResistance,
+}
+
+/// A bead–wall film: compact bead, wall, resistance, the wall's velocity and the closest point
+/// on its surface.
+#[derive(Clone, Copy, Debug)]
+struct WallFilm {
+    k: u32,
+    wall: u32,
+    r: WallResistance,
+    vw: DVec3,
+    point: DVec3,
+}
+
+/// Velocities (or forces) of the beads of the solve: translation and rotation.
+#[derive(Clone, Debug, Default)]
+struct Q {
+    v: Vec<DVec3>,
+    w: Vec<DVec3>,
+}
+
+impl Q {
+    fn resize(&mut self, n: usize) {
+        self.v.clear();
+        self.v.resize(n, DVec3::ZERO);
+        self.w.clear();
+        self.w.resize(n, DVec3::ZERO);
+    }
+}
+
+/// Σ a·b over both parts, summed chunk by chunk in order.
+fn dot(a: &Q, b: &Q) -> f64 {
+    let partial: Vec<f64> =
+        a.v.par_chunks(CHUNK)
+            .zip(a.w.par_chunks(CHUNK))
+            .zip(b.v.par_chunks(CHUNK).zip(b.w.par_chunks(CHUNK)))
+            .map(|((av, aw), (bv, bw))| {
+                let mut s = 0.0;
+                for k in 0..av.len() {
+                    s += av[k].dot(bv[k]) + aw[k].dot(bw[k]);
+                }
+                s
+            })
+            .collect();
+    partial.iter().sum()
+}
+
+/// The films of one step and their solver.
+#[derive(Default)]
+pub struct Films {
+    /// Compact index → bead id, ascending.
+    beads: Vec<u32>,
+    /// Bead id → compact index (`u32::MAX`: no film).
+    index: Vec<u32>,
+    /// By compact i; `start[k]..start[k + 1]` are the films of compact bead k as i.
+    pairs: Vec<PairFilm>,
+    start: Vec<usize>,
+    /// `rstart[k]..rstart[k + 1]` index `rpair`: the films in which compact bead k is j.
+    rstart: Vec<usize>,
+    rpair: Vec<u32>,
+    /// By compact bead; `wstart[k]..wstart[k + 1]` are its wall films.
+    walls: Vec<WallFilm>,
+    wstart: Vec<usize>,
+    mass: Vec<f64>,
+    inertia: Vec<f64>,
+    /// Inverses of K's translational and rotational 3 × 3 blocks of each bead.
+    pre: Vec<(DMat3, DMat3)>,
+    /// The walls' drag g, the velocities q_n, the other forces P = G + g, the drift velocity
+    /// q_d and the films' impulse J, of the beads of the solve.
+    g: Q,
+    q0: Q,
+    p0: Q,
+    qd: Q,
+    impulse: Q,
+    /// Scratch of the solver.
+    rhs: Q,
+    y: Q,
+    r: Q,
+    z: Q,
+    p: Q,
+    kp: Q,
+    /// j-side resistance of each pair film, gathered after the pair pass.
+    side_j: Vec<(DVec3, DVec3)>,
+    dt: f64,
+    pub stats: FilmStats,
+}
+
+/// What the films make of a step, per bead: the drift velocity (the positions move by Δt
+/// times it), the velocity predicted at the step's end (seen by the dashpots), and what the
+/// second half kick must add to the drift velocity besides the forces' half kick.
+pub struct FilmMotion<'a> {
+    pub v_mid: &'a mut [DVec3],
+    pub w_mid: &'a mut [DVec3],
+    pub v_end: &'a mut [DVec3],
+    pub w_end: &'a mut [DVec3],
+    pub kick_v: &'a mut [DVec3],
+    pub kick_w: &'a mut [DVec3],
+}
+
+/// What the films did in a step, for the ledger and the torques.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FilmTally {
+    /// Energy the films took out of the beads, J.
+    pub dissipated: f64,
+    /// Work of the moving walls through their films, J.
+    pub work_walls: f64,
+    /// Torque (about x) the rotating walls' films exert on the beads, and the beads' films on
+    /// the fixed walls, N m.
+    pub stirrer_torque: f64,
+    pub wall_torque: f64,
+    pub films: u64,
+}
+
+impl Films {
+    /// Beads that take part in the solve.
+    pub fn len(&self) -> usize {
+        self.beads.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.beads.is_empty()
+    }
+
+    /// Bead–bead films of the step.
+    pub fn pair_films(&self) -> usize {
+        self.pairs.len()
+    }
+
+    /// Collects the films at the step's start: every listed pair in its film or entering it
+    /// within the step, and (with `lm.walls`) every bead's wall gaps below the cut-off, with
+    /// the squeeze resistance averaged over the gap the film sweeps in the step.
+    #[allow(clippy::too_many_arguments)]
+    pub fn build(
+        &mut self,
+        lm: &LubricationModel,
+        uniform: Option<PairFactors>,
+        beads: &Beads,
+        nl: &NeighbourList,
+        walls: &[Wall],
+        wall_mask: &[u64],
+        rotation: Rotation,
+        dt: f64,
+    ) {
+        let (eta, lw) = (lm.viscosity, lm.log_weight());
+        let n = beads.len();
+        self.dt = dt;
+        let b = beads;
+        let pair_of = |i: usize, p: usize| -> Option<(u32, u32, PairResistance)> {
+            let j = nl.j[p] as usize;
+            let aij = b.radius[i] + b.radius[j];
+            let d = b.x[i] - b.x[j];
+            let r = d.length();
+            if r <= 1e-12 * aij {
+                return None;
+            }
+            let n = d / r;
+            let h = r - aij;
+            let h_out = lm.outer_cutoff * aij;
+            // In the film now, or entering it within the step.
+            let un = n.dot(b.v[i] - b.v[j]);
+            if h >= h_out && h + un.min(0.0) * dt >= h_out {
+                return None;
+            }
+            let h_in = lm.inner_cutoff * aij;
+            let factors = uniform
+                .unwrap_or_else(|| PairFactors::new(b.radius[i], b.radius[j]))
+                .with_log_weight(lw);
+            let m_red = b.mass[i] * b.mass[j] / (b.mass[i] + b.mass[j]);
+            let mut res = PairResistance::new(&factors, eta, h.min(h_out), h_in, aij, n);
+            let x = lubrication::swept_exponent(
+                un,
+                h,
+                dt,
+                m_red,
+                eta * res.xa,
+                drift_factor,
+                |h1, h0| eta * lubrication::xa_integral(&factors, aij, h_in, h_out, h1, h0),
+            );
+            res.xa = x * m_red / (eta * dt);
+            Some((i as u32, j as u32, res))
+        };
+        let found: Vec<(u32, u32, PairResistance)> = (0..n)
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .flat_map_iter(|i| (nl.start[i]..nl.start[i + 1]).filter_map(move |p| pair_of(i, p)))
+            .collect();
+        let wall_of = |i: usize| -> Vec<(u32, u32, WallResistance, DVec3, DVec3)> {
+            let mut out = Vec::new();
+            let (mut mask, a) = (wall_mask[i], b.radius[i]);
+            while mask != 0 {
+                let wi = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let q = walls[wi].query(b.x[i], rotation);
+                let h = q.distance - a;
+                let (h_in, h_out) = (lm.inner_cutoff * 2.0 * a, lm.outer_cutoff * 2.0 * a);
+                let un = q.normal.dot(b.v[i] - q.velocity);
+                if h >= h_out && h + un.min(0.0) * dt >= h_out {
+                    continue;
+                }
+                let mut res = WallResistance::new(eta, h.min(h_out), h_in, a, q.normal, lw);
+                let p = WallFactors::new(a).with_log_weight(lw);
+                let x = lubrication::swept_exponent(
+                    un,
+                    h,
+                    dt,
+                    b.mass[i],
+                    eta * res.xa,
+                    drift_factor,
+                    |h1, h0| eta * lubrication::wall_xa_integral(&p, h_in, h_out, h1, h0),
+                );
+                res.xa = x * b.mass[i] / (eta * dt);
+                out.push((
+                    i as u32,
+                    wi as u32,
+                    res,
+                    q.velocity,
+                    b.x[i] - q.normal * q.distance,
+                ));
+            }
+            out
+        };
+        let found_walls: Vec<(u32, u32, WallResistance, DVec3, DVec3)> =
+            if lm.walls && !walls.is_empty() {
+                (0..n)
+                    .into_par_iter()
+                    .with_min_len(CHUNK)
+                    .flat_map_iter(wall_of)
+                    .collect()
+            } else {
+                Vec::new()
+            };
+
+        // The beads of the solve, in ascending id, and the compact indices.
+        self.index.clear();
+        self.index.resize(n, u32::MAX);
+        for &(i, j, _) in &found {
+            self.index[i as usize] = 0;
+            self.index[j as usize] = 0;
+        }
+        for f in &found_walls {
+            self.index[f.0 as usize] = 0;
+        }
+        self.beads.clear();
+        for (i, slot) in self.index.iter_mut().enumerate() {
+            if *slot == 0 {
+                *slot = self.beads.len() as u32;
+                self.beads.push(i as u32);
+            }
+        }
+        let nc = self.beads.len();
+        let idx = &self.index;
+        self.pairs.clear();
+        self.pairs.extend(found.iter().map(|&(i, j, r)| PairFilm {
+            i: idx[i as usize],
+            j: idx[j as usize],
+            r,
+        }));
+        self.walls.clear();
+        self.walls
+            .extend(found_walls.iter().map(|&(i, wall, r, vw, point)| WallFilm {
+                k: idx[i as usize],
+                wall,
+                r,
+                vw,
+                point,
+            }));
+        // CSR by i (the pairs come sorted by i), the reverse index by j, and walls by bead.
+        self.start.clear();
+        self.start.resize(nc + 1, 0);
+        for f in &self.pairs {
+            self.start[f.i as usize + 1] += 1;
+        }
+        self.rstart.clear();
+        self.rstart.resize(nc + 1, 0);
+        for f in &self.pairs {
+            self.rstart[f.j as usize + 1] += 1;
+        }
+        self.wstart.clear();
+        self.wstart.resize(nc + 1, 0);
+        for f in &self.walls {
+            self.wstart[f.k as usize + 1] += 1;
+        }
+        for k in 0..nc {
+            self.start[k + 1] += self.start[k];
+            self.rstart[k + 1] += self.rstart[k];
+            self.wstart[k + 1] += self.wstart[k];
+        }
+        self.rpair.clear();
+        self.rpair.resize(self.pairs.len(), 0);
+        let mut fill = self.rstart.clone();
+        for (p, f) in self.pairs.iter().enumerate() {
+            let s = &mut fill[f.j as usize];
+            self.rpair[*s] = p as u32;
+            *s += 1;
+        }
+        self.side_j.clear();
+        self.side_j
+            .resize(self.pairs.len(), (DVec3::ZERO, DVec3::ZERO));
+
+        // Masses, the walls' drag and the preconditioner.
+        self.mass.clear();
+        self.inertia.clear();
+        for &i in &self.beads {
+            self.mass.push(b.mass[i as usize]);
+            self.inertia.push(1.0 / b.inv_inertia[i as usize]);
+        }
+        for q in [
+            &mut self.g,
+            &mut self.q0,
+            &mut self.p0,
+            &mut self.qd,
+            &mut self.impulse,
+        ] {
+            q.resize(nc);
+        }
+        for f in &self.walls {
+            // g = C_w (v_w, 0): the film's force on a bead at rest.
+            let (force, torque) = f.r.forces(-f.vw, DVec3::ZERO);
+            self.g.v[f.k as usize] += force;
+            self.g.w[f.k as usize] += torque;
+        }
+        let s = ALPHA * dt;
+        let block = |r: &PairResistance, yc: f64| {
+            let nn = DMat3::from_cols(r.n * r.n.x, r.n * r.n.y, r.n * r.n.z);
+            let t = DMat3::IDENTITY - nn;
+            ((nn * r.xa + t * r.ya) * (r.eta * s), t * (yc * r.eta * s))
+        };
+        self.pre.clear();
+        for k in 0..nc {
+            let mut dv = DMat3::from_diagonal(DVec3::splat(self.mass[k]));
+            let mut dw = DMat3::from_diagonal(DVec3::splat(self.inertia[k]));
+            for f in &self.pairs[self.start[k]..self.start[k + 1]] {
+                let (a, c) = block(&f.r, f.r.yc11);
+                dv += a;
+                dw += c;
+            }
+            for &p in &self.rpair[self.rstart[k]..self.rstart[k + 1]] {
+                let r = &self.pairs[p as usize].r;
+                let (a, c) = block(r, r.yc22);
+                dv += a;
+                dw += c;
+            }
+            for f in &self.walls[self.wstart[k]..self.wstart[k + 1]] {
+                let r = PairResistance {
+                    n: f.r.n,
+                    eta: f.r.eta,
+                    xa: f.r.xa,
+                    ya: f.r.ya,
+                    ..Default::default()
+                };
+                let (a, c) = block(&r, f.r.yc);
+                dv += a;
+                dw += c;
+            }
+            self.pre.push((dv.inverse(), dw.inverse()));
+        }
+    }
+
+    /// `out` = C q: the films' resistance to the velocities `q` (the negative of their forces,
+    /// without the walls' drag).
+    fn resist(&mut self, q: &Q, out: &mut Q) {
+        let nc = self.beads.len();
+        let (pairs, start, walls, wstart) = (&self.pairs, &self.start, &self.walls, &self.wstart);
+        let pair_sizes =
+            (0..nc.div_ceil(CHUNK)).map(|c| start[((c + 1) * CHUNK).min(nc)] - start[c * CHUNK]);
+        let sides = split_mut(&mut self.side_j, pair_sizes);
+        out.v
+            .par_chunks_mut(CHUNK)
+            .zip(out.w.par_chunks_mut(CHUNK))
+            .zip(sides)
+            .enumerate()
+            .for_each(|(c, ((ov, ow), side))| {
+                let k0 = c * CHUNK;
+                let p0 = start[k0];
+                for kk in 0..ov.len() {
+                    let k = k0 + kk;
+                    let (mut f, mut t) = (DVec3::ZERO, DVec3::ZERO);
+                    for p in start[k]..start[k + 1] {
+                        let film = &pairs[p];
+                        let j = film.j as usize;
+                        let (fi, ti, tj) = film.r.forces(q.v[k], q.v[j], q.w[k], q.w[j]);
+                        f -= fi;
+                        t -= ti;
+                        side[p - p0] = (fi, -tj);
+                    }
+                    for film in &walls[wstart[k]..wstart[k + 1]] {
+                        let (fw, tw) = film.r.forces(q.v[k], q.w[k]);
+                        f -= fw;
+                        t -= tw;
+                    }
+                    ov[kk] = f;
+                    ow[kk] = t;
+                }
+            });
+        let (rstart, rpair, side) = (&self.rstart, &self.rpair, &self.side_j);
+        out.v
+            .par_chunks_mut(CHUNK)
+            .zip(out.w.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (ov, ow))| {
+                for kk in 0..ov.len() {
+                    let k = c * CHUNK + kk;
+                    for &p in &rpair[rstart[k]..rstart[k + 1]] {
+                        let (f, t) = side[p as usize];
+                        ov[kk] += f;
+                        ow[kk] += t;
+                    }
+                }
+            });
+    }
+
+    /// `out` = K q = M q + αΔt C q; returns q · K q.
+    fn apply_k(&mut self, q: &Q, out: &mut Q) -> f64 {
+        self.resist(q, out);
+        let s = ALPHA * self.dt;
+        let (m, inertia) = (&self.mass, &self.inertia);
+        let partial: Vec<f64> = out
+            .v
+            .par_chunks_mut(CHUNK)
+            .zip(out.w.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, (ov, ow))| {
+                let mut qkq = 0.0;
+                for kk in 0..ov.len() {
+                    let k = c * CHUNK + kk;
+                    ov[kk] = q.v[k] * m[k] + ov[kk] * s;
+                    ow[kk] = q.w[k] * inertia[k] + ow[kk] * s;
+                    qkq += q.v[k].dot(ov[kk]) + q.w[k].dot(ow[kk]);
+                }
+                qkq
+            })
+            .collect();
+        partial.iter().sum()
+    }
+
+    /// z = P⁻¹ r with the block preconditioner.
+    fn precondition(pre: &[(DMat3, DMat3)], r: &Q, z: &mut Q) {
+        z.v.par_chunks_mut(CHUNK)
+            .zip(z.w.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (zv, zw))| {
+                for kk in 0..zv.len() {
+                    let k = c * CHUNK + kk;
+                    zv[kk] = pre[k].0 * r.v[k];
+                    zw[kk] = pre[k].1 * r.w[k];
+                }
+            });
+    }
+
+    /// Solves K x = `self.rhs` from the guess in `x` by preconditioned conjugate gradients, to
+    /// ‖r‖ ≤ `tol` ‖rhs‖ in the preconditioner's norm or `max_iter` iterations.
+    fn solve(&mut self, x: &mut Q, tol: f64, max_iter: u64) {
+        let nc = self.beads.len();
+        let mut r = std::mem::take(&mut self.r);
+        let mut z = std::mem::take(&mut self.z);
+        let mut p = std::mem::take(&mut self.p);
+        let mut kp = std::mem::take(&mut self.kp);
+        for q in [&mut r, &mut z, &mut p, &mut kp] {
+            q.resize(nc);
+        }
+        Self::precondition(&self.pre, &self.rhs, &mut z);
+        let target = tol * tol * dot(&self.rhs, &z);
+        self.apply_k(x, &mut kp);
+        axpy_into(&mut r, &self.rhs, -1.0, &kp);
+        Self::precondition(&self.pre, &r, &mut z);
+        p.v.copy_from_slice(&z.v);
+        p.w.copy_from_slice(&z.w);
+        let mut rz = dot(&r, &z);
+        let mut iterations = 0;
+        while rz > target && iterations < max_iter {
+            let pkp = self.apply_k(&p, &mut kp);
+            if pkp <= 0.0 {
+                break;
+            }
+            let rz_new = step_cg(&self.pre, x, &mut r, &mut z, &p, &kp, rz / pkp);
+            xpay(&mut p, &z, rz_new / rz);
+            rz = rz_new;
+            iterations += 1;
+        }
+        self.stats.solves += 1;
+        self.stats.iterations += iterations;
+        self.stats.max_iterations = self.stats.max_iterations.max(iterations);
+        if rz > target {
+            self.stats.unconverged += 1;
+        }
+        (self.r, self.z, self.p, self.kp) = (r, z, p, kp);
+    }
+
+    /// The drift velocities and the films' impulses of the step, from the beads' velocities
+    /// q_n and the other forces of the last evaluation (in `beads.f`, `beads.t`), written into
+    /// `out` for every bead.
+    pub fn step(&mut self, beads: &Beads, tol: f64, max_iter: u64, out: FilmMotion) {
+        let dt = self.dt;
+        let nc = self.beads.len();
+        // Every bead first as if it had no film: velocity Verlet.
+        out.v_mid
+            .par_iter_mut()
+            .zip(out.w_mid.par_iter_mut())
+            .zip(out.v_end.par_iter_mut().zip(out.w_end.par_iter_mut()))
+            .zip(out.kick_v.par_iter_mut().zip(out.kick_w.par_iter_mut()))
+            .enumerate()
+            .for_each(|(i, (((vm, wm), (ve, we)), (kv, kw)))| {
+                let dv = beads.f[i] * (0.5 * dt * beads.inv_mass[i]);
+                let dw = beads.t[i] * (0.5 * dt * beads.inv_inertia[i]);
+                *vm = beads.v[i] + dv;
+                *wm = beads.w[i] + dw;
+                *ve = *vm + dv;
+                *we = *wm + dw;
+                *kv = DVec3::ZERO;
+                *kw = DVec3::ZERO;
+            });
+        if nc == 0 {
+            return;
+        }
+        for k in 0..nc {
+            let i = self.beads[k] as usize;
+            self.q0.v[k] = beads.v[i];
+            self.q0.w[k] = beads.w[i];
+            self.p0.v[k] = beads.f[i] + self.g.v[k];
+            self.p0.w[k] = beads.t[i] + self.g.w[k];
+        }
+        // rhs = M q_n + ½Δt P + α²Δt C (q_n + Δt M⁻¹ P).
+        let mut u = std::mem::take(&mut self.y);
+        u.resize(nc);
+        for k in 0..nc {
+            u.v[k] = self.q0.v[k] + self.p0.v[k] * (dt / self.mass[k]);
+            u.w[k] = self.q0.w[k] + self.p0.w[k] * (dt / self.inertia[k]);
+        }
+        let mut cu = std::mem::take(&mut self.rhs);
+        cu.resize(nc);
+        self.resist(&u, &mut cu);
+        let s = ALPHA * ALPHA * dt;
+        for k in 0..nc {
+            cu.v[k] = self.q0.v[k] * self.mass[k] + self.p0.v[k] * (0.5 * dt) + cu.v[k] * s;
+            cu.w[k] = self.q0.w[k] * self.inertia[k] + self.p0.w[k] * (0.5 * dt) + cu.w[k] * s;
+        }
+        self.rhs = cu;
+        // K y = rhs, guessed from q_d ≈ q_n (exact in a steady drift): y = M⁻¹ K q_n.
+        let q0 = std::mem::take(&mut self.q0);
+        self.apply_k(&q0, &mut u);
+        for k in 0..nc {
+            u.v[k] /= self.mass[k];
+            u.w[k] /= self.inertia[k];
+        }
+        self.solve(&mut u, tol, max_iter);
+        // K q_d = M y, from q_n.
+        for k in 0..nc {
+            self.rhs.v[k] = u.v[k] * self.mass[k];
+            self.rhs.w[k] = u.w[k] * self.inertia[k];
+        }
+        let mut qd = std::mem::take(&mut self.qd);
+        qd.v.copy_from_slice(&q0.v);
+        qd.w.copy_from_slice(&q0.w);
+        self.solve(&mut qd, tol, max_iter);
+        // J = Δt (g − C q_d); the end of the step q_n + M⁻¹(½Δt(G_n + G_{n+1}) + J) is the drift
+        // velocity, the forces' second half kick and what the films add besides.
+        let mut cq = std::mem::take(&mut self.impulse);
+        self.resist(&qd, &mut cq);
+        for k in 0..nc {
+            let i = self.beads[k] as usize;
+            let (jv, jw) = ((self.g.v[k] - cq.v[k]) * dt, (self.g.w[k] - cq.w[k]) * dt);
+            let (hv, hw) = (beads.f[i] * (0.5 * dt) + jv, beads.t[i] * (0.5 * dt) + jw);
+            let (im, ii) = (1.0 / self.mass[k], 1.0 / self.inertia[k]);
+            out.v_mid[i] = qd.v[k];
+            out.w_mid[i] = qd.w[k];
+            out.v_end[i] = q0.v[k] + (hv + beads.f[i] * (0.5 * dt)) * im;
+            out.w_end[i] = q0.w[k] + (hw + beads.t[i] * (0.5 * dt)) * ii;
+            out.kick_v[i] = q0.v[k] + hv * im - qd.v[k];
+            out.kick_w[i] = q0.w[k] + hw * ii - qd.w[k];
+            cq.v[k] = jv;
+            cq.w[k] = jw;
+        }
+        (self.impulse, self.qd, self.q0, self.y) = (cq, qd, q0, u);
+    }
+
+    /// The films' energy and torques over the step, once the beads have their velocities at its
+    /// end: the energy they took is W_walls − Σ J · (q_n + q_{n+1})/2, the exact change of
+    /// kinetic energy their impulses made; the walls' films do the work J_w · v_w.
+    pub fn tally(&self, beads: &Beads, walls: &[Wall]) -> FilmTally {
+        let dt = self.dt;
+        let mut t = FilmTally {
+            films: (self.pairs.len() + self.walls.len()) as u64,
+            ..Default::default()
+        };
+        let mut kinetic = 0.0;
+        for k in 0..self.beads.len() {
+            let i = self.beads[k] as usize;
+            kinetic += self.impulse.v[k].dot(0.5 * (self.q0.v[k] + beads.v[i]))
+                + self.impulse.w[k].dot(0.5 * (self.q0.w[k] + beads.w[i]));
+        }
+        for f in &self.walls {
+            let k = f.k as usize;
+            let (force, _) = f.r.forces(self.qd.v[k] - f.vw, self.qd.w[k]);
+            let j = force * dt;
+            t.work_walls += j.dot(f.vw);
+            let torque = f.point.cross(j).x / dt;
+            if walls[f.wall as usize].rotating {
+                t.stirrer_torque += torque;
+            } else {
+                t.wall_torque -= torque;
+            }
+        }
+        t.dissipated = t.work_walls - kinetic;
+        t
+    }
+}
+
+/// out = a + s b.
+fn axpy_into(out: &mut Q, a: &Q, s: f64, b: &Q) {
+    out.v
+        .par_chunks_mut(CHUNK)
+        .zip(out.w.par_chunks_mut(CHUNK))
+        .enumerate()
+        .for_each(|(c, (ov, ow))| {
+            for kk in 0..ov.len() {
+                let k = c * CHUNK + kk;
+                ov[kk] = a.v[k] + b.v[k] * s;
+                ow[kk] = a.w[k] + b.w[k] * s;
+            }
+        });
+}
+
+/// One conjugate-gradient update with step `a`: x += a p, r −= a K p, z = P⁻¹ r; returns r · z.
+fn step_cg(pre: &[(DMat3, DMat3)], x: &mut Q, r: &mut Q, z: &mut Q, p: &Q, kp: &Q, a: f64) -> f64 {
+    let partial: Vec<f64> =
+        x.v.par_chunks_mut(CHUNK)
+            .zip(x.w.par_chunks_mut(CHUNK))
+            .zip(r.v.par_chunks_mut(CHUNK).zip(r.w.par_chunks_mut(CHUNK)))
+            .zip(z.v.par_chunks_mut(CHUNK).zip(z.w.par_chunks_mut(CHUNK)))
+            .enumerate()
+            .map(|(c, (((xv, xw), (rv, rw)), (zv, zw)))| {
+                let mut rz = 0.0;
+                for kk in 0..xv.len() {
+                    let k = c * CHUNK + kk;
+                    xv[kk] += p.v[k] * a;
+                    xw[kk] += p.w[k] * a;
+                    rv[kk] -= kp.v[k] * a;
+                    rw[kk] -= kp.w[k] * a;
+                    zv[kk] = pre[k].0 * rv[kk];
+                    zw[kk] = pre[k].1 * rw[kk];
+                    rz += rv[kk].dot(zv[kk]) + rw[kk].dot(zw[kk]);
+                }
+                rz
+            })
+            .collect();
+    partial.iter().sum()
+}
+
+/// p = z + β p.
+fn xpay(p: &mut Q, z: &Q, beta: f64) {
+    p.v.par_chunks_mut(CHUNK)
+        .zip(p.w.par_chunks_mut(CHUNK))
+        .enumerate()
+        .for_each(|(c, (pv, pw))| {
+            for kk in 0..pv.len() {
+                let k = c * CHUNK + kk;
+                pv[kk] = z.v[k] + pv[kk] * beta;
+                pw[kk] = z.w[k] + pw[kk] * beta;
+            }
+        });
+}
+
+/// Splits `s` into consecutive pieces of the given sizes.
+pub(crate) fn split_mut<T>(mut s: &mut [T], sizes: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
+    let mut out = Vec::new();
+    for n in sizes {
+        let (a, b) = std::mem::take(&mut s).split_at_mut(n);
+        out.push(a);
+        s = b;
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A free film's decay matches e^{−x} to second order (the series of the error starts at
+    /// α²(2α − 3) + 1/6 ≈ 1.37 x³; a first-order scheme would be off by x²/2), and is
+    /// monotone in (0, 1] for any x (L-stable: no overshoot, no sign flip).
+    #[test]
+    fn a_free_film_decays_monotonically_to_second_order() {
+        for x in [1e-4, 1e-3, 1e-2] {
+            let err = decay_factor(x) - (-x).exp();
+            assert!(err.abs() < 1.5 * x * x * x, "x = {x}: {err:e}");
+        }
+        let mut last = 1.0;
+        for k in 0..200 {
+            let x = 1e-3 * 1.1f64.powi(k);
+            let g = decay_factor(x);
+            assert!(g > 0.0 && g <= last, "x = {x}: {g}");
+            last = g;
+        }
+        assert!(decay_factor(1e6) < 2e-6);
+    }
+}
