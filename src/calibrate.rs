@@ -143,7 +143,7 @@ pub fn run(c: Calibrate) -> Result<()> {
     };
     let out = c.out.as_path();
     let power = |group: &str, mu: f64, eta: f64, rpm: f64| {
-        run_power(&dir_for(out, group, mu, eta, rpm)).map(|p| p.1)
+        run_power(&dir_for(out, group, mu, eta, rpm)).map(|p| p.power)
     };
 
     // μ on the dry data.

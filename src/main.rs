@@ -758,12 +758,40 @@ fn print_check(sc: &scene::Scene, source: &SceneSource, built: &scene::Built) {
             .find(|b| matches!(b, beadmill::dem::DtBound::Lubrication { .. }));
         match (w.lubrication_implicit(), lub) {
             (true, Some(b)) => println!(
-                "lubrication implicit (exact decay of each pair's modes); explicitly it would need dt ≤ {:.4e} s",
+                "lubrication implicit (every film of a step solved together); explicitly it would \
+                 need dt ≤ {:.4e} s",
                 b.dt()
             ),
-            (true, None) => println!("lubrication implicit (exact decay of each pair's modes)"),
+            (true, None) => println!("lubrication implicit (every film of a step solved together)"),
             (false, _) => println!("lubrication explicit (within its bound above)"),
         }
+    }
+    if let (Some(cm), false) = (&w.effects.contact, w.walls.is_empty()) {
+        // The lightest bead sets the shortest contacts.
+        let i = (0..w.beads.len())
+            .min_by(|&i, &j| w.beads.mass[i].total_cmp(&w.beads.mass[j]))
+            .unwrap_or(0);
+        let (a, m) = (w.beads.radius[i], w.beads.mass[i]);
+        let pair = cm.coeffs_raw(0.5 * a, 0.5 * m, false);
+        let wall = cm.coeffs_raw(a, m, true);
+        let (tp, tw) = (
+            cm.oscillator_period_half(pair.kn, 0.5 * m, false),
+            cm.oscillator_period_half(wall.kn, m, true),
+        );
+        let own = sc
+            .walls
+            .as_ref()
+            .and_then(|x| x.material.as_ref())
+            .is_some();
+        println!(
+            "contacts   bead–bead k_n = {:.4e} N/m, t_c = {tp:.4e} s; bead–wall ({}) k_n = {:.4e} N/m, \
+             t_c = {tw:.4e} s, μ = {}: the {} contact sets the contact bound",
+            pair.kn,
+            if own { "[walls.material]" } else { "the beads' material, rigid wall" },
+            wall.kn,
+            wall.mu,
+            if tw < tp { "wall" } else { "bead–bead" }
+        );
     }
     if w.walls.iter().any(|x| x.rotating) {
         let rpm = beadmill::dem::drive::RAD_PER_S_PER_RPM;

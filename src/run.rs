@@ -147,15 +147,28 @@ pub struct Summary {
     pub effects: Vec<&'static str>,
     /// Final speed of the rotating walls, rpm (0 without any).
     pub rpm: f64,
-    /// [t0, t1] of the steady window the means are taken over (see `analysis::steady`);
-    /// null without rotating walls or when the torque has not settled.
+    /// False when a guard stopped the run (`stopped_by` says which and why): the samples up
+    /// to the last good one are kept, beads.csv is not written.
+    pub completed: bool,
+    pub stopped_by: Option<String>,
+    /// [t0, t1] of the window the means are taken over: from the last change of speed, less
+    /// the initial transient (see `analysis::steady`); null without a turning stirrer.
     pub steady_window: Option<[f64; 2]>,
-    pub steady_revolutions: Option<usize>,
-    /// Mean torque the motor supplies over the steady window, N m.
+    /// Stirrer revolutions in that window.
+    pub window_revolutions: Option<f64>,
+    /// Mean torque the motor supplies over the window, N m, and its standard error.
     pub stirrer_torque_Nm: Option<f64>,
-    /// Mean power drawn over the steady window, W.
+    pub stirrer_torque_se_Nm: Option<f64>,
+    /// Mean power the stirrer draws over the window (its work over the window's duration), W,
+    /// and its standard error (blocking).
     pub stirrer_power_W: Option<f64>,
-    /// Over the steady window when there is one, else over the whole run.
+    pub stirrer_power_se_W: Option<f64>,
+    /// Whether the window's two halves agree within twice their combined standard error;
+    /// the difference of their mean powers (second − first) and its standard error.
+    pub steady: Option<bool>,
+    pub power_drift_W: Option<f64>,
+    pub power_drift_se_W: Option<f64>,
+    /// Over the window when there is one, else over the whole run.
     pub energy_balance_error: f64,
     /// Over the whole run.
     pub energy_balance_error_run: f64,
@@ -480,6 +493,7 @@ pub fn run(
     world.reset_counters();
     let t_wall = Instant::now();
     let mut last = *samples.last().expect("a first sample");
+    let mut failure: Option<(StepError, String)> = None;
     for k in done..steps {
         if stopped() {
             if let Some(b) = &bar {
@@ -514,7 +528,7 @@ pub fn run(
             }
             // Keep the last sampled state, complete and loadable, for a look or a restart.
             let t_good = last_good.time;
-            let saved = world.restore(last_good).is_ok()
+            let saved = world.restore(last_good.clone()).is_ok()
                 && crate::checkpoint::save(&world, &out.join("last-good.state")).is_ok();
             let note = if saved {
                 format!(
@@ -524,10 +538,8 @@ pub fn run(
             } else {
                 String::new()
             };
-            return Err(anyhow::anyhow!(
-                "{e}{note}\nno other outputs were written to {}",
-                out.display()
-            ));
+            failure = Some((e, note));
+            break;
         }
         if let Some(a) = &mut analysis {
             a.observe(&world);
@@ -557,30 +569,26 @@ pub fn run(
         b.finish_and_clear();
     }
     ts.commit()?;
-    write_atomic(&out.join("beads.csv"), beads_csv(&world).as_bytes())?;
+    if failure.is_none() {
+        write_atomic(&out.join("beads.csv"), beads_csv(&world).as_bytes())?;
+    }
     let omega = world.rotation.omega;
     let rotating = world.walls.iter().any(|w| w.rotating) && omega != 0.0;
-    let steady = if rotating {
-        let series: Vec<(f64, f64, f64)> = samples
-            .iter()
-            .map(|s| (s.t, s.stirrer_torque, s.stirrer_power))
-            .collect();
-        steady::detect(
-            &series,
-            world.drive.last_change(),
-            2.0 * std::f64::consts::PI / omega.abs(),
-        )
+    let power = if rotating {
+        let series: Vec<(f64, f64)> = samples.iter().map(|s| (s.t, s.work_stirrer)).collect();
+        steady::analyse(&series, world.drive.last_change(), omega)
     } else {
         None
     };
-    let balance = match steady {
-        Some(st) => {
-            let a = samples.iter().find(|s| s.t >= st.t0).unwrap_or(&first);
+    let balance = match power {
+        Some(p) => {
+            let a = samples.iter().find(|s| s.t >= p.t0).unwrap_or(&first);
             energy_balance_error(a, &last)
         }
         None => energy_balance_error(&first, &last),
     };
-    let window = steady.map_or([0.0, world.time], |s| [s.t0, s.t1]);
+    let window = power.map_or([0.0, last.t], |p| [p.t0, p.t1]);
+    let analysis = analysis.filter(|_| failure.is_none());
     let (analysis_results, analysis_files) = match &analysis {
         Some(a) => {
             let (r, files) = a.finish(window, out)?;
@@ -609,10 +617,17 @@ pub fn run(
         threads: rayon::current_num_threads(),
         effects,
         rpm: omega / RAD_PER_S_PER_RPM,
-        steady_window: steady.map(|s| [s.t0, s.t1]),
-        steady_revolutions: steady.map(|s| s.revolutions),
-        stirrer_torque_Nm: steady.map(|s| s.mean_torque),
-        stirrer_power_W: steady.map(|s| s.mean_power),
+        completed: failure.is_none(),
+        stopped_by: failure.as_ref().map(|(e, _)| e.to_string()),
+        steady_window: power.map(|p| [p.t0, p.t1]),
+        window_revolutions: power.map(|p| p.revolutions),
+        stirrer_torque_Nm: power.map(|p| p.mean_torque),
+        stirrer_torque_se_Nm: power.map(|p| p.torque_se),
+        stirrer_power_W: power.map(|p| p.mean_power),
+        stirrer_power_se_W: power.map(|p| p.power_se),
+        steady: power.map(|p| p.steady),
+        power_drift_W: power.map(|p| p.drift),
+        power_drift_se_W: power.map(|p| p.drift_se),
         energy_balance_error: balance,
         energy_balance_error_run: energy_balance_error(&first, &last),
         settled_s: settled,
@@ -648,8 +663,10 @@ pub fn run(
         analysis: analysis_results,
         analysis_files,
     };
-    for o in observers.iter_mut() {
-        o.finish(&world, &summary)?;
+    if failure.is_none() {
+        for o in observers.iter_mut() {
+            o.finish(&world, &summary)?;
+        }
     }
     write_atomic(
         &out.join("summary.json"),
@@ -658,7 +675,15 @@ pub fn run(
     for f in ["resume.json", "resume.state"] {
         let _ = std::fs::remove_file(out.join(f));
     }
-    Ok(summary)
+    match failure {
+        Some((e, note)) => Err(anyhow::anyhow!(
+            "{e}{note}\nsummary.json (completed: false) and timeseries.csv up to t = {:.6e} s are \
+             in {}",
+            last.t,
+            out.display()
+        )),
+        None => Ok(summary),
+    }
 }
 
 /// Settles the beads under gravity for `seconds` with the rotating parts still, then starts

@@ -151,29 +151,32 @@ pub fn run_jobs(
     Ok(failed)
 }
 
-/// The power a finished run drew: (torque N m, power W, steady, window start, window end),
-/// over the steady window, or over the second half of the run when it did not settle.
-pub fn run_power(dir: &Path) -> Result<(f64, f64, bool, f64, f64)> {
+/// The power a finished run drew, as its summary.json gives it (`run::Summary`).
+#[derive(Clone, Copy, Debug, serde::Deserialize)]
+pub struct RunPower {
+    #[serde(rename = "stirrer_torque_Nm")]
+    pub torque: f64,
+    #[serde(rename = "stirrer_torque_se_Nm")]
+    pub torque_se: f64,
+    #[serde(rename = "stirrer_power_W")]
+    pub power: f64,
+    #[serde(rename = "stirrer_power_se_W")]
+    pub power_se: f64,
+    pub steady: bool,
+    #[serde(rename = "steady_window")]
+    pub window: [f64; 2],
+}
+
+/// The mean power of a finished run over its window, with its standard error and verdict.
+pub fn run_power(dir: &Path) -> Result<RunPower> {
     let path = dir.join("summary.json");
     let text = std::fs::read_to_string(&path).with_context(|| format!("{}", path.display()))?;
-    let s: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
-    match (
-        s["stirrer_torque_Nm"].as_f64(),
-        s["stirrer_power_W"].as_f64(),
-    ) {
-        (Some(t), Some(p)) => Ok((
-            t,
-            p,
-            true,
-            s["steady_window"][0].as_f64().unwrap_or(f64::NAN),
-            s["steady_window"][1].as_f64().unwrap_or(f64::NAN),
-        )),
-        _ => {
-            let (t, p, t0, t1) = late_means(&dir.join("timeseries.csv"))?;
-            Ok((t, p, false, t0, t1))
-        }
-    }
+    serde_json::from_str(&text).with_context(|| {
+        format!(
+            "{}: no stirrer power (a run without a turning stirrer, or from an older beadmill)",
+            path.display()
+        )
+    })
 }
 
 fn point_dir(out: &Path, rpm: f64, eta: f64) -> PathBuf {
@@ -263,7 +266,8 @@ type Point = (f64, f64, f64);
 fn collect(out: &Path, grid: &[(f64, f64)]) -> Result<(String, Vec<Point>, usize)> {
     let mut points = Vec::new();
     let mut csv = String::from(
-        "rpm,viscosity,stirrer_torque_Nm,stirrer_power_W,steady,window_start_s,window_end_s\n",
+        "rpm,viscosity,stirrer_torque_Nm,stirrer_torque_se_Nm,stirrer_power_W,stirrer_power_se_W,\
+         steady,window_start_s,window_end_s\n",
     );
     let mut missing = 0;
     for &(r, e) in grid {
@@ -272,33 +276,14 @@ fn collect(out: &Path, grid: &[(f64, f64)]) -> Result<(String, Vec<Point>, usize
             missing += 1;
             continue;
         }
-        let (torque, power, steady, w0, w1) = run_power(&dir)?;
-        points.push((r, e, power));
-        csv.push_str(&format!("{r},{e},{torque},{power},{steady},{w0},{w1}\n"));
+        let p = run_power(&dir)?;
+        points.push((r, e, p.power));
+        csv.push_str(&format!(
+            "{r},{e},{},{},{},{},{},{},{}\n",
+            p.torque, p.torque_se, p.power, p.power_se, p.steady, p.window[0], p.window[1]
+        ));
     }
     Ok((csv, points, missing))
-}
-
-/// Mean torque and power over the second half of a time series, and that half's span.
-fn late_means(path: &Path) -> Result<(f64, f64, f64, f64)> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
-    let rows: Vec<Vec<f64>> = text
-        .lines()
-        .skip(1)
-        .map(|l| {
-            l.split(',')
-                .map(|v| v.parse().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect();
-    let half = &rows[rows.len() / 2..];
-    let n = half.len().max(1) as f64;
-    Ok((
-        half.iter().map(|r| r[3]).sum::<f64>() / n,
-        half.iter().map(|r| r[4]).sum::<f64>() / n,
-        half.first().map_or(0.0, |r| r[0]),
-        half.last().map_or(0.0, |r| r[0]),
-    ))
 }
 
 /// An SVG plot of net power against speed, one line per viscosity (the paper's Fig. 7).

@@ -266,10 +266,9 @@ pub fn run(t: Tradeoff) -> Result<Vec<Row>> {
     }
     let mut rows = Vec::new();
     let stirred = sc.stirrer.is_some() || sc.geometry.rpm.is_some();
-    // Every setting is measured over the same window: the reference's steady window (or the
-    // second half of its run when it did not settle).
+    // Every setting is measured over the same window: the reference's.
     let window = if stirred {
-        let (_, _, _, t0, t1) = run_power(&dirs[reference])?;
+        let [t0, t1] = run_power(&dirs[reference])?.window;
         Some((t0, t1))
     } else {
         None

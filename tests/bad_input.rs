@@ -212,3 +212,100 @@ fn unknown_scene_or_preset() {
     );
     assert!(!dir.join("out").exists());
 }
+
+#[test]
+fn a_wall_material_that_cannot_be() {
+    let e = refused(
+        GOOD,
+        &[
+            "--set",
+            "walls.material.kn=1e4",
+            "--set",
+            "walls.material.youngs_modulus=1e8",
+        ],
+        "walls.material.kn",
+        None,
+    );
+    assert!(e.contains("not both"), "{e}");
+    refused(
+        GOOD,
+        &["--set", "walls.material.kn=-1"],
+        "walls.material.kn",
+        None,
+    );
+    refused(
+        GOOD,
+        &["--set", "walls.material.restitution=0.05"],
+        "walls.material.restitution",
+        None,
+    );
+    refused(
+        GOOD,
+        &["--set", "walls.material.poisson=0.7"],
+        "walls.material.poisson",
+        None,
+    );
+    let mill = include_str!("../assets/scenes/ls1-small.toml");
+    refused(mill, &["--set", "stirrer.ramp=-1"], "stirrer.ramp", None);
+}
+
+/// A bead that sinks through a wall too soft to carry it stops the run mid-way: the message
+/// names the bead, the wall and the fixes; the last good state, the samples up to it and a
+/// summary that says it did not complete are kept; beads.csv is not written.
+#[test]
+fn a_bead_through_a_wall_stops_the_run_with_its_state_kept() {
+    // One bead resting on a plane whose contact (0.01 N/m) cannot carry its weight (1.8e-4 N:
+    // it would need an overlap of 18 mm): its centre crosses the plane within about 14 ms.
+    let scene = r#"name = "a bead on a wall too soft"
+[run]
+duration = 0.03
+sample_every = 1e-3
+[material]
+density = 6000.0
+youngs_modulus = 5e6
+poisson = 0.45
+restitution = 0.5
+[effects]
+gravity = [0.0, 0.0, -9.81]
+contact = true
+[walls.material]
+kn = 0.01
+[[geometry.planes]]
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+[[beads.list]]
+position = [0.0, 0.0, 0.9e-3]
+diameter = 1.8e-3
+"#;
+    let dir = tempdir();
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, scene).unwrap();
+    let out = dir.join("out");
+    let o = Command::new(bin())
+        .args(["run", "-q"])
+        .arg(&path)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(!o.status.success(), "completed: {err}");
+    for want in [
+        "bead 0",
+        "inside wall 0",
+        "walls.material.kn",
+        "effects.lubrication.walls",
+    ] {
+        assert!(err.contains(want), "`{want}` not in: {err}");
+    }
+    assert!(out.join("last-good.state").exists());
+    assert!(!out.join("beads.csv").exists());
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["completed"], false);
+    assert!(s["stopped_by"].as_str().unwrap().contains("inside wall 0"));
+    let t = s["simulated_time"].as_f64().unwrap();
+    assert!(t > 0.005 && t < 0.03, "stopped at {t} s");
+    let rows = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    assert!(rows.lines().count() > 5);
+}

@@ -28,22 +28,12 @@ fn beadmill(args: &[&str]) -> (bool, String, String) {
     )
 }
 
-/// Mean power the way calibrate reads a run: the steady mean, else the second half's.
+/// Mean power the way calibrate reads a run: the summary's mean over its window.
 fn simulated_power(out: &str) -> f64 {
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(format!("{out}/summary.json")).unwrap())
             .unwrap();
-    if let Some(p) = s["stirrer_power_W"].as_f64() {
-        return p;
-    }
-    let ts = std::fs::read_to_string(format!("{out}/timeseries.csv")).unwrap();
-    let rows: Vec<Vec<f64>> = ts
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
-    let half = &rows[rows.len() / 2..];
-    half.iter().map(|r| r[4]).sum::<f64>() / half.len() as f64
+    s["stirrer_power_W"].as_f64().expect("a power")
 }
 
 #[test]

@@ -1,12 +1,12 @@
 //! The mill: every wall primitive returns a bead along its normal with the target restitution,
-//! a spinning disk drags a resting bead until its contact point moves with the surface, `ls1-small` reaches a
-//! steady torque with no bead through a wall and a closed energy balance, and the power drawn
-//! rises with speed and with viscosity.
+//! a spinning disk drags a resting bead until its contact point moves with the surface, `ls1-small`
+//! reports its power with an uncertainty, no bead through a wall and a closed energy balance,
+//! and the power drawn rises with speed and with viscosity.
 //!
 //! Sign check: with the drive torque's sign flipped (`stirrer_torque -= p.cross(fw).x` in
-//! `BeadCtx::walls_of`), the torque comes out negative and `ls1_small_reaches_a_steady_torque`
-//! fails, and so does the check that the mean power times the window equals the work the
-//! rotating walls did on the beads (a ledger summed from force · surface velocity).
+//! `BeadCtx::walls_of`), the sampled torque comes out negative and disagrees with the power
+//! from the work the rotating walls did on the beads (a ledger summed from force · surface
+//! velocity), and `ls1_small_reports_its_power_with_an_uncertainty_and_a_closed_balance` fails.
 
 mod common;
 use beadmill::dem::walls::{self, Shape, Wall};
@@ -187,34 +187,39 @@ fn tmp(tag: &str) -> String {
 }
 
 #[test]
-fn ls1_small_reaches_a_steady_torque() {
+fn ls1_small_reports_its_power_with_an_uncertainty_and_a_closed_balance() {
     let out = tmp("steady");
     let s = run(&["run", "ls1-small", "--out", &out, "-q"]);
-    let window = s["steady_window"].as_array().expect("steady window");
+    let window = s["steady_window"].as_array().expect("a window");
     let (t0, t1) = (window[0].as_f64().unwrap(), window[1].as_f64().unwrap());
-    assert!(t1 - t0 >= 2.0 * 60.0 / 2500.0, "window {t0}..{t1}");
-    let torque = s["stirrer_torque_Nm"].as_f64().unwrap();
+    // The transient cut leaves at least half of the 10 revolutions.
+    assert!(t1 - t0 >= 5.0 * 60.0 / 2500.0, "window {t0}..{t1}");
     let power = s["stirrer_power_W"].as_f64().unwrap();
-    assert!(torque > 0.0, "the beads resist the stirrer");
-    assert!(rel(power, torque * 2500.0 * std::f64::consts::PI / 30.0) < 0.05);
+    let se = s["stirrer_power_se_W"].as_f64().unwrap();
+    assert!(power > 0.0, "the beads resist the stirrer");
+    assert!(se > 0.0 && se < 0.1 * power, "{power} ± {se} W");
+    assert!(s["steady"].is_boolean());
     assert_eq!(
         s["guards"]["escaped_beads_max"].as_u64(),
         Some(0),
         "a bead went through a wall"
     );
-    // Torque × ω over the window against the work ledger (Σ F · v_surface Δt).
+    // Two estimators of one power from two ledgers: the summary's is the work of the walls'
+    // forces on the beads (Σ F · v_surface Δt, every step) over the window; the sampled
+    // torque (Σ (r × F)ₓ, at the samples) times ω must agree with it within the sampling
+    // noise (4 standard errors).
     let ts = std::fs::read_to_string(format!("{out}/timeseries.csv")).unwrap();
     let rows: Vec<Vec<f64>> = ts
         .lines()
         .skip(1)
         .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
         .collect();
-    let a = rows.iter().find(|r| r[0] >= t0).unwrap();
-    let b = rows.last().unwrap();
-    let work = b[8] - a[8];
+    let inside: Vec<&Vec<f64>> = rows.iter().filter(|r| r[0] > t0 && r[0] <= t1).collect();
+    let omega = 2500.0 * std::f64::consts::PI / 30.0;
+    let sampled = inside.iter().map(|r| r[3]).sum::<f64>() / inside.len() as f64 * omega;
     assert!(
-        rel(power * (b[0] - a[0]), work) < 0.05,
-        "power {power} W × window vs work {work} J"
+        (sampled - power).abs() < 4.0 * se,
+        "sampled torque × ω {sampled} W against the work's {power} ± {se} W"
     );
     let err = s["energy_balance_error"].as_f64().unwrap();
     assert!(err <= 0.02, "energy balance error {err}");

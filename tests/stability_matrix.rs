@@ -8,11 +8,11 @@
 //! with wet walls: 3.6 µs); from 1 Pa s with wet walls the films are implicit and the contact
 //! sets the step. It passes when every step is finite, no bead is ever outside the chamber
 //! or inside the stirrer, the deepest overlap stays under 60% of a diameter, and the energy
-//! balance closes within 2%. Each case runs the preset as it is (walls without films) unless that
-//! is refused before stepping — at 1 Pa s and 8000 rpm, 10 Pa s from 4000 rpm and at 100 Pa s,
-//! where the beads' films would drive them through the walls' soft contacts (measured) — in
-//! which case the refusal must name the fix and the case runs with
-//! `effects.lubrication.walls = true`.
+//! balance closes within 2%. Each case runs the preset as it is (walls without films). Where
+//! the walls' soft contacts cannot hold the beads the films drive into them, a bead's centre
+//! enters a wall and the run stops (measured on this mill: 1 Pa s at 8000 rpm, 10 and 100 Pa s
+//! from 4000 rpm, with films integrated either way); the stop must name the fixes, and the case
+//! must then pass with `effects.lubrication.walls = true`. Up to 0.1 Pa s no case may stop.
 
 mod common;
 use common::{ls1_small_from_settled, stir};
@@ -29,7 +29,8 @@ fn max_overlap(eta: f64) -> f64 {
     }
 }
 
-fn case(eta: f64, rpm: f64, walls: bool) {
+/// Runs one case; Err is the guard's stop.
+fn case(eta: f64, rpm: f64, walls: bool) -> Result<(), String> {
     let (e, r) = (
         format!("effects.lubrication.viscosity={eta}"),
         format!("stirrer.rpm={rpm}"),
@@ -51,7 +52,10 @@ fn case(eta: f64, rpm: f64, walls: bool) {
     }
     let o = stir(world, 0.01, 5e-4);
     let label = format!("η = {eta} Pa s, {rpm} rpm, wall films {walls}");
-    assert!(o.error.is_none(), "{label}: {}", o.error.unwrap());
+    if let Some(e) = o.error {
+        assert!(e.contains("inside wall"), "{label}: {e}");
+        return Err(e);
+    }
     assert_eq!(o.escaped_max, 0, "{label}: beads outside the walls");
     assert!(
         o.max_overlap < max_overlap(eta),
@@ -67,25 +71,20 @@ fn case(eta: f64, rpm: f64, walls: bool) {
         "{label}: overlap {:.3}, balance {:.1e}",
         o.max_overlap, o.balance
     );
+    Ok(())
 }
 
-/// The preset as it is (walls without films); where that is refused, the refusal must name the
-/// fix, and the scene with wet walls must then pass.
+/// The preset as it is (walls without films); where the walls cannot hold the beads, the stop
+/// must name the fixes, and the scene with wet walls must then pass.
 fn row(eta: f64, rpm: f64) {
-    let (e, r) = (
-        format!("effects.lubrication.viscosity={eta}"),
-        format!("stirrer.rpm={rpm}"),
-    );
-    match ls1_small_from_settled(&[&e, &r]) {
-        Ok(_) => case(eta, rpm, false),
-        Err(m) => {
-            assert!(
-                m.contains("effects.lubrication.walls = true"),
-                "η = {eta}, {rpm} rpm refused without the fix: {m}"
-            );
-            eprintln!("η = {eta} Pa s, {rpm} rpm, dry walls: refused");
-            case(eta, rpm, true);
-        }
+    if let Err(m) = case(eta, rpm, false) {
+        assert!(eta >= 1.0, "η = {eta} Pa s, {rpm} rpm stopped: {m}");
+        assert!(
+            m.contains("walls.material.kn") && m.contains("effects.lubrication.walls = true"),
+            "η = {eta}, {rpm} rpm stopped without the fixes: {m}"
+        );
+        eprintln!("η = {eta} Pa s, {rpm} rpm, dry walls: a bead entered a wall");
+        case(eta, rpm, true).unwrap_or_else(|m| panic!("η = {eta}, {rpm} rpm, wet walls: {m}"));
     }
 }
 

@@ -32,7 +32,9 @@ fn sweep(out: &str, extra: &[&str]) -> (bool, String) {
 
 fn rows(out: &str) -> Vec<Vec<String>> {
     let text = std::fs::read_to_string(format!("{out}/power.csv")).unwrap();
-    assert!(text.starts_with("rpm,viscosity,stirrer_torque_Nm,stirrer_power_W,steady,"));
+    assert!(text.starts_with(
+        "rpm,viscosity,stirrer_torque_Nm,stirrer_torque_se_Nm,stirrer_power_W,stirrer_power_se_W,steady,"
+    ));
     text.lines()
         .skip(1)
         .map(|l| l.split(',').map(String::from).collect())
@@ -57,7 +59,7 @@ fn a_grid_from_one_fill_in_shards() {
     let r = rows(out);
     assert_eq!(r.len(), 4);
     let power = |rpm: &str, eta: &str| -> f64 {
-        r.iter().find(|x| x[0] == rpm && x[1] == eta).unwrap()[3]
+        r.iter().find(|x| x[0] == rpm && x[1] == eta).unwrap()[4]
             .parse()
             .unwrap()
     };

@@ -1,5 +1,6 @@
 //! Analyses of a run, computed only when the scene's `[analysis]` asks:
-//! - [`steady`]: steady state of the stirrer torque (always, for mills);
+//! - [`steady`]: the stirrer's mean power, its uncertainty and a steady verdict (always, for
+//!   mills);
 //! - [`typology`]: collision typology and energy by mode (impact, torsion, shearing, rolling);
 //! - [`regions`]: the nine regions of the chamber;
 //! - [`coarse`]: Gaussian coarse-grained velocity fields on a slab.

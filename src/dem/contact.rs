@@ -47,25 +47,42 @@ pub struct PairCoeffs {
     pub mu: f64,
 }
 
-/// The contact model as the pair kernels use it: the material plus the damping ratio solved
-/// from the restitution, and a cached set of coefficients when every bead is the same.
+/// The contact model as the pair kernels use it: the beads' material and the one bead–wall
+/// contacts use, each with the damping ratio solved from its restitution, and cached
+/// coefficients when every bead is the same.
 #[derive(Clone, Copy, Debug)]
 pub struct ContactModel {
     pub material: ContactMaterial,
+    /// The law of bead–wall contacts: the beads' own unless the scene gives the walls one.
+    /// Its Hooke rule takes Y* = E/(1 − ν²) of this material (a rigid wall of the beads'
+    /// material by default).
+    pub wall_material: ContactMaterial,
     /// Damping ratio ζ = γ_n / (2 √(m* k_n)) that gives the target restitution with clipping.
     pub zeta: f64,
+    /// The same for bead–wall contacts.
+    pub wall_zeta: f64,
     uniform_pair: Option<PairCoeffs>,
     uniform_wall: Option<PairCoeffs>,
 }
 
 impl ContactModel {
     /// `uniform` = Some((radius, mass)) when all beads are equal: the coefficients are then
-    /// computed once instead of per contact.
+    /// computed once instead of per contact. Walls use the beads' material.
     pub fn new(material: ContactMaterial, uniform: Option<(f64, f64)>) -> Self {
-        let zeta = damping_ratio_for_restitution(material.restitution);
+        Self::with_walls(material, material, uniform)
+    }
+
+    /// A model whose bead–wall contacts follow `wall_material`.
+    pub fn with_walls(
+        material: ContactMaterial,
+        wall_material: ContactMaterial,
+        uniform: Option<(f64, f64)>,
+    ) -> Self {
         let mut m = Self {
             material,
-            zeta,
+            wall_material,
+            zeta: damping_ratio_for_restitution(material.restitution),
+            wall_zeta: damping_ratio_for_restitution(wall_material.restitution),
             uniform_pair: None,
             uniform_wall: None,
         };
@@ -94,9 +111,14 @@ impl ContactModel {
         }
     }
 
-    /// Coefficients for effective radius R* and effective mass m*.
+    /// Coefficients for effective radius R* and effective mass m*, of a bead–wall contact when
+    /// `wall`.
     pub fn coeffs_raw(&self, r_eff: f64, m_eff: f64, wall: bool) -> PairCoeffs {
-        let mat = &self.material;
+        let (mat, zeta) = if wall {
+            (&self.wall_material, self.wall_zeta)
+        } else {
+            (&self.material, self.zeta)
+        };
         let kn = match mat.stiffness {
             Stiffness::Fixed { kn } => kn,
             Stiffness::Hooke {
@@ -114,7 +136,7 @@ impl ContactModel {
                 16.0 / 15.0 * sr * y * (15.0 * m_eff * vc * vc / (16.0 * sr * y)).powf(0.2)
             }
         };
-        let gn = 2.0 * self.zeta * (m_eff * kn).sqrt();
+        let gn = 2.0 * zeta * (m_eff * kn).sqrt();
         PairCoeffs {
             kn,
             kt: mat.kt_ratio * kn,
@@ -124,17 +146,19 @@ impl ContactModel {
         }
     }
 
-    /// Duration of a head-on contact with effective mass m* (s): the time during which the
-    /// clipped normal force is non-zero.
+    /// Duration of a head-on bead–bead contact with effective mass m* (s): the time during
+    /// which the clipped normal force is non-zero.
     pub fn contact_duration(&self, kn: f64, m_eff: f64) -> f64 {
         (m_eff / kn).sqrt() * clipped_contact(self.zeta).1
     }
 
-    /// The contact time of the undamped-clip closed form, t_c = π / √(k/m* − (γ/2m*)²),
-    /// the time scale the automatic time step is taken from.
-    pub fn oscillator_period_half(&self, kn: f64, m_eff: f64) -> f64 {
+    /// The contact time of the undamped-clip closed form, t_c = π / √(k/m* − (γ/2m*)²), of a
+    /// bead–bead contact (or a bead–wall one when `wall`): the time scale the automatic time
+    /// step is taken from.
+    pub fn oscillator_period_half(&self, kn: f64, m_eff: f64, wall: bool) -> f64 {
+        let zeta = if wall { self.wall_zeta } else { self.zeta };
         let w0 = (kn / m_eff).sqrt();
-        std::f64::consts::PI / (w0 * (1.0 - self.zeta * self.zeta).sqrt())
+        std::f64::consts::PI / (w0 * (1.0 - zeta * zeta).sqrt())
     }
 }
 

@@ -119,10 +119,10 @@ pub fn stability_bounds(
         // t_c grows with the bead (∝ √m* for a fixed k_n, ∝ a for the hooke rule), so the
         // shortest contacts are the lightest bead against its like and against a wall.
         let pair = cm.coeffs_raw(0.5 * a, 0.5 * m, false);
-        let mut t_c = cm.oscillator_period_half(pair.kn, 0.5 * m);
+        let mut t_c = cm.oscillator_period_half(pair.kn, 0.5 * m, false);
         if walls {
             let wc = cm.coeffs_raw(a, m, true);
-            t_c = t_c.min(cm.oscillator_period_half(wc.kn, m));
+            t_c = t_c.min(cm.oscillator_period_half(wc.kn, m, true));
         }
         out.push(DtBound::Contact {
             t_c,
@@ -278,6 +278,10 @@ pub struct Tally {
     pub lubricated_pairs: u64,
     /// Pairs whose centres (nearly) coincide, given an arbitrary normal.
     pub coincident: u64,
+    /// Beads whose centre lies inside a wall's material, and the first of them: (bead, wall,
+    /// depth of the centre as a fraction of the bead's radius).
+    pub in_wall: u64,
+    pub in_wall_first: Option<(u32, u32, f64)>,
 }
 
 impl Tally {
@@ -293,6 +297,8 @@ impl Tally {
         self.wall_contacts += o.wall_contacts;
         self.lubricated_pairs += o.lubricated_pairs;
         self.coincident += o.coincident;
+        self.in_wall += o.in_wall;
+        self.in_wall_first = self.in_wall_first.or(o.in_wall_first);
     }
 }
 
@@ -309,6 +315,22 @@ pub enum StepError {
         step: u64,
         time: f64,
     },
+    #[error(
+        "bead {bead}'s centre is {depth:.2} of its radius inside wall {wall} at step {step} \
+         (t = {time:.6e} s): the walls' contacts (k_n = {kn:.3e} N/m) cannot hold the beads \
+         against the forces driving them, and the run is stopped. Stiffen the walls \
+         ([walls.material] kn, e.g. --set walls.material.kn={stiffer:.1e}), let the liquid wet \
+         them (effects.lubrication.walls = true), or lower the speed or the viscosity."
+    )]
+    InWall {
+        bead: usize,
+        wall: usize,
+        depth: f64,
+        kn: f64,
+        stiffer: f64,
+        step: u64,
+        time: f64,
+    },
 }
 
 /// Guards that fired, counted over the whole run.
@@ -316,6 +338,9 @@ pub enum StepError {
 pub struct Guards {
     /// Pairs whose centres coincided (normal chosen arbitrarily), counted per pair-step.
     pub coincident_centres: u64,
+    /// Bead–wall pairs found with the bead's centre inside the wall's material (the step that
+    /// finds one fails with [`StepError::InWall`]).
+    pub beads_in_walls: u64,
 }
 
 /// A simulated system: beads, walls, the declared effects and the integrator state.
@@ -801,15 +826,33 @@ impl World {
             self.last.wall_torque += ft.wall_torque;
             self.timers.add(Stage::Films, t0);
         }
-        match bad {
-            Some((bead, what)) => Err(StepError::NonFinite {
+        if let Some((bead, what)) = bad {
+            return Err(StepError::NonFinite {
                 bead,
                 what,
                 step: self.steps,
                 time: self.time,
-            }),
-            None => Ok(()),
+            });
         }
+        if let Some((bead, wall, depth)) = self.last.in_wall_first {
+            let kn = self.effects.contact.as_ref().map_or(0.0, |cm| {
+                let (a, m) = (
+                    self.beads.radius[bead as usize],
+                    self.beads.mass[bead as usize],
+                );
+                cm.coeffs_raw(a, m, true).kn
+            });
+            return Err(StepError::InWall {
+                bead: bead as usize,
+                wall: wall as usize,
+                depth,
+                kn,
+                stiffer: 10.0 * kn,
+                step: self.steps,
+                time: self.time,
+            });
+        }
+        Ok(())
     }
 
     /// Velocity Verlet's first half kick and drift; returns the largest squared displacement
@@ -905,6 +948,7 @@ impl World {
         self.energy.dissipated_lubrication += tally.dissipated_lubrication;
         self.energy.work_walls += tally.work_walls;
         self.guards.coincident_centres += tally.coincident;
+        self.guards.beads_in_walls += tally.in_wall;
         self.last = tally;
         bad
     }
@@ -1198,6 +1242,12 @@ impl BeadCtx<'_> {
                 let wall = &self.walls[wi_idx];
                 let q = wall.query(xi, self.rotation);
                 let h = q.distance - ai;
+                if q.distance < 0.0 {
+                    tally.in_wall += 1;
+                    if tally.in_wall_first.is_none() {
+                        tally.in_wall_first = Some((i as u32, wi_idx as u32, -q.distance / ai));
+                    }
+                }
                 let mut fw = DVec3::ZERO;
                 if C {
                     let cm = self.contact.as_ref().unwrap();

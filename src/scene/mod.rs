@@ -303,7 +303,7 @@ impl Scene {
         let contact = self
             .effects
             .contact
-            .then(|| ContactModel::new(self.material_law(), uniform));
+            .then(|| ContactModel::with_walls(self.material_law(), self.wall_law(), uniform));
         let mut lubrication = self.effects.lubrication.as_ref().map(|l| LubricationModel {
             viscosity: l.viscosity,
             inner_cutoff: l.inner_cutoff,
@@ -449,11 +449,19 @@ impl Scene {
             (
                 Some(StirrerSpec {
                     schedule: Some(steps),
+                    ramp,
                     ..
                 }),
                 _,
-            ) => Drive::schedule(steps.iter().map(|s| (s[0], s[1] * rpm)).collect()),
-            (Some(StirrerSpec { rpm: Some(r), .. }), _) => Drive::constant(r * rpm),
+            ) => {
+                Drive::schedule(steps.iter().map(|s| (s[0], s[1] * rpm)).collect()).with_ramp(*ramp)
+            }
+            (
+                Some(StirrerSpec {
+                    rpm: Some(r), ramp, ..
+                }),
+                _,
+            ) => Drive::constant(r * rpm).with_ramp(*ramp),
             (_, Some(r)) => Drive::constant(r * rpm),
             _ => Drive::default(),
         }
@@ -511,6 +519,47 @@ impl Scene {
         }
         if self.effects.friction && !self.effects.contact {
             ck.fail("effects.friction", "friction needs contact = true");
+        }
+        if let Some(w) = self.walls.as_ref().and_then(|w| w.material.as_ref()) {
+            match (w.youngs_modulus, w.kn) {
+                (Some(_), Some(_)) => ck.fail(
+                    "walls.material.kn",
+                    "give either youngs_modulus or kn, not both",
+                ),
+                (Some(e), None) => {
+                    ck.positive("walls.material.youngs_modulus", e);
+                    if m.youngs_modulus.is_none() {
+                        ck.fail(
+                            "walls.material.youngs_modulus",
+                            "acts in series with the beads' modulus, which material.kn does not \
+                             give: set walls.material.kn instead",
+                        );
+                    }
+                }
+                (None, Some(kn)) => ck.positive("walls.material.kn", kn),
+                (None, None) => {}
+            }
+            if let Some(p) = w.poisson {
+                if !(p > -1.0 && p < 0.5) {
+                    ck.fail(
+                        "walls.material.poisson",
+                        format!("must be in (-1, 0.5), got {p}"),
+                    );
+                }
+            }
+            if let Some(e) = w.restitution {
+                if !(dem::contact::MIN_RESTITUTION..=1.0).contains(&e) {
+                    ck.fail(
+                        "walls.material.restitution",
+                        format!("must be in [{}, 1], got {e}", dem::contact::MIN_RESTITUTION),
+                    );
+                }
+            }
+            if let Some(mu) = w.friction {
+                if mu < 0.0 {
+                    ck.fail("walls.material.friction", format!("must be ≥ 0, got {mu}"));
+                }
+            }
         }
         if let Some(l) = &self.effects.lubrication {
             if l.viscosity < 0.0 {
@@ -701,6 +750,9 @@ impl Scene {
                 }
                 _ => {}
             }
+            if !(st.ramp >= 0.0) {
+                ck.fail("stirrer.ramp", format!("must be ≥ 0 s, got {}", st.ramp));
+            }
         }
     }
 
@@ -726,6 +778,48 @@ impl Scene {
             restitution: m.restitution,
             friction: m.friction,
         }
+    }
+
+    /// The law of bead–wall contacts: the beads' material against a rigid wall, with what
+    /// `[walls.material]` changes. A wall modulus acts in series with the beads' (Hertz), so
+    /// it can only soften the contact; `kn` sets the stiffness directly.
+    fn wall_law(&self) -> ContactMaterial {
+        let mut law = self.material_law();
+        let Some(w) = self.walls.as_ref().and_then(|w| w.material.as_ref()) else {
+            return law;
+        };
+        match (w.youngs_modulus, w.kn, law.stiffness) {
+            (
+                Some(ew),
+                _,
+                Stiffness::Hooke {
+                    youngs_modulus,
+                    poisson,
+                    characteristic_velocity,
+                },
+            ) => {
+                let nw = w.poisson.unwrap_or(poisson);
+                let y = 1.0 / ((1.0 - poisson * poisson) / youngs_modulus + (1.0 - nw * nw) / ew);
+                // Y* = E/(1 − ν²) of the rule with ν = 0.
+                law.stiffness = Stiffness::Hooke {
+                    youngs_modulus: y,
+                    poisson: 0.0,
+                    characteristic_velocity,
+                };
+            }
+            (_, Some(kn), _) => {
+                law.stiffness = Stiffness::Fixed { kn };
+                law.kt_ratio = 2.0 / 7.0;
+            }
+            _ => {}
+        }
+        if let Some(e) = w.restitution {
+            law.restitution = e;
+        }
+        if let Some(mu) = w.friction {
+            law.friction = mu;
+        }
+        law
     }
 
     /// The walls the geometry declares.

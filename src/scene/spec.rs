@@ -19,6 +19,8 @@ pub struct Scene {
     pub geometry: GeometrySpec,
     #[serde(default)]
     pub numerics: NumericsSpec,
+    /// The walls' own contact law; absent = the beads' material against a rigid wall.
+    pub walls: Option<WallsSpec>,
     /// The stirrer of a mill (`geometry.kind = "ls1"`); absent = still.
     pub stirrer: Option<StirrerSpec>,
     /// Analyses of the run; absent = none computed.
@@ -65,6 +67,10 @@ pub struct StirrerSpec {
     pub rpm: Option<f64>,
     /// Steps of [time s, rpm], like the paper's ramp; replaces `rpm`.
     pub schedule: Option<Vec<[f64; 2]>>,
+    /// Seconds over which the stirrer starts from rest, its speed rising linearly to `rpm` (or
+    /// the schedule's); default 0 (full speed at once).
+    #[serde(default)]
+    pub ramp: f64,
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]
@@ -124,6 +130,27 @@ pub struct MaterialSpec {
 
 fn unit() -> f64 {
     1.0
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallsSpec {
+    pub material: Option<WallMaterialSpec>,
+}
+
+/// The walls' material: every key absent keeps the beads' value.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallMaterialSpec {
+    /// Pa; with `poisson`, the walls' modulus, in series with the beads' (Hertz): 1/Y* =
+    /// (1 − ν²)/E + (1 − ν_w²)/E_w for bead–wall contacts.
+    pub youngs_modulus: Option<f64>,
+    pub poisson: Option<f64>,
+    /// N/m: the bead–wall stiffness directly, in place of `youngs_modulus`.
+    pub kn: Option<f64>,
+    pub restitution: Option<f64>,
+    /// Coulomb μ of bead–wall contacts.
+    pub friction: Option<f64>,
 }
 
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]

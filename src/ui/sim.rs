@@ -5,7 +5,7 @@
 
 use crate::analysis::regions::Regions;
 use crate::dem::drive::RAD_PER_S_PER_RPM;
-use crate::dem::{Drive, DynamicState, Effects, LubricationModel, Stage, World};
+use crate::dem::{Drive, DynamicState, Effects, LubricationModel, Stage, StepError, World};
 use crate::render::{ColourBy, Snapshot};
 use crate::scene::{self, Scene, SceneSource};
 use glam::DVec3;
@@ -14,6 +14,19 @@ use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+
+/// A live change in words, for messages.
+fn describe(c: &Cmd) -> String {
+    match c {
+        Cmd::SetRpm(r) => format!("the speed of {r} rpm"),
+        Cmd::SetViscosity(e) => format!("the viscosity of {e} Pa s"),
+        Cmd::OuterCutoff(x) => format!("the films' outer cut-off of {x}"),
+        Cmd::Lubrication(on) => format!("lubrication {}", if *on { "on" } else { "off" }),
+        Cmd::Gravity(on) => format!("gravity {}", if *on { "on" } else { "off" }),
+        Cmd::Friction(on) => format!("friction {}", if *on { "on" } else { "off" }),
+        other => format!("{other:?}"),
+    }
+}
 
 /// What the UI can ask of the simulation.
 #[derive(Clone, Debug, PartialEq)]
@@ -202,6 +215,17 @@ pub struct Sim {
     gravity: DVec3,
     field_slab: Option<crate::analysis::coarse::Slab>,
     field_snapshots: VecDeque<crate::analysis::coarse::Field>,
+    /// The state and settings just before the last live change of speed or liquid, to go
+    /// back to when the walls cannot hold what it brought.
+    undo: Option<Undo>,
+}
+
+/// A live change that can be taken back: the state before it, the commands that restore the
+/// settings of then, and the change itself.
+struct Undo {
+    state: DynamicState,
+    settings: Vec<Cmd>,
+    change: Cmd,
 }
 
 impl Sim {
@@ -271,6 +295,7 @@ impl Sim {
             gravity,
             field_slab: None,
             field_snapshots: VecDeque::new(),
+            undo: None,
         })
     }
 
@@ -302,8 +327,40 @@ impl Sim {
         }));
     }
 
+    /// The commands that set the speed and the liquid as they are now.
+    fn settings(&self) -> Vec<Cmd> {
+        vec![
+            Cmd::SetRpm(self.status.rpm),
+            Cmd::OuterCutoff(self.status.outer_cutoff),
+            Cmd::SetViscosity(self.status.viscosity),
+            Cmd::Lubrication(self.status.lubrication),
+            Cmd::Gravity(self.status.gravity),
+            Cmd::Friction(self.status.friction),
+        ]
+    }
+
     /// Applies one command to the world.
     pub fn apply(&mut self, c: &Cmd) {
+        if matches!(
+            c,
+            Cmd::SetViscosity(_)
+                | Cmd::OuterCutoff(_)
+                | Cmd::Lubrication(_)
+                | Cmd::Gravity(_)
+                | Cmd::Friction(_)
+                | Cmd::SetRpm(_)
+        ) {
+            self.undo = Some(Undo {
+                state: self.world.dynamic_state(),
+                settings: self.settings(),
+                change: c.clone(),
+            });
+        }
+        self.set(c);
+    }
+
+    /// Applies one command to the world, without keeping the way back.
+    fn set(&mut self, c: &Cmd) {
         let mut effects: Effects = self.world.effects.clone();
         match *c {
             Cmd::SetRpm(rpm) => {
@@ -422,12 +479,26 @@ impl Sim {
         s.status.clone_from(&self.status);
     }
 
-    /// Steps `n` times; stops on the first error, which it reports.
+    /// Steps `n` times; stops on the first error, which it reports. When a bead has entered
+    /// a wall after a live change, the change is refused: the state and settings from just
+    /// before it come back, and the message names the change and the fix.
     fn advance(&mut self, n: u32) -> bool {
         for _ in 0..n {
             if let Err(e) = self.world.step() {
-                self.status.error = Some(format!("{e} — press Reset"));
                 self.status.paused = true;
+                match (&e, self.undo.take()) {
+                    (StepError::InWall { .. }, Some(u)) => {
+                        let _ = self.world.restore(u.state);
+                        for c in &u.settings {
+                            self.set(c);
+                        }
+                        self.status.error = Some(format!(
+                            "{} refused, settings and state restored: {e}",
+                            describe(&u.change)
+                        ));
+                    }
+                    _ => self.status.error = Some(format!("{e} — press Reset")),
+                }
                 return false;
             }
         }
@@ -595,14 +666,15 @@ mod tests {
         );
         let b = crate::dem::tightest(&bounds).unwrap();
         assert!(sim.world.dt <= b.dt() * (1.0 + 1e-12));
-        // 50 Pa s: the films go implicit, the contact keeps setting dt, and the walls are wetted.
+        // 50 Pa s: the films go implicit, the contact keeps setting dt, and the walls stay as
+        // the scene has them (never wetted behind the user's back).
         assert!(sim.world.lubrication_implicit());
         assert!(
             sim.status.dt_reason.starts_with("contact"),
             "{}",
             sim.status.dt_reason
         );
-        assert!(l.walls && sim.status.note.is_some());
+        assert!(!l.walls && sim.status.note.is_none());
         assert!(sim.world.interaction_range_factor() > 0.0);
         sim.apply(&Cmd::SetViscosity(0.0));
         assert!(sim.world.effects.lubrication.is_none());
@@ -611,6 +683,35 @@ mod tests {
         for _ in 0..3 {
             sim.world.step().unwrap();
         }
+    }
+
+    /// A live change after which a bead enters a wall is refused: the state and the settings
+    /// from just before it come back, and the message names the change and the fix.
+    #[test]
+    fn a_change_the_walls_cannot_hold_is_refused_and_taken_back() {
+        let mut sim = Sim::load("ls1-small", &["beads.settle=0".into()], None).unwrap();
+        for _ in 0..3 {
+            sim.world.step().unwrap();
+        }
+        let (before, time) = (sim.world.beads.x.clone(), sim.world.time);
+        sim.apply(&Cmd::SetRpm(3000.0));
+        sim.apply(&Cmd::SetViscosity(1.0));
+        // A bead driven into the shaft (on the axis, inside its material).
+        sim.world.beads.x[0] = DVec3::new(before[0].x, 0.0, 0.0);
+        assert!(!sim.advance(1));
+        let message = sim.status.error.clone().unwrap();
+        assert!(
+            message.contains("the viscosity of 1 Pa s refused"),
+            "{message}"
+        );
+        assert!(message.contains("walls.material.kn"), "{message}");
+        assert_eq!(sim.world.beads.x, before);
+        assert_eq!(sim.world.time, time);
+        // The speed set before the refused change stays; the viscosity goes back to dry.
+        assert_eq!(sim.status.rpm, 3000.0);
+        assert!(sim.world.effects.lubrication.is_none());
+        assert!(sim.status.paused);
+        sim.world.step().unwrap();
     }
 
     /// The speed and accuracy knobs beside their cost reach the world: the skin re-lists the
