@@ -22,6 +22,9 @@ struct Case {
     /// Simulated seconds per wall-clock second: what the time step and the speed per step
     /// give together.
     sim_seconds_per_wall_s: f64,
+    /// Implicit films: conjugate-gradient iterations per solve (two solves a step).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    film_iterations_per_solve: Option<f64>,
     stages: Vec<(String, f64)>,
 }
 
@@ -62,6 +65,10 @@ fn measure(name: &str, mut world: World, steps: u64) -> Result<Case> {
         contacts: world.last.contacts + world.last.wall_contacts,
         lubricated_pairs: world.last.lubricated_pairs,
         sim_seconds_per_wall_s: world.dt * steps as f64 / wall,
+        film_iterations_per_solve: world.lubrication_implicit().then(|| {
+            let f = world.film_stats();
+            f.iterations as f64 / f.solves.max(1) as f64
+        }),
         stages: Stage::ALL
             .iter()
             .map(|&s| (s.name().to_string(), world.timers.seconds(s) / total))
@@ -175,11 +182,15 @@ pub fn run(quick: bool, json: bool) -> Result<()> {
             "{:<48} {:>6} beads {:>6} steps of {:.3e} s  {:>10.3e} particle-steps/s  {:.3e} simulated s per s  ({} pairs listed, {} contacts, {} lubricated)",
             c.case, c.beads, c.steps, c.dt, c.particle_steps_per_s, c.sim_seconds_per_wall_s, c.neighbour_pairs, c.contacts, c.lubricated_pairs
         );
-        let parts: Vec<String> = c
+        let mut parts: Vec<String> = c
             .stages
             .iter()
+            .filter(|(_, s)| *s > 0.0)
             .map(|(n, s)| format!("{n} {:.0}%", 100.0 * s))
             .collect();
+        if let Some(k) = c.film_iterations_per_solve {
+            parts.push(format!("{k:.1} film iterations per solve"));
+        }
         println!("    {}", parts.join(", "));
     }
     Ok(())

@@ -39,7 +39,7 @@ pub fn write(dir: &Path) -> Result<PathBuf> {
 
     h += "<h2>Summary</h2>\n<table>\n";
     let num = |k: &str| summary[k].as_f64();
-    let rows: [(&str, Option<String>); 13] = [
+    let rows: [(&str, Option<String>); 14] = [
         ("beads", num("beads").map(|v| format!("{v}"))),
         (
             "effects",
@@ -61,20 +61,46 @@ pub fn write(dir: &Path) -> Result<PathBuf> {
         ),
         ("stirrer speed (rpm)", num("rpm").map(short)),
         (
-            "steady window (s)",
+            "averaging window (s)",
             summary["steady_window"].as_array().map(|w| {
                 format!(
-                    "{} … {}",
+                    "{} … {} ({} revolutions)",
                     short(w[0].as_f64().unwrap_or(0.0)),
-                    short(w[1].as_f64().unwrap_or(0.0))
+                    short(w[1].as_f64().unwrap_or(0.0)),
+                    num("window_revolutions").map_or("?".into(), short)
                 )
             }),
         ),
         (
             "stirrer torque (N m)",
-            num("stirrer_torque_Nm").map(|v| format!("{v:.4e}")),
+            num("stirrer_torque_Nm").map(|v| {
+                format!(
+                    "{v:.4e} ± {:.1e}",
+                    num("stirrer_torque_se_Nm").unwrap_or(f64::NAN)
+                )
+            }),
         ),
-        ("stirrer power (W)", num("stirrer_power_W").map(short)),
+        (
+            "stirrer power (W)",
+            num("stirrer_power_W").map(|v| {
+                format!(
+                    "{} ± {}",
+                    short(v),
+                    short(num("stirrer_power_se_W").unwrap_or(f64::NAN))
+                )
+            }),
+        ),
+        (
+            "steady",
+            summary["steady"].as_bool().map(|b| {
+                format!(
+                    "{} (halves differ by {} ± {} W)",
+                    if b { "yes" } else { "no: the power drifts" },
+                    short(num("power_drift_W").unwrap_or(f64::NAN)),
+                    short(num("power_drift_se_W").unwrap_or(f64::NAN))
+                )
+            }),
+        ),
         (
             "energy balance error",
             num("energy_balance_error").map(|v| format!("{v:.2e}")),

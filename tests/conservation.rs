@@ -144,3 +144,75 @@ fn dissipation_only_grows_and_the_balance_closes() {
     let balance = (w.mechanical_energy() + e.dissipated() - e0).abs() / e.dissipated();
     assert!(balance < 0.01, "energy balance error {balance:e}");
 }
+
+/// The implicit films (every film of a step solved together) keep linear momentum to rounding
+/// whatever the solver's residual — each pair's impulses are equal and opposite — and do not
+/// depend on the thread count: the same bits on one thread and on two.
+#[test]
+fn implicit_films_conserve_momentum_on_any_thread_count() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let beads = cloud(
+                1000,
+                1.05 * D * 1.1,
+                0.5,
+                DVec3::new(0.3, -0.1, 0.2),
+                21,
+                DVec3::ZERO,
+            );
+            let effects = Effects {
+                contact: Some(contact_model(&beads, 0.5, 0.3)),
+                friction: true,
+                lubrication: Some(lubrication(10.0)),
+                ..Default::default()
+            };
+            let mut w = world(beads, vec![], effects, None);
+            assert!(w.lubrication_implicit(), "10 Pa s: implicit films");
+            let p0 = w.beads.momentum();
+            let scale: f64 = w
+                .beads
+                .v
+                .iter()
+                .zip(&w.beads.mass)
+                .map(|(v, m)| m * v.length())
+                .sum();
+            let mut films = 0;
+            for _ in 0..1500 {
+                w.step().unwrap();
+                films = films.max(w.last.lubricated_pairs);
+            }
+            assert!(films > 100, "the beads must meet in films ({films})");
+            assert!(w.energy.dissipated_lubrication > 0.0);
+            let dp = (w.beads.momentum() - p0).length() / scale;
+            assert!(dp < 1e-10, "momentum drifted by {dp:e} (relative)");
+            (w.beads.x.clone(), w.beads.v.clone(), w.energy)
+        })
+    };
+    assert!(run(2) == run(1), "one thread and two differ");
+}
+
+/// With implicit films in a settling box the energy taken by every channel only grows and the
+/// balance closes (E_mech + dissipated = E_0 within 1%).
+#[test]
+fn implicit_films_only_take_energy_and_the_balance_closes() {
+    let mut w = settle_box(400, 0.5, 0.3, Some(10.0));
+    assert!(w.lubrication_implicit());
+    let e0 = w.mechanical_energy();
+    let mut prev = w.energy;
+    for _ in 0..5_000 {
+        w.step().unwrap();
+        let e = w.energy;
+        assert!(e.dissipated_contact >= prev.dissipated_contact);
+        assert!(e.dissipated_friction >= prev.dissipated_friction);
+        assert!(e.dissipated_lubrication >= prev.dissipated_lubrication);
+        prev = e;
+    }
+    let e = w.energy;
+    assert!(e.dissipated_lubrication > 0.0);
+    let balance = (w.mechanical_energy() + e.dissipated() - e0).abs() / e.dissipated();
+    assert!(balance < 0.01, "energy balance error {balance:e}");
+}

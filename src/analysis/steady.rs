@@ -92,7 +92,8 @@ pub fn analyse(samples: &[(f64, f64)], since: f64, omega: f64) -> Option<Power> 
         torque_se: power_se / omega.abs(),
         drift,
         drift_se,
-        steady: drift.abs() <= 2.0 * drift_se,
+        // (1e-9 of the mean: the rounding of a noiseless power.)
+        steady: drift.abs() <= 2.0 * drift_se + 1e-9 * mean_power.abs(),
     })
 }
 

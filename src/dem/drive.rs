@@ -46,7 +46,7 @@ impl Drive {
     pub fn omega_at(&self, t: f64) -> f64 {
         let k = self.steps.partition_point(|s| s.0 <= t);
         let omega = self.steps[k.saturating_sub(1)].1;
-        if t < self.ramp {
+        if self.ramp > 0.0 && t < self.ramp {
             omega * (t.max(0.0) / self.ramp)
         } else {
             omega
