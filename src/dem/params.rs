@@ -25,9 +25,8 @@ pub struct Numerics {
     pub lubrication: LubricationIntegrator,
     /// Relative tolerance of the implicit films' conjugate-gradient solves (the residual in the
     /// preconditioner's norm against the right-hand side's). Default 1e-6: on ls1-small at
-    /// 1 Pa s the stirrer's work moves in the eighth digit between 1e-6 and 1e-10, and each
-    /// decade below costs about 3 iterations more of the 12 a solve takes
-    /// (`beadmill tradeoff --knob film_tolerance`, docs/tradeoff.md).
+    /// 1 Pa s the stirrer's work moves by 3e-7 of itself between 1e-6 and 1e-10, and each
+    /// decade below costs about 3 iterations more of the 12 a solve takes (docs/tradeoff.md).
     pub film_tolerance: f64,
     /// The most conjugate-gradient iterations a solve may take; a solve stopped there is
     /// counted in the run's summary (`guards.film_solves_unconverged`). Default 500.
