@@ -192,6 +192,9 @@ pub struct Summary {
 #[derive(Clone, Debug, Serialize)]
 pub struct Guards {
     pub coincident_centres: u64,
+    /// Bead–wall pairs found with the bead's centre inside the wall's material, checked every
+    /// step (the first stops the run: 0 in every completed run).
+    pub beads_in_walls: u64,
     /// Most beads found outside the walls (centre in solid material or beyond the chamber)
     /// at any sample.
     pub escaped_beads_max: usize,
@@ -640,6 +643,7 @@ pub fn run(
         neighbour_builds: world.neighbour_builds(),
         guards: Guards {
             coincident_centres: world.guards.coincident_centres,
+            beads_in_walls: world.guards.beads_in_walls,
             escaped_beads_max: watch.escaped,
             max_overlap: watch.max_overlap,
             deep_overlap_samples: watch.deep,

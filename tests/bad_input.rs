@@ -304,6 +304,7 @@ diameter = 1.8e-3
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["completed"], false);
     assert!(s["stopped_by"].as_str().unwrap().contains("inside wall 0"));
+    assert_eq!(s["guards"]["beads_in_walls"], 1);
     let t = s["simulated_time"].as_f64().unwrap();
     assert!(t > 0.005 && t < 0.03, "stopped at {t} s");
     let rows = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
