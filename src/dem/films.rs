@@ -33,7 +33,7 @@
 use super::lubrication::{
     self, LubricationModel, PairFactors, PairResistance, WallFactors, WallResistance,
 };
-use super::neighbour::{NeighbourList, CHUNK};
+use super::neighbour::{split_mut, NeighbourList, CHUNK};
 use super::state::Beads;
 use super::walls::{Rotation, Wall};
 use glam::{DMat3, DVec3};
@@ -102,6 +102,25 @@ impl Q {
         self.v.resize(n, DVec3::ZERO);
         self.w.clear();
         self.w.resize(n, DVec3::ZERO);
+    }
+
+    /// Calls `f(k, v_k, w_k)` for every bead k, in parallel over fixed chunks; returns the sum
+    /// of what it returns, chunk by chunk in order.
+    fn update(&mut self, f: impl Fn(usize, &mut DVec3, &mut DVec3) -> f64 + Sync) -> f64 {
+        let partial: Vec<f64> = self
+            .v
+            .par_chunks_mut(CHUNK)
+            .zip(self.w.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, (v, w))| {
+                let mut sum = 0.0;
+                for kk in 0..v.len() {
+                    sum += f(c * CHUNK + kk, &mut v[kk], &mut w[kk]);
+                }
+                sum
+            })
+            .collect();
+        partial.iter().sum()
     }
 }
 
@@ -470,20 +489,14 @@ impl Films {
                 }
             });
         let (rstart, rpair, side) = (&self.rstart, &self.rpair, &self.side_j);
-        out.v
-            .par_chunks_mut(CHUNK)
-            .zip(out.w.par_chunks_mut(CHUNK))
-            .enumerate()
-            .for_each(|(c, (ov, ow))| {
-                for kk in 0..ov.len() {
-                    let k = c * CHUNK + kk;
-                    for &p in &rpair[rstart[k]..rstart[k + 1]] {
-                        let (f, t) = side[p as usize];
-                        ov[kk] += f;
-                        ow[kk] += t;
-                    }
-                }
-            });
+        out.update(|k, v, w| {
+            for &p in &rpair[rstart[k]..rstart[k + 1]] {
+                let (f, t) = side[p as usize];
+                *v += f;
+                *w += t;
+            }
+            0.0
+        });
     }
 
     /// `out` = K q = M q + αΔt C q; returns q · K q.
@@ -491,37 +504,20 @@ impl Films {
         self.resist(q, out);
         let s = ALPHA * self.dt;
         let (m, inertia) = (&self.mass, &self.inertia);
-        let partial: Vec<f64> = out
-            .v
-            .par_chunks_mut(CHUNK)
-            .zip(out.w.par_chunks_mut(CHUNK))
-            .enumerate()
-            .map(|(c, (ov, ow))| {
-                let mut qkq = 0.0;
-                for kk in 0..ov.len() {
-                    let k = c * CHUNK + kk;
-                    ov[kk] = q.v[k] * m[k] + ov[kk] * s;
-                    ow[kk] = q.w[k] * inertia[k] + ow[kk] * s;
-                    qkq += q.v[k].dot(ov[kk]) + q.w[k].dot(ow[kk]);
-                }
-                qkq
-            })
-            .collect();
-        partial.iter().sum()
+        out.update(|k, v, w| {
+            *v = q.v[k] * m[k] + *v * s;
+            *w = q.w[k] * inertia[k] + *w * s;
+            q.v[k].dot(*v) + q.w[k].dot(*w)
+        })
     }
 
     /// z = P⁻¹ r with the block preconditioner.
     fn precondition(pre: &[(DMat3, DMat3)], r: &Q, z: &mut Q) {
-        z.v.par_chunks_mut(CHUNK)
-            .zip(z.w.par_chunks_mut(CHUNK))
-            .enumerate()
-            .for_each(|(c, (zv, zw))| {
-                for kk in 0..zv.len() {
-                    let k = c * CHUNK + kk;
-                    zv[kk] = pre[k].0 * r.v[k];
-                    zw[kk] = pre[k].1 * r.w[k];
-                }
-            });
+        z.update(|k, v, w| {
+            *v = pre[k].0 * r.v[k];
+            *w = pre[k].1 * r.w[k];
+            0.0
+        });
     }
 
     /// Solves K x = `self.rhs` from the guess in `x` by preconditioned conjugate gradients, to
@@ -684,17 +680,11 @@ impl Films {
 
 /// out = a + s b.
 fn axpy_into(out: &mut Q, a: &Q, s: f64, b: &Q) {
-    out.v
-        .par_chunks_mut(CHUNK)
-        .zip(out.w.par_chunks_mut(CHUNK))
-        .enumerate()
-        .for_each(|(c, (ov, ow))| {
-            for kk in 0..ov.len() {
-                let k = c * CHUNK + kk;
-                ov[kk] = a.v[k] + b.v[k] * s;
-                ow[kk] = a.w[k] + b.w[k] * s;
-            }
-        });
+    out.update(|k, v, w| {
+        *v = a.v[k] + b.v[k] * s;
+        *w = a.w[k] + b.w[k] * s;
+        0.0
+    });
 }
 
 /// One conjugate-gradient update with step `a`: x += a p, r −= a K p, z = P⁻¹ r; returns r · z.
@@ -725,27 +715,11 @@ fn step_cg(pre: &[(DMat3, DMat3)], x: &mut Q, r: &mut Q, z: &mut Q, p: &Q, kp: &
 
 /// p = z + β p.
 fn xpay(p: &mut Q, z: &Q, beta: f64) {
-    p.v.par_chunks_mut(CHUNK)
-        .zip(p.w.par_chunks_mut(CHUNK))
-        .enumerate()
-        .for_each(|(c, (pv, pw))| {
-            for kk in 0..pv.len() {
-                let k = c * CHUNK + kk;
-                pv[kk] = z.v[k] + pv[kk] * beta;
-                pw[kk] = z.w[k] + pw[kk] * beta;
-            }
-        });
-}
-
-/// Splits `s` into consecutive pieces of the given sizes.
-pub(crate) fn split_mut<T>(mut s: &mut [T], sizes: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
-    let mut out = Vec::new();
-    for n in sizes {
-        let (a, b) = std::mem::take(&mut s).split_at_mut(n);
-        out.push(a);
-        s = b;
-    }
-    out
+    p.update(|k, v, w| {
+        *v = z.v[k] + *v * beta;
+        *w = z.w[k] + *w * beta;
+        0.0
+    });
 }
 
 #[cfg(test)]

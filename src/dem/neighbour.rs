@@ -10,6 +10,17 @@ use rayon::prelude::*;
 /// Beads per parallel task. Fixed, so that results do not depend on the thread count.
 pub const CHUNK: usize = 256;
 
+/// Splits `s` into consecutive pieces of the given sizes (a chunk's share of a per-pair array).
+pub(crate) fn split_mut<T>(mut s: &mut [T], sizes: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
+    let mut out = Vec::new();
+    for n in sizes {
+        let (a, b) = std::mem::take(&mut s).split_at_mut(n);
+        out.push(a);
+        s = b;
+    }
+    out
+}
+
 #[derive(Clone, Debug, Default)]
 pub struct NeighbourList {
     /// `start[i]..start[i+1]` are the pairs of bead i (as the lower index).

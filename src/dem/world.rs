@@ -2,7 +2,9 @@
 //!
 //! Velocity Verlet with rotation: half kick, drift, forces at the new positions, half kick.
 //! Springs advance with the mid-step velocities (the step's exact displacement); dashpots and
-//! lubrication see the end-of-step velocities predicted from the last force. The pair and
+//! lubrication see the end-of-step velocities predicted from the last force. With implicit
+//! films the first half kick and the drift come from the films' solve instead (`films`), and
+//! the second half kick adds what the films' impulse leaves over. The pair and
 //! per-bead stages are monomorphised over the declared effects, so an effect the scene lacks
 //! costs no branch in the pair loop.
 
@@ -10,7 +12,7 @@ use super::contact::{self, ContactModel, RelativeMotion};
 use super::drive::Drive;
 use super::films::{FilmMotion, FilmStats, Films};
 use super::lubrication::{self, LubricationModel, PairFactors};
-use super::neighbour::{NeighbourList, CHUNK};
+use super::neighbour::{split_mut, NeighbourList, CHUNK};
 use super::params::{LubricationIntegrator, Numerics};
 use super::state::Beads;
 use super::timing::{Stage, StageTimers};
@@ -1461,15 +1463,4 @@ impl PairCtx<'_> {
         tally.dissipated_friction += 0.5 * co.kt * hk.length_squared();
         *hk = DVec3::ZERO;
     }
-}
-
-/// Splits `s` into consecutive pieces of the given sizes.
-fn split_mut<T>(mut s: &mut [T], sizes: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
-    let mut out = Vec::new();
-    for n in sizes {
-        let (a, b) = std::mem::take(&mut s).split_at_mut(n);
-        out.push(a);
-        s = b;
-    }
-    out
 }

@@ -65,6 +65,22 @@ pub enum Cmd {
     Quit,
 }
 
+impl Cmd {
+    /// Whether the command changes what the world computes or how fast its walls turn (the
+    /// live changes a bead entering a wall can refuse).
+    fn changes_effects(&self) -> bool {
+        matches!(
+            self,
+            Cmd::SetViscosity(_)
+                | Cmd::OuterCutoff(_)
+                | Cmd::Lubrication(_)
+                | Cmd::Gravity(_)
+                | Cmd::Friction(_)
+                | Cmd::SetRpm(_)
+        )
+    }
+}
+
 /// Where the simulation stands, for the panels.
 #[derive(Clone, Debug, Default)]
 pub struct Status {
@@ -341,15 +357,7 @@ impl Sim {
 
     /// Applies one command to the world.
     pub fn apply(&mut self, c: &Cmd) {
-        if matches!(
-            c,
-            Cmd::SetViscosity(_)
-                | Cmd::OuterCutoff(_)
-                | Cmd::Lubrication(_)
-                | Cmd::Gravity(_)
-                | Cmd::Friction(_)
-                | Cmd::SetRpm(_)
-        ) {
+        if c.changes_effects() {
             self.undo = Some(Undo {
                 state: self.world.dynamic_state(),
                 settings: self.settings(),
@@ -438,16 +446,7 @@ impl Sim {
             }
             Cmd::Step | Cmd::Load(_) | Cmd::Quit => {}
         }
-        let changes_effects = matches!(
-            c,
-            Cmd::SetViscosity(_)
-                | Cmd::OuterCutoff(_)
-                | Cmd::Lubrication(_)
-                | Cmd::Gravity(_)
-                | Cmd::Friction(_)
-                | Cmd::SetRpm(_)
-        );
-        if changes_effects {
+        if c.changes_effects() {
             self.world.set_effects(effects);
         }
         // Live changes never break the stability bound: dt follows it.
