@@ -45,8 +45,10 @@ fn cloud(n: usize, s: f64, speed: f64, drift: DVec3, seed: u64, origin: DVec3) -
     beads
 }
 
-#[test]
-fn momentum_is_conserved() {
+/// 1000 beads of 0.9–1.1 d drifting through each other in films of viscosity `eta`, stepped
+/// `steps` times: the world, the most contacts and films seen, and the drift of the total
+/// momentum relative to Σ m|v| at the start.
+fn colliding_cloud(eta: f64, steps: usize) -> (World, u64, u64, f64) {
     let beads = cloud(
         1000,
         1.05 * D * 1.1,
@@ -58,7 +60,7 @@ fn momentum_is_conserved() {
     let effects = Effects {
         contact: Some(contact_model(&beads, 0.5, 0.3)),
         friction: true,
-        lubrication: Some(lubrication(0.1)),
+        lubrication: Some(lubrication(eta)),
         ..Default::default()
     };
     let mut w = world(beads, vec![], effects, None);
@@ -70,17 +72,25 @@ fn momentum_is_conserved() {
         .zip(&w.beads.mass)
         .map(|(v, m)| m * v.length())
         .sum();
-    let mut max_contacts = 0;
-    for _ in 0..10_000 {
+    let (mut contacts, mut films) = (0, 0);
+    for _ in 0..steps {
         w.step().unwrap();
-        max_contacts = max_contacts.max(w.last.contacts);
+        contacts = contacts.max(w.last.contacts);
+        films = films.max(w.last.lubricated_pairs);
     }
     let dp = (w.beads.momentum() - p0).length() / scale;
+    (w, contacts, films, dp)
+}
+
+#[test]
+fn momentum_is_conserved() {
+    let (w, contacts, films, dp) = colliding_cloud(0.1, 10_000);
+    assert!(!w.lubrication_implicit());
     assert!(
-        max_contacts > 50,
-        "the beads must collide ({max_contacts} contacts)"
+        contacts > 50,
+        "the beads must collide ({contacts} contacts)"
     );
-    assert!(w.last.lubricated_pairs > 0);
+    assert!(films > 0);
     assert!(w.energy.dissipated() > 0.0);
     assert!(dp < 1e-10, "momentum drifted by {dp:e} (relative)");
 }
@@ -156,38 +166,10 @@ fn implicit_films_conserve_momentum_on_any_thread_count() {
             .build()
             .unwrap();
         pool.install(|| {
-            let beads = cloud(
-                1000,
-                1.05 * D * 1.1,
-                0.5,
-                DVec3::new(0.3, -0.1, 0.2),
-                21,
-                DVec3::ZERO,
-            );
-            let effects = Effects {
-                contact: Some(contact_model(&beads, 0.5, 0.3)),
-                friction: true,
-                lubrication: Some(lubrication(10.0)),
-                ..Default::default()
-            };
-            let mut w = world(beads, vec![], effects, None);
+            let (w, _, films, dp) = colliding_cloud(10.0, 1500);
             assert!(w.lubrication_implicit(), "10 Pa s: implicit films");
-            let p0 = w.beads.momentum();
-            let scale: f64 = w
-                .beads
-                .v
-                .iter()
-                .zip(&w.beads.mass)
-                .map(|(v, m)| m * v.length())
-                .sum();
-            let mut films = 0;
-            for _ in 0..1500 {
-                w.step().unwrap();
-                films = films.max(w.last.lubricated_pairs);
-            }
             assert!(films > 100, "the beads must meet in films ({films})");
             assert!(w.energy.dissipated_lubrication > 0.0);
-            let dp = (w.beads.momentum() - p0).length() / scale;
             assert!(dp < 1e-10, "momentum drifted by {dp:e} (relative)");
             (w.beads.x.clone(), w.beads.v.clone(), w.energy)
         })
