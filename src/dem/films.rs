@@ -169,6 +169,7 @@ pub struct Films {
     qd: Q,
     impulse: Q,
     /// Scratch of the solver.
+    scratch: Q,
     rhs: Q,
     y: Q,
     r: Q,
@@ -262,7 +263,15 @@ impl Films {
                 .unwrap_or_else(|| PairFactors::new(b.radius[i], b.radius[j]))
                 .with_log_weight(lw);
             let m_red = b.mass[i] * b.mass[j] / (b.mass[i] + b.mass[j]);
-            let mut res = PairResistance::new(&factors, eta, h.min(h_out), h_in, aij, n);
+            // The film acts along the line of centres at the middle of the step: a pair sliding
+            // past its partner turns that line by u_t Δt / r within the step.
+            let mid = d + (b.v[i] - b.v[j]) * (0.5 * dt);
+            let n_mid = if mid.length_squared() > 0.0 {
+                mid.normalize()
+            } else {
+                n
+            };
+            let mut res = PairResistance::new(&factors, eta, h.min(h_out), h_in, aij, n_mid);
             let x = lubrication::swept_exponent(
                 un,
                 h,
@@ -280,7 +289,9 @@ impl Films {
             .with_min_len(CHUNK)
             .flat_map_iter(|i| (nl.start[i]..nl.start[i + 1]).filter_map(move |p| pair_of(i, p)))
             .collect();
-        let wall_of = |i: usize| -> Vec<(u32, u32, WallResistance, DVec3, DVec3)> {
+        type Found = (u32, u32, WallResistance, DVec3, DVec3);
+        let halfway = Rotation::new(rotation.angle + 0.5 * rotation.omega * dt, rotation.omega);
+        let wall_of = |i: usize| -> Vec<Found> {
             let mut out = Vec::new();
             let (mut mask, a) = (wall_mask[i], b.radius[i]);
             while mask != 0 {
@@ -293,6 +304,10 @@ impl Films {
                 if h >= h_out && h + un.min(0.0) * dt >= h_out {
                     continue;
                 }
+                // The wall as the bead meets it at the middle of the step (its normal turns as
+                // the bead moves along a curved wall, and the stirrer turns).
+                let xm = b.x[i] + b.v[i] * (0.5 * dt);
+                let q = walls[wi].query(xm, halfway);
                 let mut res = WallResistance::new(eta, h.min(h_out), h_in, a, q.normal, lw);
                 let p = WallFactors::new(a).with_log_weight(lw);
                 let x = lubrication::swept_exponent(
@@ -310,26 +325,25 @@ impl Films {
                     wi as u32,
                     res,
                     q.velocity,
-                    b.x[i] - q.normal * q.distance,
+                    xm - q.normal * q.distance,
                 ));
             }
             out
         };
-        let found_walls: Vec<(u32, u32, WallResistance, DVec3, DVec3)> =
-            if lm.walls && !walls.is_empty() {
-                (0..n)
-                    .into_par_iter()
-                    .with_min_len(CHUNK)
-                    .flat_map_iter(wall_of)
-                    .collect()
-            } else {
-                Vec::new()
-            };
+        let found_walls: Vec<Found> = if lm.walls && !walls.is_empty() {
+            (0..n)
+                .into_par_iter()
+                .with_min_len(CHUNK)
+                .flat_map_iter(wall_of)
+                .collect()
+        } else {
+            Vec::new()
+        };
 
         // The beads of the solve, in ascending id, and the compact indices.
         self.index.clear();
         self.index.resize(n, u32::MAX);
-        for &(i, j, _) in &found {
+        for &(i, j, ..) in &found {
             self.index[i as usize] = 0;
             self.index[j as usize] = 0;
         }
@@ -409,13 +423,20 @@ impl Films {
         ] {
             q.resize(nc);
         }
+        self.prepare();
+    }
+
+    /// The walls' drag g and the preconditioner, from the films' resistances.
+    fn prepare(&mut self) {
+        let nc = self.beads.len();
+        self.g.resize(nc);
         for f in &self.walls {
             // g = C_w (v_w, 0): the film's force on a bead at rest.
             let (force, torque) = f.r.forces(-f.vw, DVec3::ZERO);
             self.g.v[f.k as usize] += force;
             self.g.w[f.k as usize] += torque;
         }
-        let s = ALPHA * dt;
+        let s = ALPHA * self.dt;
         let block = |r: &PairResistance, yc: f64| {
             let nn = DMat3::from_cols(r.n * r.n.x, r.n * r.n.y, r.n * r.n.z);
             let t = DMat3::IDENTITY - nn;
@@ -589,42 +610,9 @@ impl Films {
             let i = self.beads[k] as usize;
             self.q0.v[k] = beads.v[i];
             self.q0.w[k] = beads.w[i];
-            self.p0.v[k] = beads.f[i] + self.g.v[k];
-            self.p0.w[k] = beads.t[i] + self.g.w[k];
         }
-        // rhs = M q_n + ½Δt P + α²Δt C (q_n + Δt M⁻¹ P).
-        let mut u = std::mem::take(&mut self.y);
-        u.resize(nc);
-        for k in 0..nc {
-            u.v[k] = self.q0.v[k] + self.p0.v[k] * (dt / self.mass[k]);
-            u.w[k] = self.q0.w[k] + self.p0.w[k] * (dt / self.inertia[k]);
-        }
-        let mut cu = std::mem::take(&mut self.rhs);
-        cu.resize(nc);
-        self.resist(&u, &mut cu);
-        let s = ALPHA * ALPHA * dt;
-        for k in 0..nc {
-            cu.v[k] = self.q0.v[k] * self.mass[k] + self.p0.v[k] * (0.5 * dt) + cu.v[k] * s;
-            cu.w[k] = self.q0.w[k] * self.inertia[k] + self.p0.w[k] * (0.5 * dt) + cu.w[k] * s;
-        }
-        self.rhs = cu;
-        // K y = rhs, guessed from q_d ≈ q_n (exact in a steady drift): y = M⁻¹ K q_n.
-        let q0 = std::mem::take(&mut self.q0);
-        self.apply_k(&q0, &mut u);
-        for k in 0..nc {
-            u.v[k] /= self.mass[k];
-            u.w[k] /= self.inertia[k];
-        }
-        self.solve(&mut u, tol, max_iter);
-        // K q_d = M y, from q_n.
-        for k in 0..nc {
-            self.rhs.v[k] = u.v[k] * self.mass[k];
-            self.rhs.w[k] = u.w[k] * self.inertia[k];
-        }
-        let mut qd = std::mem::take(&mut self.qd);
-        qd.v.copy_from_slice(&q0.v);
-        qd.w.copy_from_slice(&q0.w);
-        self.solve(&mut qd, tol, max_iter);
+        self.drift(beads, tol, max_iter);
+        let (q0, qd) = (std::mem::take(&mut self.q0), std::mem::take(&mut self.qd));
         // J = Δt (g − C q_d); the end of the step q_n + M⁻¹(½Δt(G_n + G_{n+1}) + J) is the drift
         // velocity, the forces' second half kick and what the films add besides.
         let mut cq = std::mem::take(&mut self.impulse);
@@ -643,7 +631,54 @@ impl Films {
             cq.v[k] = jv;
             cq.w[k] = jw;
         }
-        (self.impulse, self.qd, self.q0, self.y) = (cq, qd, q0, u);
+        (self.impulse, self.qd, self.q0) = (cq, qd, q0);
+    }
+
+    /// Solves for the drift velocity q_d, from q_n.
+    fn drift(&mut self, beads: &Beads, tol: f64, max_iter: u64) {
+        let (dt, nc) = (self.dt, self.beads.len());
+        for k in 0..nc {
+            let i = self.beads[k] as usize;
+            self.p0.v[k] = beads.f[i] + self.g.v[k];
+            self.p0.w[k] = beads.t[i] + self.g.w[k];
+        }
+        // rhs = M q_n + ½Δt P + α²Δt C (q_n + Δt M⁻¹ P).
+        let mut u = std::mem::take(&mut self.scratch);
+        u.resize(nc);
+        for k in 0..nc {
+            u.v[k] = self.q0.v[k] + self.p0.v[k] * (dt / self.mass[k]);
+            u.w[k] = self.q0.w[k] + self.p0.w[k] * (dt / self.inertia[k]);
+        }
+        let mut cu = std::mem::take(&mut self.rhs);
+        cu.resize(nc);
+        self.resist(&u, &mut cu);
+        self.scratch = u;
+        let s = ALPHA * ALPHA * dt;
+        for k in 0..nc {
+            cu.v[k] = self.q0.v[k] * self.mass[k] + self.p0.v[k] * (0.5 * dt) + cu.v[k] * s;
+            cu.w[k] = self.q0.w[k] * self.inertia[k] + self.p0.w[k] * (0.5 * dt) + cu.w[k] * s;
+        }
+        self.rhs = cu;
+        // K y = rhs, guessed from q_d ≈ q_n (exact in a steady drift): y = M⁻¹ K q_n.
+        let q0 = std::mem::take(&mut self.q0);
+        let mut y = std::mem::take(&mut self.y);
+        y.resize(nc);
+        self.apply_k(&q0, &mut y);
+        for k in 0..nc {
+            y.v[k] /= self.mass[k];
+            y.w[k] /= self.inertia[k];
+        }
+        self.solve(&mut y, tol, max_iter);
+        // K q_d = M y, from q_n.
+        for k in 0..nc {
+            self.rhs.v[k] = y.v[k] * self.mass[k];
+            self.rhs.w[k] = y.w[k] * self.inertia[k];
+        }
+        let mut qd = std::mem::take(&mut self.qd);
+        qd.v.copy_from_slice(&q0.v);
+        qd.w.copy_from_slice(&q0.w);
+        self.solve(&mut qd, tol, max_iter);
+        (self.qd, self.q0, self.y) = (qd, q0, y);
     }
 
     /// The films' energy and torques over the step, once the beads have their velocities at its
