@@ -632,3 +632,70 @@ fn without_log_terms_only_the_leading_squeeze_term_acts() {
         );
     }
 }
+
+/// Two beads sliding past each other through their film, from outside it to outside it again,
+/// at 1 Pa s and 1 m/s: the film pushes them apart as they approach, pulls as they part and
+/// brakes the sliding (by 30% here), while the line of centres turns through the pass. Implicit
+/// films at the contact's step (6.27 µs) must leave the pair as explicit films at a fortieth of
+/// their own bound do: the change of the relative velocity within 1% (0.46% measured), the
+/// energy the film takes within 1%. Holding the line of centres at the step's start instead of
+/// its middle misses the rate at which the sliding opens the gap (u_t² Δt / 2r): 2.0%, and the
+/// pair leaves with 13% too little deflection.
+#[test]
+fn a_pair_sliding_through_its_film_leaves_it_as_with_explicit_films() {
+    let (u, g0, eta) = (1.0, 0.004 * D, 1.0);
+    let s0 = 0.7e-3;
+    let pass = |integrator: beadmill::dem::LubricationIntegrator, dt: f64| {
+        let mut beads = Beads::default();
+        beads.push(
+            DVec3::new(-s0, 0.0, 0.0),
+            DVec3::new(0.5 * u, 0.0, 0.0),
+            DVec3::ZERO,
+            D,
+            DENSITY,
+        );
+        beads.push(
+            DVec3::new(s0, 0.0, D + g0),
+            DVec3::new(-0.5 * u, 0.0, 0.0),
+            DVec3::ZERO,
+            D,
+            DENSITY,
+        );
+        let effects = Effects {
+            lubrication: Some(lubrication(eta)),
+            ..Default::default()
+        };
+        let mut w = world(beads, vec![], effects, Some(dt));
+        w.numerics.lubrication = integrator;
+        let e = w.effects.clone();
+        w.set_effects(e);
+        let e0 = w.beads.kinetic_energy();
+        let steps = (4.0 * s0 / u / dt).ceil() as usize;
+        for _ in 0..steps {
+            w.step().unwrap();
+        }
+        let gap = (w.beads.x[1] - w.beads.x[0]).length() - D;
+        assert!(
+            gap > 0.05 * D,
+            "the pair has not left its film: gap {gap:e}"
+        );
+        (
+            w.beads.v[0] - w.beads.v[1],
+            e0 - w.beads.kinetic_energy() - w.beads.rotational_energy(),
+        )
+    };
+    let (v_ref, lost_ref) = pass(beadmill::dem::LubricationIntegrator::Explicit, 1.8e-8);
+    let (v, lost) = pass(beadmill::dem::LubricationIntegrator::Implicit, 6.2668e-6);
+    let incoming = DVec3::new(u, 0.0, 0.0);
+    let change = (v_ref - incoming).length();
+    // The film must matter here: it changes the relative velocity by several percent.
+    assert!(change > 0.03 * u, "film too weak to test: {change:e}");
+    assert!(
+        (v - v_ref).length() < 0.01 * change,
+        "relative velocity {v:?}, explicit {v_ref:?} (change {change:e})"
+    );
+    assert!(
+        rel(lost, lost_ref) < 0.01,
+        "energy lost {lost:e}, explicit {lost_ref:e}"
+    );
+}

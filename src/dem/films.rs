@@ -4,7 +4,9 @@
 //!
 //! With q = (v, ω) of every bead, M its masses and moments of inertia, the films give the
 //! force −C q + g: C the assembled resistance (symmetric positive semi-definite, physics.md §2)
-//! frozen at the step's start, g the drag of the moving walls' films. Every other force P
+//! held over the step (its magnitudes from the gaps at the step's start, its directions — the
+//! pairs' lines of centres, the walls' normals — at the middle of the step, where a sliding pair
+//! has turned its line by u_t Δt / 2r), g the drag of the moving walls' films. Every other force P
 //! (contacts, walls, gravity) is taken from the last evaluation, as in velocity Verlet. With
 //! A = Δt M⁻¹C and α = 1 + 1/√2, a step is
 //!
