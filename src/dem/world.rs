@@ -173,13 +173,14 @@ fn implicit_lubrication(
 
 /// `Auto` integrates the films implicitly once explicit integration would need this many times
 /// more steps than the contact: the break-even of their costs, both being accurate (the implicit
-/// films are exact under load). An implicit step costs, measured at 1 Pa s on a quiet machine
-/// (docs/tradeoff.md), 9.2× an explicit one on ls1-small with dry walls, 11.7× with wet walls
-/// and 10.2× on the full ls1 (two conjugate-gradient solves of 8–12 iterations, each a pass over
-/// every film); the explicit path needs 8.8× the contact's steps at 1 Pa s with dry walls, so it
-/// stays explicit up to about 1.1 Pa s (and 0.57 Pa s with wet walls, whose stiffer films halve
-/// the explicit bound).
-pub const AUTO_IMPLICIT_FACTOR: f64 = 10.0;
+/// films are exact under load). An implicit step costs, measured at 1 Pa s in steady stirring
+/// (docs/tradeoff.md), 9.3× an explicit one on ls1-small with dry walls, 11.6× with wet walls
+/// and 14.7× on the full ls1 (two conjugate-gradient solves of 8–12 iterations, each a pass
+/// over every film). 12, about their geometric mean, keeps the time lost on a wrong choice
+/// below 1.3× on either mill. The explicit path needs 8.8× the contact's steps at 1 Pa s with
+/// dry walls, so it stays explicit up to about 1.4 Pa s (and 0.7 Pa s with wet walls, whose
+/// stiffer films halve the explicit bound).
+pub const AUTO_IMPLICIT_FACTOR: f64 = 12.0;
 
 /// Whether a world with these beads, effects and numerics integrates its bead–bead
 /// lubrication implicitly (see [`LubricationIntegrator`]).
