@@ -134,12 +134,12 @@ fn energy_is_conserved_without_dissipation() {
     assert!(worst < 1e-3, "energy excursion {worst:e} (relative)");
 }
 
-#[test]
-fn dissipation_only_grows_and_the_balance_closes() {
-    let mut w = settle_box(400, 0.5, 0.3, Some(0.05));
+/// Steps `w` and checks that the energy taken by every channel only grows, and that the balance
+/// closes at the end (E_mech + dissipated = E_0 within 1%); returns the world.
+fn channels_only_grow_and_the_balance_closes(mut w: World, steps: usize) -> World {
     let e0 = w.mechanical_energy();
     let mut prev = w.energy;
-    for _ in 0..20_000 {
+    for _ in 0..steps {
         w.step().unwrap();
         let e = w.energy;
         assert!(e.dissipated_contact >= prev.dissipated_contact);
@@ -148,11 +148,19 @@ fn dissipation_only_grows_and_the_balance_closes() {
         prev = e;
     }
     let e = w.energy;
+    let balance = (w.mechanical_energy() + e.dissipated() - e0).abs() / e.dissipated();
+    assert!(balance < 0.01, "energy balance error {balance:e}");
+    w
+}
+
+#[test]
+fn dissipation_only_grows_and_the_balance_closes() {
+    let w =
+        channels_only_grow_and_the_balance_closes(settle_box(400, 0.5, 0.3, Some(0.05)), 20_000);
+    let e = w.energy;
     assert!(
         e.dissipated_contact > 0.0 && e.dissipated_friction > 0.0 && e.dissipated_lubrication > 0.0
     );
-    let balance = (w.mechanical_energy() + e.dissipated() - e0).abs() / e.dissipated();
-    assert!(balance < 0.01, "energy balance error {balance:e}");
 }
 
 /// The implicit films (every film of a step solved together) keep linear momentum to rounding
@@ -181,20 +189,8 @@ fn implicit_films_conserve_momentum_on_any_thread_count() {
 /// balance closes (E_mech + dissipated = E_0 within 1%).
 #[test]
 fn implicit_films_only_take_energy_and_the_balance_closes() {
-    let mut w = settle_box(400, 0.5, 0.3, Some(10.0));
+    let w = settle_box(400, 0.5, 0.3, Some(10.0));
     assert!(w.lubrication_implicit());
-    let e0 = w.mechanical_energy();
-    let mut prev = w.energy;
-    for _ in 0..5_000 {
-        w.step().unwrap();
-        let e = w.energy;
-        assert!(e.dissipated_contact >= prev.dissipated_contact);
-        assert!(e.dissipated_friction >= prev.dissipated_friction);
-        assert!(e.dissipated_lubrication >= prev.dissipated_lubrication);
-        prev = e;
-    }
-    let e = w.energy;
-    assert!(e.dissipated_lubrication > 0.0);
-    let balance = (w.mechanical_energy() + e.dissipated() - e0).abs() / e.dissipated();
-    assert!(balance < 0.01, "energy balance error {balance:e}");
+    let w = channels_only_grow_and_the_balance_closes(w, 5_000);
+    assert!(w.energy.dissipated_lubrication > 0.0);
 }
