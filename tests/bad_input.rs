@@ -292,7 +292,7 @@ diameter = 1.8e-3
     assert!(!o.status.success(), "completed: {err}");
     for want in [
         "bead 0",
-        "inside wall 0",
+        "inside wall 0 (the plane through (0.0000, 0.0000, 0.0000) m facing (0.00, 0.00, 1.00))",
         "walls.material.kn",
         "effects.lubrication.walls",
     ] {

@@ -100,6 +100,24 @@ impl Wall {
         ]
     }
 
+    /// What the wall is, in words, for messages: "the disk at x = 0.180 m".
+    pub fn describe(&self) -> String {
+        let turning = if self.rotating { "turning " } else { "" };
+        match self.shape {
+            Shape::Plane { point, normal } => format!(
+                "the {turning}plane through ({:.4}, {:.4}, {:.4}) m facing ({:.2}, {:.2}, {:.2})",
+                point.x, point.y, point.z, normal.x, normal.y, normal.z
+            ),
+            Shape::CylinderInside { radius } => {
+                format!("the {turning}shell of radius {radius:.4} m")
+            }
+            Shape::CylinderOutside { radius } => {
+                format!("the {turning}shaft of radius {radius:.4} m")
+            }
+            Shape::Disk { centre, .. } => format!("the {turning}disk at x = {centre:.4} m"),
+        }
+    }
+
     /// Exact signed distance, normal and surface velocity at bead centre `x`.
     #[inline(always)]
     pub fn query(&self, x: DVec3, rot: Rotation) -> WallPoint {

@@ -322,8 +322,8 @@ pub enum StepError {
         time: f64,
     },
     #[error(
-        "bead {bead}'s centre is {depth:.2} of its radius inside wall {wall} at step {step} \
-         (t = {time:.6e} s): the walls' contacts (k_n = {kn:.3e} N/m) cannot hold the beads \
+        "bead {bead}'s centre is inside wall {wall} ({what}), {depth:.3} of its radius past \
+         the surface, at step {step} (t = {time:.6e} s): the walls' contacts (k_n = {kn:.3e} N/m) cannot hold the beads \
          against the forces driving them, and the run is stopped. Stiffen the walls \
          ([walls.material] kn, e.g. --set walls.material.kn={stiffer:.1e}), let the liquid wet \
          them (effects.lubrication.walls = true), or lower the speed or the viscosity."
@@ -331,6 +331,7 @@ pub enum StepError {
     InWall {
         bead: usize,
         wall: usize,
+        what: String,
         depth: f64,
         kn: f64,
         stiffer: f64,
@@ -851,6 +852,7 @@ impl World {
             return Err(StepError::InWall {
                 bead: bead as usize,
                 wall: wall as usize,
+                what: self.walls[wall as usize].describe(),
                 depth,
                 kn,
                 stiffer: 10.0 * kn,
