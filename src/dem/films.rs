@@ -171,7 +171,6 @@ pub struct Films {
     qd: Q,
     impulse: Q,
     /// Scratch of the solver.
-    scratch: Q,
     rhs: Q,
     y: Q,
     r: Q,
@@ -431,7 +430,6 @@ impl Films {
     /// The walls' drag g and the preconditioner, from the films' resistances.
     fn prepare(&mut self) {
         let nc = self.beads.len();
-        self.g.resize(nc);
         for f in &self.walls {
             // g = C_w (v_w, 0): the film's force on a bead at rest.
             let (force, torque) = f.r.forces(-f.vw, DVec3::ZERO);
@@ -645,7 +643,7 @@ impl Films {
             self.p0.w[k] = beads.t[i] + self.g.w[k];
         }
         // rhs = M q_n + ½Δt P + α²Δt C (q_n + Δt M⁻¹ P).
-        let mut u = std::mem::take(&mut self.scratch);
+        let mut u = std::mem::take(&mut self.y);
         u.resize(nc);
         for k in 0..nc {
             u.v[k] = self.q0.v[k] + self.p0.v[k] * (dt / self.mass[k]);
@@ -654,7 +652,6 @@ impl Films {
         let mut cu = std::mem::take(&mut self.rhs);
         cu.resize(nc);
         self.resist(&u, &mut cu);
-        self.scratch = u;
         let s = ALPHA * ALPHA * dt;
         for k in 0..nc {
             cu.v[k] = self.q0.v[k] * self.mass[k] + self.p0.v[k] * (0.5 * dt) + cu.v[k] * s;
@@ -662,9 +659,9 @@ impl Films {
         }
         self.rhs = cu;
         // K y = rhs, guessed from q_d ≈ q_n (exact in a steady drift): y = M⁻¹ K q_n.
+        // (u is spent: its storage takes y.)
         let q0 = std::mem::take(&mut self.q0);
-        let mut y = std::mem::take(&mut self.y);
-        y.resize(nc);
+        let mut y = u;
         self.apply_k(&q0, &mut y);
         for k in 0..nc {
             y.v[k] /= self.mass[k];

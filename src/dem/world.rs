@@ -323,8 +323,9 @@ pub enum StepError {
     },
     #[error(
         "bead {bead}'s centre is inside wall {wall} ({what}), {depth:.3} of its radius past \
-         the surface, at step {step} (t = {time:.6e} s): the walls' contacts (k_n = {kn:.3e} N/m) cannot hold the beads \
-         against the forces driving them, and the run is stopped. Stiffen the walls \
+         the surface, at step {step} (t = {time:.6e} s): the walls' contacts \
+         (k_n = {kn:.3e} N/m) cannot hold the beads against the forces driving them, and the \
+         run is stopped. Stiffen the walls \
          ([walls.material] kn, e.g. --set walls.material.kn={stiffer:.1e}), let the liquid wet \
          them (effects.lubrication.walls = true), or lower the speed or the viscosity."
     )]
