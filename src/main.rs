@@ -441,9 +441,15 @@ fn real_main(cli: Cli) -> Result<()> {
     }
     // The whole command runs on a worker of the pool, so that each parallel stage of a step is
     // forked from a worker rather than injected from outside (which costs a context switch per
-    // stage).
-    let pool = builder.build().context("thread pool")?;
-    pool.install(|| run_command(command))
+    // stage). The pool is scoped: its workers have ended before the process exits. A worker
+    // still tearing down its thread-locals while the exit handlers unload the graphics driver
+    // frees the driver's per-thread state twice (the render command ran on a worker).
+    builder
+        .build_scoped(
+            |worker| worker.run(),
+            |pool| pool.install(|| run_command(command)),
+        )
+        .context("thread pool")?
 }
 
 /// Loads a scene with its overrides, scaled to `beads` when given.
