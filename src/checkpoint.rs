@@ -14,7 +14,10 @@ use std::io::{self, BufReader, Read, Write};
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"BEADMILL";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
+/// Format 1 lacks the ledger's squeeze and rolling parts of the lubrication (read as zero:
+/// their increments over a run started from it are exact, their totals count from there).
+const VERSION_1: u32 = 1;
 
 /// A checkpoint that cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -23,7 +26,9 @@ pub enum CheckpointError {
     Io { path: String, source: io::Error },
     #[error("{path}: not a beadmill checkpoint")]
     NotACheckpoint { path: String },
-    #[error("{path}: checkpoint format {found}, this beadmill reads format {VERSION}")]
+    #[error(
+        "{path}: checkpoint format {found}, this beadmill reads formats {VERSION_1} and {VERSION}"
+    )]
     Version { path: String, found: u32 },
     #[error("{path}: made for another scene: {what}")]
     Incompatible { path: String, what: String },
@@ -147,7 +152,7 @@ pub fn load(world: &mut World, path: &Path) -> Result<(), CheckpointError> {
     r.read_exact(&mut ver)
         .map_err(|_| CheckpointError::NotACheckpoint { path: p.clone() })?;
     let found = u32::from_le_bytes(ver);
-    if found != VERSION {
+    if found != VERSION && found != VERSION_1 {
         return Err(CheckpointError::Version { path: p, found });
     }
     let incompatible = |what: String| CheckpointError::Incompatible {
@@ -194,7 +199,8 @@ pub fn load(world: &mut World, path: &Path) -> Result<(), CheckpointError> {
         omega: i.f64().map_err(truncated)?,
         ..Default::default()
     };
-    for e in &mut s.energy {
+    let ledger = if found == VERSION_1 { 4 } else { 6 };
+    for e in &mut s.energy[..ledger] {
         *e = i.f64().map_err(truncated)?;
     }
     s.elastic = i.f64().map_err(truncated)?;

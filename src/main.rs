@@ -578,21 +578,30 @@ fn run_command(command: Command) -> Result<()> {
                 s.scene, s.beads, s.steps, s.dt, s.wall_time_s, s.particle_steps_per_s, s.energy_balance_error
             );
             if let Some(a) = &s.analysis {
-                let shares: Vec<String> = a
-                    .modes
-                    .iter()
-                    .map(|m| format!("{} {:.1}%", m.mode, 100.0 * m.share))
-                    .collect();
+                let shares = |f: &dyn Fn(&beadmill::analysis::ModeRow) -> Option<f64>| {
+                    a.modes
+                        .iter()
+                        .map(|m| {
+                            f(m).map_or(format!("{} –", m.mode), |x| {
+                                format!("{} {:.1}%", m.mode, 100.0 * x)
+                            })
+                        })
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                };
                 println!(
-                    "analysis over t = {:.4} … {:.4} s ({} contact samples, {} snapshots): {}; dissipated {}",
-                    a.window[0],
-                    a.window[1],
-                    a.contact_samples,
-                    a.coarse_snapshots,
-                    shares.join(", "),
-                    a.dissipated_power_W
-                        .map_or("n/a".into(), |p| format!("{p:.4} W"))
+                    "analysis over t = {:.4} … {:.4} s: {} collisions ({}), {} contacts, {} snapshots",
+                    a.span[0], a.span[1], a.collisions, a.collision, a.contacts, a.coarse_snapshots
                 );
+                if a.collisions > 0 {
+                    println!(
+                        "  collision energy at onset: {}",
+                        shares(&|m| Some(m.share))
+                    );
+                }
+                if let Some(p) = a.dissipated_power_W {
+                    println!("  dissipated {p:.4} W: {}", shares(&|m| m.dissipated_share));
+                }
             }
             let mut files = vec!["summary.json", "timeseries.csv", "beads.csv"];
             files.extend(s.analysis_files.iter().map(String::as_str));

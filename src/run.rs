@@ -12,11 +12,13 @@ use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
-/// Header of `timeseries.csv`. Work and dissipation are cumulative, in J.
+/// Header of `timeseries.csv`. Work and dissipation are cumulative, in J; the last three
+/// columns split `dissipated_lubrication` by mechanism (squeeze, shear, rolling resistance).
 pub const TIMESERIES_HEADER: &str =
     "t,kinetic_energy,rotational_energy,stirrer_torque,stirrer_power,\
 wall_torque,contacts,lubricated_pairs,work_stirrer,dissipated_contact,dissipated_friction,\
-dissipated_lubrication,mechanical_energy";
+dissipated_lubrication,mechanical_energy,dissipated_squeeze,dissipated_film_shear,\
+dissipated_film_rolling";
 
 /// One row of `timeseries.csv`.
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -34,6 +36,9 @@ pub struct Sample {
     pub dissipated_friction: f64,
     pub dissipated_lubrication: f64,
     pub mechanical_energy: f64,
+    pub dissipated_squeeze: f64,
+    pub dissipated_film_shear: f64,
+    pub dissipated_film_rolling: f64,
 }
 
 impl Sample {
@@ -54,13 +59,16 @@ impl Sample {
             dissipated_friction: e.dissipated_friction,
             dissipated_lubrication: e.dissipated_lubrication,
             mechanical_energy: world.mechanical_energy(),
+            dissipated_squeeze: e.dissipated_squeeze,
+            dissipated_film_shear: e.dissipated_film_shear(),
+            dissipated_film_rolling: e.dissipated_film_rolling,
         }
     }
 
     /// Reads a row written by [`Sample::csv_row`].
     pub fn parse(row: &str) -> Option<Self> {
         let c: Vec<&str> = row.trim().split(',').collect();
-        if c.len() != 13 {
+        if c.len() != 16 {
             return None;
         }
         let f = |k: usize| c[k].parse::<f64>().ok();
@@ -78,12 +86,15 @@ impl Sample {
             dissipated_friction: f(10)?,
             dissipated_lubrication: f(11)?,
             mechanical_energy: f(12)?,
+            dissipated_squeeze: f(13)?,
+            dissipated_film_shear: f(14)?,
+            dissipated_film_rolling: f(15)?,
         })
     }
 
     fn csv_row(&self) -> String {
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             self.t,
             self.kinetic_energy,
             self.rotational_energy,
@@ -96,7 +107,10 @@ impl Sample {
             self.dissipated_contact,
             self.dissipated_friction,
             self.dissipated_lubrication,
-            self.mechanical_energy
+            self.mechanical_energy,
+            self.dissipated_squeeze,
+            self.dissipated_film_shear,
+            self.dissipated_film_rolling
         )
     }
 }

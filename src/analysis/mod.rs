@@ -2,21 +2,24 @@
 //! - [`steady`]: the stirrer's mean power, its uncertainty and a steady verdict (always, for
 //!   mills);
 //! - [`typology`]: collision typology and energy by mode (impact, torsion, shearing, rolling);
+//! - [`events`]: collisions and contacts as events, detected at every step;
 //! - [`regions`]: the nine regions of the chamber;
 //! - [`coarse`]: Gaussian coarse-grained velocity fields on a slab.
 //!
-//! [`Analysis`] is an observer: the run calls [`Analysis::observe`] at the analysis interval,
-//! and [`Analysis::finish`] writes the tables and plots over the chosen window.
+//! [`Analysis`] is an observer: the run calls [`Analysis::observe`] after every step, and
+//! [`Analysis::finish`] writes the tables and plots over the chosen window.
 
 pub mod coarse;
+pub mod events;
 pub mod plots;
 pub mod regions;
 pub mod steady;
 pub mod typology;
 
-use crate::dem::World;
+use crate::dem::{World, MECHANISMS};
 use crate::output::write_atomic;
 use coarse::{Field, Slab};
+use events::{Events, RegionEvents};
 use regions::Regions;
 use serde::Serialize;
 use std::path::Path;
@@ -36,7 +39,7 @@ pub struct Config {
     /// The chamber the regions divide (None: regions not asked).
     pub regions: Option<Regions>,
     pub coarse: Option<Slab>,
-    /// Simulated seconds between samples of contacts (collisions, regions).
+    /// Simulated seconds per block of collision events (the resolution of the window).
     pub every: f64,
     /// Simulated seconds between coarse-graining snapshots.
     pub coarse_every: f64,
@@ -65,42 +68,22 @@ impl Config {
     }
 }
 
-/// Contacts of one region at one sample.
+/// Contacts of one region at one instant (the viewer's live occupancy).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct RegionTally {
     pub contacts: u64,
     /// Contacts whose largest mode energy is each mode.
     pub dominant: [u64; 4],
-    pub translational: [f64; 4],
-    pub rotational: [f64; 4],
+    pub energy: [f64; 4],
 }
 
-impl RegionTally {
-    fn add(&mut self, o: &RegionTally) {
-        self.contacts += o.contacts;
-        for m in 0..4 {
-            self.dominant[m] += o.dominant[m];
-            self.translational[m] += o.translational[m];
-            self.rotational[m] += o.rotational[m];
-        }
-    }
-
-    fn energy(&self, m: usize) -> f64 {
-        self.translational[m] + self.rotational[m]
-    }
-}
-
-/// All bead–bead contacts at one instant.
+/// All bead–bead contacts at one instant: an occupancy census (a long contact weighs by its
+/// lifetime), which the viewer shows live; the run's tables count events ([`events`]).
 #[derive(Clone, Debug)]
 pub struct ContactSample {
     pub t: f64,
-    /// Cumulative dissipation of the energy ledger at t: contact damping, friction,
-    /// lubrication, J.
-    pub ledger: [f64; 3],
     /// Per region (index 0 holds everything when regions are not asked).
     pub regions: [RegionTally; 9],
-    /// Per mode, counts of contacts by energy bin.
-    pub spectra: [[u64; BINS]; 4],
 }
 
 /// The bin of an energy (None below the first bin; the last bin takes everything above).
@@ -124,16 +107,9 @@ pub fn bin_low(k: usize) -> f64 {
 /// Samples every bead–bead contact of `world` into a [`ContactSample`].
 pub fn sample_contacts(world: &World, regions: Option<&Regions>) -> ContactSample {
     let b = &world.beads;
-    let e = &world.energy;
     let mut s = ContactSample {
         t: world.time,
-        ledger: [
-            e.dissipated_contact,
-            e.dissipated_friction,
-            e.dissipated_lubrication,
-        ],
         regions: [RegionTally::default(); 9],
-        spectra: [[0; BINS]; 4],
     };
     let body = |i: usize| Body {
         x: b.x[i],
@@ -151,11 +127,7 @@ pub fn sample_contacts(world: &World, regions: Option<&Regions>) -> ContactSampl
         t.contacts += 1;
         t.dominant[modes.dominant()] += 1;
         for m in 0..4 {
-            t.translational[m] += modes.translational[m];
-            t.rotational[m] += modes.rotational[m];
-            if let Some(k) = bin_of(modes.total(m)) {
-                s.spectra[m][k] += 1;
-            }
+            t.energy[m] += modes.total(m);
         }
     });
     s
@@ -164,42 +136,44 @@ pub fn sample_contacts(world: &World, regions: Option<&Regions>) -> ContactSampl
 /// The observer.
 pub struct Analysis {
     pub config: Config,
-    pub contacts: Vec<ContactSample>,
+    /// Collision and contact events (when collisions or regions are asked).
+    pub events: Option<Events>,
     /// (t, field) per coarse-graining snapshot.
     pub snapshots: Vec<(f64, Field)>,
-    next_contacts: f64,
+    /// The interaction range of a collision: the film's outer cut-off (× (a_i + a_j)), or
+    /// None for contact (as last seen).
+    film: Option<f64>,
     next_coarse: f64,
     pub elapsed: Duration,
 }
 
 impl Analysis {
     pub fn new(config: Config) -> Self {
+        let events = config
+            .contacts_needed()
+            .then(|| Events::new(config.every, config.regions));
         Self {
             config,
-            contacts: Vec::new(),
+            events,
             snapshots: Vec::new(),
-            next_contacts: 0.0,
+            film: None,
             next_coarse: 0.0,
             elapsed: Duration::ZERO,
         }
     }
 
-    /// Takes whatever samples are due at the world's time (call after every step).
+    /// Takes the step's events and whatever snapshots are due (call after every step).
     pub fn observe(&mut self, world: &World) {
         let t = world.time;
         let tol = 1e-9 * world.dt;
-        let due_contacts = self.config.contacts_needed() && t + tol >= self.next_contacts;
         let due_coarse = self.config.coarse.is_some() && t + tol >= self.next_coarse;
-        if !(due_contacts || due_coarse) {
+        if self.events.is_none() && !due_coarse {
             return;
         }
         let start = Instant::now();
-        if due_contacts {
-            self.contacts
-                .push(sample_contacts(world, self.config.regions.as_ref()));
-            while self.next_contacts <= t + tol {
-                self.next_contacts += self.config.every;
-            }
+        if let Some(ev) = &mut self.events {
+            ev.observe(world);
+            self.film = world.effects.lubrication.map(|l| l.outer_cutoff);
         }
         if due_coarse {
             let slab = self.config.coarse.as_ref().expect("coarse asked");
@@ -212,66 +186,97 @@ impl Analysis {
         self.elapsed += start.elapsed();
     }
 
-    /// The results over the window [t0, t1] (inclusive).
+    /// The results over the window [t0, t1]: the event blocks whose middle lies in it.
     pub fn results(&self, window: [f64; 2]) -> Results {
         let inside = |t: f64| t >= window[0] - 1e-15 && t <= window[1] + 1e-15;
-        let samples: Vec<&ContactSample> = self.contacts.iter().filter(|s| inside(s.t)).collect();
-        let mut total = [RegionTally::default(); 9];
-        let mut spectra = [[0u64; BINS]; 4];
-        for s in &samples {
+        let blocks: Vec<&events::Block> = self
+            .events
+            .iter()
+            .flat_map(|e| &e.blocks)
+            .filter(|b| b.t1 > b.t0 && inside(0.5 * (b.t0 + b.t1)))
+            .collect();
+        let mut total = [RegionEvents::default(); 9];
+        let mut spectra = [[0u64; BINS]; 5];
+        let mut contacts = 0;
+        for b in &blocks {
             for r in 0..9 {
-                total[r].add(&s.regions[r]);
+                total[r].add(&b.regions[r]);
             }
-            for m in 0..4 {
+            for m in 0..5 {
                 for k in 0..BINS {
-                    spectra[m][k] += s.spectra[m][k];
+                    spectra[m][k] += b.spectra[m][k];
                 }
             }
+            contacts += b.contacts;
         }
-        let mut all = RegionTally::default();
+        let mut all = RegionEvents::default();
         for r in &total {
             all.add(r);
         }
-        let (first, last) = (samples.first(), samples.last());
-        let (power, ledger_power) = match (first, last) {
-            (Some(a), Some(b)) if b.t > a.t => {
-                let d: [f64; 3] =
-                    std::array::from_fn(|k| (b.ledger[k] - a.ledger[k]) / (b.t - a.t));
-                (Some(d.iter().sum::<f64>()), Some(d))
-            }
-            _ => (None, None),
+        let span = match (blocks.first(), blocks.last()) {
+            (Some(a), Some(b)) => [a.t0, b.t1],
+            _ => window,
         };
-        let energy: f64 = (0..4).map(|m| all.energy(m)).sum();
+        let seconds = span[1] - span[0];
+        let per_second = |n: u64| (seconds > 0.0).then(|| n as f64 / seconds);
+        let mechanisms: Option<[f64; 5]> = match (blocks.first(), blocks.last()) {
+            (Some(a), Some(b)) if seconds > 0.0 => Some(std::array::from_fn(|k| {
+                (b.ledger1[k] - a.ledger0[k]) / seconds
+            })),
+            _ => None,
+        };
+        let power = mechanisms.map(|d| d.iter().sum::<f64>());
+        let dissipation = mechanisms.map(|d| {
+            (0..5)
+                .map(|k| MechanismRow {
+                    mechanism: MECHANISMS[k],
+                    mode: MODES[MECHANISM_MODE[k]],
+                    power_W: d[k],
+                    share: power.filter(|p| *p > 0.0).map_or(0.0, |p| d[k] / p),
+                })
+                .collect::<Vec<_>>()
+        });
+        let energy: f64 = all.energy.iter().sum();
         let modes = (0..4)
             .map(|m| {
-                let share = if energy > 0.0 {
-                    all.energy(m) / energy
-                } else {
-                    0.0
-                };
+                let dissipated: Option<f64> = mechanisms.map(|d| {
+                    (0..5)
+                        .filter(|&k| MECHANISM_MODE[k] == m)
+                        .map(|k| d[k])
+                        .sum::<f64>()
+                        + 0.0
+                });
                 ModeRow {
                     mode: MODES[m],
                     count: all.dominant[m],
-                    energy_J: all.energy(m),
-                    share,
-                    translational_J: all.translational[m],
-                    rotational_J: all.rotational[m],
-                    power_W: power.map(|p| p * share),
+                    energy_J: all.energy[m],
+                    share: if energy > 0.0 {
+                        all.energy[m] / energy
+                    } else {
+                        0.0
+                    },
+                    mean_duration_s: (all.ended[m] > 0)
+                        .then(|| all.duration[m] / all.ended[m] as f64),
+                    dissipated_W: dissipated,
+                    dissipated_share: match (dissipated, power) {
+                        (Some(d), Some(p)) if p > 0.0 => Some(d / p),
+                        _ => None,
+                    },
                 }
             })
             .collect();
-        let contacts = all.contacts.max(1) as f64;
         let region_rows = self.config.regions.map(|_| {
             (0..9)
                 .map(|r| {
                     let t = &total[r];
-                    let e: f64 = (0..4).map(|m| t.energy(m)).sum();
+                    let e: f64 = t.energy.iter().sum();
                     RegionRow {
                         region: regions::NAMES[r],
-                        count: t.contacts,
-                        percent: 100.0 * t.contacts as f64 / contacts,
-                        energy_J: std::array::from_fn(|m| t.energy(m)),
-                        share: std::array::from_fn(|m| if e > 0.0 { t.energy(m) / e } else { 0.0 }),
+                        count: t.events,
+                        percent: 100.0 * t.events as f64 / all.events.max(1) as f64,
+                        per_second: per_second(t.events),
+                        energy_J: t.energy,
+                        share: std::array::from_fn(|m| if e > 0.0 { t.energy[m] / e } else { 0.0 }),
                     }
                 })
                 .collect()
@@ -284,10 +289,17 @@ impl Analysis {
             .collect();
         Results {
             window,
-            contact_samples: samples.len(),
-            mean_contacts: all.contacts as f64 / samples.len().max(1) as f64,
+            span,
+            collision: match self.film {
+                Some(g) => format!("film: the gap below its outer cut-off, {g} (a_i + a_j)"),
+                None => "contact: the spheres overlap".into(),
+            },
+            collisions: all.events,
+            collisions_per_s: per_second(all.events),
+            contacts,
+            contacts_per_s: per_second(contacts),
             dissipated_power_W: power,
-            ledger_power_W: ledger_power,
+            dissipation,
             modes,
             spectra,
             regions: region_rows,
@@ -310,6 +322,7 @@ impl Analysis {
         };
         if self.config.collisions {
             put("collisions.csv", r.collisions_csv())?;
+            put("dissipation.csv", r.dissipation_csv())?;
             put("spectra.csv", r.spectra_csv())?;
             put("collisions.svg", plots::modes_svg(&r))?;
         }
@@ -338,31 +351,54 @@ impl Analysis {
     }
 }
 
-/// One row of `collisions.csv`.
+/// The paper's mode that each mechanism of [`MECHANISMS`] dissipates for: normal damping and
+/// the squeeze film for impact, friction and the films' shear for shearing, the films' rolling
+/// resistance for rolling. Nothing resists torsion in this model (no twisting resistance, no
+/// film torque about the normal), so nothing dissipates for it.
+pub const MECHANISM_MODE: [usize; 5] = [0, 0, 2, 2, 3];
+
+/// One row of `collisions.csv`: the collisions whose onset energy is largest in a mode, the
+/// mode's onset energy over all collisions, and what the model dissipates for that mode.
 #[derive(Clone, Debug, Serialize)]
 #[allow(non_snake_case)]
 pub struct ModeRow {
     pub mode: &'static str,
-    /// Contact samples in which this mode carried the most energy.
+    /// Collisions in which this mode carried the most energy at onset.
     pub count: u64,
-    /// Energy of the mode summed over the contacts of every sample in the window.
+    /// Energy of the mode at onset, summed over the collisions that began in the window.
     pub energy_J: f64,
-    /// Share of the energy of all modes (the shares sum to 1).
+    /// Share of the onset energy of all modes (the paper's quantity; the shares sum to 1).
     pub share: f64,
-    pub translational_J: f64,
-    pub rotational_J: f64,
-    /// The share of the dissipated power (energy ledger) this mode stands for.
-    pub power_W: Option<f64>,
+    /// Mean duration of the collisions counted here that have ended, s.
+    pub mean_duration_s: Option<f64>,
+    /// Power the mechanisms of this mode dissipated over the window (MECHANISM_MODE), W,
+    /// and its share of the total.
+    pub dissipated_W: Option<f64>,
+    pub dissipated_share: Option<f64>,
 }
 
-/// One row of `regions.csv`.
+/// One row of `dissipation.csv`.
+#[derive(Clone, Debug, Serialize)]
+#[allow(non_snake_case)]
+pub struct MechanismRow {
+    pub mechanism: &'static str,
+    /// The paper's mode it dissipates for.
+    pub mode: &'static str,
+    pub power_W: f64,
+    pub share: f64,
+}
+
+/// One row of `regions.csv`: the collisions that began in a region.
 #[derive(Clone, Debug, Serialize)]
 #[allow(non_snake_case)]
 pub struct RegionRow {
     pub region: &'static str,
     pub count: u64,
+    /// Percent of all collisions (the paper's Fig. 8).
     pub percent: f64,
-    /// Energy by mode (impact, torsion, shearing, rolling), J.
+    /// Collisions per second.
+    pub per_second: Option<f64>,
+    /// Onset energy by mode (impact, torsion, shearing, rolling), J.
     pub energy_J: [f64; 4],
     pub share: [f64; 4],
 }
@@ -372,15 +408,23 @@ pub struct RegionRow {
 #[allow(non_snake_case)]
 pub struct Results {
     pub window: [f64; 2],
-    pub contact_samples: usize,
-    pub mean_contacts: f64,
-    /// Mean dissipated power over the window from the energy ledger, W.
+    /// The time the event blocks in the window cover.
+    pub span: [f64; 2],
+    /// What counts as a collision.
+    pub collision: String,
+    pub collisions: u64,
+    pub collisions_per_s: Option<f64>,
+    /// Solid contacts that began (the collisions themselves when dry).
+    pub contacts: u64,
+    pub contacts_per_s: Option<f64>,
+    /// Mean dissipated power over the span from the energy ledger, W.
     pub dissipated_power_W: Option<f64>,
-    /// Its parts: contact damping (normal), friction (tangential), lubrication.
-    pub ledger_power_W: Option<[f64; 3]>,
+    /// Its parts by mechanism.
+    pub dissipation: Option<Vec<MechanismRow>>,
     pub modes: Vec<ModeRow>,
+    /// Per mode and for the sum of the modes: collisions by onset energy bin.
     #[serde(skip)]
-    pub spectra: [[u64; BINS]; 4],
+    pub spectra: [[u64; BINS]; 5],
     pub regions: Option<Vec<RegionRow>>,
     #[serde(skip)]
     pub coarse: Option<Field>,
@@ -392,10 +436,15 @@ pub struct Results {
     pub coarse_snapshots: usize,
 }
 
+fn opt(x: Option<f64>) -> String {
+    x.map_or(String::new(), |v| v.to_string())
+}
+
 impl Results {
     pub fn collisions_csv(&self) -> String {
-        let mut s =
-            String::from("mode,count,energy_J,share,translational_J,rotational_J,power_W\n");
+        let mut s = String::from(
+            "mode,count,energy_J,share,mean_duration_s,dissipated_W,dissipated_share\n",
+        );
         for m in &self.modes {
             s += &format!(
                 "{},{},{},{},{},{},{}\n",
@@ -403,9 +452,23 @@ impl Results {
                 m.count,
                 m.energy_J,
                 m.share,
-                m.translational_J,
-                m.rotational_J,
-                m.power_W.map_or(String::new(), |p| p.to_string())
+                opt(m.mean_duration_s),
+                opt(m.dissipated_W),
+                opt(m.dissipated_share)
+            );
+        }
+        s
+    }
+
+    pub fn dissipation_csv(&self) -> String {
+        let mut s = String::from("mechanism,mode,power_W,share\n");
+        for r in self.dissipation.iter().flatten() {
+            s += &format!(
+                "{},{},{},{}\n",
+                r.mechanism,
+                r.mode,
+                r.power_W + 0.0,
+                r.share + 0.0
             );
         }
         s
@@ -413,7 +476,7 @@ impl Results {
 
     pub fn spectra_csv(&self) -> String {
         let mut s = String::from("mode,bin_low_J,bin_high_J,count\n");
-        for (m, name) in MODES.iter().enumerate() {
+        for (m, name) in MODES.iter().chain(["total"].iter()).enumerate() {
             for k in 0..BINS {
                 s += &format!(
                     "{name},{:e},{:e},{}\n",
@@ -428,14 +491,15 @@ impl Results {
 
     pub fn regions_csv(&self) -> String {
         let mut s = String::from(
-            "region,count,percent,impact_J,torsion_J,shearing_J,rolling_J,impact_share,torsion_share,shearing_share,rolling_share\n",
+            "region,count,percent,per_second,impact_J,torsion_J,shearing_J,rolling_J,impact_share,torsion_share,shearing_share,rolling_share\n",
         );
         for r in self.regions.iter().flatten() {
             s += &format!(
-                "{},{},{},{},{},{},{},{},{},{},{}\n",
+                "{},{},{},{},{},{},{},{},{},{},{},{}\n",
                 r.region,
                 r.count,
                 r.percent,
+                opt(r.per_second),
                 r.energy_J[0],
                 r.energy_J[1],
                 r.energy_J[2],
@@ -449,7 +513,7 @@ impl Results {
         s
     }
 
-    /// Share of shearing + rolling.
+    /// Share of shearing + rolling in the collisions' onset energy.
     pub fn tangential_share(&self) -> f64 {
         self.modes[2].share + self.modes[3].share
     }

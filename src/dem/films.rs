@@ -200,6 +200,10 @@ pub struct FilmMotion<'a> {
 pub struct FilmTally {
     /// Energy the films took out of the beads, J.
     pub dissipated: f64,
+    /// Of `dissipated`: the squeeze and the rolling resistance, J, apportioned by the share
+    /// each has of the films' dissipation rate at the drift velocities.
+    pub squeeze: f64,
+    pub rolling: f64,
     /// Work of the moving walls through their films, J.
     pub work_walls: f64,
     /// Torque (about x) the rotating walls' films exert on the beads, and the beads' films on
@@ -708,7 +712,48 @@ impl Films {
             }
         }
         t.dissipated = t.work_walls - kinetic;
+        let [total, squeeze, rolling] = self.dissipation_rates();
+        if total > 0.0 {
+            t.squeeze = t.dissipated * (squeeze / total);
+            t.rolling = t.dissipated * (rolling / total);
+        }
         t
+    }
+
+    /// The films' dissipation rate at the drift velocities, W: [all, squeeze, rolling]
+    /// (summed over fixed chunks: the same on any number of threads).
+    fn dissipation_rates(&self) -> [f64; 3] {
+        let q = &self.qd;
+        let pairs: Vec<[f64; 3]> = self
+            .pairs
+            .par_chunks(CHUNK)
+            .map(|chunk| {
+                let mut s = [0.0; 3];
+                for film in chunk {
+                    let (i, j) = (film.i as usize, film.j as usize);
+                    let (vi, vj, wi, wj) = (q.v[i], q.v[j], q.w[i], q.w[j]);
+                    let (fi, ti, tj) = film.r.forces(vi, vj, wi, wj);
+                    s[0] -= fi.dot(vi - vj) + ti.dot(wi) + tj.dot(wj);
+                    s[1] += film.r.squeeze(vi, vj);
+                    s[2] += film.r.rolling(wi, wj);
+                }
+                s
+            })
+            .collect();
+        let mut s = [0.0; 3];
+        for p in &pairs {
+            for m in 0..3 {
+                s[m] += p[m];
+            }
+        }
+        for film in &self.walls {
+            let k = film.k as usize;
+            let u = q.v[k] - film.vw;
+            let (f, t) = film.r.forces(u, q.w[k]);
+            s[0] -= f.dot(u) + t.dot(q.w[k]);
+            s[1] += film.r.squeeze(u);
+        }
+        s
     }
 }
 

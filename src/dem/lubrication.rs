@@ -152,13 +152,18 @@ impl WallFactors {
 }
 
 /// Forces and torques of one lubricated pair (on bead i = 1 and j = 2) and the power it
-/// dissipates (W, ≥ 0 up to rounding for any motion).
+/// dissipates (W, ≥ 0 up to rounding for any motion), with two of its parts: the squeeze
+/// (normal approach) and the rolling resistance (relative rotation about a tangential axis);
+/// the rest, `power − squeeze − rolling`, is the film's shear (see [`PairResistance::squeeze`]
+/// and [`PairResistance::rolling`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LubOut {
     pub force_i: DVec3,
     pub torque_i: DVec3,
     pub torque_j: DVec3,
     pub power: f64,
+    pub squeeze: f64,
+    pub rolling: f64,
 }
 
 /// The resistance of one bead–bead film at its gap: the resistance functions of the pair
@@ -221,6 +226,32 @@ impl PairResistance {
         let torque_j = -eta * (nxu * self.yb21 + wi_t * self.yc12 + wj_t * self.yc22);
         (force_i, torque_i, torque_j)
     }
+
+    /// Power of the squeeze mode, η X11A ((v_i − v_j)·n)², W.
+    #[inline(always)]
+    pub fn squeeze(&self, vi: DVec3, vj: DVec3) -> f64 {
+        let un = (vi - vj).dot(self.n);
+        self.eta * self.xa * un * un
+    }
+
+    /// Power of the film's rolling resistance, W: the least the rotational resistance
+    /// (YC11, YC12, YC22) dissipates at the pair's relative rotation δ = (ω_i − ω_j)
+    /// about a tangential axis, whatever their common spin:
+    /// η (YC11 YC22 − YC12²)/(YC11 + 2 YC12 + YC22) |δ_t|² (for equal beads η (YC11 − YC12)/2 |δ_t|²,
+    /// exactly the counter-rotating part of the form). For equal beads the rest of the tangential
+    /// power (the translational YA, the YB coupling and the common spin) depends only on the
+    /// slip at the contact point and is the shear; for unequal beads the YB coupling also
+    /// sees δ, which the split leaves in the shear.
+    #[inline(always)]
+    pub fn rolling(&self, wi: DVec3, wj: DVec3) -> f64 {
+        let d = wi - wj;
+        let dt = d - self.n * d.dot(self.n);
+        let sum = self.yc11 + 2.0 * self.yc12 + self.yc22;
+        if !(sum > 0.0) {
+            return 0.0;
+        }
+        self.eta * (self.yc11 * self.yc22 - self.yc12 * self.yc12) / sum * dt.length_squared()
+    }
 }
 
 /// Lubrication between bead i (radius a) and bead j (radius b) with the factors of that pair,
@@ -241,14 +272,16 @@ pub fn pair(
     wi: DVec3,
     wj: DVec3,
 ) -> LubOut {
-    let (force_i, torque_i, torque_j) =
-        PairResistance::new(p, eta, h, h_in, a + b, n).forces(vi, vj, wi, wj);
+    let r = PairResistance::new(p, eta, h, h_in, a + b, n);
+    let (force_i, torque_i, torque_j) = r.forces(vi, vj, wi, wj);
     let power = -(force_i.dot(vi - vj) + torque_i.dot(wi) + torque_j.dot(wj));
     LubOut {
         force_i,
         torque_i,
         torque_j,
         power,
+        squeeze: r.squeeze(vi, vj),
+        rolling: r.rolling(wi, wj),
     }
 }
 
@@ -294,6 +327,15 @@ impl WallResistance {
         let torque = -eta * (n.cross(u) * self.yb + w_t * self.yc);
         (force, torque)
     }
+
+    /// Power of the squeeze mode, η XA (u·n)², W. The rest of a wall film's power, its
+    /// tangential part, is all counted as shear: the split of a pair's rotation into a
+    /// common spin and a relative one has no counterpart against a wall.
+    #[inline(always)]
+    pub fn squeeze(&self, u: DVec3) -> f64 {
+        let un = u.dot(self.n);
+        self.eta * self.xa * un * un
+    }
 }
 
 /// Lubrication between a bead of radius `a` and a wall at gap `h` (ξ = h/a), with `n` the
@@ -313,13 +355,16 @@ pub fn wall(
     log_weight: f64,
 ) -> LubOut {
     let u = v - vw;
-    let (force_i, torque_i) = WallResistance::new(eta, h, h_in, a, n, log_weight).forces(u, w);
+    let r = WallResistance::new(eta, h, h_in, a, n, log_weight);
+    let (force_i, torque_i) = r.forces(u, w);
     let power = -(force_i.dot(u) + torque_i.dot(w));
     LubOut {
         force_i,
         torque_i,
         torque_j: DVec3::ZERO,
         power,
+        squeeze: r.squeeze(u),
+        rolling: 0.0,
     }
 }
 

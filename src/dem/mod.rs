@@ -21,5 +21,5 @@ pub use timing::{Stage, StageTimers};
 pub use walls::{Rotation, Shape, Wall};
 pub use world::{
     stability_bounds, tightest, DtBound, DynamicState, Effects, EnergyLedger, StepError, Tally,
-    World,
+    World, MECHANISMS,
 };

@@ -234,8 +234,9 @@ pub struct DynamicState {
     pub steps: u64,
     pub angle: f64,
     pub omega: f64,
-    /// Ledger: dissipated contact, friction, lubrication; work of the walls.
-    pub energy: [f64; 4],
+    /// Ledger: dissipated contact, friction, lubrication; work of the walls; the squeeze and
+    /// rolling parts of the lubrication.
+    pub energy: [f64; 6],
     pub elastic: f64,
     pub x: Vec<DVec3>,
     pub v: Vec<DVec3>,
@@ -252,18 +253,54 @@ pub struct DynamicState {
 /// Cumulative energy exchanges since the start, J.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EnergyLedger {
+    /// The normal dashpots of the contacts (bead–bead and bead–wall).
     pub dissipated_contact: f64,
+    /// Friction: Coulomb sliding, the tangential dashpots and the tangential springs' energy
+    /// lost when a contact opens.
     pub dissipated_friction: f64,
+    /// The lubrication films, all modes.
     pub dissipated_lubrication: f64,
     /// Work done on the beads by the rotating walls.
     pub work_walls: f64,
+    /// Of `dissipated_lubrication`: the films' squeeze (normal approach), bead–bead and
+    /// bead–wall.
+    pub dissipated_squeeze: f64,
+    /// Of `dissipated_lubrication`: the bead–bead films' rolling resistance
+    /// ([`super::lubrication::PairResistance::rolling`]).
+    pub dissipated_film_rolling: f64,
 }
 
 impl EnergyLedger {
     pub fn dissipated(&self) -> f64 {
         self.dissipated_contact + self.dissipated_friction + self.dissipated_lubrication
     }
+
+    /// Of `dissipated_lubrication`: the films' shear (everything but squeeze and rolling).
+    pub fn dissipated_film_shear(&self) -> f64 {
+        self.dissipated_lubrication - self.dissipated_squeeze - self.dissipated_film_rolling
+    }
+
+    /// The dissipation by mechanism, in the order of [`MECHANISMS`]: normal damping, squeeze,
+    /// friction, film shear, film rolling. They sum to [`EnergyLedger::dissipated`].
+    pub fn by_mechanism(&self) -> [f64; 5] {
+        [
+            self.dissipated_contact,
+            self.dissipated_squeeze,
+            self.dissipated_friction,
+            self.dissipated_film_shear(),
+            self.dissipated_film_rolling,
+        ]
+    }
 }
+
+/// The mechanisms of [`EnergyLedger::by_mechanism`], as the tables name them.
+pub const MECHANISMS: [&str; 5] = [
+    "normal_damping",
+    "squeeze_film",
+    "friction",
+    "film_shear",
+    "film_rolling",
+];
 
 /// Per-step tallies, summed over chunks in a fixed order.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -271,6 +308,8 @@ pub struct Tally {
     pub dissipated_contact: f64,
     pub dissipated_friction: f64,
     pub dissipated_lubrication: f64,
+    pub dissipated_squeeze: f64,
+    pub dissipated_film_rolling: f64,
     pub work_walls: f64,
     /// Elastic energy stored in normal and tangential springs (pairs and walls).
     pub elastic: f64,
@@ -295,6 +334,8 @@ impl Tally {
         self.dissipated_contact += o.dissipated_contact;
         self.dissipated_friction += o.dissipated_friction;
         self.dissipated_lubrication += o.dissipated_lubrication;
+        self.dissipated_squeeze += o.dissipated_squeeze;
+        self.dissipated_film_rolling += o.dissipated_film_rolling;
         self.work_walls += o.work_walls;
         self.elastic += o.elastic;
         self.wall_torque += o.wall_torque;
@@ -650,13 +691,21 @@ impl World {
 
     /// Calls `f(i, j)` for every bead pair (i < j) whose spheres overlap now. The Verlet list
     /// holds every pair within reach, so nothing is missed and no search is repeated.
-    pub fn for_each_contact(&self, mut f: impl FnMut(usize, usize)) {
+    pub fn for_each_contact(&self, f: impl FnMut(usize, usize)) {
+        self.for_each_pair_within(0.0, f);
+    }
+
+    /// Calls `f(i, j)` for every bead pair (i < j) whose gap is below `gap` (a_i + a_j):
+    /// 0 for the pairs in contact, the lubrication's outer cut-off for those in a film (the
+    /// list holds every pair within the largest reach of the scene's effects).
+    pub fn for_each_pair_within(&self, gap: f64, mut f: impl FnMut(usize, usize)) {
         let (x, a) = (&self.beads.x, &self.beads.radius);
         let nl = &self.neighbours;
+        let reach = 1.0 + gap;
         for i in 0..nl.start.len().saturating_sub(1) {
             for &j in &nl.j[nl.start[i]..nl.start[i + 1]] {
                 let j = j as usize;
-                let r = a[i] + a[j];
+                let r = (a[i] + a[j]) * reach;
                 if x[i].distance_squared(x[j]) < r * r {
                     f(i, j);
                 }
@@ -683,6 +732,8 @@ impl World {
                 self.energy.dissipated_friction,
                 self.energy.dissipated_lubrication,
                 self.energy.work_walls,
+                self.energy.dissipated_squeeze,
+                self.energy.dissipated_film_rolling,
             ],
             elastic: self.last.elastic,
             x: b.x.clone(),
@@ -720,12 +771,14 @@ impl World {
         self.time = s.time;
         self.steps = s.steps;
         self.rotation = Rotation::new(s.angle, s.omega);
-        let [c, f, l, w] = s.energy;
+        let [c, f, l, w, sq, ro] = s.energy;
         self.energy = EnergyLedger {
             dissipated_contact: c,
             dissipated_friction: f,
             dissipated_lubrication: l,
             work_walls: w,
+            dissipated_squeeze: sq,
+            dissipated_film_rolling: ro,
         };
         self.beads.x = s.x_build;
         self.rebuild_neighbours();
@@ -827,8 +880,12 @@ impl World {
             let t0 = Instant::now();
             let ft = self.films.tally(&self.beads, &self.walls);
             self.energy.dissipated_lubrication += ft.dissipated;
+            self.energy.dissipated_squeeze += ft.squeeze;
+            self.energy.dissipated_film_rolling += ft.rolling;
             self.energy.work_walls += ft.work_walls;
             self.last.dissipated_lubrication += ft.dissipated;
+            self.last.dissipated_squeeze += ft.squeeze;
+            self.last.dissipated_film_rolling += ft.rolling;
             self.last.work_walls += ft.work_walls;
             self.last.stirrer_torque += ft.stirrer_torque;
             self.last.wall_torque += ft.wall_torque;
@@ -955,6 +1012,8 @@ impl World {
         self.energy.dissipated_contact += tally.dissipated_contact;
         self.energy.dissipated_friction += tally.dissipated_friction;
         self.energy.dissipated_lubrication += tally.dissipated_lubrication;
+        self.energy.dissipated_squeeze += tally.dissipated_squeeze;
+        self.energy.dissipated_film_rolling += tally.dissipated_film_rolling;
         self.energy.work_walls += tally.work_walls;
         self.guards.coincident_centres += tally.coincident;
         self.guards.beads_in_walls += tally.in_wall;
@@ -1308,6 +1367,7 @@ impl BeadCtx<'_> {
                         fw += out.force_i;
                         ti += out.torque_i;
                         tally.dissipated_lubrication += out.power * dt;
+                        tally.dissipated_squeeze += out.squeeze * dt;
                     }
                 }
                 if fw != DVec3::ZERO {
@@ -1445,6 +1505,8 @@ impl PairCtx<'_> {
                         tip += out.torque_i;
                         tjp += out.torque_j;
                         tally.dissipated_lubrication += out.power * self.dt;
+                        tally.dissipated_squeeze += out.squeeze * self.dt;
+                        tally.dissipated_film_rolling += out.rolling * self.dt;
                         tally.lubricated_pairs += 1;
                     }
                 } else if C && F && *hk != DVec3::ZERO {

@@ -616,12 +616,8 @@ impl Sim {
                 self.status.escaped = self.world.escaped();
                 self.status.max_overlap = self.world.max_overlap();
                 let c = crate::analysis::sample_contacts(&self.world, self.status.regions.as_ref());
-                let energy: [f64; 4] = std::array::from_fn(|m| {
-                    c.regions
-                        .iter()
-                        .map(|r| r.translational[m] + r.rotational[m])
-                        .sum()
-                });
+                let energy: [f64; 4] =
+                    std::array::from_fn(|m| c.regions.iter().map(|r| r.energy[m]).sum());
                 let total: f64 = energy.iter().sum();
                 if total > 0.0 {
                     self.status.mode_shares = energy.map(|e| e / total);
