@@ -144,12 +144,32 @@ pub fn write(dir: &Path) -> Result<PathBuf> {
         }
     }
 
-    for (name, heading) in [
-        ("collisions.csv", "Collision typology"),
-        ("regions.csv", "Regions"),
+    for (name, heading, meaning) in [
+        (
+            "collisions.csv",
+            "Collisions by mode",
+            "Each collision is counted once, with the energies of its relative motion at \
+             onset split into the paper's four modes (its Fig. 9 plots the share of this \
+             energy); beside them, the power the model's mechanisms dissipated for each mode: \
+             what a mode's collisions bring is not what the contacts take out of it.",
+        ),
+        (
+            "dissipation.csv",
+            "Dissipation by mechanism",
+            "The energy ledger's own terms over the window: they sum to the dissipated power. \
+             Impact is the normal dashpots' and the squeeze films', shearing the friction's and \
+             the films' shear, rolling the films' rolling resistance; nothing resists torsion.",
+        ),
+        (
+            "regions.csv",
+            "Regions",
+            "The collisions that began in each of the nine regions, as a share of all (the \
+             paper's Fig. 8) and per second.",
+        ),
     ] {
         if let Ok(text) = std::fs::read_to_string(dir.join(name)) {
             writeln!(h, "<h2>{heading} (<code>{name}</code>)</h2>")?;
+            writeln!(h, "<p>{}</p>", esc(meaning))?;
             h += &csv_table(&text);
         }
     }

@@ -53,11 +53,11 @@ fn legend(x: f64, y: f64) -> String {
     s
 }
 
-/// Fig. 9: % of the collision energy per mode, labelled with the dissipated power.
+/// Fig. 9, twice: the % of the collisions' onset energy per mode (the paper's quantity), and
+/// beside it the % of the dissipated power each mode's mechanisms took, labelled with the total.
 pub fn modes_svg(r: &Results) -> String {
-    let (w, h, left, top, ph) = (460.0, 420.0, 70.0, 40.0, 320.0);
+    let (w, h, left, top, ph) = (560.0, 440.0, 70.0, 56.0, 320.0);
     let mut s = header(w, h);
-    let shares: [f64; 4] = std::array::from_fn(|m| r.modes[m].share);
     for k in 0..=4 {
         let y = top + ph - ph * k as f64 / 4.0;
         s += &format!(
@@ -70,48 +70,66 @@ pub fn modes_svg(r: &Results) -> String {
         );
     }
     s += &format!(
-        "<text transform=\"translate(22 {:.1}) rotate(-90)\" text-anchor=\"middle\">% of collision energy</text>\n",
+        "<text transform=\"translate(22 {:.1}) rotate(-90)\" text-anchor=\"middle\">%</text>\n",
         top + ph / 2.0
     );
-    let bx = left + 40.0;
-    s += &stacked_bar(bx, top, 90.0, ph, &shares);
-    let label = r
+    let energy: [f64; 4] = std::array::from_fn(|m| r.modes[m].share);
+    let dissipated: Option<[f64; 4]> = r
+        .modes
+        .iter()
+        .map(|m| m.dissipated_share)
+        .collect::<Option<Vec<f64>>>()
+        .map(|v| std::array::from_fn(|m| v[m].max(0.0)));
+    let power = r
         .dissipated_power_W
-        .map_or("dissipated power n/a".to_string(), |p| {
-            format!("{} W dissipated", short(p))
-        });
-    s += &format!(
-        "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>\n",
-        bx + 45.0,
-        top - 12.0,
-        esc(&label)
-    );
-    let mut y = top + ph;
-    for m in 0..4 {
-        let hh = shares[m] * ph;
-        y -= hh;
-        if hh > 14.0 {
+        .map_or("n/a".to_string(), |p| format!("{} W", short(p)));
+    let bars = [
+        (
+            "collision energy",
+            Some(energy),
+            format!("{} collisions", r.collisions),
+        ),
+        ("dissipated", dissipated, power),
+    ];
+    for (b, (title, shares, label)) in bars.iter().enumerate() {
+        let bx = left + 30.0 + 130.0 * b as f64;
+        for (k, text) in [(-30.0, title.to_string()), (-14.0, label.clone())] {
             s += &format!(
-                "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" fill=\"white\">{:.1}%</text>\n",
+                "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>\n",
                 bx + 45.0,
-                y + hh / 2.0 + 4.0,
-                100.0 * shares[m]
+                top + k,
+                esc(&text)
             );
+        }
+        let Some(shares) = shares else { continue };
+        s += &stacked_bar(bx, top, 90.0, ph, shares);
+        let mut y = top + ph;
+        for m in 0..4 {
+            let hh = shares[m] * ph;
+            y -= hh;
+            if hh > 14.0 {
+                s += &format!(
+                    "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" fill=\"white\">{:.1}%</text>\n",
+                    bx + 45.0,
+                    y + hh / 2.0 + 4.0,
+                    100.0 * shares[m]
+                );
+            }
         }
     }
     s += &format!(
         "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">t = {} … {} s</text>\n",
-        bx + 45.0,
+        left + 160.0,
         top + ph + 24.0,
-        short(r.window[0]),
-        short(r.window[1])
+        short(r.span[0]),
+        short(r.span[1])
     );
-    s += &legend(bx + 140.0, top + 40.0);
+    s += &legend(left + 300.0, top + 40.0);
     s + "</svg>\n"
 }
 
 /// Figs. 8 and 10: rows are the rings (3 outer at the top), columns the thirds (B, C, F). Each
-/// cell's colour is its % of the contacts; beside the number, a bar of its mode split.
+/// cell's colour is its % of the collisions; beside the number, a bar of its mode split.
 pub fn regions_svg(r: &Results) -> String {
     let rows = r.regions.as_deref().unwrap_or(&[]);
     let (cw, ch, left, top) = (150.0, 90.0, 70.0, 50.0);
