@@ -175,7 +175,7 @@ pub fn regions_svg(r: &Results) -> String {
         );
     }
     s += &format!(
-        "<text x=\"{left}\" y=\"28\">% of bead–bead contacts per region (bars: energy by mode)</text>\n"
+        "<text x=\"{left}\" y=\"28\">% of the collisions per region (bars: onset energy by mode)</text>\n"
     );
     s += &legend(left + 3.0 * cw + 30.0, top + 20.0);
     s + "</svg>\n"
