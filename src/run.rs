@@ -13,7 +13,8 @@ use std::path::Path;
 use std::time::Instant;
 
 /// Header of `timeseries.csv`. Work and dissipation are cumulative, in J; the last three
-/// columns split `dissipated_lubrication` by mechanism (squeeze, shear, rolling resistance).
+/// columns split `dissipated_lubrication` by mechanism (squeeze, shear, rolling resistance),
+/// filled when the run tracks it (collision analysis), empty otherwise.
 pub const TIMESERIES_HEADER: &str =
     "t,kinetic_energy,rotational_energy,stirrer_torque,stirrer_power,\
 wall_torque,contacts,lubricated_pairs,work_stirrer,dissipated_contact,dissipated_friction,\
@@ -36,9 +37,10 @@ pub struct Sample {
     pub dissipated_friction: f64,
     pub dissipated_lubrication: f64,
     pub mechanical_energy: f64,
-    pub dissipated_squeeze: f64,
-    pub dissipated_film_shear: f64,
-    pub dissipated_film_rolling: f64,
+    /// The films' dissipation by mechanism, when the run tracks it (collision analysis).
+    pub dissipated_squeeze: Option<f64>,
+    pub dissipated_film_shear: Option<f64>,
+    pub dissipated_film_rolling: Option<f64>,
 }
 
 impl Sample {
@@ -59,9 +61,11 @@ impl Sample {
             dissipated_friction: e.dissipated_friction,
             dissipated_lubrication: e.dissipated_lubrication,
             mechanical_energy: world.mechanical_energy(),
-            dissipated_squeeze: e.dissipated_squeeze,
-            dissipated_film_shear: e.dissipated_film_shear(),
-            dissipated_film_rolling: e.dissipated_film_rolling,
+            dissipated_squeeze: world.tracks_mechanisms().then_some(e.dissipated_squeeze),
+            dissipated_film_shear: world.tracks_mechanisms().then(|| e.dissipated_film_shear()),
+            dissipated_film_rolling: world
+                .tracks_mechanisms()
+                .then_some(e.dissipated_film_rolling),
         }
     }
 
@@ -72,6 +76,13 @@ impl Sample {
             return None;
         }
         let f = |k: usize| c[k].parse::<f64>().ok();
+        let g = |k: usize| -> Option<Option<f64>> {
+            if c[k].is_empty() {
+                Some(None)
+            } else {
+                c[k].parse::<f64>().ok().map(Some)
+            }
+        };
         Some(Self {
             t: f(0)?,
             kinetic_energy: f(1)?,
@@ -86,9 +97,9 @@ impl Sample {
             dissipated_friction: f(10)?,
             dissipated_lubrication: f(11)?,
             mechanical_energy: f(12)?,
-            dissipated_squeeze: f(13)?,
-            dissipated_film_shear: f(14)?,
-            dissipated_film_rolling: f(15)?,
+            dissipated_squeeze: g(13)?,
+            dissipated_film_shear: g(14)?,
+            dissipated_film_rolling: g(15)?,
         })
     }
 
@@ -108,11 +119,16 @@ impl Sample {
             self.dissipated_friction,
             self.dissipated_lubrication,
             self.mechanical_energy,
-            self.dissipated_squeeze,
-            self.dissipated_film_shear,
-            self.dissipated_film_rolling
+            opt(self.dissipated_squeeze),
+            opt(self.dissipated_film_shear),
+            opt(self.dissipated_film_rolling)
         )
     }
+}
+
+/// A value, or an empty cell.
+fn opt(x: Option<f64>) -> String {
+    x.map_or(String::new(), |v| v.to_string())
 }
 
 /// Relative energy balance error between two samples: |ΔE_mech + D − W| / max(D + |W|, |ΔE|),
@@ -450,6 +466,8 @@ pub fn run(
         Start::Scene => built.settle,
         Start::Resume => resume.as_ref().map_or(0.0, |r| r.settled),
     };
+    // The ledger splits the films' dissipation by mechanism only for a collision analysis.
+    world.track_mechanisms(scene.analysis_config().is_some_and(|c| c.collisions));
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     if settled > 0.0 && resume.is_none() {
         settle(&mut world, settled, progress).map_err(|e| run_failed(e, out))?;

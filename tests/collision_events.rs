@@ -174,11 +174,12 @@ fn a_films_dissipation_goes_to_its_mechanism() {
             let b = beadmill::dem::stability_bounds(&beads, false, &effects, &numerics);
             let dt = beadmill::dem::tightest(&b).unwrap().dt();
             let mut w = World::new(beads, vec![], effects, numerics, dt);
+            w.track_mechanisms(true);
             // One step: the beads have not yet made the other modes out of this one.
+            let (by0, total0) = (w.energy.by_mechanism(), w.energy.dissipated());
             w.step().unwrap();
-            let e = w.energy;
-            let by = e.by_mechanism();
-            let total = e.dissipated();
+            let by: [f64; 5] = std::array::from_fn(|k| w.energy.by_mechanism()[k] - by0[k]);
+            let total = w.energy.dissipated() - total0;
             assert!(total > 0.0, "{integrator:?} {name}");
             assert!(
                 (by.iter().sum::<f64>() - total).abs() <= 1e-12 * total,

@@ -143,6 +143,8 @@ pub struct Analysis {
     /// The interaction range of a collision: the film's outer cut-off (× (a_i + a_j)), or
     /// None for contact (as last seen).
     film: Option<f64>,
+    /// Whether the ledger split the films' dissipation by mechanism (as last seen).
+    mechanisms: bool,
     next_coarse: f64,
     pub elapsed: Duration,
 }
@@ -157,6 +159,7 @@ impl Analysis {
             events,
             snapshots: Vec::new(),
             film: None,
+            mechanisms: false,
             next_coarse: 0.0,
             elapsed: Duration::ZERO,
         }
@@ -174,6 +177,7 @@ impl Analysis {
         if let Some(ev) = &mut self.events {
             ev.observe(world);
             self.film = world.effects.lubrication.map(|l| l.outer_cutoff);
+            self.mechanisms = world.tracks_mechanisms();
         }
         if due_coarse {
             let slab = self.config.coarse.as_ref().expect("coarse asked");
@@ -219,13 +223,15 @@ impl Analysis {
         };
         let seconds = span[1] - span[0];
         let per_second = |n: u64| (seconds > 0.0).then(|| n as f64 / seconds);
-        let mechanisms: Option<[f64; 5]> = match (blocks.first(), blocks.last()) {
+        let ledger: Option<[f64; 5]> = match (blocks.first(), blocks.last()) {
             (Some(a), Some(b)) if seconds > 0.0 => Some(std::array::from_fn(|k| {
                 (b.ledger1[k] - a.ledger0[k]) / seconds
             })),
             _ => None,
         };
-        let power = mechanisms.map(|d| d.iter().sum::<f64>());
+        let power = ledger.map(|d| d.iter().sum::<f64>());
+        // (without the split, the films' columns would all read as shear)
+        let mechanisms = ledger.filter(|_| self.mechanisms || self.film.is_none());
         let dissipation = mechanisms.map(|d| {
             (0..5)
                 .map(|k| MechanismRow {

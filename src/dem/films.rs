@@ -687,7 +687,7 @@ impl Films {
     /// The films' energy and torques over the step, once the beads have their velocities at its
     /// end: the energy they took is W_walls − Σ J · (q_n + q_{n+1})/2, the exact change of
     /// kinetic energy their impulses made; the walls' films do the work J_w · v_w.
-    pub fn tally(&self, beads: &Beads, walls: &[Wall]) -> FilmTally {
+    pub fn tally(&self, beads: &Beads, walls: &[Wall], mechanisms: bool) -> FilmTally {
         let dt = self.dt;
         let mut t = FilmTally {
             films: (self.pairs.len() + self.walls.len()) as u64,
@@ -712,6 +712,9 @@ impl Films {
             }
         }
         t.dissipated = t.work_walls - kinetic;
+        if !mechanisms {
+            return t;
+        }
         let [total, squeeze, rolling] = self.dissipation_rates();
         if total > 0.0 {
             t.squeeze = t.dissipated * (squeeze / total);

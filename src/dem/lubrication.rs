@@ -152,18 +152,15 @@ impl WallFactors {
 }
 
 /// Forces and torques of one lubricated pair (on bead i = 1 and j = 2) and the power it
-/// dissipates (W, ≥ 0 up to rounding for any motion), with two of its parts: the squeeze
-/// (normal approach) and the rolling resistance (relative rotation about a tangential axis);
-/// the rest, `power − squeeze − rolling`, is the film's shear (see [`PairResistance::squeeze`]
-/// and [`PairResistance::rolling`]).
+/// dissipates (W, ≥ 0 up to rounding for any motion). Of the power, the squeeze and the
+/// rolling resistance are [`PairResistance::squeeze`] and [`PairResistance::rolling`]; the rest
+/// is the film's shear.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LubOut {
     pub force_i: DVec3,
     pub torque_i: DVec3,
     pub torque_j: DVec3,
     pub power: f64,
-    pub squeeze: f64,
-    pub rolling: f64,
 }
 
 /// The resistance of one bead–bead film at its gap: the resistance functions of the pair
@@ -244,13 +241,14 @@ impl PairResistance {
     /// sees δ, which the split leaves in the shear.
     #[inline(always)]
     pub fn rolling(&self, wi: DVec3, wj: DVec3) -> f64 {
-        let d = wi - wj;
-        let dt = d - self.n * d.dot(self.n);
         let sum = self.yc11 + 2.0 * self.yc12 + self.yc22;
         if !(sum > 0.0) {
             return 0.0;
         }
-        self.eta * (self.yc11 * self.yc22 - self.yc12 * self.yc12) / sum * dt.length_squared()
+        let d = wi - wj;
+        let dn = d.dot(self.n);
+        let roll = (self.yc11 * self.yc22 - self.yc12 * self.yc12) / sum;
+        self.eta * roll * (d.length_squared() - dn * dn)
     }
 }
 
@@ -272,7 +270,18 @@ pub fn pair(
     wi: DVec3,
     wj: DVec3,
 ) -> LubOut {
-    let r = PairResistance::new(p, eta, h, h_in, a + b, n);
+    pair_with(
+        &PairResistance::new(p, eta, h, h_in, a + b, n),
+        vi,
+        vj,
+        wi,
+        wj,
+    )
+}
+
+/// The film `r` applied to the beads' velocities and spins.
+#[inline(always)]
+pub fn pair_with(r: &PairResistance, vi: DVec3, vj: DVec3, wi: DVec3, wj: DVec3) -> LubOut {
     let (force_i, torque_i, torque_j) = r.forces(vi, vj, wi, wj);
     let power = -(force_i.dot(vi - vj) + torque_i.dot(wi) + torque_j.dot(wj));
     LubOut {
@@ -280,8 +289,6 @@ pub fn pair(
         torque_i,
         torque_j,
         power,
-        squeeze: r.squeeze(vi, vj),
-        rolling: r.rolling(wi, wj),
     }
 }
 
@@ -354,8 +361,16 @@ pub fn wall(
     w: DVec3,
     log_weight: f64,
 ) -> LubOut {
-    let u = v - vw;
-    let r = WallResistance::new(eta, h, h_in, a, n, log_weight);
+    wall_with(
+        &WallResistance::new(eta, h, h_in, a, n, log_weight),
+        v - vw,
+        w,
+    )
+}
+
+/// The wall film `r` applied to a bead moving at `u` relative to the wall with spin `w`.
+#[inline(always)]
+pub fn wall_with(r: &WallResistance, u: DVec3, w: DVec3) -> LubOut {
     let (force_i, torque_i) = r.forces(u, w);
     let power = -(force_i.dot(u) + torque_i.dot(w));
     LubOut {
@@ -363,8 +378,6 @@ pub fn wall(
         torque_i,
         torque_j: DVec3::ZERO,
         power,
-        squeeze: r.squeeze(u),
-        rolling: 0.0,
     }
 }
 

@@ -11,7 +11,7 @@
 use super::contact::{self, ContactModel, RelativeMotion};
 use super::drive::Drive;
 use super::films::{FilmMotion, FilmStats, Films};
-use super::lubrication::{self, LubricationModel, PairFactors};
+use super::lubrication::{self, LubricationModel, PairFactors, PairResistance, WallResistance};
 use super::neighbour::{split_mut, NeighbourList, CHUNK};
 use super::params::{LubricationIntegrator, Numerics};
 use super::state::Beads;
@@ -423,6 +423,9 @@ pub struct World {
     wall_mask: Vec<u64>,
     /// Bead–bead lubrication solved implicitly (see [`LubricationIntegrator`]).
     implicit_lub: bool,
+    /// Split the films' dissipation into squeeze, shear and rolling in the ledger (only when
+    /// an analysis asks: see [`World::track_mechanisms`]).
+    mechanisms: bool,
     /// The implicit films of the step and their solver.
     films: Films,
     /// With implicit films: what the second half kick adds to each bead's drift velocity
@@ -475,6 +478,7 @@ impl World {
             w_end: Vec::new(),
             wall_mask: Vec::new(),
             implicit_lub: false,
+            mechanisms: false,
             films: Films::default(),
             kick_v: Vec::new(),
             kick_w: Vec::new(),
@@ -570,6 +574,18 @@ impl World {
     }
 
     /// Whether bead–bead lubrication is being integrated implicitly.
+    /// Splits the films' dissipation by mechanism in the ledger from now on
+    /// ([`EnergyLedger::by_mechanism`]); off by default, as it costs a few per cent of an
+    /// explicit wet step. The motion is the same either way.
+    pub fn track_mechanisms(&mut self, on: bool) {
+        self.mechanisms = on;
+    }
+
+    /// Whether the ledger splits the films' dissipation by mechanism.
+    pub fn tracks_mechanisms(&self) -> bool {
+        self.mechanisms
+    }
+
     pub fn lubrication_implicit(&self) -> bool {
         self.implicit_lub && self.effects.lubrication.is_some()
     }
@@ -878,7 +894,7 @@ impl World {
         let bad = self.compute_forces::<true>(t0, rebuild);
         if films.is_some() {
             let t0 = Instant::now();
-            let ft = self.films.tally(&self.beads, &self.walls);
+            let ft = self.films.tally(&self.beads, &self.walls, self.mechanisms);
             self.energy.dissipated_lubrication += ft.dissipated;
             self.energy.dissipated_squeeze += ft.squeeze;
             self.energy.dissipated_film_rolling += ft.rolling;
@@ -1086,6 +1102,7 @@ impl World {
                 u.with_log_weight(self.effects.lubrication.map_or(1.0, |l| l.log_weight()))
             }),
             implicit_lub: self.implicit_lub,
+            mechanisms: self.mechanisms,
             dt: self.dt,
         };
         let nchunks = n.div_ceil(CHUNK);
@@ -1139,6 +1156,7 @@ impl World {
         let n = x.len();
         let nw = self.walls.len();
         let ctx = BeadCtx {
+            mechanisms: self.mechanisms,
             x,
             radius,
             mass,
@@ -1193,6 +1211,8 @@ impl World {
 
 /// Read-only inputs of the per-bead pass.
 struct BeadCtx<'a> {
+    /// Tally the wall films' squeeze apart.
+    mechanisms: bool,
     x: &'a [DVec3],
     radius: &'a [f64],
     mass: &'a [f64],
@@ -1353,21 +1373,21 @@ impl BeadCtx<'_> {
                     let lm = self.lub.as_ref().unwrap();
                     let d = 2.0 * ai;
                     if h < lm.outer_cutoff * d {
-                        let out = lubrication::wall(
+                        let r = WallResistance::new(
                             lm.viscosity,
                             h,
                             lm.inner_cutoff * d,
                             ai,
                             q.normal,
-                            vi,
-                            q.velocity,
-                            wi,
                             lm.log_weight(),
                         );
+                        let out = lubrication::wall_with(&r, vi - q.velocity, wi);
                         fw += out.force_i;
                         ti += out.torque_i;
                         tally.dissipated_lubrication += out.power * dt;
-                        tally.dissipated_squeeze += out.squeeze * dt;
+                        if self.mechanisms {
+                            tally.dissipated_squeeze += r.squeeze(vi - q.velocity) * dt;
+                        }
                     }
                 }
                 if fw != DVec3::ZERO {
@@ -1405,6 +1425,8 @@ struct PairCtx<'a> {
     uniform_lub: Option<PairFactors>,
     /// The lubrication is left to the implicit sweeps: pairs are only counted here.
     implicit_lub: bool,
+    /// Tally the films' squeeze and rolling apart.
+    mechanisms: bool,
     dt: f64,
 }
 
@@ -1488,25 +1510,16 @@ impl PairCtx<'_> {
                             None => PairFactors::new(ai, aj)
                                 .with_log_weight(self.lub.map_or(1.0, |l| l.log_weight())),
                         };
-                        let out = lubrication::pair(
-                            &factors,
-                            eta,
-                            h,
-                            inner * aij,
-                            ai,
-                            aj,
-                            n,
-                            vi,
-                            self.v[j],
-                            wi,
-                            self.w[j],
-                        );
+                        let r = PairResistance::new(&factors, eta, h, inner * aij, aij, n);
+                        let out = lubrication::pair_with(&r, vi, self.v[j], wi, self.w[j]);
                         fp += out.force_i;
                         tip += out.torque_i;
                         tjp += out.torque_j;
                         tally.dissipated_lubrication += out.power * self.dt;
-                        tally.dissipated_squeeze += out.squeeze * self.dt;
-                        tally.dissipated_film_rolling += out.rolling * self.dt;
+                        if self.mechanisms {
+                            tally.dissipated_squeeze += r.squeeze(vi, self.v[j]) * self.dt;
+                            tally.dissipated_film_rolling += r.rolling(wi, self.w[j]) * self.dt;
+                        }
                         tally.lubricated_pairs += 1;
                     }
                 } else if C && F && *hk != DVec3::ZERO {
