@@ -208,11 +208,16 @@ fn ls1_small_reports_its_power_with_an_uncertainty_and_a_closed_balance() {
     // forces on the beads (Σ F · v_surface Δt, every step) over the window; the sampled
     // torque (Σ (r × F)ₓ, at the samples) times ω must agree with it within the sampling
     // noise (4 standard errors).
+    // (the films' split by mechanism is left empty without a collision analysis: NaN here)
     let ts = std::fs::read_to_string(format!("{out}/timeseries.csv")).unwrap();
     let rows: Vec<Vec<f64>> = ts
         .lines()
         .skip(1)
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
         .collect();
     let inside: Vec<&Vec<f64>> = rows.iter().filter(|r| r[0] > t0 && r[0] <= t1).collect();
     let omega = 2500.0 * std::f64::consts::PI / 30.0;
@@ -227,11 +232,16 @@ fn ls1_small_reports_its_power_with_an_uncertainty_and_a_closed_balance() {
 
 /// Mean stirrer power over the second half of a run (W).
 fn late_power(out: &str) -> f64 {
+    // (the films' split by mechanism is left empty without a collision analysis: NaN here)
     let ts = std::fs::read_to_string(format!("{out}/timeseries.csv")).unwrap();
     let rows: Vec<Vec<f64>> = ts
         .lines()
         .skip(1)
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
         .collect();
     let half = &rows[rows.len() / 2..];
     half.iter().map(|r| r[4]).sum::<f64>() / half.len() as f64
