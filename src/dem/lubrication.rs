@@ -242,7 +242,7 @@ impl PairResistance {
     #[inline(always)]
     pub fn rolling(&self, wi: DVec3, wj: DVec3) -> f64 {
         let sum = self.yc11 + 2.0 * self.yc12 + self.yc22;
-        if !(sum > 0.0) {
+        if sum <= 0.0 {
             return 0.0;
         }
         let d = wi - wj;
