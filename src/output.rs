@@ -54,6 +54,11 @@ impl Drop for AtomicFile {
 }
 
 /// Writes a whole file atomically.
+/// A CSV cell: the value, or empty when there is none.
+pub fn cell(x: Option<f64>) -> String {
+    x.map_or(String::new(), |v| v.to_string())
+}
+
 pub fn write_atomic(dest: &Path, bytes: &[u8]) -> io::Result<()> {
     let mut f = AtomicFile::create(dest)?;
     f.write_all(bytes)?;

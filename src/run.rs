@@ -4,7 +4,7 @@
 use crate::analysis::{steady, Analysis, Results};
 use crate::dem::drive::RAD_PER_S_PER_RPM;
 use crate::dem::{Stage, StepError, World};
-use crate::output::{write_atomic, AtomicFile};
+use crate::output::{cell, write_atomic, AtomicFile};
 use crate::scene::{Built, Scene};
 use anyhow::Context;
 use serde::Serialize;
@@ -47,6 +47,7 @@ impl Sample {
     pub fn of(world: &World) -> Self {
         let b = &world.beads;
         let e = &world.energy;
+        let split = world.tracks_mechanisms();
         Self {
             t: world.time,
             kinetic_energy: b.kinetic_energy(),
@@ -61,11 +62,9 @@ impl Sample {
             dissipated_friction: e.dissipated_friction,
             dissipated_lubrication: e.dissipated_lubrication,
             mechanical_energy: world.mechanical_energy(),
-            dissipated_squeeze: world.tracks_mechanisms().then_some(e.dissipated_squeeze),
-            dissipated_film_shear: world.tracks_mechanisms().then(|| e.dissipated_film_shear()),
-            dissipated_film_rolling: world
-                .tracks_mechanisms()
-                .then_some(e.dissipated_film_rolling),
+            dissipated_squeeze: split.then_some(e.dissipated_squeeze),
+            dissipated_film_shear: split.then(|| e.dissipated_film_shear()),
+            dissipated_film_rolling: split.then_some(e.dissipated_film_rolling),
         }
     }
 
@@ -119,16 +118,11 @@ impl Sample {
             self.dissipated_friction,
             self.dissipated_lubrication,
             self.mechanical_energy,
-            opt(self.dissipated_squeeze),
-            opt(self.dissipated_film_shear),
-            opt(self.dissipated_film_rolling)
+            cell(self.dissipated_squeeze),
+            cell(self.dissipated_film_shear),
+            cell(self.dissipated_film_rolling)
         )
     }
-}
-
-/// A value, or an empty cell.
-fn opt(x: Option<f64>) -> String {
-    x.map_or(String::new(), |v| v.to_string())
 }
 
 /// Relative energy balance error between two samples: |ΔE_mech + D − W| / max(D + |W|, |ΔE|),

@@ -169,6 +169,10 @@ pub struct Events {
     collisions: Tracker,
     contacts: Tracker,
     pub blocks: Vec<Block>,
+    /// As last seen: the interaction range of a collision (the film's outer cut-off,
+    /// × (a_i + a_j)), None for contact; whether the ledger split the films by mechanism.
+    pub film: Option<f64>,
+    pub mechanisms: bool,
 }
 
 impl Events {
@@ -179,6 +183,8 @@ impl Events {
             collisions: Tracker::default(),
             contacts: Tracker::default(),
             blocks: Vec::new(),
+            film: None,
+            mechanisms: false,
         }
     }
 
@@ -198,15 +204,10 @@ impl Events {
         }
         let k = self.blocks.len() - 1;
         let regions = self.regions;
-        let b = &world.beads;
-        let body = |i: usize| Body {
-            x: b.x[i],
-            v: b.v[i],
-            w: b.w[i],
-            radius: b.radius[i],
-            mass: b.mass[i],
-        };
+        let body = |i: usize| Body::of(&world.beads, i);
         let film = world.effects.lubrication.map(|l| l.outer_cutoff);
+        self.film = film;
+        self.mechanisms = world.tracks_mechanisms();
         if first {
             // What touches at the start began before it: tracked to its end, not counted.
             self.contacts.step(world, 0.0, NONE);
@@ -238,7 +239,7 @@ impl Events {
 }
 
 /// The region of the point midway between the surfaces of `p` and `q` (0 without regions).
-fn region_of(regions: Option<&Regions>, p: &Body, q: &Body) -> u8 {
+pub fn region_of(regions: Option<&Regions>, p: &Body, q: &Body) -> u8 {
     let d = q.x - p.x;
     let r = d.length().max(1e-300);
     // the surfaces along the line of centres are at p.x + a_p n and q.x − a_q n

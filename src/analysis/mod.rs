@@ -17,7 +17,7 @@ pub mod steady;
 pub mod typology;
 
 use crate::dem::{World, MECHANISMS};
-use crate::output::write_atomic;
+use crate::output::{cell, write_atomic};
 use coarse::{Field, Slab};
 use events::{Events, RegionEvents};
 use regions::Regions;
@@ -106,24 +106,15 @@ pub fn bin_low(k: usize) -> f64 {
 
 /// Samples every bead–bead contact of `world` into a [`ContactSample`].
 pub fn sample_contacts(world: &World, regions: Option<&Regions>) -> ContactSample {
-    let b = &world.beads;
     let mut s = ContactSample {
         t: world.time,
         regions: [RegionTally::default(); 9],
     };
-    let body = |i: usize| Body {
-        x: b.x[i],
-        v: b.v[i],
-        w: b.w[i],
-        radius: b.radius[i],
-        mass: b.mass[i],
-    };
+    let body = |i: usize| Body::of(&world.beads, i);
     world.for_each_contact(|i, j| {
         let (p, q) = (body(i), body(j));
         let modes = typology::decompose(&p, &q);
-        let at = (p.x * q.radius + q.x * p.radius) / (p.radius + q.radius);
-        let r = regions.map_or(0, |g| g.index(at));
-        let t = &mut s.regions[r];
+        let t = &mut s.regions[events::region_of(regions, &p, &q) as usize];
         t.contacts += 1;
         t.dominant[modes.dominant()] += 1;
         for m in 0..4 {
@@ -140,11 +131,6 @@ pub struct Analysis {
     pub events: Option<Events>,
     /// (t, field) per coarse-graining snapshot.
     pub snapshots: Vec<(f64, Field)>,
-    /// The interaction range of a collision: the film's outer cut-off (× (a_i + a_j)), or
-    /// None for contact (as last seen).
-    film: Option<f64>,
-    /// Whether the ledger split the films' dissipation by mechanism (as last seen).
-    mechanisms: bool,
     next_coarse: f64,
     pub elapsed: Duration,
 }
@@ -158,8 +144,6 @@ impl Analysis {
             config,
             events,
             snapshots: Vec::new(),
-            film: None,
-            mechanisms: false,
             next_coarse: 0.0,
             elapsed: Duration::ZERO,
         }
@@ -176,8 +160,6 @@ impl Analysis {
         let start = Instant::now();
         if let Some(ev) = &mut self.events {
             ev.observe(world);
-            self.film = world.effects.lubrication.map(|l| l.outer_cutoff);
-            self.mechanisms = world.tracks_mechanisms();
         }
         if due_coarse {
             let slab = self.config.coarse.as_ref().expect("coarse asked");
@@ -231,7 +213,11 @@ impl Analysis {
         };
         let power = ledger.map(|d| d.iter().sum::<f64>());
         // (without the split, the films' columns would all read as shear)
-        let mechanisms = ledger.filter(|_| self.mechanisms || self.film.is_none());
+        let (film, split) = self
+            .events
+            .as_ref()
+            .map_or((None, false), |e| (e.film, e.mechanisms));
+        let mechanisms = ledger.filter(|_| split || film.is_none());
         let dissipation = mechanisms.map(|d| {
             (0..5)
                 .map(|k| MechanismRow {
@@ -296,7 +282,7 @@ impl Analysis {
         Results {
             window,
             span,
-            collision: match self.film {
+            collision: match film {
                 Some(g) => format!("film: the gap below its outer cut-off, {g} (a_i + a_j)"),
                 None => "contact: the spheres overlap".into(),
             },
@@ -442,10 +428,6 @@ pub struct Results {
     pub coarse_snapshots: usize,
 }
 
-fn opt(x: Option<f64>) -> String {
-    x.map_or(String::new(), |v| v.to_string())
-}
-
 impl Results {
     pub fn collisions_csv(&self) -> String {
         let mut s = String::from(
@@ -458,9 +440,9 @@ impl Results {
                 m.count,
                 m.energy_J,
                 m.share,
-                opt(m.mean_duration_s),
-                opt(m.dissipated_W),
-                opt(m.dissipated_share)
+                cell(m.mean_duration_s),
+                cell(m.dissipated_W),
+                cell(m.dissipated_share)
             );
         }
         s
@@ -505,7 +487,7 @@ impl Results {
                 r.region,
                 r.count,
                 r.percent,
-                opt(r.per_second),
+                cell(r.per_second),
                 r.energy_J[0],
                 r.energy_J[1],
                 r.energy_J[2],

@@ -66,6 +66,19 @@ pub struct Body {
     pub mass: f64,
 }
 
+impl Body {
+    /// Bead `i` of `beads`.
+    pub fn of(beads: &crate::dem::Beads, i: usize) -> Self {
+        Self {
+            x: beads.x[i],
+            v: beads.v[i],
+            w: beads.w[i],
+            radius: beads.radius[i],
+            mass: beads.mass[i],
+        }
+    }
+}
+
 /// The mode energies of the contact between `p` and `q` (see the module text).
 pub fn decompose(p: &Body, q: &Body) -> ModeEnergies {
     let d = q.x - p.x;
