@@ -174,3 +174,58 @@ fn an_incompatible_or_broken_checkpoint_is_refused() {
     assert!(!ok && err.contains("junk.bin"), "{err}");
     assert!(!out.exists());
 }
+
+/// A checkpoint of format 1 (the ledger without the films' squeeze and rolling parts) still
+/// loads: the same beads and ledger as the format-2 file it is made from, the two new parts
+/// zero. Made from a format-2 file by its layout: magic, version, the bead fingerprint
+/// (count, then radius and mass per bead), walls (count, hash), time, steps, angle, omega,
+/// then the ledger's six numbers, of which format 1 has the first four.
+#[test]
+fn a_format_1_checkpoint_still_loads() {
+    use beadmill::checkpoint;
+    let d = tmp("format1");
+    let built = common::build("ls1-small", &["beads.settle=0.002"]).unwrap();
+    let mut w = built.world;
+    w.track_mechanisms(true);
+    w.energy.dissipated_squeeze = 1.0;
+    w.energy.dissipated_film_rolling = 2.0;
+    w.energy.dissipated_lubrication = 5.0;
+    let v2 = d.join("v2.state");
+    checkpoint::save(&w, &v2).unwrap();
+    let bytes = std::fs::read(&v2).unwrap();
+    let n = w.beads.len();
+    let ledger = 8 + 4 + 8 + 16 * n + 8 + 8 + 8 * 4;
+    let mut v1 = bytes[..ledger + 4 * 8].to_vec();
+    v1[8..12].copy_from_slice(&1u32.to_le_bytes());
+    v1.extend_from_slice(&bytes[ledger + 6 * 8..]);
+    let v1_path = d.join("v1.state");
+    std::fs::write(&v1_path, v1).unwrap();
+
+    let mut a = common::build("ls1-small", &["beads.settle=0.002"])
+        .unwrap()
+        .world;
+    let mut b = common::build("ls1-small", &["beads.settle=0.002"])
+        .unwrap()
+        .world;
+    checkpoint::load(&mut a, &v2).unwrap();
+    checkpoint::load(&mut b, &v1_path).unwrap();
+    assert_eq!(a.beads.x, b.beads.x);
+    assert_eq!(a.beads.v, b.beads.v);
+    assert_eq!(a.energy.dissipated_lubrication, 5.0);
+    assert_eq!(b.energy.dissipated_lubrication, 5.0);
+    assert_eq!(
+        (
+            a.energy.dissipated_squeeze,
+            a.energy.dissipated_film_rolling
+        ),
+        (1.0, 2.0)
+    );
+    assert_eq!(
+        (
+            b.energy.dissipated_squeeze,
+            b.energy.dissipated_film_rolling
+        ),
+        (0.0, 0.0)
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
