@@ -573,10 +573,9 @@ impl World {
         self.rebuild_neighbours();
     }
 
-    /// Whether bead–bead lubrication is being integrated implicitly.
     /// Splits the films' dissipation by mechanism in the ledger from now on
-    /// ([`EnergyLedger::by_mechanism`]); off by default, as it costs a few per cent of an
-    /// explicit wet step. The motion is the same either way.
+    /// ([`EnergyLedger::by_mechanism`]); off by default (computed on every step it cost 5–10%
+    /// of an explicit wet step). The motion is the same either way.
     pub fn track_mechanisms(&mut self, on: bool) {
         self.mechanisms = on;
     }
@@ -586,6 +585,7 @@ impl World {
         self.mechanisms
     }
 
+    /// Whether bead–bead lubrication is being integrated implicitly.
     pub fn lubrication_implicit(&self) -> bool {
         self.implicit_lub && self.effects.lubrication.is_some()
     }
