@@ -235,7 +235,7 @@ impl crate::run::Observer for Recorder {
         self.log_sample(world, None)
     }
 
-    fn finish(&mut self, _world: &World, summary: &crate::run::Summary) -> Result<()> {
+    fn finish(&mut self, _world: &World, summary: &crate::output::Summary) -> Result<()> {
         if let Some(r) = &summary.analysis {
             let maps = match (&r.slab, &r.coarse) {
                 (Some(slab), Some(f)) => crate::analysis::plots::coarse_rgba(slab, f, r.density),

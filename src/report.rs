@@ -3,27 +3,20 @@
 //! time, and every SVG plot the run wrote, inlined (no external files or scripts).
 
 use anyhow::{bail, Context, Result};
-use beadmill::output::write_atomic;
+use beadmill::output::{read_timeseries, write_atomic, Sample, Summary};
 use beadmill::plot::{esc, short, tick_step};
-use serde_json::Value;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 pub fn write(dir: &Path) -> Result<PathBuf> {
-    let summary_path = dir.join("summary.json");
-    if !summary_path.is_file() {
+    if !dir.join("summary.json").is_file() {
         bail!(
             "{} has no summary.json: give a folder written by `beadmill run` (a run that finished)",
             dir.display()
         );
     }
-    let summary: Value = serde_json::from_str(
-        &std::fs::read_to_string(&summary_path)
-            .with_context(|| format!("cannot read {}", summary_path.display()))?,
-    )
-    .with_context(|| format!("{} is not valid JSON", summary_path.display()))?;
+    let s = Summary::read(dir)?;
     let mut h = String::new();
-    let title = summary["scene"].as_str().unwrap_or("run");
     write!(
         h,
         "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>beadmill: {}</title>\n<style>\
@@ -31,79 +24,62 @@ pub fn write(dir: &Path) -> Result<PathBuf> {
          table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #ccc;padding:3px 8px;text-align:right}}\
          th{{background:#f3f3f3}}td:first-child,th:first-child{{text-align:left}}figure{{margin:1em 0}}</style></head><body>\n\
          <h1>{}</h1>\n<p>{} — written by <code>beadmill report {}</code></p>\n",
-        esc(title),
-        esc(title),
-        esc(summary["origin"].as_str().unwrap_or("")),
+        esc(&s.scene),
+        esc(&s.scene),
+        esc(&s.origin),
         esc(&dir.display().to_string())
     )?;
 
     h += "<h2>Summary</h2>\n<table>\n";
-    let num = |k: &str| summary[k].as_f64();
+    let window = s.steady_window.map(|[t0, t1]| {
+        format!(
+            "{} … {} ({} revolutions)",
+            short(t0),
+            short(t1),
+            s.window_revolutions.map_or("?".into(), short)
+        )
+    });
+    let torque = s.stirrer_torque_Nm.map(|v| {
+        format!(
+            "{v:.4e} ± {:.1e}",
+            s.stirrer_torque_se_Nm.unwrap_or(f64::NAN)
+        )
+    });
+    let power = s.stirrer_power_W.map(|v| {
+        format!(
+            "{} ± {}",
+            short(v),
+            short(s.stirrer_power_se_W.unwrap_or(f64::NAN))
+        )
+    });
+    let steady = s.steady.map(|b| {
+        format!(
+            "{} (halves differ by {} ± {} W)",
+            if b { "yes" } else { "no: the power drifts" },
+            short(s.power_drift_W.unwrap_or(f64::NAN)),
+            short(s.power_drift_se_W.unwrap_or(f64::NAN))
+        )
+    });
     let rows: [(&str, Option<String>); 14] = [
-        ("beads", num("beads").map(|v| format!("{v}"))),
-        (
-            "effects",
-            summary["effects"].as_array().map(|a| {
-                a.iter()
-                    .filter_map(|v| v.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            }),
-        ),
-        ("steps", num("steps").map(|v| format!("{v}"))),
-        ("time step (s)", num("dt").map(|v| format!("{v:.4e}"))),
-        ("set by", summary["dt_bound"].as_str().map(String::from)),
-        ("simulated time (s)", num("simulated_time").map(short)),
-        ("wall time (s)", num("wall_time_s").map(short)),
+        ("beads", Some(s.beads.to_string())),
+        ("effects", Some(s.effects.join(", "))),
+        ("steps", Some(s.steps.to_string())),
+        ("time step (s)", Some(format!("{:.4e}", s.dt))),
+        ("set by", s.dt_bound.clone()),
+        ("simulated time (s)", Some(short(s.simulated_time))),
+        ("wall time (s)", Some(short(s.wall_time_s))),
         (
             "particle-steps/s",
-            num("particle_steps_per_s").map(|v| format!("{v:.3e}")),
+            Some(format!("{:.3e}", s.particle_steps_per_s)),
         ),
-        ("stirrer speed (rpm)", num("rpm").map(short)),
-        (
-            "averaging window (s)",
-            summary["steady_window"].as_array().map(|w| {
-                format!(
-                    "{} … {} ({} revolutions)",
-                    short(w[0].as_f64().unwrap_or(0.0)),
-                    short(w[1].as_f64().unwrap_or(0.0)),
-                    num("window_revolutions").map_or("?".into(), short)
-                )
-            }),
-        ),
-        (
-            "stirrer torque (N m)",
-            num("stirrer_torque_Nm").map(|v| {
-                format!(
-                    "{v:.4e} ± {:.1e}",
-                    num("stirrer_torque_se_Nm").unwrap_or(f64::NAN)
-                )
-            }),
-        ),
-        (
-            "stirrer power (W)",
-            num("stirrer_power_W").map(|v| {
-                format!(
-                    "{} ± {}",
-                    short(v),
-                    short(num("stirrer_power_se_W").unwrap_or(f64::NAN))
-                )
-            }),
-        ),
-        (
-            "steady",
-            summary["steady"].as_bool().map(|b| {
-                format!(
-                    "{} (halves differ by {} ± {} W)",
-                    if b { "yes" } else { "no: the power drifts" },
-                    short(num("power_drift_W").unwrap_or(f64::NAN)),
-                    short(num("power_drift_se_W").unwrap_or(f64::NAN))
-                )
-            }),
-        ),
+        ("stirrer speed (rpm)", Some(short(s.rpm))),
+        ("averaging window (s)", window),
+        ("stirrer torque (N m)", torque),
+        ("stirrer power (W)", power),
+        ("steady", steady),
         (
             "energy balance error",
-            num("energy_balance_error").map(|v| format!("{v:.2e}")),
+            Some(format!("{:.2e}", s.energy_balance_error)),
         ),
     ];
     for (k, v) in rows {
@@ -113,30 +89,20 @@ pub fn write(dir: &Path) -> Result<PathBuf> {
     }
     h += "</table>\n";
 
-    if let Some(stages) = summary["stages"].as_array() {
-        h += "<h2>Where the time went</h2>\n<table><tr><th>stage</th><th>seconds</th><th>share</th><th>effects</th></tr>\n";
-        for s in stages {
-            let share = s["share"].as_f64().unwrap_or(0.0);
-            writeln!(
-                h,
-                "<tr><td>{}</td><td>{}</td><td>{:.1}%</td><td>{}</td></tr>",
-                esc(s["stage"].as_str().unwrap_or("")),
-                short(s["seconds"].as_f64().unwrap_or(0.0)),
-                100.0 * share,
-                esc(&s["effects"]
-                    .as_array()
-                    .map(|a| a
-                        .iter()
-                        .filter_map(|v| v.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", "))
-                    .unwrap_or_default())
-            )?;
-        }
-        h += "</table>\n";
+    h += "<h2>Where the time went</h2>\n<table><tr><th>stage</th><th>seconds</th><th>share</th><th>effects</th></tr>\n";
+    for st in &s.stages {
+        writeln!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{:.1}%</td><td>{}</td></tr>",
+            esc(&st.stage),
+            short(st.seconds),
+            100.0 * st.share,
+            esc(&st.effects.join(", "))
+        )?;
     }
+    h += "</table>\n";
 
-    if let Ok(ts) = std::fs::read_to_string(dir.join("timeseries.csv")) {
+    if let Ok(ts) = read_timeseries(&dir.join("timeseries.csv")) {
         if let Some(svg) = power_svg(&ts) {
             h += "<h2>Stirrer power</h2>\n<figure>";
             h += &svg;
@@ -173,13 +139,13 @@ pub fn write(dir: &Path) -> Result<PathBuf> {
             h += &csv_table(&text);
         }
     }
-    if let Some(a) = summary.get("analysis").filter(|a| !a.is_null()) {
-        if let Some(p) = a["dissipated_power_W"].as_f64() {
+    if let Some(a) = &s.analysis {
+        if let Some(p) = a.dissipated_power_W {
             writeln!(
                 h,
                 "<p>Dissipated power over t = {} … {} s (energy ledger): <b>{} W</b>.</p>",
-                short(a["window"][0].as_f64().unwrap_or(0.0)),
-                short(a["window"][1].as_f64().unwrap_or(0.0)),
+                short(a.window[0]),
+                short(a.window[1]),
                 short(p)
             )?;
         }
@@ -245,19 +211,8 @@ fn csv_table(text: &str) -> String {
 }
 
 /// Stirrer power against time from `timeseries.csv` (None when there is no power).
-fn power_svg(ts: &str) -> Option<String> {
-    let mut lines = ts.lines();
-    let head: Vec<&str> = lines.next()?.split(',').collect();
-    let (it, ip) = (
-        head.iter().position(|c| *c == "t")?,
-        head.iter().position(|c| *c == "stirrer_power")?,
-    );
-    let pts: Vec<(f64, f64)> = lines
-        .filter_map(|l| {
-            let c: Vec<&str> = l.split(',').collect();
-            Some((c.get(it)?.parse().ok()?, c.get(ip)?.parse().ok()?))
-        })
-        .collect();
+fn power_svg(ts: &[Sample]) -> Option<String> {
+    let pts: Vec<(f64, f64)> = ts.iter().map(|s| (s.t, s.stirrer_power)).collect();
     let pmax = pts.iter().map(|p| p.1).fold(0.0, f64::max);
     let tmax = pts.last()?.0;
     if pts.len() < 2 || pmax <= 0.0 || tmax <= 0.0 {

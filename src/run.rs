@@ -1,47 +1,18 @@
 //! The batch driver: steps a built scene for its duration, samples it, and writes
 //! `timeseries.csv`, `beads.csv` and `summary.json` (scene.md) atomically.
 
-use crate::analysis::{steady, Analysis, Results};
+use crate::analysis::{steady, Analysis};
 use crate::dem::drive::RAD_PER_S_PER_RPM;
 use crate::dem::{Stage, StepError, World};
-use crate::output::{cell, write_atomic, AtomicFile};
+use crate::output::{
+    write_atomic, AtomicFile, Guards, Sample, StageTime, Summary, TIMESERIES_HEADER,
+};
 use crate::scene::{Built, Scene};
 use anyhow::Context;
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
-
-/// Header of `timeseries.csv`. Work and dissipation are cumulative, in J; the last three
-/// columns split `dissipated_lubrication` by mechanism (squeeze, shear, rolling resistance),
-/// filled when the run tracks it (collision analysis), empty otherwise.
-pub const TIMESERIES_HEADER: &str =
-    "t,kinetic_energy,rotational_energy,stirrer_torque,stirrer_power,\
-wall_torque,contacts,lubricated_pairs,work_stirrer,dissipated_contact,dissipated_friction,\
-dissipated_lubrication,mechanical_energy,dissipated_squeeze,dissipated_film_shear,\
-dissipated_film_rolling";
-
-/// One row of `timeseries.csv`.
-#[derive(Clone, Copy, Debug, Serialize)]
-pub struct Sample {
-    pub t: f64,
-    pub kinetic_energy: f64,
-    pub rotational_energy: f64,
-    pub stirrer_torque: f64,
-    pub stirrer_power: f64,
-    pub wall_torque: f64,
-    pub contacts: u64,
-    pub lubricated_pairs: u64,
-    pub work_stirrer: f64,
-    pub dissipated_contact: f64,
-    pub dissipated_friction: f64,
-    pub dissipated_lubrication: f64,
-    pub mechanical_energy: f64,
-    /// The films' dissipation by mechanism, when the run tracks it (collision analysis).
-    pub dissipated_squeeze: Option<f64>,
-    pub dissipated_film_shear: Option<f64>,
-    pub dissipated_film_rolling: Option<f64>,
-}
 
 impl Sample {
     pub fn of(world: &World) -> Self {
@@ -67,62 +38,6 @@ impl Sample {
             dissipated_film_rolling: split.then_some(e.dissipated_film_rolling),
         }
     }
-
-    /// Reads a row written by [`Sample::csv_row`].
-    pub fn parse(row: &str) -> Option<Self> {
-        let c: Vec<&str> = row.trim().split(',').collect();
-        if c.len() != 16 {
-            return None;
-        }
-        let f = |k: usize| c[k].parse::<f64>().ok();
-        let g = |k: usize| -> Option<Option<f64>> {
-            if c[k].is_empty() {
-                Some(None)
-            } else {
-                c[k].parse::<f64>().ok().map(Some)
-            }
-        };
-        Some(Self {
-            t: f(0)?,
-            kinetic_energy: f(1)?,
-            rotational_energy: f(2)?,
-            stirrer_torque: f(3)?,
-            stirrer_power: f(4)?,
-            wall_torque: f(5)?,
-            contacts: c[6].parse().ok()?,
-            lubricated_pairs: c[7].parse().ok()?,
-            work_stirrer: f(8)?,
-            dissipated_contact: f(9)?,
-            dissipated_friction: f(10)?,
-            dissipated_lubrication: f(11)?,
-            mechanical_energy: f(12)?,
-            dissipated_squeeze: g(13)?,
-            dissipated_film_shear: g(14)?,
-            dissipated_film_rolling: g(15)?,
-        })
-    }
-
-    fn csv_row(&self) -> String {
-        format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-            self.t,
-            self.kinetic_energy,
-            self.rotational_energy,
-            self.stirrer_torque,
-            self.stirrer_power,
-            self.wall_torque,
-            self.contacts,
-            self.lubricated_pairs,
-            self.work_stirrer,
-            self.dissipated_contact,
-            self.dissipated_friction,
-            self.dissipated_lubrication,
-            self.mechanical_energy,
-            cell(self.dissipated_squeeze),
-            cell(self.dissipated_film_shear),
-            cell(self.dissipated_film_rolling)
-        )
-    }
 }
 
 /// Relative energy balance error between two samples: |ΔE_mech + D − W| / max(D + |W|, |ΔE|),
@@ -141,109 +56,6 @@ pub fn energy_balance_error(a: &Sample, b: &Sample) -> f64 {
     } else {
         (de + d - w).abs() / scale
     }
-}
-
-/// Wall time of one stage and its share of the step.
-#[derive(Clone, Debug, Serialize)]
-pub struct StageTime {
-    pub stage: &'static str,
-    pub seconds: f64,
-    pub share: f64,
-    /// The effects this stage computes.
-    pub effects: Vec<&'static str>,
-}
-
-/// `summary.json`. Field names carry their SI unit (`_Nm`, `_W`, `_J`) as the contract spells them.
-#[derive(Clone, Debug, Serialize)]
-#[allow(non_snake_case)]
-pub struct Summary {
-    pub scene: String,
-    pub origin: String,
-    pub beads: usize,
-    pub steps: u64,
-    pub dt: f64,
-    pub dt_auto: bool,
-    pub dt_bound: Option<String>,
-    pub simulated_time: f64,
-    pub wall_time_s: f64,
-    pub particle_steps_per_s: f64,
-    pub threads: usize,
-    pub effects: Vec<&'static str>,
-    /// Final speed of the rotating walls, rpm (0 without any).
-    pub rpm: f64,
-    /// False when a guard stopped the run (`stopped_by` says which and why): the samples up
-    /// to the last good one are kept, beads.csv is not written.
-    pub completed: bool,
-    pub stopped_by: Option<String>,
-    /// [t0, t1] of the window the means are taken over: from the last change of speed, less
-    /// the initial transient (see `analysis::steady`); null without a turning stirrer.
-    pub steady_window: Option<[f64; 2]>,
-    /// Stirrer revolutions in that window.
-    pub window_revolutions: Option<f64>,
-    /// Mean torque the motor supplies over the window, N m, and its standard error.
-    pub stirrer_torque_Nm: Option<f64>,
-    pub stirrer_torque_se_Nm: Option<f64>,
-    /// Mean power the stirrer draws over the window (its work over the window's duration), W,
-    /// and its standard error (blocking).
-    pub stirrer_power_W: Option<f64>,
-    pub stirrer_power_se_W: Option<f64>,
-    /// Whether the window's two halves agree within twice their combined standard error;
-    /// the difference of their mean powers (second − first) and its standard error.
-    pub steady: Option<bool>,
-    pub power_drift_W: Option<f64>,
-    pub power_drift_se_W: Option<f64>,
-    /// Over the window when there is one, else over the whole run.
-    pub energy_balance_error: f64,
-    /// Over the whole run.
-    pub energy_balance_error_run: f64,
-    /// Seconds of settling before t = 0 (rotating parts still).
-    pub settled_s: f64,
-    pub kinetic_energy_J: f64,
-    pub dissipated_contact_J: f64,
-    pub dissipated_friction_J: f64,
-    pub dissipated_lubrication_J: f64,
-    pub work_walls_J: f64,
-    pub neighbour_pairs: usize,
-    pub neighbour_builds: u64,
-    pub guards: Guards,
-    pub stages: Vec<StageTime>,
-    /// The analyses of `[analysis]` over the steady window (the whole run without one).
-    pub analysis: Option<Results>,
-    /// Files the analyses wrote.
-    pub analysis_files: Vec<String>,
-}
-
-#[derive(Clone, Debug, Serialize)]
-pub struct Guards {
-    pub coincident_centres: u64,
-    /// Bead–wall pairs found with the bead's centre inside the wall's material, checked every
-    /// step (the first stops the run: 0 in every completed run).
-    pub beads_in_walls: u64,
-    /// Most beads found outside the walls (centre in solid material or beyond the chamber)
-    /// at any sample.
-    pub escaped_beads_max: usize,
-    /// Deepest overlap seen at any sample, as a fraction of the bead diameter.
-    pub max_overlap: f64,
-    /// Samples at which some overlap exceeded [`OVERLAP_WARNING`] of a diameter.
-    pub deep_overlap_samples: usize,
-    /// Fastest bead seen at any sample, m/s.
-    pub max_speed: f64,
-    /// Samples at which some bead was faster than `speed_cap`.
-    pub fast_samples: usize,
-    /// The speed cap: 10 × the fastest wall surface or initial bead speed, at least 10 m/s.
-    pub speed_cap: f64,
-    /// "explicit" or "implicit": how the bead–bead lubrication was integrated.
-    pub lubrication_integrator: Option<&'static str>,
-    /// Implicit films: the linear solves (two a step), their mean and largest iteration
-    /// counts, and the solves stopped at `numerics.film_max_iterations` (0 in a sound run).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub film_solves: Option<u64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub film_iterations_mean: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub film_iterations_max: Option<u64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub film_solves_unconverged: Option<u64>,
 }
 
 /// An overlap deeper than this fraction of a diameter is counted as a warning.
@@ -306,18 +118,21 @@ pub fn stage_times(world: &World, analysis: Option<&Analysis>) -> Vec<StageTime>
     let mut v: Vec<StageTime> = Stage::ALL
         .iter()
         .map(|&s| StageTime {
-            stage: s.name(),
+            stage: s.name().to_string(),
             seconds: world.timers.seconds(s),
             share: world.timers.seconds(s) / total,
-            effects: stage_effects(world, s),
+            effects: stage_effects(world, s)
+                .iter()
+                .map(|e| e.to_string())
+                .collect(),
         })
         .collect();
     if let Some(a) = analysis {
         v.push(StageTime {
-            stage: "analysis",
+            stage: "analysis".to_string(),
             seconds: observed,
             share: observed / total,
-            effects: a.config.names(),
+            effects: a.config.names().iter().map(|e| e.to_string()).collect(),
         });
     }
     v
@@ -644,7 +459,7 @@ pub fn run(
         particle_steps_per_s: world.beads.len() as f64 * (world.steps - steps0) as f64
             / wall.max(1e-12),
         threads: rayon::current_num_threads(),
-        effects,
+        effects: effects.iter().map(|e| e.to_string()).collect(),
         rpm: omega / RAD_PER_S_PER_RPM,
         completed: failure.is_none(),
         stopped_by: failure.as_ref().map(|(e, _)| e.to_string()),
@@ -678,9 +493,9 @@ pub fn run(
             speed_cap: watch.cap,
             lubrication_integrator: world.effects.lubrication.map(|_| {
                 if world.lubrication_implicit() {
-                    "implicit"
+                    "implicit".to_string()
                 } else {
-                    "explicit"
+                    "explicit".to_string()
                 }
             }),
             film_solves: implicit.then_some(films.solves),

@@ -5,7 +5,7 @@
 //! every finished point in the folder.
 
 use anyhow::{bail, Context, Result};
-use beadmill::output::write_atomic;
+use beadmill::output::{write_atomic, Summary};
 use beadmill::plot::{svg_to_png, tick_step};
 use beadmill::scene::{self, SceneSource};
 use std::path::{Path, PathBuf};
@@ -151,30 +151,34 @@ pub fn run_jobs(
     Ok(failed)
 }
 
-/// The power a finished run drew, as its summary.json gives it (`run::Summary`).
-#[derive(Clone, Copy, Debug, serde::Deserialize)]
+/// The power a finished run drew over its window, from its `summary.json`.
+#[derive(Clone, Copy, Debug)]
 pub struct RunPower {
-    #[serde(rename = "stirrer_torque_Nm")]
     pub torque: f64,
-    #[serde(rename = "stirrer_torque_se_Nm")]
     pub torque_se: f64,
-    #[serde(rename = "stirrer_power_W")]
     pub power: f64,
-    #[serde(rename = "stirrer_power_se_W")]
     pub power_se: f64,
     pub steady: bool,
-    #[serde(rename = "steady_window")]
     pub window: [f64; 2],
 }
 
 /// The mean power of a finished run over its window, with its standard error and verdict.
 pub fn run_power(dir: &Path) -> Result<RunPower> {
-    let path = dir.join("summary.json");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("{}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| {
+    let s = Summary::read(dir)?;
+    let power = (|| {
+        Some(RunPower {
+            torque: s.stirrer_torque_Nm?,
+            torque_se: s.stirrer_torque_se_Nm?,
+            power: s.stirrer_power_W?,
+            power_se: s.stirrer_power_se_W?,
+            steady: s.steady?,
+            window: s.steady_window?,
+        })
+    })();
+    power.with_context(|| {
         format!(
-            "{}: no stirrer power (a run without a turning stirrer, or from an older beadmill)",
-            path.display()
+            "{}: no stirrer power (a run without a turning stirrer)",
+            dir.join("summary.json").display()
         )
     })
 }

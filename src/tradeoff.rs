@@ -9,7 +9,7 @@
 
 use crate::sweep::{ensure_fill, run_jobs, run_power, Job};
 use anyhow::{bail, Context, Result};
-use beadmill::output::write_atomic;
+use beadmill::output::{read_timeseries, write_atomic, Summary};
 use beadmill::plot::{esc, short, svg_to_png};
 use beadmill::scene::{self, SceneSource};
 use std::path::{Path, PathBuf};
@@ -123,21 +123,9 @@ pub struct Row {
 /// window's length. Unlike a mean of the sampled instantaneous power it does not depend on
 /// which samples fall inside the window, nor on the torque's spikes between samples.
 pub fn mean_power(path: &Path, t0: f64, t1: f64) -> Result<f64> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| *h == name)
-            .with_context(|| format!("{}: no `{name}` column", path.display()))
-    };
-    let (ct, cw) = (col("t")?, col("work_stirrer")?);
-    let rows: Vec<(f64, f64)> = lines
-        .filter_map(|l| {
-            let c: Vec<&str> = l.split(',').collect();
-            Some((c.get(ct)?.parse().ok()?, c.get(cw)?.parse().ok()?))
-        })
+    let rows: Vec<(f64, f64)> = read_timeseries(path)?
+        .iter()
+        .map(|s| (s.t, s.work_stirrer))
         .collect();
     let work_at = |t: f64| -> Option<f64> {
         let k = rows.windows(2).position(|w| w[0].0 <= t && t <= w[1].0)?;
@@ -164,17 +152,10 @@ pub fn mean_power(path: &Path, t0: f64, t1: f64) -> Result<f64> {
     }
 }
 
-fn read_json(path: &Path) -> Result<serde_json::Value> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{}", path.display()))
-}
-
-fn modes(dir: &Path) -> Option<Vec<f64>> {
-    let text = std::fs::read_to_string(dir.join("collisions.csv")).ok()?;
-    text.lines()
-        .skip(1)
-        .map(|l| l.split(',').nth(3)?.parse().ok())
-        .collect()
+/// The collision-mode shares of a run's analysis, when it had one.
+fn modes(s: &Summary) -> Option<Vec<f64>> {
+    let a = s.analysis.as_ref()?;
+    Some(a.modes.iter().map(|m| m.share).collect())
 }
 
 fn field(dir: &Path) -> Option<Vec<(f64, f64)>> {
@@ -273,17 +254,20 @@ pub fn run(t: Tradeoff) -> Result<Vec<Row>> {
     } else {
         None
     };
-    for (v, d) in values.iter().zip(&dirs) {
-        let s = read_json(&d.join("summary.json"))?;
+    let summaries = dirs
+        .iter()
+        .map(|d| Summary::read(d))
+        .collect::<Result<Vec<_>>>()?;
+    for ((v, d), s) in values.iter().zip(&dirs).zip(&summaries) {
         let metric = match window {
             Some((t0, t1)) => mean_power(&d.join("timeseries.csv"), t0, t1)?,
-            None => s["kinetic_energy_J"].as_f64().unwrap_or(f64::NAN),
+            None => s.kinetic_energy_J,
         };
         rows.push(Row {
             value: v.clone(),
-            wall_s: s["wall_time_s"].as_f64().unwrap_or(f64::NAN),
-            psteps: s["particle_steps_per_s"].as_f64().unwrap_or(f64::NAN),
-            dt: s["dt"].as_f64().unwrap_or(f64::NAN),
+            wall_s: s.wall_time_s,
+            psteps: s.particle_steps_per_s,
+            dt: s.dt,
             metric,
             error: 0.0,
             mode_error: None,
@@ -292,10 +276,10 @@ pub fn run(t: Tradeoff) -> Result<Vec<Row>> {
         });
     }
     let m_ref = rows[reference].metric;
-    let (modes_ref, field_ref) = (modes(&dirs[reference]), field(&dirs[reference]));
+    let (modes_ref, field_ref) = (modes(&summaries[reference]), field(&dirs[reference]));
     for (k, r) in rows.iter_mut().enumerate() {
         r.error = ((r.metric - m_ref) / m_ref).abs();
-        if let (Some(a), Some(b)) = (&modes_ref, modes(&dirs[k])) {
+        if let (Some(a), Some(b)) = (&modes_ref, modes(&summaries[k])) {
             r.mode_error = Some(
                 a.iter()
                     .zip(&b)
@@ -446,6 +430,7 @@ fn plot(name: &str, what: &str, rows: &[Row]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use beadmill::output::{Sample, TIMESERIES_HEADER};
 
     fn ls1_small() -> scene::Scene {
         scene::load(&SceneSource::resolve("ls1-small").unwrap(), &[]).unwrap()
@@ -485,12 +470,18 @@ mod tests {
         let d = std::env::temp_dir().join(format!("beadmill-meanpower-{}", std::process::id()));
         std::fs::create_dir_all(&d).unwrap();
         let path = d.join("timeseries.csv");
-        let mut csv = String::from("t,stirrer_power,work_stirrer\n");
+        let mut csv = format!("{TIMESERIES_HEADER}\n");
         for k in 0..=40 {
             let t = 0.1 + 0.001 * k as f64 + if k % 3 == 0 { 3e-5 } else { 0.0 };
             // 2 W throughout; the sampled power shows a spike every fifth sample.
             let spike = if k % 5 == 0 { 50.0 } else { 2.0 };
-            csv += &format!("{t},{spike},{}\n", 2.0 * (t - 0.1));
+            let row = Sample {
+                t,
+                stirrer_power: spike,
+                work_stirrer: 2.0 * (t - 0.1),
+                ..Sample::default()
+            };
+            csv += &row.csv_row();
         }
         std::fs::write(&path, csv).unwrap();
         let p = mean_power(&path, 0.105, 0.1301).unwrap();

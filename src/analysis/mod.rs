@@ -21,7 +21,7 @@ use crate::output::{cell, write_atomic};
 use coarse::{Field, Slab};
 use events::{Events, RegionEvents};
 use regions::Regions;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::{Duration, Instant};
 use typology::{Body, MODES};
@@ -88,7 +88,7 @@ pub struct ContactSample {
 
 /// The bin of an energy (None below the first bin; the last bin takes everything above).
 pub fn bin_of(e: f64) -> Option<usize> {
-    if !(e > 0.0) {
+    if e.is_nan() || e <= 0.0 {
         return None;
     }
     let x = (e.log10() - FIRST_DECADE as f64) * BINS_PER_DECADE as f64;
@@ -185,12 +185,12 @@ impl Analysis {
         let mut spectra = [[0u64; BINS]; 5];
         let mut contacts = 0;
         for b in &blocks {
-            for r in 0..9 {
-                total[r].add(&b.regions[r]);
+            for (t, r) in total.iter_mut().zip(&b.regions) {
+                t.add(r);
             }
-            for m in 0..5 {
-                for k in 0..BINS {
-                    spectra[m][k] += b.spectra[m][k];
+            for (s, bs) in spectra.iter_mut().zip(&b.spectra) {
+                for (c, bc) in s.iter_mut().zip(bs) {
+                    *c += bc;
                 }
             }
             contacts += b.contacts;
@@ -221,8 +221,8 @@ impl Analysis {
         let dissipation = mechanisms.map(|d| {
             (0..5)
                 .map(|k| MechanismRow {
-                    mechanism: MECHANISMS[k],
-                    mode: MODES[MECHANISM_MODE[k]],
+                    mechanism: MECHANISMS[k].to_string(),
+                    mode: MODES[MECHANISM_MODE[k]].to_string(),
                     power_W: d[k],
                     share: power.filter(|p| *p > 0.0).map_or(0.0, |p| d[k] / p),
                 })
@@ -239,7 +239,7 @@ impl Analysis {
                         + 0.0
                 });
                 ModeRow {
-                    mode: MODES[m],
+                    mode: MODES[m].to_string(),
                     count: all.dominant[m],
                     energy_J: all.energy[m],
                     share: if energy > 0.0 {
@@ -263,7 +263,7 @@ impl Analysis {
                     let t = &total[r];
                     let e: f64 = t.energy.iter().sum();
                     RegionRow {
-                        region: regions::NAMES[r],
+                        region: regions::NAMES[r].to_string(),
                         count: t.events,
                         percent: 100.0 * t.events as f64 / all.events.max(1) as f64,
                         per_second: per_second(t.events),
@@ -351,10 +351,10 @@ pub const MECHANISM_MODE: [usize; 5] = [0, 0, 2, 2, 3];
 
 /// One row of `collisions.csv`: the collisions whose onset energy is largest in a mode, the
 /// mode's onset energy over all collisions, and what the model dissipates for that mode.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 #[allow(non_snake_case)]
 pub struct ModeRow {
-    pub mode: &'static str,
+    pub mode: String,
     /// Collisions in which this mode carried the most energy at onset.
     pub count: u64,
     /// Energy of the mode at onset, summed over the collisions that began in the window.
@@ -370,21 +370,21 @@ pub struct ModeRow {
 }
 
 /// One row of `dissipation.csv`.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 #[allow(non_snake_case)]
 pub struct MechanismRow {
-    pub mechanism: &'static str,
+    pub mechanism: String,
     /// The paper's mode it dissipates for.
-    pub mode: &'static str,
+    pub mode: String,
     pub power_W: f64,
     pub share: f64,
 }
 
 /// One row of `regions.csv`: the collisions that began in a region.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 #[allow(non_snake_case)]
 pub struct RegionRow {
-    pub region: &'static str,
+    pub region: String,
     pub count: u64,
     /// Percent of all collisions (the paper's Fig. 8).
     pub percent: f64,
@@ -396,7 +396,7 @@ pub struct RegionRow {
 }
 
 /// What the analysis found over its window.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 #[allow(non_snake_case)]
 pub struct Results {
     pub window: [f64; 2],
@@ -415,7 +415,7 @@ pub struct Results {
     pub dissipation: Option<Vec<MechanismRow>>,
     pub modes: Vec<ModeRow>,
     /// Per mode and for the sum of the modes: collisions by onset energy bin.
-    #[serde(skip)]
+    #[serde(skip, default = "no_spectra")]
     pub spectra: [[u64; BINS]; 5],
     pub regions: Option<Vec<RegionRow>>,
     #[serde(skip)]
@@ -426,6 +426,10 @@ pub struct Results {
     #[serde(skip)]
     pub density: f64,
     pub coarse_snapshots: usize,
+}
+
+fn no_spectra() -> [[u64; BINS]; 5] {
+    [[0; BINS]; 5]
 }
 
 impl Results {

@@ -104,15 +104,15 @@ pub fn modes_svg(r: &Results) -> String {
         let Some(shares) = shares else { continue };
         s += &stacked_bar(bx, top, 90.0, ph, shares);
         let mut y = top + ph;
-        for m in 0..4 {
-            let hh = shares[m] * ph;
+        for share in &shares[..4] {
+            let hh = share * ph;
             y -= hh;
             if hh > 14.0 {
                 s += &format!(
                     "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" fill=\"white\">{:.1}%</text>\n",
                     bx + 45.0,
                     y + hh / 2.0 + 4.0,
-                    100.0 * shares[m]
+                    100.0 * share
                 );
             }
         }

@@ -129,13 +129,11 @@ mod tests {
     }
 
     fn only(e: &ModeEnergies, mode: usize, expect: f64) {
-        for k in 0..4 {
+        for (k, (got, name)) in e.energy.iter().zip(MODES).enumerate() {
             let want = if k == mode { expect } else { 0.0 };
             assert!(
-                (e.total(k) - want).abs() <= 1e-9 * expect,
-                "{}: {} vs {want}",
-                MODES[k],
-                e.total(k)
+                (got - want).abs() <= 1e-9 * expect,
+                "{name}: {got} vs {want}"
             );
         }
     }

@@ -13,7 +13,7 @@ pub mod snapshot;
 
 pub use camera::{Camera, View};
 pub use field::FieldImage;
-pub use offscreen::Offscreen;
+pub use offscreen::{adapter_name, Offscreen};
 pub use snapshot::{ColourBy, Instance, Snapshot};
 
 use glam::{DVec3, Mat4, Vec3};

@@ -106,6 +106,28 @@ impl ReadBack {
     }
 }
 
+/// The graphics adapter `Offscreen` would draw on, as "backend name (type)", or `None` where the
+/// machine has none (no Vulkan driver installed).
+pub fn adapter_name() -> Option<String> {
+    let instance =
+        wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    let adapter = pollster::block_on(instance.request_adapter(&adapter_options())).ok()?;
+    Some(describe(&adapter.get_info()))
+}
+
+fn describe(info: &wgpu::AdapterInfo) -> String {
+    format!("{:?} {} ({:?})", info.backend, info.name, info.device_type)
+}
+
+fn adapter_options() -> wgpu::RequestAdapterOptions<'static, 'static> {
+    wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        force_fallback_adapter: false,
+        compatible_surface: None,
+        ..Default::default()
+    }
+}
+
 impl Offscreen {
     /// A device and targets of `width` × `height` for the walls of a scene.
     pub fn new(
@@ -121,18 +143,11 @@ impl Offscreen {
         }
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            force_fallback_adapter: false,
-            compatible_surface: None,
-            ..Default::default()
-        }))
-        .context(
+        let adapter = pollster::block_on(instance.request_adapter(&adapter_options())).context(
             "no graphics adapter: install a Vulkan driver (Debian: libvulkan1 mesa-vulkan-drivers, \
              which gives the CPU driver lavapipe), or run scripts/setup-debian.sh --render",
         )?;
-        let info = adapter.get_info();
-        let name = format!("{:?} {} ({:?})", info.backend, info.name, info.device_type);
+        let name = describe(&adapter.get_info());
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("beadmill offscreen"),
             required_limits: adapter.limits(),

@@ -750,7 +750,7 @@ impl Scene {
                 }
                 _ => {}
             }
-            if !(st.ramp >= 0.0) {
+            if st.ramp.is_nan() || st.ramp < 0.0 {
                 ck.fail("stirrer.ramp", format!("must be ≥ 0 s, got {}", st.ramp));
             }
         }
@@ -891,7 +891,7 @@ impl Scene {
         let s = dmax * if fcc { 1.01 } else { 1.05 };
         let ext = region.1 - region.0;
         let lattice = ext.x * ext.y * ext.z / (s * s * s) * if fcc { 1.42 } else { 1.0 };
-        if count as f64 > MAX_BEADS || !(lattice <= 4.0 * MAX_BEADS) {
+        if count as f64 > MAX_BEADS || lattice.is_nan() || lattice > 4.0 * MAX_BEADS {
             let key = if spec.count.is_some() {
                 "beads.count"
             } else {

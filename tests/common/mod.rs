@@ -72,7 +72,7 @@ pub fn bin() -> std::path::PathBuf {
 /// outside the walls at any sample, the deepest overlap (fraction of a diameter), the energy
 /// balance error over the run, and the world at the end.
 pub struct Outcome {
-    pub error: Option<String>,
+    pub error: Option<beadmill::dem::StepError>,
     pub escaped_max: usize,
     pub max_overlap: f64,
     pub balance: f64,
@@ -97,7 +97,8 @@ pub fn build(scene: &str, set: &[&str]) -> Result<beadmill::scene::Built, String
 
 /// Steps `world` for `duration`, looking at it every `every` seconds.
 pub fn stir(mut world: World, duration: f64, every: f64) -> Outcome {
-    use beadmill::run::{energy_balance_error, Sample};
+    use beadmill::output::Sample;
+    use beadmill::run::energy_balance_error;
     let first = Sample::of(&world);
     let (mut escaped, mut overlap) = (world.escaped(), world.max_overlap());
     let steps = (duration / world.dt).ceil() as u64;
@@ -105,7 +106,7 @@ pub fn stir(mut world: World, duration: f64, every: f64) -> Outcome {
     let mut error = None;
     for k in 1..=steps {
         if let Err(e) = world.step() {
-            error = Some(e.to_string());
+            error = Some(e);
             break;
         }
         if k % per == 0 || k == steps {

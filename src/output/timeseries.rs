@@ -1,0 +1,118 @@
+//! `timeseries.csv`: one [`Sample`] of the world per row, at every `run.sample_every`.
+
+use super::cell;
+use anyhow::{bail, Context, Result};
+use serde::Serialize;
+use std::path::Path;
+
+/// Header of `timeseries.csv`. Work and dissipation are cumulative, in J; the last three
+/// columns split `dissipated_lubrication` by mechanism (squeeze, shear, rolling resistance),
+/// filled when the run tracks it (collision analysis), empty otherwise.
+pub const TIMESERIES_HEADER: &str =
+    "t,kinetic_energy,rotational_energy,stirrer_torque,stirrer_power,\
+wall_torque,contacts,lubricated_pairs,work_stirrer,dissipated_contact,dissipated_friction,\
+dissipated_lubrication,mechanical_energy,dissipated_squeeze,dissipated_film_shear,\
+dissipated_film_rolling";
+
+/// One row of `timeseries.csv`.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Sample {
+    pub t: f64,
+    pub kinetic_energy: f64,
+    pub rotational_energy: f64,
+    pub stirrer_torque: f64,
+    pub stirrer_power: f64,
+    pub wall_torque: f64,
+    pub contacts: u64,
+    pub lubricated_pairs: u64,
+    pub work_stirrer: f64,
+    pub dissipated_contact: f64,
+    pub dissipated_friction: f64,
+    pub dissipated_lubrication: f64,
+    pub mechanical_energy: f64,
+    /// The films' dissipation by mechanism, when the run tracks it (collision analysis).
+    pub dissipated_squeeze: Option<f64>,
+    pub dissipated_film_shear: Option<f64>,
+    pub dissipated_film_rolling: Option<f64>,
+}
+
+impl Sample {
+    /// Reads a row written by [`Sample::csv_row`].
+    pub fn parse(row: &str) -> Option<Self> {
+        let c: Vec<&str> = row.trim().split(',').collect();
+        if c.len() != 16 {
+            return None;
+        }
+        let f = |k: usize| c[k].parse::<f64>().ok();
+        let g = |k: usize| -> Option<Option<f64>> {
+            if c[k].is_empty() {
+                Some(None)
+            } else {
+                c[k].parse::<f64>().ok().map(Some)
+            }
+        };
+        Some(Self {
+            t: f(0)?,
+            kinetic_energy: f(1)?,
+            rotational_energy: f(2)?,
+            stirrer_torque: f(3)?,
+            stirrer_power: f(4)?,
+            wall_torque: f(5)?,
+            contacts: c[6].parse().ok()?,
+            lubricated_pairs: c[7].parse().ok()?,
+            work_stirrer: f(8)?,
+            dissipated_contact: f(9)?,
+            dissipated_friction: f(10)?,
+            dissipated_lubrication: f(11)?,
+            mechanical_energy: f(12)?,
+            dissipated_squeeze: g(13)?,
+            dissipated_film_shear: g(14)?,
+            dissipated_film_rolling: g(15)?,
+        })
+    }
+
+    /// The row as `timeseries.csv` writes it, with its line break.
+    pub fn csv_row(&self) -> String {
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            self.t,
+            self.kinetic_energy,
+            self.rotational_energy,
+            self.stirrer_torque,
+            self.stirrer_power,
+            self.wall_torque,
+            self.contacts,
+            self.lubricated_pairs,
+            self.work_stirrer,
+            self.dissipated_contact,
+            self.dissipated_friction,
+            self.dissipated_lubrication,
+            self.mechanical_energy,
+            cell(self.dissipated_squeeze),
+            cell(self.dissipated_film_shear),
+            cell(self.dissipated_film_rolling)
+        )
+    }
+}
+
+/// Every row of a `timeseries.csv`, checked against the header this beadmill writes; an error
+/// names the file and the line.
+pub fn read_timeseries(path: &Path) -> Result<Vec<Sample>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut lines = text.lines();
+    if lines.next() != Some(TIMESERIES_HEADER) {
+        bail!(
+            "{}:1: not the header of a beadmill timeseries.csv (written by another version?): \
+             expected `{TIMESERIES_HEADER}`",
+            path.display()
+        );
+    }
+    lines
+        .enumerate()
+        .map(|(k, row)| {
+            Sample::parse(row)
+                .with_context(|| format!("{}:{}: bad row `{row}`", path.display(), k + 2))
+        })
+        .collect()
+}

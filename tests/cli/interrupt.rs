@@ -1,0 +1,115 @@
+//! Interruptions: Ctrl-C (SIGINT) during `run` leaves only complete files and a checkpoint to
+//! resume from; `--resume` continues and ends with exactly the outputs of an uninterrupted run.
+
+use crate::common::bin;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn tempdir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("beadmill-interrupt-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const ARGS: &[&str] = &[
+    "run",
+    "ls1-small",
+    "--set",
+    "run.duration=0.04",
+    "--threads",
+    "2",
+    "-q",
+    "--out",
+];
+
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn ctrl_c_then_resume_equals_an_uninterrupted_run() {
+    let whole = tempdir("whole");
+    let o = Command::new(bin()).args(ARGS).arg(&whole).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let cut = tempdir("cut");
+    let child = Command::new(bin())
+        .args(ARGS)
+        .arg(&cut)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until stepping has begun (the time series is being written), then interrupt.
+    let t = Instant::now();
+    while !names(&cut).iter().any(|n| n.starts_with(".timeseries.csv")) {
+        assert!(
+            t.elapsed() < Duration::from_secs(60),
+            "the run never started stepping"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    let ok = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "the run finished before the interrupt; make it longer"
+    );
+    assert!(
+        err.contains("interrupted at t =") && err.contains("--resume"),
+        "{err}"
+    );
+    // Only complete files: the checkpoint and its progress, nothing half-written, no outputs.
+    assert_eq!(names(&cut), ["resume.json", "resume.state"]);
+
+    let o = Command::new(bin())
+        .args(ARGS)
+        .arg(&cut)
+        .arg("--resume")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["beads.csv", "timeseries.csv"] {
+        let (a, b) = (
+            std::fs::read(whole.join(f)).unwrap(),
+            std::fs::read(cut.join(f)).unwrap(),
+        );
+        assert!(a == b, "{f} differs from the uninterrupted run");
+    }
+    assert!(
+        !cut.join("resume.state").exists(),
+        "the checkpoint is removed once the run completes"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cut.join("summary.json")).unwrap()).unwrap();
+    let w: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(whole.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(s["steps"], w["steps"]);
+    assert_eq!(s["stirrer_power_W"], w["stirrer_power_W"]);
+}
+
+#[test]
+fn resume_without_an_interrupted_run_says_so() {
+    let d = tempdir("none");
+    let o = Command::new(bin())
+        .args(ARGS)
+        .arg(&d)
+        .arg("--resume")
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("nothing to resume"));
+}

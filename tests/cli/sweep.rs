@@ -1,0 +1,89 @@
+//! `beadmill sweep`: a grid of speeds and viscosities from one fill, `power.csv` with a row
+//! per point, shards that split the grid and resume, and bad grids refused.
+
+use crate::common::bin;
+use std::process::Command;
+
+const SMALL: [&str; 10] = [
+    "--set",
+    "geometry.scale=0.2",
+    "--set",
+    "beads.count=600",
+    "--set",
+    "run.duration=0.02",
+    "--set",
+    "beads.settle=0.005",
+    "--set",
+    "run.sample_every=5e-4",
+];
+
+fn sweep(out: &str, extra: &[&str]) -> (bool, String) {
+    let mut c = Command::new(bin());
+    c.args(["sweep", "ls1-small", "--out", out, "-q"])
+        .args(SMALL)
+        .args(extra);
+    let o = c.output().unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
+}
+
+fn rows(out: &str) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(format!("{out}/power.csv")).unwrap();
+    assert!(text.starts_with(
+        "rpm,viscosity,stirrer_torque_Nm,stirrer_torque_se_Nm,stirrer_power_W,stirrer_power_se_W,steady,"
+    ));
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect()
+}
+
+#[test]
+fn a_grid_from_one_fill_in_shards() {
+    let d = std::env::temp_dir().join(format!("beadmill-sweep-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    let out = d.to_str().unwrap();
+    let grid = ["--rpm", "1000,3000", "--viscosity", "0,0.05"];
+    let mut first = grid.to_vec();
+    first.extend(["--shard", "1/2"]);
+    let (ok, err) = sweep(out, &first);
+    assert!(ok, "{err}");
+    assert_eq!(rows(out).len(), 2, "shard 1/2 runs every other point");
+    let mut second = grid.to_vec();
+    second.extend(["--shard", "2/2", "--jobs", "2"]);
+    let (ok, err) = sweep(out, &second);
+    assert!(ok, "{err}");
+    let r = rows(out);
+    assert_eq!(r.len(), 4);
+    let power = |rpm: &str, eta: &str| -> f64 {
+        r.iter().find(|x| x[0] == rpm && x[1] == eta).unwrap()[4]
+            .parse()
+            .unwrap()
+    };
+    for eta in ["0", "0.05"] {
+        assert!(
+            power("3000", eta) > power("1000", eta),
+            "power must rise with speed at {eta} Pa s"
+        );
+    }
+    assert!(d.join("fill.state").exists());
+}
+
+#[test]
+fn bad_grids_are_refused_before_anything_is_written() {
+    let d = std::env::temp_dir().join(format!("beadmill-sweep-bad-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    let out = d.to_str().unwrap();
+    for (args, expect) in [
+        (vec!["--rpm", "4000:1000:500"], "--rpm"),
+        (vec!["--viscosity", "0,x"], "--viscosity"),
+        (vec!["--shard", "3/2"], "--shard"),
+        (vec!["--set", "stirrer.rpn=3"], "rpn"),
+    ] {
+        let (ok, err) = sweep(out, &args);
+        assert!(!ok && err.contains(expect), "{args:?}: {err}");
+        assert!(!d.exists(), "{args:?} created the output folder");
+    }
+}
