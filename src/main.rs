@@ -37,6 +37,33 @@ struct Cli {
     command: Option<Command>,
 }
 
+/// Changes to the scene, shared by every command that builds one.
+#[derive(clap::Args, Clone, Debug, Default)]
+struct Overrides {
+    /// Override a scene value by its dotted TOML path, e.g.
+    /// --set effects.lubrication.viscosity=0.5 (repeatable). May add a table the scene lacks;
+    /// a misspelt key is an error.
+    #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+    set: Vec<String>,
+}
+
+/// The scene's size.
+#[derive(clap::Args, Clone, Copy, Debug, Default)]
+struct Scale {
+    /// Scale the scene to N beads at the same solid fraction and bead size (every length of
+    /// the geometry × (N/count)^(1/3)); `--set beads.count=N` instead keeps the geometry.
+    #[arg(long, value_name = "N")]
+    beads: Option<usize>,
+}
+
+/// Progress on long work.
+#[derive(clap::Args, Clone, Copy, Debug)]
+struct Progress {
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
 /// Recording the run for the rerun viewer.
 #[derive(clap::Args, Clone, Debug)]
 struct RecordArgs {
@@ -121,18 +148,15 @@ struct RenderArgs {
     /// Write one VTK file per frame into this folder.
     #[arg(long, value_name = "DIR")]
     vtk: Option<PathBuf>,
-    #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
-    set: Vec<String>,
-    /// Scale the scene to N beads at the same solid fraction and bead size (every length of
-    /// the geometry × (N/count)^(1/3)); `--set beads.count=N` instead keeps the geometry.
-    #[arg(long, value_name = "N")]
-    beads: Option<usize>,
+    #[command(flatten)]
+    overrides: Overrides,
+    #[command(flatten)]
+    scale: Scale,
     /// Start from a checkpoint written by `beadmill fill` instead of filling and settling.
     #[arg(long, value_name = "STATE")]
     from: Option<PathBuf>,
-    /// No progress bar.
-    #[arg(long, short)]
-    quiet: bool,
+    #[command(flatten)]
+    progress: Progress,
 }
 
 #[derive(Subcommand)]
@@ -146,15 +170,10 @@ enum Command {
         /// NAME being the preset or the scene file's stem.
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Override a scene value by its dotted TOML path, e.g.
-        /// --set effects.lubrication.viscosity=0.5 (repeatable). May add a table the scene
-        /// lacks; a misspelt key is an error.
-        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
-        set: Vec<String>,
-        /// Scale the scene to N beads at the same solid fraction and bead size (every length of
-        /// the geometry × (N/count)^(1/3)); `--set beads.count=N` instead keeps the geometry.
-        #[arg(long, value_name = "N")]
-        beads: Option<usize>,
+        #[command(flatten)]
+        overrides: Overrides,
+        #[command(flatten)]
+        scale: Scale,
         /// Start from a checkpoint written by `beadmill fill` (or `--save-state`) instead of
         /// filling and settling. It must come from a scene with the same beads and walls;
         /// effects, speed and time step may differ.
@@ -179,9 +198,8 @@ enum Command {
         /// velocities, spins) with a beads.vtk.series index for ParaView.
         #[arg(long, value_name = "DIR")]
         vtk: Option<PathBuf>,
-        /// No progress bar.
-        #[arg(long, short)]
-        quiet: bool,
+        #[command(flatten)]
+        progress: Progress,
     },
     /// Render a scene offscreen (no window or display needed) into PNG frames, and optionally
     /// an MP4 video, a rerun recording and VTK files. Frame k shows simulated time
@@ -196,8 +214,8 @@ enum Command {
         /// Scene file or preset name.
         #[arg(default_value = DEFAULT_SCENE)]
         scene: String,
-        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
-        set: Vec<String>,
+        #[command(flatten)]
+        overrides: Overrides,
         /// Close after this many frames (scripted use, e.g. under xvfb-run in CI).
         #[arg(long)]
         frames: Option<usize>,
@@ -208,10 +226,8 @@ enum Command {
         width: u32,
         #[arg(long, default_value_t = 800)]
         height: u32,
-        /// Scale the scene to N beads at the same solid fraction and bead size (every length of
-        /// the geometry × (N/count)^(1/3)); `--set beads.count=N` instead keeps the geometry.
-        #[arg(long, value_name = "N")]
-        beads: Option<usize>,
+        #[command(flatten)]
+        scale: Scale,
         /// Start with this cut plane (as `render --cut-plane`): AXIS=OFFSET hides what lies
         /// beyond, AXIS=OFFSET:THICKNESS shows only a slab; metres.
         #[arg(long, value_name = "PLANE")]
@@ -234,15 +250,12 @@ enum Command {
         /// Checkpoint file to write.
         #[arg(long)]
         out: PathBuf,
-        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
-        set: Vec<String>,
-        /// Scale the scene to N beads at the same solid fraction and bead size (every length of
-        /// the geometry × (N/count)^(1/3)); `--set beads.count=N` instead keeps the geometry.
-        #[arg(long, value_name = "N")]
-        beads: Option<usize>,
-        /// No progress bar.
-        #[arg(long, short)]
-        quiet: bool,
+        #[command(flatten)]
+        overrides: Overrides,
+        #[command(flatten)]
+        scale: Scale,
+        #[command(flatten)]
+        progress: Progress,
     },
     /// Power curves: run a mill over a grid of stirrer speeds and viscosities, every point from
     /// one filled checkpoint (DIR/fill.state), and write DIR/power.csv. Points already
@@ -266,11 +279,10 @@ enum Command {
         /// scheduler's array jobs.
         #[arg(long, default_value = "1/1")]
         shard: String,
-        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
-        set: Vec<String>,
-        /// No progress bar.
-        #[arg(long, short)]
-        quiet: bool,
+        #[command(flatten)]
+        overrides: Overrides,
+        #[command(flatten)]
+        progress: Progress,
     },
     /// Fit the friction coefficient to measured dry net power against speed, then each
     /// liquid's simulation viscosity at one speed (least squares over candidate sweeps, all
@@ -297,21 +309,19 @@ enum Command {
         /// Runs side by side as separate processes.
         #[arg(long, default_value_t = 1)]
         jobs: usize,
-        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
-        set: Vec<String>,
-        /// No progress bar.
-        #[arg(long, short)]
-        quiet: bool,
+        #[command(flatten)]
+        overrides: Overrides,
+        #[command(flatten)]
+        progress: Progress,
     },
     /// Validate a scene and print what a run would compute: effects, time step and the bound
     /// that set it, neighbour range, memory.
     Check {
         scene: String,
-        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
-        set: Vec<String>,
-        /// Scale the scene to N beads (as for `run`).
-        #[arg(long, value_name = "N")]
-        beads: Option<usize>,
+        #[command(flatten)]
+        overrides: Overrides,
+        #[command(flatten)]
+        scale: Scale,
     },
     /// What an accuracy knob buys and costs on a scene: one run per value from one fill, each
     /// timed and compared with the reference (the first value, or --reference) in its steady
@@ -337,10 +347,10 @@ enum Command {
         /// Also compare the collision-mode shares and the coarse-grained speed field.
         #[arg(long)]
         analysis: bool,
-        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
-        set: Vec<String>,
-        #[arg(long, short)]
-        quiet: bool,
+        #[command(flatten)]
+        overrides: Overrides,
+        #[command(flatten)]
+        progress: Progress,
         /// Start every setting from this checkpoint (e.g. a steady state saved by
         /// `run --save-state`) instead of a fresh fill of the scene.
         #[arg(long, value_name = "STATE")]
@@ -396,12 +406,12 @@ fn real_main(cli: Cli) -> Result<()> {
     #[cfg(feature = "gui")]
     if let Command::View {
         scene,
-        set,
+        overrides: Overrides { set },
         frames,
         screenshot,
         width,
         height,
-        beads,
+        scale: Scale { beads },
         cut_plane,
         field,
     } = command
@@ -473,12 +483,12 @@ fn no_command(threads: Option<usize>) -> Result<()> {
             threads,
             command: Some(Command::View {
                 scene: DEFAULT_SCENE.into(),
-                set: vec![],
+                overrides: Overrides::default(),
                 frames: None,
                 screenshot: None,
                 width: 1280,
                 height: 800,
-                beads: None,
+                scale: Scale::default(),
                 cut_plane: None,
                 field: false,
             }),
@@ -496,14 +506,14 @@ fn run_command(command: Command) -> Result<()> {
         Command::Run {
             scene,
             out,
-            set,
+            overrides: Overrides { set },
             from,
             resume,
-            beads,
+            scale: Scale { beads },
             analysis,
             record,
             vtk,
-            quiet,
+            progress: Progress { quiet },
             save_state,
         } => {
             let out = out.unwrap_or_else(|| {
@@ -618,9 +628,9 @@ fn run_command(command: Command) -> Result<()> {
         Command::Fill {
             scene,
             out,
-            set,
-            beads,
-            quiet,
+            overrides: Overrides { set },
+            scale: Scale { beads },
+            progress: Progress { quiet },
         } => {
             let source = SceneSource::resolve(&scene)?;
             let sc = load(&source, &set, beads)?;
@@ -640,7 +650,11 @@ fn run_command(command: Command) -> Result<()> {
                 out.display()
             );
         }
-        Command::Check { scene, set, beads } => {
+        Command::Check {
+            scene,
+            overrides: Overrides { set },
+            scale: Scale { beads },
+        } => {
             let source = SceneSource::resolve(&scene)?;
             let sc = load(&source, &set, beads)?;
             let built = sc.build(&source)?;
@@ -667,8 +681,8 @@ fn run_command(command: Command) -> Result<()> {
             viscosity,
             at,
             jobs,
-            set,
-            quiet,
+            overrides: Overrides { set },
+            progress: Progress { quiet },
         } => {
             if jobs == 0 {
                 bail!("--jobs must be at least 1");
@@ -691,8 +705,8 @@ fn run_command(command: Command) -> Result<()> {
             reference,
             out,
             analysis,
-            set,
-            quiet,
+            overrides: Overrides { set },
+            progress: Progress { quiet },
             from,
         } => {
             tradeoff::run(tradeoff::Tradeoff {
@@ -717,8 +731,8 @@ fn run_command(command: Command) -> Result<()> {
             out,
             jobs,
             shard,
-            set,
-            quiet,
+            overrides: Overrides { set },
+            progress: Progress { quiet },
         } => {
             if jobs == 0 {
                 bail!("--jobs must be at least 1");
@@ -854,7 +868,7 @@ fn print_check(sc: &scene::Scene, source: &SceneSource, built: &scene::Built) {
 fn render(a: RenderArgs) -> Result<()> {
     use beadmill::render::{ColourBy, CutPlane, View};
     let source = SceneSource::resolve(&a.scene)?;
-    let sc = load(&source, &a.set, a.beads)?;
+    let sc = load(&source, &a.overrides.set, a.scale.beads)?;
     let built = sc.build(&source)?;
     for n in &built.notes {
         eprintln!("note: {n}");
@@ -944,7 +958,7 @@ fn render(a: RenderArgs) -> Result<()> {
     } else {
         None
     };
-    let progress = !a.quiet && std::io::stderr().is_terminal();
+    let progress = !a.progress.quiet && std::io::stderr().is_terminal();
     let domain = sc.domain().unwrap_or_else(|| built.world.beads.bounds());
     let mut world = built.world;
     match &a.from {

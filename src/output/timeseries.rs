@@ -116,3 +116,48 @@ pub fn read_timeseries(path: &Path) -> Result<Vec<Sample>> {
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What `csv_row` writes `read_timeseries` reads back bit for bit, the empty cells as None;
+    /// a short row or a foreign header is refused with its file and line.
+    #[test]
+    fn rows_read_back_as_written_and_bad_ones_are_named() {
+        let d = std::env::temp_dir().join(format!("beadmill-timeseries-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let path = d.join("timeseries.csv");
+        let rows = [
+            Sample {
+                t: 0.1,
+                stirrer_power: 1.0 / 3.0,
+                contacts: 7,
+                ..Sample::default()
+            },
+            Sample {
+                t: 0.2,
+                work_stirrer: 1e-300,
+                dissipated_squeeze: Some(2.5),
+                dissipated_film_shear: Some(-0.0),
+                dissipated_film_rolling: Some(1e300),
+                ..Sample::default()
+            },
+        ];
+        let mut csv = format!("{TIMESERIES_HEADER}\n");
+        for r in &rows {
+            csv += &r.csv_row();
+        }
+        std::fs::write(&path, &csv).unwrap();
+        let back = read_timeseries(&path).unwrap();
+        assert_eq!(format!("{back:?}"), format!("{rows:?}"));
+
+        std::fs::write(&path, format!("{csv}0.3,1,2\n")).unwrap();
+        let e = format!("{:#}", read_timeseries(&path).unwrap_err());
+        assert!(e.contains("timeseries.csv:4"), "{e}");
+        std::fs::write(&path, "t,power\n0,1\n").unwrap();
+        let e = format!("{:#}", read_timeseries(&path).unwrap_err());
+        assert!(e.contains("timeseries.csv:1"), "{e}");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
