@@ -107,13 +107,7 @@ fn kernels(c: &mut Criterion) {
             )
         })
     });
-    let lm = LubricationModel {
-        viscosity: 1.0,
-        inner_cutoff: 0.001,
-        outer_cutoff: 0.05,
-        walls: false,
-        log_terms: true,
-    };
+    let lm = LubricationModel::with_viscosity(1.0);
     let (h_in, h_out) = (lm.inner_cutoff * 2.0 * A, lm.outer_cutoff * 2.0 * A);
     g.bench_function("implicit film: swept squeeze exponent", |b| {
         b.iter(|| {

@@ -94,13 +94,7 @@ fn dry_and_wet(world: &World) -> (World, World, World) {
         w
     };
     let mut wet_effects = world.effects.clone();
-    wet_effects.lubrication = Some(LubricationModel {
-        viscosity: 1.0,
-        inner_cutoff: 0.001,
-        outer_cutoff: 0.05,
-        walls: false,
-        log_terms: true,
-    });
+    wet_effects.lubrication = Some(LubricationModel::with_viscosity(1.0));
     let with = |l| dem::Numerics {
         lubrication: l,
         ..world.numerics

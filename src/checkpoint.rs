@@ -232,5 +232,5 @@ pub fn load(world: &mut World, path: &Path) -> Result<(), CheckpointError> {
             .push((a as u32, c as u32, i.v3().map_err(truncated)?));
     }
     s.wall_history = i.vecs(n * nw.max(1)).map_err(truncated)?;
-    world.restore(s).map_err(incompatible)
+    world.restore(s).map_err(|e| incompatible(e.to_string()))
 }

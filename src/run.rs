@@ -3,7 +3,7 @@
 
 use crate::analysis::{steady, Analysis};
 use crate::dem::drive::RAD_PER_S_PER_RPM;
-use crate::dem::{Stage, StepError, World};
+use crate::dem::{Drive, Stage, StepError, World};
 use crate::output::{
     write_atomic, AtomicFile, Guards, Sample, StageTime, Summary, TIMESERIES_HEADER,
 };
@@ -531,11 +531,35 @@ pub fn run(
     }
 }
 
+/// A settling in progress: the beads settle under gravity with the rotating parts held still
+/// for `steps` steps (the caller steps the world), then [`Settling::finish`] gives the walls
+/// their drive back and starts the clock at t = 0. `run`, `fill` and the viewer settle so.
+pub struct Settling {
+    drive: Drive,
+    /// Steps the settling takes.
+    pub steps: u64,
+}
+
+impl Settling {
+    /// Holds the rotating parts still for `seconds` of settling.
+    pub fn start(world: &mut World, seconds: f64) -> Self {
+        Self {
+            drive: std::mem::take(&mut world.drive),
+            steps: (seconds / world.dt).ceil() as u64,
+        }
+    }
+
+    pub fn finish(self, world: &mut World) {
+        world.drive = self.drive;
+        world.restart_clock();
+    }
+}
+
 /// Settles the beads under gravity for `seconds` with the rotating parts still, then starts
 /// the clock at t = 0.
 pub fn settle(world: &mut World, seconds: f64, progress: bool) -> Result<(), StepError> {
-    let drive = std::mem::take(&mut world.drive);
-    let steps = (seconds / world.dt).ceil() as u64;
+    let settling = Settling::start(world, seconds);
+    let steps = settling.steps;
     let bar = progress.then(|| {
         let bar = indicatif::ProgressBar::new(steps);
         bar.set_style(
@@ -561,8 +585,7 @@ pub fn settle(world: &mut World, seconds: f64, progress: bool) -> Result<(), Ste
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    world.drive = drive;
-    world.restart_clock();
+    settling.finish(world);
     Ok(())
 }
 

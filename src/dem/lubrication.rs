@@ -27,7 +27,24 @@ pub struct LubricationModel {
     pub log_terms: bool,
 }
 
+/// The inner cut-off a scene gets by default, as a fraction of a_i + a_j (physics.md §2).
+pub const DEFAULT_INNER_CUTOFF: f64 = 0.001;
+/// The outer cut-off a scene gets by default, as a fraction of a_i + a_j.
+pub const DEFAULT_OUTER_CUTOFF: f64 = 0.05;
+
 impl LubricationModel {
+    /// Bead–bead films of viscosity `eta` (Pa s) with the scene's defaults: the default
+    /// cut-offs, dry walls, the logarithmic terms kept.
+    pub fn with_viscosity(eta: f64) -> Self {
+        Self {
+            viscosity: eta,
+            inner_cutoff: DEFAULT_INNER_CUTOFF,
+            outer_cutoff: DEFAULT_OUTER_CUTOFF,
+            walls: false,
+            log_terms: true,
+        }
+    }
+
     /// 1 with the logarithmic terms, 0 without.
     pub fn log_weight(&self) -> f64 {
         if self.log_terms {

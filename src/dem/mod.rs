@@ -7,6 +7,7 @@ pub mod films;
 pub mod lubrication;
 pub mod neighbour;
 pub mod params;
+pub mod stability;
 pub mod state;
 pub mod timing;
 pub mod walls;
@@ -16,10 +17,10 @@ pub use contact::{ContactMaterial, ContactModel, Stiffness};
 pub use drive::Drive;
 pub use lubrication::LubricationModel;
 pub use params::{LubricationIntegrator, Numerics};
+pub use stability::{stability_bounds, tightest, DtBound};
 pub use state::Beads;
 pub use timing::{Stage, StageTimers};
 pub use walls::{Rotation, Shape, Wall};
 pub use world::{
-    stability_bounds, tightest, DtBound, DynamicState, Effects, EnergyLedger, StepError, Tally,
-    World, MECHANISMS,
+    DynamicState, Effects, EnergyLedger, RestoreError, StepError, Tally, World, MECHANISMS,
 };

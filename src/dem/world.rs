@@ -13,7 +13,10 @@ use super::drive::Drive;
 use super::films::{FilmMotion, FilmStats, Films};
 use super::lubrication::{self, LubricationModel, PairFactors, PairResistance, WallResistance};
 use super::neighbour::{split_mut, NeighbourList, CHUNK};
-use super::params::{LubricationIntegrator, Numerics};
+use super::params::Numerics;
+use super::stability::{
+    lubrication_is_implicit, no_tunnelling_bound, rotating_reach, stability_bounds, tightest,
+};
 use super::state::Beads;
 use super::timing::{Stage, StageTimers};
 use super::walls::{Rotation, Wall};
@@ -55,176 +58,6 @@ impl Effects {
         }
         v
     }
-}
-
-/// Which stability bound sets the automatic time step.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum DtBound {
-    /// Δt = t_c / steps_per_contact.
-    Contact { t_c: f64, steps_per_contact: f64 },
-    /// Δt = 2 m*/(z η X11A(h_in)).
-    Lubrication {
-        m_eff: f64,
-        damping: f64,
-        coordination: f64,
-    },
-}
-
-impl DtBound {
-    pub fn dt(&self) -> f64 {
-        match *self {
-            DtBound::Contact {
-                t_c,
-                steps_per_contact,
-            } => t_c / steps_per_contact,
-            DtBound::Lubrication {
-                m_eff,
-                damping,
-                coordination,
-            } => 2.0 * m_eff / (coordination * damping),
-        }
-    }
-
-    pub fn describe(&self) -> String {
-        match *self {
-            DtBound::Contact {
-                t_c,
-                steps_per_contact,
-            } => format!(
-                "contact: t_c / {steps_per_contact} with head-on contact time t_c = {t_c:.4e} s"
-            ),
-            DtBound::Lubrication {
-                m_eff,
-                damping,
-                coordination,
-            } => format!(
-                "lubrication: 2 m*/(z c) with m* = {m_eff:.4e} kg, squeeze damping at the inner \
-                 cut-off c = {damping:.4e} kg/s, z = {coordination}"
-            ),
-        }
-    }
-}
-
-/// The stability bounds of a world; the time step must not exceed the smallest.
-pub fn stability_bounds(
-    beads: &Beads,
-    walls: bool,
-    effects: &Effects,
-    numerics: &Numerics,
-) -> Vec<DtBound> {
-    let mut out = Vec::new();
-    if beads.is_empty() {
-        return out;
-    }
-    let (a, m) = lightest(beads);
-    if let Some(cm) = &effects.contact {
-        // t_c grows with the bead (∝ √m* for a fixed k_n, ∝ a for the hooke rule), so the
-        // shortest contacts are the lightest bead against its like and against a wall.
-        let pair = cm.coeffs_raw(0.5 * a, 0.5 * m, false);
-        let mut t_c = cm.oscillator_period_half(pair.kn, 0.5 * m, false);
-        if walls {
-            let wc = cm.coeffs_raw(a, m, true);
-            t_c = t_c.min(cm.oscillator_period_half(wc.kn, m, true));
-        }
-        out.push(DtBound::Contact {
-            t_c,
-            steps_per_contact: numerics.steps_per_contact,
-        });
-    }
-    if let Some(lm) = &effects.lubrication {
-        let pair = DtBound::Lubrication {
-            m_eff: 0.5 * m,
-            damping: lubrication::squeeze_damping_at_inner(lm, a, a),
-            coordination: numerics.lubrication_coordination,
-        };
-        let mut bound = pair;
-        if lm.walls && walls {
-            let wb = DtBound::Lubrication {
-                m_eff: m,
-                damping: lubrication::wall_squeeze_damping_at_inner(lm, a),
-                coordination: numerics.lubrication_coordination,
-            };
-            if wb.dt() < bound.dt() {
-                bound = wb;
-            }
-        }
-        if !implicit_lubrication(out.first().copied(), bound, numerics) {
-            out.push(bound);
-        }
-    }
-    out
-}
-
-/// Whether bead–bead lubrication is integrated implicitly: as asked, or with `Auto` when its
-/// explicit bound would be tighter than the contact's.
-fn implicit_lubrication(
-    contact: Option<DtBound>,
-    lubrication: DtBound,
-    numerics: &Numerics,
-) -> bool {
-    match numerics.lubrication {
-        LubricationIntegrator::Explicit => false,
-        LubricationIntegrator::Implicit => true,
-        LubricationIntegrator::Auto => {
-            contact.is_some_and(|c| lubrication.dt() * AUTO_IMPLICIT_FACTOR < c.dt())
-        }
-    }
-}
-
-/// `Auto` integrates the films implicitly once explicit integration would need this many times
-/// more steps than the contact: the break-even of their costs, both being accurate (the implicit
-/// films are exact under load). An implicit step costs, measured at 1 Pa s in steady stirring
-/// (docs/tradeoff.md), 9.3× an explicit one on ls1-small with dry walls, 11.6× with wet walls
-/// and 14.7× on the full ls1 (two conjugate-gradient solves of 8–12 iterations, each a pass
-/// over every film). 12, about their geometric mean, keeps the time lost on a wrong choice
-/// below 1.3× on either mill. The explicit path needs 8.8× the contact's steps at 1 Pa s with
-/// dry walls, so it stays explicit up to about 1.4 Pa s (and 0.7 Pa s with wet walls, whose
-/// stiffer films halve the explicit bound).
-pub const AUTO_IMPLICIT_FACTOR: f64 = 12.0;
-
-/// Whether a world with these beads, effects and numerics integrates its bead–bead
-/// lubrication implicitly (see [`LubricationIntegrator`]).
-pub fn lubrication_is_implicit(
-    beads: &Beads,
-    walls: bool,
-    effects: &Effects,
-    numerics: &Numerics,
-) -> bool {
-    if effects.lubrication.is_none() || beads.is_empty() {
-        return false;
-    }
-    let explicit = Numerics {
-        lubrication: LubricationIntegrator::Explicit,
-        ..*numerics
-    };
-    let bounds = stability_bounds(beads, walls, effects, &explicit);
-    let contact = bounds
-        .iter()
-        .copied()
-        .find(|b| matches!(b, DtBound::Contact { .. }));
-    match bounds
-        .iter()
-        .copied()
-        .find(|b| matches!(b, DtBound::Lubrication { .. }))
-    {
-        Some(lub) => implicit_lubrication(contact, lub, numerics),
-        None => false,
-    }
-}
-
-/// The bound with the smallest time step.
-pub fn tightest(bounds: &[DtBound]) -> Option<DtBound> {
-    bounds
-        .iter()
-        .copied()
-        .min_by(|a, b| a.dt().total_cmp(&b.dt()))
-}
-
-fn lightest(beads: &Beads) -> (f64, f64) {
-    let i = (0..beads.len())
-        .min_by(|&i, &j| beads.mass[i].total_cmp(&beads.mass[j]))
-        .unwrap();
-    (beads.radius[i], beads.mass[i])
 }
 
 /// Everything that evolves in a world, as saved in a checkpoint.
@@ -347,6 +180,19 @@ impl Tally {
         self.in_wall += o.in_wall;
         self.in_wall_first = self.in_wall_first.or(o.in_wall_first);
     }
+}
+
+/// A saved state that does not fit the world it is restored into.
+#[derive(Debug, thiserror::Error)]
+pub enum RestoreError {
+    #[error("{what}: {len} entries for {beads} beads")]
+    Length {
+        what: &'static str,
+        len: usize,
+        beads: usize,
+    },
+    #[error("beads {i} and {j} have contact history but are not neighbours")]
+    History { i: u32, j: u32 },
 }
 
 /// A step that could not be completed.
@@ -662,16 +508,7 @@ impl World {
 
     /// The largest radius of a rotating wall (0 without any).
     pub fn rotating_reach(&self) -> f64 {
-        use super::walls::Shape;
-        self.walls
-            .iter()
-            .filter(|w| w.rotating)
-            .map(|w| match w.shape {
-                Shape::CylinderInside { radius } | Shape::CylinderOutside { radius } => radius,
-                Shape::Disk { radius, .. } => radius,
-                Shape::Plane { .. } => 0.0,
-            })
-            .fold(0.0, f64::max)
+        rotating_reach(&self.walls)
     }
 
     /// The automatic time step for the current effects and the drive's top speed: the tightest
@@ -679,30 +516,24 @@ impl World {
     /// at most a fifth of the smallest bead radius per step (no tunnelling). Returns the step
     /// and what set it.
     pub fn auto_dt(&self) -> (f64, String) {
-        let bounds = stability_bounds(
+        let mut bounds = stability_bounds(
             &self.beads,
             !self.walls.is_empty(),
             &self.effects,
             &self.numerics,
         );
-        let (mut dt, mut why) = match tightest(&bounds) {
+        bounds.extend(no_tunnelling_bound(
+            &self.walls,
+            self.drive.max_omega(),
+            &self.beads,
+        ));
+        match tightest(&bounds) {
             Some(b) => (b.dt(), b.describe()),
             None => (
                 1e-5,
                 "no stability bound (no contact or lubrication): 10 µs".to_string(),
             ),
-        };
-        let speed = self.drive.max_omega() * self.rotating_reach();
-        if speed > 0.0 && !self.beads.is_empty() {
-            let tunnel = 0.2 * self.beads.min_radius() / speed;
-            if tunnel < dt {
-                dt = tunnel;
-                why = format!(
-                    "rotating walls: a fifth of the smallest bead radius per step at {speed:.3} m/s"
-                );
-            }
         }
-        (dt, why)
     }
 
     /// Calls `f(i, j)` for every bead pair (i < j) whose spheres overlap now. The Verlet list
@@ -768,7 +599,7 @@ impl World {
     /// Continues from a saved state of a world with the same beads and walls (the caller
     /// checks that). The neighbour list is rebuilt at the positions of its last build, so it
     /// is the list the saved world had; histories are put back into it.
-    pub fn restore(&mut self, s: DynamicState) -> Result<(), String> {
+    pub fn restore(&mut self, s: DynamicState) -> Result<(), RestoreError> {
         let n = self.beads.len();
         for (name, len) in [
             ("positions", s.x.len()),
@@ -781,7 +612,11 @@ impl World {
             ("list positions", s.x_build.len()),
         ] {
             if len != n {
-                return Err(format!("{name}: {len} entries for {n} beads"));
+                return Err(RestoreError::Length {
+                    what: name,
+                    len,
+                    beads: n,
+                });
             }
         }
         self.time = s.time;
@@ -808,9 +643,7 @@ impl World {
         if self.effects.friction {
             for (i, j, u) in s.pair_history {
                 if !self.neighbours.set_history(i as usize, j as usize, u) {
-                    return Err(format!(
-                        "beads {i} and {j} have contact history but are not neighbours"
-                    ));
+                    return Err(RestoreError::History { i, j });
                 }
             }
             if s.wall_history.len() == self.wall_hist.len() {

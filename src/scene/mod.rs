@@ -375,7 +375,13 @@ impl Scene {
             notes.push("friction dropped: material.friction is 0".to_string());
         }
 
-        let bounds = dem::stability_bounds(&beads, !walls.is_empty(), &effects, &numerics);
+        let drive = self.drive();
+        let mut bounds = dem::stability_bounds(&beads, !walls.is_empty(), &effects, &numerics);
+        bounds.extend(dem::stability::no_tunnelling_bound(
+            &walls,
+            drive.max_omega(),
+            &beads,
+        ));
         let tight = dem::tightest(&bounds);
         let (dt, dt_bound, dt_auto) = match (self.run.dt.clone(), tight) {
             (DtSpec::Word(ref w), _) if w != "auto" => {
@@ -411,25 +417,6 @@ impl Scene {
                 (dt, None, false)
             }
         };
-        let drive = self.drive();
-        // No tunnelling: a rotating surface must move well under a bead radius per step.
-        if walls.iter().any(|w| w.rotating) {
-            let reach = self.fill_region().map_or(0.0, |(lo, hi)| {
-                lo.y.abs().max(hi.y.abs()).hypot(lo.z.abs().max(hi.z.abs()))
-            });
-            let per_step = drive.max_omega() * reach * dt;
-            let a = beads.min_radius();
-            if per_step > 0.2 * a {
-                return Err(Check::refusal(
-                    source,
-                    "run.dt",
-                    format!(
-                        "the rotating walls move {per_step:.3e} m per step at their top speed, more than \
-                         a fifth of the smallest bead radius ({a:.3e} m): lower dt or the speed"
-                    ),
-                ));
-            }
-        }
         let mut world = World::new(beads, walls, effects, numerics, dt);
         world.drive = drive;
         Ok(Built {

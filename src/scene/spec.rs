@@ -189,11 +189,11 @@ fn default_true() -> bool {
 }
 
 fn default_inner() -> f64 {
-    0.001
+    crate::dem::lubrication::DEFAULT_INNER_CUTOFF
 }
 
 fn default_outer() -> f64 {
-    0.05
+    crate::dem::lubrication::DEFAULT_OUTER_CUTOFF
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]

@@ -583,7 +583,7 @@ mod tests {
             steps_per_frame: 20,
             steps_per_contact: 50.0,
             skin: 0.2,
-            outer_cutoff: 0.05,
+            outer_cutoff: crate::dem::lubrication::DEFAULT_OUTER_CUTOFF,
             // Beyond the sliders' ranges: kept, not clamped, until the user drags.
             viscosity: 10.0,
             ..Default::default()

@@ -259,13 +259,10 @@ impl Sim {
         let regions = sc
             .chamber()
             .map(|(radius, length)| Regions { radius, length });
-        let lubrication_model = world.effects.lubrication.unwrap_or(LubricationModel {
-            viscosity: 0.0,
-            inner_cutoff: 0.001,
-            outer_cutoff: 0.05,
-            walls: false,
-            log_terms: true,
-        });
+        let lubrication_model = world
+            .effects
+            .lubrication
+            .unwrap_or(LubricationModel::with_viscosity(0.0));
         let gravity = world.effects.gravity.unwrap_or(DVec3::new(0.0, 0.0, -9.81));
         let (dt, why) = world.auto_dt();
         let (dt, why) = if built.dt_auto {
@@ -438,9 +435,12 @@ impl Sim {
             }
             Cmd::Reset => {
                 if let Some(s) = &self.start {
-                    let _ = self.world.restore(s.clone());
+                    self.status.error = self
+                        .world
+                        .restore(s.clone())
+                        .err()
+                        .map(|e| format!("cannot go back to the start: {e}"));
                     self.status.history.clear();
-                    self.status.error = None;
                     self.field_snapshots.clear();
                 }
             }
@@ -487,7 +487,11 @@ impl Sim {
                 self.status.paused = true;
                 match (&e, self.undo.take()) {
                     (StepError::InWall { .. }, Some(u)) => {
-                        let _ = self.world.restore(u.state);
+                        if let Err(r) = self.world.restore(u.state) {
+                            self.status.error =
+                                Some(format!("{e}; the state before could not be restored: {r}"));
+                            return false;
+                        }
                         for c in &u.settings {
                             self.set(c);
                         }
@@ -516,8 +520,8 @@ impl Sim {
         // Settle first (rotating parts still), publishing as it goes so the window shows it.
         let mut pending = Vec::new();
         if self.settle > 0.0 {
-            let drive = std::mem::take(&mut self.world.drive);
-            let steps = (self.settle / self.world.dt).ceil() as u64;
+            let settling = crate::run::Settling::start(&mut self.world, self.settle);
+            let steps = settling.steps;
             let mut done = 0;
             while done < steps {
                 // Commands wait for the settled state (all but Quit).
@@ -540,8 +544,7 @@ impl Sim {
                 done += n;
                 self.publish(&shared);
             }
-            self.world.drive = drive;
-            self.world.restart_clock();
+            settling.finish(&mut self.world);
         }
         self.status.settling = false;
         self.status.history.clear();
@@ -606,7 +609,7 @@ impl Sim {
                 self.status.sim_rate = steps * self.world.dt / el;
                 let now: [f64; Stage::COUNT] =
                     std::array::from_fn(|k| self.world.timers.seconds(Stage::ALL[k]));
-                let d: Vec<f64> = (0..7).map(|k| now[k] - window.2[k]).collect();
+                let d: Vec<f64> = (0..Stage::COUNT).map(|k| now[k] - window.2[k]).collect();
                 let total = d.iter().sum::<f64>().max(1e-12);
                 self.status.stages = Stage::ALL
                     .iter()

@@ -35,13 +35,7 @@ pub fn contact_model(beads: &Beads, e: f64, mu: f64) -> ContactModel {
 }
 
 pub fn lubrication(eta: f64) -> LubricationModel {
-    LubricationModel {
-        viscosity: eta,
-        inner_cutoff: 0.001,
-        outer_cutoff: 0.05,
-        walls: false,
-        log_terms: true,
-    }
+    LubricationModel::with_viscosity(eta)
 }
 
 /// A world at the automatic time step of its effects (or `dt` if given).
@@ -141,6 +135,8 @@ pub fn settled_ls1_small() -> beadmill::dem::DynamicState {
 pub fn ls1_small_from_settled(set: &[&str]) -> Result<World, String> {
     let built = build("ls1-small", set)?;
     let mut world = built.world;
-    world.restore(settled_ls1_small())?;
+    world
+        .restore(settled_ls1_small())
+        .map_err(|e| e.to_string())?;
     Ok(world)
 }

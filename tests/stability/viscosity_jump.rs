@@ -18,11 +18,8 @@ fn dry_to_100_pa_s_mid_run() {
     let mut world = dry.world;
     let mut effects = world.effects.clone();
     effects.lubrication = Some(LubricationModel {
-        viscosity: 100.0,
-        inner_cutoff: 0.001,
-        outer_cutoff: 0.05,
         walls: true,
-        log_terms: true,
+        ..LubricationModel::with_viscosity(100.0)
     });
     world.set_effects(effects);
     let (auto, why) = world.auto_dt();
