@@ -658,7 +658,7 @@ fn run_command(command: Command) -> Result<()> {
             let source = SceneSource::resolve(&scene)?;
             let sc = load(&source, &set, beads)?;
             let built = sc.build(&source)?;
-            print_check(&sc, &source, &built);
+            print!("{}", scene::check_report(&sc, &source, &built));
         }
         Command::Presets => {
             for p in scene::presets::ALL {
@@ -750,118 +750,6 @@ fn run_command(command: Command) -> Result<()> {
         }
     }
     Ok(())
-}
-
-fn print_check(sc: &scene::Scene, source: &SceneSource, built: &scene::Built) {
-    let w = &built.world;
-    println!("scene      {} ({})", sc.name, source.origin);
-    println!("beads      {}", w.beads.len());
-    println!("walls      {}", w.walls.len());
-    println!(
-        "effects    {}",
-        w.effects.names(!w.walls.is_empty()).join(", ")
-    );
-    for n in &built.notes {
-        println!("note       {n}");
-    }
-    match (&built.dt_bound, built.dt_auto) {
-        (Some(b), true) => println!("dt         {:.4e} s (auto, set by {})", w.dt, b.describe()),
-        (None, true) => println!(
-            "dt         {:.4e} s (auto: no force law bounds it; sample_every / 10)",
-            w.dt
-        ),
-        (_, false) => println!("dt         {:.4e} s (from the scene)", w.dt),
-    }
-    for b in &built.bounds {
-        println!("  bound    {:.4e} s  {}", b.dt(), b.describe());
-    }
-    if w.effects.lubrication.is_some() {
-        let explicit = beadmill::dem::Numerics {
-            lubrication: beadmill::dem::LubricationIntegrator::Explicit,
-            ..w.numerics
-        };
-        let bounds =
-            beadmill::dem::stability_bounds(&w.beads, !w.walls.is_empty(), &w.effects, &explicit);
-        let lub = bounds
-            .iter()
-            .find(|b| matches!(b, beadmill::dem::DtBound::Lubrication { .. }));
-        match (w.lubrication_implicit(), lub) {
-            (true, Some(b)) => println!(
-                "lubrication implicit (every film of a step solved together); explicitly it would \
-                 need dt ≤ {:.4e} s",
-                b.dt()
-            ),
-            (true, None) => println!("lubrication implicit (every film of a step solved together)"),
-            (false, _) => println!("lubrication explicit (within its bound above)"),
-        }
-    }
-    if let (Some(cm), false) = (&w.effects.contact, w.walls.is_empty()) {
-        // The lightest bead sets the shortest contacts.
-        let i = (0..w.beads.len())
-            .min_by(|&i, &j| w.beads.mass[i].total_cmp(&w.beads.mass[j]))
-            .unwrap_or(0);
-        let (a, m) = (w.beads.radius[i], w.beads.mass[i]);
-        let pair = cm.coeffs_raw(0.5 * a, 0.5 * m, false);
-        let wall = cm.coeffs_raw(a, m, true);
-        let (tp, tw) = (
-            cm.oscillator_period_half(pair.kn, 0.5 * m, false),
-            cm.oscillator_period_half(wall.kn, m, true),
-        );
-        let own = sc
-            .walls
-            .as_ref()
-            .and_then(|x| x.material.as_ref())
-            .is_some();
-        println!(
-            "contacts   bead–bead k_n = {:.4e} N/m, t_c = {tp:.4e} s; bead–wall ({}) k_n = {:.4e} N/m, \
-             t_c = {tw:.4e} s, μ = {}: the {} contact sets the contact bound",
-            pair.kn,
-            if own { "[walls.material]" } else { "the beads' material, rigid wall" },
-            wall.kn,
-            wall.mu,
-            if tw < tp { "wall" } else { "bead–bead" }
-        );
-    }
-    if w.walls.iter().any(|x| x.rotating) {
-        let rpm = beadmill::dem::drive::RAD_PER_S_PER_RPM;
-        println!(
-            "rotating   up to {:.0} rpm (now {:.0} rpm), last change at t = {} s",
-            w.drive.max_omega() / rpm,
-            w.drive.omega_at(0.0) / rpm,
-            w.drive.last_change()
-        );
-    }
-    if let Some(region) = sc.fill_region() {
-        let free = scene::free_volume(&w.walls, region);
-        let solid: f64 = w
-            .beads
-            .radius
-            .iter()
-            .map(|a| 4.0 / 3.0 * std::f64::consts::PI * a * a * a)
-            .sum();
-        println!(
-            "fill       {:.4} l free volume, {:.4} l of beads: solid fraction {:.3}; settle {} s before t = 0",
-            free * 1e3,
-            solid * 1e3,
-            solid / free,
-            built.settle
-        );
-    }
-    let steps = (sc.run.duration / w.dt).ceil();
-    println!("steps      {steps:.0} for {} s simulated", sc.run.duration);
-    println!(
-        "neighbours pairs listed when r < (a_i + a_j)(1 + {}) + skin, skin = {:.4e} m; {} pairs now",
-        w.interaction_range_factor(),
-        w.skin(),
-        w.neighbour_pairs()
-    );
-    let per_bead = 6 * 24 + 4 * 8;
-    let per_pair = 4 + 4 + 24 + 24 + if w.effects.friction { 24 } else { 0 };
-    let bytes = w.beads.len() * per_bead + w.neighbour_pairs() * per_pair;
-    println!(
-        "memory     about {:.1} MiB (state and neighbour list)",
-        bytes as f64 / (1024.0 * 1024.0)
-    );
 }
 
 #[cfg(feature = "gui")]

@@ -3,10 +3,12 @@
 //! sizes, NaN, overlapping beads, beads outside the walls, fills that do not fit, a time step
 //! above the stability bound), naming the file, the key and the line.
 
+mod check;
 mod locate;
 pub mod presets;
 mod spec;
 
+pub use check::check_report;
 pub use spec::*;
 
 use crate::dem::walls;
