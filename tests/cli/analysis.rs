@@ -8,10 +8,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn tempdir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("beadmill-analysis-{}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    crate::common::fresh_dir("analysis", tag)
 }
 
 fn rows(text: &str) -> Vec<Vec<String>> {

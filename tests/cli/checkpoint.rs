@@ -7,10 +7,7 @@ use crate::common::bin;
 use std::process::Command;
 
 fn tmp(tag: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("beadmill-ckpt-{}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    crate::common::fresh_dir("ckpt", tag)
 }
 
 fn beadmill(args: &[&str]) -> (bool, String) {

@@ -57,6 +57,14 @@ pub fn v3(a: [f64; 3]) -> DVec3 {
     DVec3::from_array(a)
 }
 
+/// An empty folder of this test process for `what`/`tag`, emptied if a run left it behind.
+pub fn fresh_dir(what: &str, tag: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("beadmill-{what}-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
 /// Path of the beadmill binary built with the tests.
 pub fn bin() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_BIN_EXE_beadmill"))
