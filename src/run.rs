@@ -3,7 +3,7 @@
 
 use crate::analysis::{steady, Analysis};
 use crate::dem::drive::RAD_PER_S_PER_RPM;
-use crate::dem::{Drive, Stage, StepError, World};
+use crate::dem::{Drive, DynamicState, Stage, StepError, World};
 use crate::output::{
     write_atomic, AtomicFile, Guards, Sample, StageTime, Summary, TIMESERIES_HEADER,
 };
@@ -60,6 +60,32 @@ pub fn energy_balance_error(a: &Sample, b: &Sample) -> f64 {
 
 /// An overlap deeper than this fraction of a diameter is counted as a warning.
 pub const OVERLAP_WARNING: f64 = 0.1;
+
+/// The guards of summary.json: the world's own counts over the run and what `watch` saw at
+/// the samples.
+fn guards(world: &World, watch: &Watch) -> Guards {
+    let films = world.film_stats();
+    let implicit = world.lubrication_implicit();
+    Guards {
+        coincident_centres: world.guards.coincident_centres,
+        beads_in_walls: world.guards.beads_in_walls,
+        escaped_beads_max: watch.escaped,
+        max_overlap: watch.max_overlap,
+        deep_overlap_samples: watch.deep,
+        max_speed: watch.max_speed,
+        fast_samples: watch.fast,
+        speed_cap: watch.cap,
+        lubrication_integrator: world
+            .effects
+            .lubrication
+            .map(|_| if implicit { "implicit" } else { "explicit" }.to_string()),
+        film_solves: implicit.then_some(films.solves),
+        film_iterations_mean: implicit
+            .then(|| films.iterations as f64 / films.solves.max(1) as f64),
+        film_iterations_max: implicit.then_some(films.max_iterations),
+        film_solves_unconverged: implicit.then_some(films.unconverged),
+    }
+}
 
 /// Watches the guard quantities at every sample.
 #[derive(Clone, Debug, Serialize, serde::Deserialize)]
@@ -354,34 +380,13 @@ pub fn run(
                 // samples gives the rows back to the byte.
                 rows: samples.iter().map(Sample::csv_row).collect(),
             };
-            crate::checkpoint::save(&world, &out.join("resume.state"))?;
-            write_atomic(
-                &out.join("resume.json"),
-                serde_json::to_string(&r)?.as_bytes(),
-            )?;
-            anyhow::bail!(
-                "interrupted at t = {:.6e} s (step {k} of {steps}); the state is saved in {}: continue with \
-                 the same command and --resume",
-                world.time,
-                out.join("resume.state").display()
-            );
+            return Err(save_for_resume(&world, &r, steps, out));
         }
         if let Err(e) = world.step() {
             if let Some(b) = &bar {
                 b.abandon();
             }
-            // Keep the last sampled state, complete and loadable, for a look or a restart.
-            let t_good = last_good.time;
-            let saved = world.restore(last_good.clone()).is_ok()
-                && crate::checkpoint::save(&world, &out.join("last-good.state")).is_ok();
-            let note = if saved {
-                format!(
-                    "\nthe last good state (t = {t_good:.6e} s) is saved in {} (`beadmill run ... --from` it)",
-                    out.join("last-good.state").display()
-                )
-            } else {
-                String::new()
-            };
+            let note = keep_last_good(&mut world, &last_good, out);
             failure = Some((e, note));
             break;
         }
@@ -444,8 +449,6 @@ pub fn run(
     if let Some(a) = &analysis {
         effects.extend(a.config.names());
     }
-    let films = world.film_stats();
-    let implicit = world.lubrication_implicit();
     let summary = Summary {
         scene: scene.name.clone(),
         origin: origin.to_string(),
@@ -482,28 +485,7 @@ pub fn run(
         work_walls_J: world.energy.work_walls,
         neighbour_pairs: world.neighbour_pairs(),
         neighbour_builds: world.neighbour_builds(),
-        guards: Guards {
-            coincident_centres: world.guards.coincident_centres,
-            beads_in_walls: world.guards.beads_in_walls,
-            escaped_beads_max: watch.escaped,
-            max_overlap: watch.max_overlap,
-            deep_overlap_samples: watch.deep,
-            max_speed: watch.max_speed,
-            fast_samples: watch.fast,
-            speed_cap: watch.cap,
-            lubrication_integrator: world.effects.lubrication.map(|_| {
-                if world.lubrication_implicit() {
-                    "implicit".to_string()
-                } else {
-                    "explicit".to_string()
-                }
-            }),
-            film_solves: implicit.then_some(films.solves),
-            film_iterations_mean: implicit
-                .then(|| films.iterations as f64 / films.solves.max(1) as f64),
-            film_iterations_max: implicit.then_some(films.max_iterations),
-            film_solves_unconverged: implicit.then_some(films.unconverged),
-        },
+        guards: guards(&world, &watch),
         stages: stage_times(&world, analysis.as_ref()),
         analysis: analysis_results,
         analysis_files,
@@ -587,6 +569,48 @@ pub fn settle(world: &mut World, seconds: f64, progress: bool) -> Result<(), Ste
     }
     settling.finish(world);
     Ok(())
+}
+
+/// Saves what `--resume` needs (the state and the progress `r`) into `out`; the error that
+/// ends the interrupted run, saying how to continue.
+fn save_for_resume(world: &World, r: &Resume, steps: u64, out: &Path) -> anyhow::Error {
+    let saved = crate::checkpoint::save(world, &out.join("resume.state"))
+        .map_err(anyhow::Error::from)
+        .and_then(|_| {
+            write_atomic(
+                &out.join("resume.json"),
+                serde_json::to_string(r)?.as_bytes(),
+            )?;
+            Ok(())
+        });
+    match saved {
+        Err(e) => e.context("interrupted, and the state could not be saved"),
+        Ok(()) => anyhow::anyhow!(
+            "interrupted at t = {:.6e} s (step {} of {steps}); the state is saved in {}: continue \
+             with the same command and --resume",
+            world.time,
+            r.done,
+            out.join("resume.state").display()
+        ),
+    }
+}
+
+/// After a failed step: puts the world back to the last sampled state and saves it, complete
+/// and loadable, as `out/last-good.state` for a look or a restart; the note that says so
+/// (empty when it could not be saved).
+fn keep_last_good(world: &mut World, last_good: &DynamicState, out: &Path) -> String {
+    let path = out.join("last-good.state");
+    let saved =
+        world.restore(last_good.clone()).is_ok() && crate::checkpoint::save(world, &path).is_ok();
+    if saved {
+        format!(
+            "\nthe last good state (t = {:.6e} s) is saved in {} (`beadmill run ... --from` it)",
+            last_good.time,
+            path.display()
+        )
+    } else {
+        String::new()
+    }
 }
 
 fn run_failed(e: StepError, out: &Path) -> anyhow::Error {
