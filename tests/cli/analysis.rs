@@ -46,9 +46,17 @@ fn ls1_small_dry_at_1500_rpm_counts_collisions_and_dissipation_by_mechanism() {
     let names: Vec<&str> = modes.iter().map(|r| r[0].as_str()).collect();
     assert_eq!(names, ["impact", "torsion", "shearing", "rolling"]);
     let share = |k: usize| modes[k][3].parse::<f64>().unwrap();
-    let total: f64 = (0..4).map(share).sum();
-    assert!((total - 1.0).abs() < 1e-9, "shares sum to {total}");
     let col = |k: usize, c: usize| -> f64 { modes[k][c].parse().unwrap() };
+    // Each share is the mode's onset energy over the four modes' (not, say, its count's share).
+    let energy: f64 = (0..4).map(|k| col(k, 2)).sum();
+    for (k, m) in modes.iter().enumerate() {
+        let expected = col(k, 2) / energy;
+        assert!(
+            (share(k) - expected).abs() <= 1e-12,
+            "{m:?}: share {} against energy / {energy}",
+            share(k)
+        );
+    }
     for (k, m) in modes.iter().enumerate() {
         assert!(col(k, 2) >= 0.0 && col(k, 4) > 0.0, "{m:?}");
     }
@@ -90,8 +98,16 @@ fn ls1_small_dry_at_1500_rpm_counts_collisions_and_dissipation_by_mechanism() {
     assert_eq!(regions.len(), 9);
     assert_eq!(regions[0][0], "1B");
     assert_eq!(regions[8][0], "3F");
-    let pct: f64 = regions.iter().map(|r| r[2].parse::<f64>().unwrap()).sum();
-    assert!((pct - 100.0).abs() < 1e-9, "percent sum {pct}");
+    // region,count,percent,...: each percent is the region's count over all collisions.
+    let count: f64 = regions.iter().map(|r| r[1].parse::<f64>().unwrap()).sum();
+    for r in &regions {
+        let expected = 100.0 * r[1].parse::<f64>().unwrap() / count;
+        let pct: f64 = r[2].parse().unwrap();
+        assert!(
+            (pct - expected).abs() <= 1e-9,
+            "{r:?}: {pct}% against {expected}%"
+        );
+    }
     // The bed lies against the outer wall: more collisions begin in the outer ring than in the
     // inner, which the disks' hub fills.
     let ring = |k: usize| -> f64 {
