@@ -150,26 +150,28 @@ pub fn lubrication_is_implicit(
     effects: &Effects,
     numerics: &Numerics,
 ) -> bool {
-    if effects.lubrication.is_none() || beads.is_empty() {
-        return false;
-    }
+    let contact = stability_bounds(beads, walls, effects, numerics)
+        .into_iter()
+        .find(|b| matches!(b, DtBound::Contact { .. }));
+    explicit_lubrication_bound(beads, walls, effects, numerics)
+        .is_some_and(|lub| implicit_lubrication(contact, lub, numerics))
+}
+
+/// The bound the films would put on the step if they were integrated explicitly (None without
+/// lubrication or beads), whichever integrator `numerics` asks for.
+pub fn explicit_lubrication_bound(
+    beads: &Beads,
+    walls: bool,
+    effects: &Effects,
+    numerics: &Numerics,
+) -> Option<DtBound> {
     let explicit = Numerics {
         lubrication: LubricationIntegrator::Explicit,
         ..*numerics
     };
-    let bounds = stability_bounds(beads, walls, effects, &explicit);
-    let contact = bounds
-        .iter()
-        .copied()
-        .find(|b| matches!(b, DtBound::Contact { .. }));
-    match bounds
-        .iter()
-        .copied()
+    stability_bounds(beads, walls, effects, &explicit)
+        .into_iter()
         .find(|b| matches!(b, DtBound::Lubrication { .. }))
-    {
-        Some(lub) => implicit_lubrication(contact, lub, numerics),
-        None => false,
-    }
 }
 
 /// The bound with the smallest time step.
@@ -180,7 +182,8 @@ pub fn tightest(bounds: &[DtBound]) -> Option<DtBound> {
         .min_by(|a, b| a.dt().total_cmp(&b.dt()))
 }
 
-fn lightest(beads: &Beads) -> (f64, f64) {
+/// Radius and mass of the lightest bead, whose contacts are the shortest (`beads` not empty).
+pub fn lightest(beads: &Beads) -> (f64, f64) {
     let i = (0..beads.len())
         .min_by(|&i, &j| beads.mass[i].total_cmp(&beads.mass[j]))
         .unwrap();

@@ -3,6 +3,7 @@
 //! fill, the neighbour range and the memory.
 
 use super::{free_volume, Built, Scene, SceneSource};
+use crate::dem::stability;
 use std::fmt::Write as _;
 
 /// The report, a line per item.
@@ -37,15 +38,12 @@ pub fn check_report(sc: &Scene, source: &SceneSource, built: &Built) -> String {
         put!("  bound    {:.4e} s  {}", b.dt(), b.describe());
     }
     if w.effects.lubrication.is_some() {
-        let explicit = crate::dem::Numerics {
-            lubrication: crate::dem::LubricationIntegrator::Explicit,
-            ..w.numerics
-        };
-        let bounds =
-            crate::dem::stability_bounds(&w.beads, !w.walls.is_empty(), &w.effects, &explicit);
-        let lub = bounds
-            .iter()
-            .find(|b| matches!(b, crate::dem::DtBound::Lubrication { .. }));
+        let lub = stability::explicit_lubrication_bound(
+            &w.beads,
+            !w.walls.is_empty(),
+            &w.effects,
+            &w.numerics,
+        );
         match (w.lubrication_implicit(), lub) {
             (true, Some(b)) => put!(
                 "lubrication implicit (every film of a step solved together); explicitly it would \
@@ -56,12 +54,8 @@ pub fn check_report(sc: &Scene, source: &SceneSource, built: &Built) -> String {
             (false, _) => put!("lubrication explicit (within its bound above)"),
         }
     }
-    if let (Some(cm), false) = (&w.effects.contact, w.walls.is_empty()) {
-        // The lightest bead sets the shortest contacts.
-        let i = (0..w.beads.len())
-            .min_by(|&i, &j| w.beads.mass[i].total_cmp(&w.beads.mass[j]))
-            .unwrap_or(0);
-        let (a, m) = (w.beads.radius[i], w.beads.mass[i]);
+    if let (Some(cm), false, false) = (&w.effects.contact, w.walls.is_empty(), w.beads.is_empty()) {
+        let (a, m) = stability::lightest(&w.beads);
         let pair = cm.coeffs_raw(0.5 * a, 0.5 * m, false);
         let wall = cm.coeffs_raw(a, m, true);
         let (tp, tw) = (
