@@ -1,11 +1,13 @@
 //! `beadmill bench`: particle-steps per second on a dense packing (box-settle after settling),
 //! dry and with lubrication at 1 Pa s, and (without `--quick`) the full `ls1` mill at
-//! 2500 rpm, with the per-stage breakdown.
+//! 2500 rpm, 2 ms after a fill or from a checkpoint, with the per-stage breakdown. The dry
+//! mill is timed twice, with its beads in spatial order (the default) and in id order.
 
 use anyhow::Result;
-use beadmill::dem::{self, LubricationModel, Stage, World};
+use beadmill::dem::{self, Beads, LubricationModel, Stage, World};
 use beadmill::scene::{self, SceneSource};
 use serde::Serialize;
+use std::path::Path;
 use std::time::Instant;
 
 #[derive(Serialize)]
@@ -76,64 +78,112 @@ fn measure(name: &str, mut world: World, steps: u64) -> Result<Case> {
     })
 }
 
+/// A copy of the world's current state (without its contact histories) with other effects
+/// and numerics; the drive and the rotation go along.
+fn copy(world: &World, beads: Beads, effects: dem::Effects, numerics: dem::Numerics) -> World {
+    let mut w = World::new(beads, world.walls.clone(), effects, numerics, world.dt);
+    w.drive = world.drive.clone();
+    w.rotation = world.rotation;
+    w
+}
+
+/// The world's beads in id order.
+fn beads_by_id(world: &World) -> Beads {
+    let order: Vec<u32> = world.slots_by_id().map(|k| k as u32).collect();
+    let mut beads = world.beads.clone();
+    beads.permute(&order, true, &mut Default::default());
+    beads
+}
+
 /// Copies of a world's current state: dry (its own effects and time step), and with
 /// lubrication at 1 Pa s integrated explicitly (at its own bound) and implicitly (at the
 /// contact's step). The drive and the rotation go along.
 fn dry_and_wet(world: &World) -> (World, World, World) {
-    let copy = |effects: dem::Effects, numerics: dem::Numerics| {
-        let mut w = World::new(
-            world.beads.clone(),
-            world.walls.clone(),
-            effects,
-            numerics,
-            world.dt,
-        );
-        w.drive = world.drive.clone();
-        w.rotation = world.rotation;
+    let wet = |l| {
+        let mut effects = world.effects.clone();
+        effects.lubrication = Some(LubricationModel::with_viscosity(1.0));
+        let numerics = dem::Numerics {
+            lubrication: l,
+            ..world.numerics
+        };
+        let mut w = copy(world, world.beads.clone(), effects, numerics);
         w.dt = w.auto_dt().0;
         w
     };
-    let mut wet_effects = world.effects.clone();
-    wet_effects.lubrication = Some(LubricationModel::with_viscosity(1.0));
-    let with = |l| dem::Numerics {
-        lubrication: l,
-        ..world.numerics
-    };
-    let mut dry = copy(world.effects.clone(), world.numerics);
-    dry.dt = world.dt;
     (
-        dry,
         copy(
-            wet_effects.clone(),
-            with(dem::LubricationIntegrator::Explicit),
+            world,
+            world.beads.clone(),
+            world.effects.clone(),
+            world.numerics,
         ),
-        copy(wet_effects, with(dem::LubricationIntegrator::Implicit)),
+        wet(dem::LubricationIntegrator::Explicit),
+        wet(dem::LubricationIntegrator::Implicit),
     )
 }
 
-/// The full `ls1` mill at 2500 rpm, dry and at 1 Pa s: filled and settled once, stirred for
-/// 2 ms dry, then each case timed from that state.
-fn mill(json: bool) -> Result<Vec<Case>> {
+/// The full `ls1` mill at 2500 rpm, dry and at 1 Pa s: filled and settled once and stirred
+/// for 2 ms dry, or loaded from a checkpoint; then each case timed from that state.
+fn mill(json: bool, from: Option<&Path>) -> Result<Vec<Case>> {
     let source = SceneSource::resolve("ls1")?;
-    let sc = scene::load(&source, &[])?;
+    let overrides: Vec<String> = if from.is_some() {
+        vec!["beads.settle=0".into()]
+    } else {
+        vec![]
+    };
+    let sc = scene::load(&source, &overrides)?;
     let built = sc.build(&source)?;
     let mut world = built.world;
-    if !json {
-        eprintln!("ls1: filling, settling and stirring 128,000 beads …");
-    }
-    beadmill::run::settle(&mut world, built.settle, false)?;
-    for _ in 0..(2e-3 / world.dt).ceil() as u64 {
-        world.step()?;
-    }
+    let when = match from {
+        Some(path) => {
+            beadmill::checkpoint::load(&mut world, path)?;
+            format!("from {}", path.display())
+        }
+        None => {
+            if !json {
+                eprintln!("ls1: filling, settling and stirring 128,000 beads …");
+            }
+            beadmill::run::settle(&mut world, built.settle, false)?;
+            for _ in 0..(2e-3 / world.dt).ceil() as u64 {
+                world.step()?;
+            }
+            "2 ms after the fill".into()
+        }
+    };
+    let in_id_order = copy(
+        &world,
+        beads_by_id(&world),
+        world.effects.clone(),
+        dem::Numerics {
+            spatial_order: Some(false),
+            ..world.numerics
+        },
+    );
     let (dry, explicit, implicit) = dry_and_wet(&world);
     Ok(vec![
-        measure("ls1 128k beads, 2500 rpm, dry", dry, 300)?,
-        measure("ls1 128k beads, 2500 rpm, 1 Pa s, explicit", explicit, 300)?,
-        measure("ls1 128k beads, 2500 rpm, 1 Pa s, implicit", implicit, 300)?,
+        measure(&format!("ls1 128k beads, 2500 rpm, dry, {when}"), dry, 300)?,
+        measure(
+            &format!("ls1 128k beads, 2500 rpm, dry, beads in id order, {when}"),
+            in_id_order,
+            300,
+        )?,
+        measure(
+            &format!("ls1 128k beads, 2500 rpm, 1 Pa s, explicit, {when}"),
+            explicit,
+            300,
+        )?,
+        measure(
+            &format!("ls1 128k beads, 2500 rpm, 1 Pa s, implicit, {when}"),
+            implicit,
+            300,
+        )?,
     ])
 }
 
-pub fn run(quick: bool, json: bool) -> Result<()> {
+pub fn run(quick: bool, json: bool, from: Option<&Path>) -> Result<()> {
+    if quick && from.is_some() {
+        anyhow::bail!("--from times the mill, which --quick leaves out");
+    }
     let source = SceneSource::resolve("box-settle")?;
     let overrides: Vec<String> = if quick {
         vec!["beads.count=1500".into()]
@@ -159,7 +209,7 @@ pub fn run(quick: bool, json: bool) -> Result<()> {
         measure("box-settle dense, 1 Pa s, implicit", implicit, steps)?,
     ];
     if !quick {
-        cases.extend(mill(json)?);
+        cases.extend(mill(json, from)?);
     }
     let report = Report {
         cpu: cpu_model(),

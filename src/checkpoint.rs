@@ -3,8 +3,8 @@
 //! one continues bit for bit where the saved world stood.
 //!
 //! Layout (little endian): the magic `BEADMILL` and a format version (u32), a fingerprint of
-//! what must match to load it (bead count, each bead's diameter and mass, the walls), then the
-//! state arrays. A checkpoint is only loaded into a world with the same beads and walls; the
+//! what must match to load it (bead count, each bead's diameter and mass by id, the walls), then
+//! the state arrays in the world's storage order, and the id of the bead in each slot. A checkpoint is only loaded into a world with the same beads and walls; the
 //! effects, the drive and the time step may differ (a sweep starts every point from one fill).
 
 use crate::dem::{DynamicState, World};
@@ -14,7 +14,9 @@ use std::io::{self, BufReader, Read, Write};
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"BEADMILL";
-const VERSION: u32 = 2;
+const VERSION: u32 = 3;
+/// Format 2 lacks the bead ids of the slots (its arrays are in id order).
+const VERSION_2: u32 = 2;
 /// Format 1 lacks the ledger's squeeze and rolling parts of the lubrication (read as zero:
 /// their increments over a run started from it are exact, their totals count from there).
 const VERSION_1: u32 = 1;
@@ -27,7 +29,7 @@ pub enum CheckpointError {
     #[error("{path}: not a beadmill checkpoint")]
     NotACheckpoint { path: String },
     #[error(
-        "{path}: checkpoint format {found}, this beadmill reads formats {VERSION_1} and {VERSION}"
+        "{path}: checkpoint format {found}, this beadmill reads formats {VERSION_1} to {VERSION}"
     )]
     Version { path: String, found: u32 },
     #[error("{path}: made for another scene: {what}")]
@@ -106,9 +108,10 @@ fn write(world: &World, w: &mut impl Write) -> io::Result<()> {
     let mut o = Out(w);
     let b = &world.beads;
     o.u64(b.len() as u64)?;
-    for i in 0..b.len() {
-        o.f64(b.radius[i])?;
-        o.f64(b.mass[i])?;
+    for id in 0..b.len() {
+        let k = world.slot_of(id);
+        o.f64(b.radius[k])?;
+        o.f64(b.mass[k])?;
     }
     o.u64(world.walls.len() as u64)?;
     o.u64(walls_hash(world))?;
@@ -132,6 +135,10 @@ fn write(world: &World, w: &mut impl Write) -> io::Result<()> {
         }
     }
     o.vecs(&s.wall_history)?;
+    o.u64(s.id.len() as u64)?;
+    for &id in &s.id {
+        o.u64(id as u64)?;
+    }
     o.0.flush()
 }
 
@@ -152,7 +159,7 @@ pub fn load(world: &mut World, path: &Path) -> Result<(), CheckpointError> {
     r.read_exact(&mut ver)
         .map_err(|_| CheckpointError::NotACheckpoint { path: p.clone() })?;
     let found = u32::from_le_bytes(ver);
-    if found != VERSION && found != VERSION_1 {
+    if ![VERSION_1, VERSION_2, VERSION].contains(&found) {
         return Err(CheckpointError::Version { path: p, found });
     }
     let incompatible = |what: String| CheckpointError::Incompatible {
@@ -172,11 +179,12 @@ pub fn load(world: &mut World, path: &Path) -> Result<(), CheckpointError> {
             b.len()
         )));
     }
-    for k in 0..n {
+    for id in 0..n {
         let (a, m) = (i.f64().map_err(truncated)?, i.f64().map_err(truncated)?);
+        let k = world.slot_of(id);
         if a != b.radius[k] || m != b.mass[k] {
             return Err(incompatible(format!(
-                "bead {k} has diameter {:.6e} m and mass {m:.6e} kg there, {:.6e} m and {:.6e} kg here \
+                "bead {id} has diameter {:.6e} m and mass {m:.6e} kg there, {:.6e} m and {:.6e} kg here \
                  (another seed, size range or density?)",
                 2.0 * a,
                 2.0 * b.radius[k],
@@ -224,7 +232,7 @@ pub fn load(world: &mut World, path: &Path) -> Result<(), CheckpointError> {
         let (a, c) = (i.u64().map_err(truncated)?, i.u64().map_err(truncated)?);
         if a as usize >= n || c as usize >= n {
             return Err(incompatible(format!(
-                "contact history names bead {} of {n}",
+                "contact history names slot {} of {n}",
                 a.max(c)
             )));
         }
@@ -232,5 +240,16 @@ pub fn load(world: &mut World, path: &Path) -> Result<(), CheckpointError> {
             .push((a as u32, c as u32, i.v3().map_err(truncated)?));
     }
     s.wall_history = i.vecs(n * nw.max(1)).map_err(truncated)?;
+    if found == VERSION {
+        if i.u64().map_err(truncated)? as usize != n {
+            return Err(incompatible(
+                "its bead ids do not match its bead count".into(),
+            ));
+        }
+        s.id = (0..n)
+            .map(|_| i.u64().map(|v| v.min(u32::MAX as u64) as u32))
+            .collect::<io::Result<_>>()
+            .map_err(truncated)?;
+    }
     world.restore(s).map_err(|e| incompatible(e.to_string()))
 }

@@ -358,14 +358,20 @@ enum Command {
     },
     /// List the built-in scenes.
     Presets,
-    /// Measure particle-steps per second on a settled box-settle packing, dry and wet.
+    /// Measure particle-steps per second on a settled box-settle packing and the full ls1
+    /// mill, dry and wet, with the time of each stage.
     Bench {
-        /// A smaller, shorter measurement (seconds instead of a minute).
+        /// A smaller, shorter measurement (seconds instead of minutes): the box only.
         #[arg(long)]
         quick: bool,
         /// Print the results as JSON.
         #[arg(long)]
         json: bool,
+        /// Time the mill from this checkpoint of `ls1` (e.g. a steady state saved by `beadmill
+        /// run ls1 --save-state ls1-steady.state`, where the list is rebuilt every few steps)
+        /// instead of 2 ms after a fresh fill
+        #[arg(long, value_name = "STATE")]
+        from: Option<std::path::PathBuf>,
     },
 }
 
@@ -672,7 +678,7 @@ fn run_command(command: Command) -> Result<()> {
                 println!("{:<12} {}", p.name, sc.description);
             }
         }
-        Command::Bench { quick, json } => bench::run(quick, json)?,
+        Command::Bench { quick, json, from } => bench::run(quick, json, from.as_deref())?,
         Command::Calibrate {
             scene,
             data,

@@ -115,7 +115,8 @@ impl Recorder {
         self.positions.clear();
         self.radii.clear();
         let mut values = Vec::with_capacity(b.len() / self.subsample + 1);
-        for i in (0..b.len()).step_by(self.subsample) {
+        // Every k-th bead by id, so that a subsampled recording follows the same beads.
+        for i in world.slots_by_id().step_by(self.subsample) {
             let x = b.x[i];
             self.positions.push([x.x as f32, x.y as f32, x.z as f32]);
             self.radii.push(b.radius[i] as f32);

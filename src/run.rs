@@ -169,10 +169,10 @@ pub fn beads_csv(world: &World) -> String {
     let b = &world.beads;
     let mut s = String::with_capacity(b.len() * 200);
     s.push_str("id,x,y,z,vx,vy,vz,wx,wy,wz,diameter\n");
-    for i in 0..b.len() {
+    for (id, i) in world.slots_by_id().enumerate() {
         let (x, v, w) = (b.x[i], b.v[i], b.w[i]);
         s.push_str(&format!(
-            "{i},{},{},{},{},{},{},{},{},{},{}\n",
+            "{id},{},{},{},{},{},{},{},{},{},{}\n",
             x.x,
             x.y,
             x.z,

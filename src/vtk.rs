@@ -58,7 +58,10 @@ pub fn polydata(world: &World) -> String {
         "# vtk DataFile Version 3.0\nbeadmill beads at t = {:e} s, step {}\nASCII\nDATASET POLYDATA\nPOINTS {n} double\n",
         world.time, world.steps
     );
-    for x in &b.x {
+    // Points in id order, so that point k is the same bead in every file of a series.
+    let slots: Vec<usize> = world.slots_by_id().collect();
+    for &k in &slots {
+        let x = b.x[k];
         let _ = writeln!(s, "{:e} {:e} {:e}", x.x, x.y, x.z);
     }
     let _ = writeln!(s, "VERTICES {n} {}", 2 * n);
@@ -69,16 +72,17 @@ pub fn polydata(world: &World) -> String {
         s,
         "POINT_DATA {n}\nSCALARS radius double 1\nLOOKUP_TABLE default"
     );
-    for a in &b.radius {
-        let _ = writeln!(s, "{a:e}");
+    for &k in &slots {
+        let _ = writeln!(s, "{:e}", b.radius[k]);
     }
     let _ = writeln!(s, "SCALARS diameter double 1\nLOOKUP_TABLE default");
-    for a in &b.radius {
-        let _ = writeln!(s, "{:e}", 2.0 * a);
+    for &k in &slots {
+        let _ = writeln!(s, "{:e}", 2.0 * b.radius[k]);
     }
     for (name, v) in [("velocity", &b.v), ("angular_velocity", &b.w)] {
         let _ = writeln!(s, "VECTORS {name} double");
-        for q in v.iter() {
+        for &k in &slots {
+            let q = v[k];
             let _ = writeln!(s, "{:e} {:e} {:e}", q.x, q.y, q.z);
         }
     }

@@ -110,7 +110,12 @@ impl Tracker {
         let t = world.time;
         self.now.clear();
         let now = &mut self.now;
-        world.for_each_pair_within(gap, |i, j| now.push(((i as u64) << 32) | j as u64));
+        // Keyed by bead ids: slots may change from one step to the next.
+        let id = &world.beads.id;
+        world.for_each_pair_within(gap, |i, j| {
+            let (a, b) = (id[i].min(id[j]), id[i].max(id[j]));
+            now.push(((a as u64) << 32) | b as u64)
+        });
         self.now.sort_unstable();
         self.next.clear();
         self.fresh.clear();
@@ -141,7 +146,8 @@ impl Tracker {
         std::mem::swap(&mut self.active, &mut self.next);
     }
 
-    /// Characterises the events that began (`onset` gives the mode and region of pair (i, j))
+    /// Characterises the events that began (`onset` gives the mode and region of the pair of
+    /// bead ids (i, j))
     /// and adds the durations of those that ended to the blocks they began in.
     fn settle(
         &mut self,
@@ -204,7 +210,7 @@ impl Events {
         }
         let k = self.blocks.len() - 1;
         let regions = self.regions;
-        let body = |i: usize| Body::of(&world.beads, i);
+        let body = |id: usize| Body::of(&world.beads, world.slot_of(id));
         let film = world.effects.lubrication.map(|l| l.outer_cutoff);
         self.film = film;
         self.mechanisms = world.tracks_mechanisms();

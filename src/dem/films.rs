@@ -684,6 +684,14 @@ impl Films {
         (self.qd, self.q0, self.y) = (qd, q0, y);
     }
 
+    /// The beads were moved to other slots (`new_slot[old]`); the films of the step follow.
+    pub fn renumber(&mut self, new_slot: &[u32]) {
+        for b in &mut self.beads {
+            *b = new_slot[*b as usize];
+        }
+        self.index.clear();
+    }
+
     /// The films' energy and torques over the step, once the beads have their velocities at its
     /// end: the energy they took is W_walls − Σ J · (q_n + q_{n+1})/2, the exact change of
     /// kinetic energy their impulses made; the walls' films do the work J_w · v_w.

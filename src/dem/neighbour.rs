@@ -58,14 +58,27 @@ impl NeighbourList {
         &self.x_build
     }
 
-    /// Rebuilds the list for positions `x` and radii `radius`; keeps the tangential history of
-    /// pairs present before and after when `friction` is set.
+    /// The grid of a build: cells no smaller than the largest reach.
+    fn grid(&self, x: &[DVec3], radius: &[f64]) -> Grid {
+        let a_max = radius.iter().copied().fold(0.0, f64::max);
+        let cell = (2.0 * a_max * (1.0 + self.range_factor) + self.skin).max(1e-12);
+        Grid::new(x, cell)
+    }
+
+    /// The order that puts the beads into the cells of the next build: `order[k]` is the slot
+    /// of the bead that goes to slot k, by cell (cells by z, then y, then x) and by slot within
+    /// a cell, so that beads that stay in their cell keep their order. Beads stored so are what
+    /// [`NeighbourList::build_sorted`] takes.
+    pub fn cell_order(&self, x: &[DVec3], radius: &[f64]) -> Vec<u32> {
+        self.grid(x, radius).bin(x).1
+    }
+
+    /// Rebuilds the list for positions `x` and radii `radius` in any order; keeps the
+    /// tangential history of pairs present before and after when `friction` is set.
     pub fn build(&mut self, x: &[DVec3], radius: &[f64], friction: bool) {
         let n = x.len();
         self.builds += 1;
-        let a_max = radius.iter().copied().fold(0.0, f64::max);
-        let cell = (2.0 * a_max * (1.0 + self.range_factor) + self.skin).max(1e-12);
-        let grid = Grid::new(x, cell);
+        let grid = self.grid(x, radius);
         let (cell_start, cell_beads) = grid.bin(x);
 
         let rf = 1.0 + self.range_factor;
@@ -105,22 +118,139 @@ impl NeighbourList {
             })
             .collect();
 
-        let mut start = Vec::with_capacity(n + 1);
-        start.push(0);
-        let mut jlist = Vec::with_capacity(chunks.iter().map(|c| c.1.len()).sum());
-        for (counts, js) in &chunks {
-            for &c in counts {
-                start.push(start.last().unwrap() + c);
-            }
-            jlist.extend_from_slice(js);
-        }
-
+        let (start, jlist) = Self::concat(n, &chunks);
         let hist = if friction {
             self.carry_history(&start, &jlist, n)
         } else {
             Vec::new()
         };
+        self.finish(x, start, jlist, hist);
+    }
 
+    /// Rebuilds the list for beads stored in the order of [`NeighbourList::cell_order`], just
+    /// renumbered by it (`order[k]`: the slot bead k had at the last build). The beads of each
+    /// cell are then contiguous, and so are those of three cells in a row: each bead scans
+    /// five contiguous ranges (the rest of its row, the row above, the three rows of the layer
+    /// above), which hold every pair (i, j > i) once, in ascending j.
+    pub fn build_sorted(&mut self, x: &[DVec3], radius: &[f64], friction: bool, order: &[u32]) {
+        let n = x.len();
+        self.builds += 1;
+        let grid = self.grid(x, radius);
+        let cells: Vec<usize> = x.par_iter().map(|p| grid.cell(*p)).collect();
+        debug_assert!(
+            cells.windows(2).all(|c| c[0] <= c[1]),
+            "beads not in cell order"
+        );
+        let ncell = grid.cells();
+        let mut cell_start = vec![0usize; ncell + 1];
+        for &c in &cells {
+            cell_start[c + 1] += 1;
+        }
+        for c in 0..ncell {
+            cell_start[c + 1] += cell_start[c];
+        }
+        let [nx, ny, nz] = grid.dims;
+        let (nx, ny, nz) = (nx as usize, ny as usize, nz as usize);
+        let rf = 1.0 + self.range_factor;
+        let skin = self.skin;
+        // Equal beads: one reach for every pair.
+        let uniform = (n > 0 && radius.iter().all(|&a| a == radius[0])).then(|| {
+            let reach = 2.0 * radius[0] * rf + skin;
+            reach * reach
+        });
+        let chunks: Vec<(Vec<usize>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let (i0, i1) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+                let mut counts = Vec::with_capacity(i1 - i0);
+                let mut js = Vec::with_capacity((i1 - i0) * 8);
+                let mut cand: Vec<u32> = Vec::new();
+                for i in i0..i1 {
+                    let before = js.len();
+                    let (xi, ai) = (x[i], radius[i]);
+                    let cell = cells[i];
+                    let (cx, cy, cz) = (cell % nx, (cell / nx) % ny, cell / (nx * ny));
+                    let (xa, xb) = (cx.saturating_sub(1), (cx + 1).min(nx - 1));
+                    let row = |y: usize, z: usize| {
+                        let base = (z * ny + y) * nx;
+                        cell_start[base + xa]..cell_start[base + xb + 1]
+                    };
+                    let empty = 0..0;
+                    let ranges = [
+                        i + 1..cell_start[cell - cx + xb + 1],
+                        if cy + 1 < ny {
+                            row(cy + 1, cz)
+                        } else {
+                            empty.clone()
+                        },
+                        if cz + 1 < nz && cy > 0 {
+                            row(cy - 1, cz + 1)
+                        } else {
+                            empty.clone()
+                        },
+                        if cz + 1 < nz {
+                            row(cy, cz + 1)
+                        } else {
+                            empty.clone()
+                        },
+                        if cz + 1 < nz && cy + 1 < ny {
+                            row(cy + 1, cz + 1)
+                        } else {
+                            empty
+                        },
+                    ];
+                    let total: usize = ranges.iter().map(|r| r.len()).sum();
+                    if cand.len() < total {
+                        cand.resize(total, 0);
+                    }
+                    // Branch-free compaction: every candidate is written, the count advances
+                    // only for those within reach.
+                    let mut m = 0;
+                    for r in ranges {
+                        let j0 = r.start;
+                        let (xs, rs) = (&x[r.clone()], &radius[r]);
+                        for (k, (xj, aj)) in xs.iter().zip(rs).enumerate() {
+                            let reach2 = match uniform {
+                                Some(r2) => r2,
+                                None => ((ai + aj) * rf + skin).powi(2),
+                            };
+                            cand[m] = (j0 + k) as u32;
+                            m += ((xi - *xj).length_squared() < reach2) as usize;
+                        }
+                    }
+                    js.extend_from_slice(&cand[..m]);
+                    counts.push(js.len() - before);
+                }
+                (counts, js)
+            })
+            .collect();
+        let (start, jlist) = Self::concat(n, &chunks);
+        let hist = if friction {
+            self.carry_history_renumbered(&start, &jlist, order)
+        } else {
+            Vec::new()
+        };
+        self.finish(x, start, jlist, hist);
+    }
+
+    /// The per-chunk partner lists as one CSR list.
+    fn concat(n: usize, chunks: &[(Vec<usize>, Vec<u32>)]) -> (Vec<usize>, Vec<u32>) {
+        let mut start = Vec::with_capacity(n + 1);
+        start.push(0);
+        let mut jlist = Vec::with_capacity(chunks.iter().map(|c| c.1.len()).sum());
+        for (counts, js) in chunks {
+            for &c in counts {
+                start.push(start.last().unwrap() + c);
+            }
+            jlist.extend_from_slice(js);
+        }
+        (start, jlist)
+    }
+
+    /// Stores a new list (`start`, `jlist`, `hist`) with its reverse index and the positions
+    /// of the build.
+    fn finish(&mut self, x: &[DVec3], start: Vec<usize>, jlist: Vec<u32>, hist: Vec<DVec3>) {
+        let n = x.len();
         // Reverse index by counting sort on j; pairs are visited in ascending (i, j) order.
         let mut rstart = vec![0usize; n + 1];
         for &j in &jlist {
@@ -163,6 +293,49 @@ impl NeighbourList {
                 }
             }
         }
+        hist
+    }
+
+    /// History for a list built after the beads were renumbered (`order[k]`: the old slot of
+    /// bead k): each new pair looks its old pair up, with the displacement's sign turned when
+    /// the two beads swapped sides.
+    fn carry_history_renumbered(
+        &self,
+        start: &[usize],
+        jlist: &[u32],
+        order: &[u32],
+    ) -> Vec<DVec3> {
+        let n = order.len();
+        let mut hist = vec![DVec3::ZERO; jlist.len()];
+        if self.start.len() != n + 1 || self.hist.len() != self.j.len() {
+            return hist;
+        }
+        let sizes =
+            (0..n.div_ceil(CHUNK)).map(|c| start[((c + 1) * CHUNK).min(n)] - start[c * CHUNK]);
+        split_mut(&mut hist, sizes)
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(c, h)| {
+                let k0 = start[c * CHUNK];
+                for a in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    let oa = order[a];
+                    for k in start[a]..start[a + 1] {
+                        let ob = order[jlist[k] as usize];
+                        let (lo, hi, sign) = if oa < ob {
+                            (oa, ob, 1.0)
+                        } else {
+                            (ob, oa, -1.0)
+                        };
+                        // Rows are short: a scan beats a bisection.
+                        let row = self.start[lo as usize]..self.start[lo as usize + 1];
+                        if let Some(p) = self.j[row.clone()].iter().position(|&j| j >= hi) {
+                            if self.j[row.start + p] == hi {
+                                h[k - k0] = self.hist[row.start + p] * sign;
+                            }
+                        }
+                    }
+                }
+            });
         hist
     }
 
@@ -246,6 +419,17 @@ impl Grid {
         )
     }
 
+    fn cells(&self) -> usize {
+        (self.dims[0] * self.dims[1] * self.dims[2]) as usize
+    }
+
+    /// The cell of a position (clamped into the grid).
+    #[inline]
+    fn cell(&self, p: DVec3) -> usize {
+        let (x, y, z) = self.coords(p);
+        ((z * self.dims[1] + y) * self.dims[0] + x) as usize
+    }
+
     #[inline]
     fn index(&self, x: i64, y: i64, z: i64) -> Option<usize> {
         let [nx, ny, nz] = self.dims;
@@ -257,14 +441,8 @@ impl Grid {
 
     /// Counting sort of the beads into cells: (cell start offsets, bead ids by cell).
     fn bin(&self, x: &[DVec3]) -> (Vec<usize>, Vec<u32>) {
-        let ncell = (self.dims[0] * self.dims[1] * self.dims[2]) as usize;
-        let ids: Vec<usize> = x
-            .iter()
-            .map(|p| {
-                let (a, b, c) = self.coords(*p);
-                self.index(a, b, c).unwrap()
-            })
-            .collect();
+        let ncell = self.cells();
+        let ids: Vec<usize> = x.par_iter().map(|p| self.cell(*p)).collect();
         let mut start = vec![0usize; ncell + 1];
         for &c in &ids {
             start[c + 1] += 1;

@@ -31,6 +31,13 @@ pub struct Numerics {
     /// The most conjugate-gradient iterations a solve may take; a solve stopped there is
     /// counted in the run's summary (`guards.film_solves_unconverged`). Default 500.
     pub film_max_iterations: u64,
+    /// Keep the beads in the order of the neighbour cells, renumbering them at every list
+    /// build, so that the beads a bead meets lie near it in memory. Buys speed only: the
+    /// physics is the same but for the order of floating-point sums (positions agree to
+    /// rounding, tests/physics/neighbours.rs); outputs name beads by id either way. Default
+    /// `None`: on from [`super::world::REORDER_MIN_BEADS`] beads, where it makes the dry
+    /// `ls1` step 1.6× faster (docs/performance.md).
+    pub spatial_order: Option<bool>,
 }
 
 /// The integrator of the bead–bead lubrication damping.
@@ -56,6 +63,7 @@ impl Default for Numerics {
             lubrication: LubricationIntegrator::Auto,
             film_tolerance: 1e-6,
             film_max_iterations: 500,
+            spatial_order: None,
         }
     }
 }

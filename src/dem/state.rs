@@ -3,9 +3,14 @@
 
 use glam::DVec3;
 
-/// All beads of a world. Index `i` is the bead id everywhere (outputs, guards, lists).
+/// All beads of a world, in storage order. A bead's place in the arrays (its slot) may change
+/// when a world keeps its beads in spatial order ([`super::World::set_reorder`]); its id, the
+/// order in which it was added, never does, and outputs, checkpoints and reports name beads
+/// by id.
 #[derive(Clone, Debug, Default)]
 pub struct Beads {
+    /// The id of the bead in each slot.
+    pub id: Vec<u32>,
     pub x: Vec<DVec3>,
     pub v: Vec<DVec3>,
     pub w: Vec<DVec3>,
@@ -31,6 +36,7 @@ impl Beads {
         let a = 0.5 * diameter;
         let m = density * 4.0 / 3.0 * std::f64::consts::PI * a * a * a;
         let inertia = 0.4 * m * a * a;
+        self.id.push(self.x.len() as u32);
         self.x.push(x);
         self.v.push(v);
         self.w.push(w);
@@ -40,6 +46,29 @@ impl Beads {
         self.mass.push(m);
         self.inv_mass.push(1.0 / m);
         self.inv_inertia.push(1.0 / inertia);
+    }
+
+    /// Puts the bead of slot `order[k]` into slot k, for every array but the force and torque
+    /// accumulators when `forces` is false (between a step's drift and its forces they hold
+    /// nothing that is read again). `scratch` is reused from call to call.
+    pub fn permute(&mut self, order: &[u32], forces: bool, scratch: &mut Scratch) {
+        permute(&mut self.id, order, &mut scratch.ids);
+        for v in [&mut self.x, &mut self.v, &mut self.w] {
+            permute(v, order, &mut scratch.vecs);
+        }
+        if forces {
+            for v in [&mut self.f, &mut self.t] {
+                permute(v, order, &mut scratch.vecs);
+            }
+        }
+        for v in [
+            &mut self.radius,
+            &mut self.mass,
+            &mut self.inv_mass,
+            &mut self.inv_inertia,
+        ] {
+            permute(v, order, &mut scratch.scalars);
+        }
     }
 
     pub fn max_radius(&self) -> f64 {
@@ -91,4 +120,44 @@ impl Beads {
     pub fn momentum(&self) -> DVec3 {
         self.v.iter().zip(&self.mass).map(|(v, m)| *v * *m).sum()
     }
+}
+
+/// Buffers for renumbering the beads, kept so that no renumbering allocates.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    pub ids: Vec<u32>,
+    pub vecs: Vec<DVec3>,
+    pub scalars: Vec<f64>,
+    /// For the bead–wall histories (several per bead).
+    pub walls: Vec<DVec3>,
+}
+
+/// `v[k] ← v[order[k]]` for every k (`order` a permutation of the slots); `v` may hold
+/// `stride` values per slot (`stride = v.len() / order.len()`), moved together.
+pub fn permute<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32], scratch: &mut Vec<T>) {
+    use rayon::prelude::*;
+    if v.is_empty() || order.is_empty() {
+        return;
+    }
+    let stride = v.len() / order.len();
+    debug_assert_eq!(v.len(), order.len() * stride);
+    scratch.resize(v.len(), v[0]);
+    let chunk = super::neighbour::CHUNK;
+    scratch
+        .par_chunks_mut(chunk * stride)
+        .enumerate()
+        .for_each(|(c, dst)| {
+            let order = &order[c * chunk..];
+            if stride == 1 {
+                for (d, &o) in dst.iter_mut().zip(order) {
+                    *d = v[o as usize];
+                }
+            } else {
+                for (d, &o) in dst.chunks_exact_mut(stride).zip(order) {
+                    let o = o as usize * stride;
+                    d.copy_from_slice(&v[o..o + stride]);
+                }
+            }
+        });
+    std::mem::swap(v, scratch);
 }

@@ -17,7 +17,7 @@ use super::params::Numerics;
 use super::stability::{
     lubrication_is_implicit, no_tunnelling_bound, rotating_reach, stability_bounds, tightest,
 };
-use super::state::Beads;
+use super::state::{self, Beads};
 use super::timing::{Stage, StageTimers};
 use super::walls::{Rotation, Wall};
 use glam::DVec3;
@@ -67,6 +67,9 @@ pub struct DynamicState {
     pub steps: u64,
     pub angle: f64,
     pub omega: f64,
+    /// The id of the bead in each slot; the per-bead arrays are in this order (empty: in id
+    /// order).
+    pub id: Vec<u32>,
     /// Ledger: dissipated contact, friction, lubrication; work of the walls; the squeeze and
     /// rolling parts of the lubrication.
     pub energy: [f64; 6],
@@ -193,6 +196,8 @@ pub enum RestoreError {
     },
     #[error("beads {i} and {j} have contact history but are not neighbours")]
     History { i: u32, j: u32 },
+    #[error("the bead ids are not each bead once")]
+    Ids,
 }
 
 /// A step that could not be completed.
@@ -281,7 +286,16 @@ pub struct World {
     /// With implicit films: the drift velocities of the step.
     v_mid: Vec<DVec3>,
     w_mid: Vec<DVec3>,
+    /// Keep the beads in the cells' order, renumbering them at each list build.
+    reorder: bool,
+    /// The slot of each bead id.
+    slot: Vec<u32>,
+    scratch: state::Scratch,
 }
+
+/// Worlds of this many beads or more keep them in spatial order unless told otherwise
+/// ([`Numerics::spatial_order`]); below it their arrays fit in cache anyway.
+pub const REORDER_MIN_BEADS: usize = 4096;
 
 impl World {
     /// Builds a world and evaluates the forces at t = 0.
@@ -330,7 +344,14 @@ impl World {
             kick_w: Vec::new(),
             v_mid: Vec::new(),
             w_mid: Vec::new(),
+            reorder: false,
+            slot: Vec::new(),
+            scratch: state::Scratch::default(),
         };
+        w.reorder = numerics
+            .spatial_order
+            .unwrap_or(w.beads.len() >= REORDER_MIN_BEADS);
+        w.slot = w.beads.id.clone();
         w.implicit_lub =
             lubrication_is_implicit(&w.beads, !w.walls.is_empty(), &w.effects, &w.numerics);
         w.v_end = w.beads.v.clone();
@@ -338,6 +359,48 @@ impl World {
         w.wall_mask = vec![0; w.beads.len()];
         w.compute_forces::<false>(Instant::now(), true);
         w
+    }
+
+    /// Whether the beads are kept in spatial order ([`Numerics::spatial_order`]): at each build
+    /// of the neighbour list they are renumbered into the order of its cells. Slots change,
+    /// ids do not ([`Beads::id`], [`World::slot_of`]).
+    pub fn reorders(&self) -> bool {
+        self.reorder
+    }
+
+    /// The slot in the arrays of [`World::beads`] of the bead with this id.
+    pub fn slot_of(&self, id: usize) -> usize {
+        self.slot[id] as usize
+    }
+
+    /// The slots of the beads in id order (for outputs that list beads by id).
+    pub fn slots_by_id(&self) -> impl Iterator<Item = usize> + '_ {
+        self.slot.iter().map(|&k| k as usize)
+    }
+
+    /// Moves the bead of slot `order[k]` to slot k in every per-bead array that is read again
+    /// after a list build (the forces and torques too when `forces`).
+    fn permute(&mut self, order: &[u32], forces: bool) {
+        let scratch = &mut self.scratch;
+        self.beads.permute(order, forces, scratch);
+        for v in [
+            &mut self.v_end,
+            &mut self.w_end,
+            &mut self.kick_v,
+            &mut self.kick_w,
+        ] {
+            state::permute(v, order, &mut scratch.vecs);
+        }
+        state::permute(&mut self.wall_hist, order, &mut scratch.walls);
+        let new_slot = &mut scratch.ids;
+        new_slot.resize(order.len(), 0);
+        for (k, &o) in order.iter().enumerate() {
+            new_slot[o as usize] = k as u32;
+        }
+        self.films.renumber(new_slot);
+        for (k, &id) in self.beads.id.iter().enumerate() {
+            self.slot[id as usize] = k as u32;
+        }
     }
 
     /// Range beyond contact that the neighbour list covers, as a fraction of a_i + a_j.
@@ -574,6 +637,7 @@ impl World {
             steps: self.steps,
             angle: self.rotation.angle,
             omega: self.rotation.omega,
+            id: b.id.clone(),
             energy: [
                 self.energy.dissipated_contact,
                 self.energy.dissipated_friction,
@@ -599,7 +663,7 @@ impl World {
     /// Continues from a saved state of a world with the same beads and walls (the caller
     /// checks that). The neighbour list is rebuilt at the positions of its last build, so it
     /// is the list the saved world had; histories are put back into it.
-    pub fn restore(&mut self, s: DynamicState) -> Result<(), RestoreError> {
+    pub fn restore(&mut self, mut s: DynamicState) -> Result<(), RestoreError> {
         let n = self.beads.len();
         for (name, len) in [
             ("positions", s.x.len()),
@@ -619,6 +683,22 @@ impl World {
                 });
             }
         }
+        // The beads into the saved state's slots.
+        let id = if s.id.is_empty() {
+            (0..n as u32).collect()
+        } else {
+            s.id
+        };
+        let mut seen = vec![false; n];
+        if id.len() != n
+            || id
+                .iter()
+                .any(|&i| i as usize >= n || std::mem::replace(&mut seen[i as usize], true))
+        {
+            return Err(RestoreError::Ids);
+        }
+        let order: Vec<u32> = id.iter().map(|&i| self.slot[i as usize]).collect();
+        self.permute(&order, true);
         self.time = s.time;
         self.steps = s.steps;
         self.rotation = Rotation::new(s.angle, s.omega);
@@ -631,23 +711,49 @@ impl World {
             dissipated_squeeze: sq,
             dissipated_film_rolling: ro,
         };
-        self.beads.x = s.x_build;
-        self.rebuild_neighbours();
-        self.beads.x = s.x;
         self.beads.v = s.v;
         self.beads.w = s.w;
-        self.beads.f = s.f;
-        self.beads.t = s.t;
         self.v_end = s.v_end;
         self.w_end = s.w_end;
-        if self.effects.friction {
-            for (i, j, u) in s.pair_history {
-                if !self.neighbours.set_history(i as usize, j as usize, u) {
-                    return Err(RestoreError::History { i, j });
+        if self.effects.friction && s.wall_history.len() == self.wall_hist.len() {
+            self.wall_hist = s.wall_history;
+        }
+        self.beads.x = s.x_build;
+        // Only the saved histories count, not what this world's list carried.
+        self.neighbours.hist.clear();
+        // A state saved in another order (an older format, or saved without reordering) is
+        // renumbered by this build; its positions and histories follow.
+        let histories = match self.rebuild_neighbours() {
+            Some(order) => {
+                let mut new_slot = vec![0u32; n];
+                for (k, &o) in order.iter().enumerate() {
+                    new_slot[o as usize] = k as u32;
                 }
+                let h = s.pair_history.iter().map(|&(i, j, u)| {
+                    let (a, b) = (new_slot[i as usize], new_slot[j as usize]);
+                    if a < b {
+                        (a, b, u)
+                    } else {
+                        (b, a, -u)
+                    }
+                });
+                let mut scratch = Vec::new();
+                for v in [&mut s.x, &mut s.f, &mut s.t] {
+                    state::permute(v, &order, &mut scratch);
+                }
+                h.collect()
             }
-            if s.wall_history.len() == self.wall_hist.len() {
-                self.wall_hist = s.wall_history;
+            None => s.pair_history,
+        };
+        self.beads.x = s.x;
+        self.beads.f = s.f;
+        self.beads.t = s.t;
+        if self.effects.friction {
+            for (i, j, u) in histories {
+                if !self.neighbours.set_history(i as usize, j as usize, u) {
+                    let id = |k: u32| self.beads.id[k as usize];
+                    return Err(RestoreError::History { i: id(i), j: id(j) });
+                }
             }
         }
         let npairs = self.neighbours.pairs();
@@ -740,24 +846,22 @@ impl World {
             self.last.wall_torque += ft.wall_torque;
             self.timers.add(Stage::Films, t0);
         }
-        if let Some((bead, what)) = bad {
+        if let Some((slot, what)) = bad {
             return Err(StepError::NonFinite {
-                bead,
+                bead: self.beads.id[slot] as usize,
                 what,
                 step: self.steps,
                 time: self.time,
             });
         }
-        if let Some((bead, wall, depth)) = self.last.in_wall_first {
+        if let Some((slot, wall, depth)) = self.last.in_wall_first {
+            let slot = slot as usize;
             let kn = self.effects.contact.as_ref().map_or(0.0, |cm| {
-                let (a, m) = (
-                    self.beads.radius[bead as usize],
-                    self.beads.mass[bead as usize],
-                );
+                let (a, m) = (self.beads.radius[slot], self.beads.mass[slot]);
                 cm.coeffs_raw(a, m, true).kn
             });
             return Err(StepError::InWall {
-                bead: bead as usize,
+                bead: self.beads.id[slot] as usize,
                 wall: wall as usize,
                 what: self.walls[wall as usize].describe(),
                 depth,
@@ -872,12 +976,28 @@ impl World {
 
     /// Rebuilds the Verlet list and, for each bead, the set of walls within reach until the
     /// next rebuild.
-    fn rebuild_neighbours(&mut self) {
-        self.neighbours
-            .build(&self.beads.x, &self.beads.radius, self.effects.friction);
+    /// With reordering, returns the renumbering applied (`order[k]`: the old slot of bead k).
+    fn rebuild_neighbours(&mut self) -> Option<Vec<u32>> {
+        let order = if self.reorder {
+            let order = self
+                .neighbours
+                .cell_order(&self.beads.x, &self.beads.radius);
+            self.permute(&order, false);
+            self.neighbours.build_sorted(
+                &self.beads.x,
+                &self.beads.radius,
+                self.effects.friction,
+                &order,
+            );
+            Some(order)
+        } else {
+            self.neighbours
+                .build(&self.beads.x, &self.beads.radius, self.effects.friction);
+            None
+        };
         let walls = &self.walls;
         if walls.is_empty() {
-            return;
+            return order;
         }
         // A bead moves at most skin/2 before the next rebuild.
         let reach = self
@@ -902,6 +1022,7 @@ impl World {
                     }
                 }
             });
+        order
     }
 
     /// Pair stage: each bead i evaluates its listed pairs (i < j), keeps the force and torque
@@ -985,6 +1106,7 @@ impl World {
             mass,
             inv_mass,
             inv_inertia,
+            ..
         } = &mut self.beads;
         let n = x.len();
         let nw = self.walls.len();

@@ -280,10 +280,12 @@ pub struct NumericsSpec {
     pub max_initial_overlap: Option<f64>,
     /// "auto" (default), "explicit" or "implicit": how bead–bead lubrication is integrated.
     pub lubrication: Option<String>,
-    /// Relative tolerance of the implicit films' solves (default 1e-8).
+    /// Relative tolerance of the implicit films' solves (default 1e-6).
     pub film_tolerance: Option<f64>,
     /// Iteration limit of one implicit film solve (default 500).
     pub film_max_iterations: Option<u64>,
+    /// Keep the beads in spatial order (default: from 4096 beads on).
+    pub spatial_order: Option<bool>,
 }
 
 impl NumericsSpec {
@@ -303,6 +305,7 @@ impl NumericsSpec {
             },
             film_tolerance: self.film_tolerance.unwrap_or(d.film_tolerance),
             film_max_iterations: self.film_max_iterations.unwrap_or(d.film_max_iterations),
+            spatial_order: self.spatial_order,
         }
     }
 }

@@ -1,4 +1,5 @@
-//! Checkpoints: fill → save → load → run equals an uninterrupted run bit for bit, and a
+//! Checkpoints: fill → save → load → run equals an uninterrupted run bit for bit, older
+//! formats still load (a world in spatial order: tests/physics/spatial_order.rs), and a
 //! checkpoint from another scene, or a file that is not one, is refused with a clear message
 //! and nothing written.
 
@@ -165,10 +166,11 @@ fn an_incompatible_or_broken_checkpoint_is_refused() {
 }
 
 /// A checkpoint of format 1 (the ledger without the films' squeeze and rolling parts) still
-/// loads: the same beads and ledger as the format-2 file it is made from, the two new parts
-/// zero. Made from a format-2 file by its layout: magic, version, the bead fingerprint
+/// loads: the same beads and ledger as the format-3 file it is made from, the two new parts
+/// zero. Made from a format-3 file by its layout: magic, version, the bead fingerprint
 /// (count, then radius and mass per bead), walls (count, hash), time, steps, angle, omega,
-/// then the ledger's six numbers, of which format 1 has the first four.
+/// then the ledger's six numbers, of which format 1 has the first four; format 1 ends without
+/// the ids (a count and one u64 per bead).
 #[test]
 fn a_format_1_checkpoint_still_loads() {
     use beadmill::checkpoint;
@@ -179,14 +181,14 @@ fn a_format_1_checkpoint_still_loads() {
     w.energy.dissipated_squeeze = 1.0;
     w.energy.dissipated_film_rolling = 2.0;
     w.energy.dissipated_lubrication = 5.0;
-    let v2 = d.join("v2.state");
-    checkpoint::save(&w, &v2).unwrap();
-    let bytes = std::fs::read(&v2).unwrap();
+    let v3 = d.join("v3.state");
+    checkpoint::save(&w, &v3).unwrap();
+    let bytes = std::fs::read(&v3).unwrap();
     let n = w.beads.len();
     let ledger = 8 + 4 + 8 + 16 * n + 8 + 8 + 8 * 4;
     let mut v1 = bytes[..ledger + 4 * 8].to_vec();
     v1[8..12].copy_from_slice(&1u32.to_le_bytes());
-    v1.extend_from_slice(&bytes[ledger + 6 * 8..]);
+    v1.extend_from_slice(&bytes[ledger + 6 * 8..bytes.len() - 8 - 8 * n]);
     let v1_path = d.join("v1.state");
     std::fs::write(&v1_path, v1).unwrap();
 
@@ -196,7 +198,7 @@ fn a_format_1_checkpoint_still_loads() {
     let mut b = common::build("ls1-small", &["beads.settle=0.002"])
         .unwrap()
         .world;
-    checkpoint::load(&mut a, &v2).unwrap();
+    checkpoint::load(&mut a, &v3).unwrap();
     checkpoint::load(&mut b, &v1_path).unwrap();
     assert_eq!(a.beads.x, b.beads.x);
     assert_eq!(a.beads.v, b.beads.v);

@@ -12,3 +12,4 @@ mod lubrication;
 mod mill;
 mod neighbours;
 mod restitution;
+mod spatial_order;

@@ -1,6 +1,8 @@
-//! The Verlet list: it holds exactly the pairs a brute-force search finds, and tangential
-//! history survives rebuilds (a run that rebuilds every step matches, bit for bit, one that
-//! almost never rebuilds).
+//! The Verlet list: it holds exactly the pairs a brute-force search finds, in any bead order
+//! and in the cells' order (the search over contiguous ranges), and tangential history
+//! survives rebuilds (a run that rebuilds every step matches, bit for bit, one that almost
+//! never rebuilds) and renumberings (each pair keeps its own history, turned when its two
+//! beads swap sides).
 //!
 //! Failure it guards: if `carry_history` were skipped (history zeroed on every rebuild), the
 //! frequently rebuilt run would forget its tangential springs and drift away from the other;
@@ -58,6 +60,113 @@ fn list_matches_brute_force() {
         assert!(seen.iter().all(|&s| s));
     }
     assert!(!close_pairs_bruteforce(&x, &r, 1.0).is_empty());
+}
+
+/// A random cloud: positions in a 30 × 30 × 20 mm box, radii 0.5–1.2 mm (or all 0.9 mm).
+fn cloud(n: usize, seed: u64, equal: bool) -> (Vec<DVec3>, Vec<f64>) {
+    let mut rng = SplitMix64::new(seed);
+    let mut x = Vec::new();
+    let mut r = Vec::new();
+    for _ in 0..n {
+        x.push(DVec3::new(
+            rng.range(0.0, 0.03),
+            rng.range(0.0, 0.03),
+            rng.range(0.0, 0.02),
+        ));
+        let a = rng.range(0.5e-3, 1.2e-3);
+        r.push(if equal { A } else { a });
+    }
+    (x, r)
+}
+
+fn take<T: Copy>(v: &[T], order: &[u32]) -> Vec<T> {
+    order.iter().map(|&o| v[o as usize]).collect()
+}
+
+#[test]
+fn list_of_beads_in_cell_order_matches_brute_force() {
+    for equal in [false, true] {
+        let (x, r) = cloud(3000, 11, equal);
+        for (range, skin) in [(0.0, 0.0), (0.05, 1e-4), (0.1, 5e-4)] {
+            let mut nl = NeighbourList::new(range, skin);
+            let order = nl.cell_order(&x, &r);
+            // A true renumbering: every slot once, and not the identity.
+            let mut sorted = order.clone();
+            sorted.sort_unstable();
+            assert!(sorted.iter().enumerate().all(|(k, &o)| o as usize == k));
+            assert!(order.iter().enumerate().any(|(k, &o)| o as usize != k));
+            let (xs, rs) = (take(&x, &order), take(&r, &order));
+            nl.build_sorted(&xs, &rs, false, &order);
+            // Partners ascending within each bead's list, every pair i < j.
+            let mut listed = Vec::new();
+            for i in 0..xs.len() {
+                let js = &nl.j[nl.start[i]..nl.start[i + 1]];
+                assert!(js.windows(2).all(|w| w[0] < w[1]), "bead {i}: {js:?}");
+                for &j in js {
+                    assert!(j as usize > i);
+                    let (a, b) = (order[i], order[j as usize]);
+                    listed.push((a.min(b) as usize, a.max(b) as usize));
+                }
+            }
+            listed.sort_unstable();
+            let mut expect = Vec::new();
+            for i in 0..x.len() {
+                for j in i + 1..x.len() {
+                    let reach = (r[i] + r[j]) * (1.0 + range) + skin;
+                    if (x[i] - x[j]).length_squared() < reach * reach {
+                        expect.push((i, j));
+                    }
+                }
+            }
+            assert!(expect.len() > 1000, "{} pairs", expect.len());
+            assert_eq!(listed, expect, "range {range}, skin {skin}, equal {equal}");
+            let mut seen = vec![false; nl.pairs()];
+            for j in 0..xs.len() {
+                for &p in &nl.rpair[nl.rstart[j]..nl.rstart[j + 1]] {
+                    assert_eq!(nl.j[p as usize] as usize, j);
+                    assert!(!seen[p as usize]);
+                    seen[p as usize] = true;
+                }
+            }
+            assert!(seen.iter().all(|&s| s));
+        }
+    }
+}
+
+#[test]
+fn history_follows_its_pair_through_a_renumbering() {
+    let (x, r) = cloud(2000, 12, false);
+    let mut nl = NeighbourList::new(0.0, 2e-4);
+    nl.build(&x, &r, true);
+    // A distinct history on every listed pair: (i, j, i + j) µm for the pair (i, j), i < j.
+    let mut pairs = Vec::new();
+    for i in 0..x.len() {
+        for p in nl.start[i]..nl.start[i + 1] {
+            let j = nl.j[p] as usize;
+            let u = DVec3::new(i as f64, j as f64, (i + j) as f64) * 1e-6;
+            assert!(nl.set_history(i, j, u));
+            pairs.push((i, j, u));
+        }
+    }
+    let order = nl.cell_order(&x, &r);
+    let mut new_slot = vec![0usize; x.len()];
+    for (k, &o) in order.iter().enumerate() {
+        new_slot[o as usize] = k;
+    }
+    nl.build_sorted(&take(&x, &order), &take(&r, &order), true, &order);
+    let mut swapped = 0;
+    for (i, j, u) in pairs {
+        let (a, b) = (new_slot[i], new_slot[j]);
+        // The displacement is bead i's relative to bead j: with the sides swapped it turns.
+        let (lo, hi, want) = if a < b { (a, b, u) } else { (b, a, -u) };
+        swapped += usize::from(a > b);
+        assert_eq!(
+            nl.history(lo, hi),
+            Some(want),
+            "pair ({i}, {j}) → ({a}, {b})"
+        );
+    }
+    assert!(swapped > 100, "{swapped} pairs changed sides");
 }
 
 /// A frictional packing compressed by gravity in a box, with the given skin (× diameter).

@@ -1,0 +1,236 @@
+//! A world that keeps its beads in spatial order (renumbered into the neighbour cells' order
+//! at every list build) moves as one that keeps them in id order, to rounding, and names its
+//! beads by the same ids; it continues bit for bit from its own checkpoint, and a checkpoint
+//! of the older format (arrays in id order) loads into it.
+//!
+//! Failures they guard: a bead given another's velocity, spin or tangential history at a
+//! renumbering moves beads by micrometres within a step (the sign of carried histories
+//! dropped: 43 µm after 400 steps, against 2e-17 m of rounding).
+
+use crate::common::*;
+use beadmill::checkpoint;
+use beadmill::dem::{Beads, Effects, Numerics, Wall, World};
+use beadmill::rng::SplitMix64;
+use glam::DVec3;
+
+/// A frictional bed of `n` beads falling into a box, as a world that keeps its beads in spatial
+/// order or not.
+fn bed(n: usize, reorder: bool) -> World {
+    wet_bed(n, reorder, None, Numerics::default().skin)
+}
+
+/// The bed, wetted by a liquid of `eta` Pa s when given (films integrated implicitly), with
+/// a Verlet skin of `skin` diameters.
+fn wet_bed(n: usize, reorder: bool, eta: Option<f64>, skin: f64) -> World {
+    let mut rng = SplitMix64::new(21);
+    let mut beads = Beads::default();
+    let s = 1.05 * D;
+    let side = 20;
+    for k in 0..n {
+        let (i, j, l) = (k % side, (k / side) % side, k / (side * side));
+        let jitter = DVec3::new(rng.range(-0.02, 0.02), rng.range(-0.02, 0.02), 0.0) * D;
+        let x = DVec3::new(i as f64 + 0.5, j as f64 + 0.5, l as f64 + 0.5) * s + jitter;
+        let v = DVec3::new(
+            rng.range(-0.5, 0.5),
+            rng.range(-0.5, 0.5),
+            rng.range(-0.5, 0.5),
+        );
+        beads.push(x, v, DVec3::ZERO, D, DENSITY);
+    }
+    let effects = Effects {
+        gravity: Some(DVec3::new(0.0, 0.0, -9.81)),
+        contact: Some(contact_model(&beads, 0.5, 0.4)),
+        friction: true,
+        lubrication: eta.map(lubrication),
+    };
+    let walls = Wall::boxed(
+        DVec3::ZERO,
+        DVec3::new(side as f64 * s, side as f64 * s, 0.1),
+    );
+    let probe = world(beads.clone(), walls.clone(), effects.clone(), None);
+    let numerics = Numerics {
+        spatial_order: Some(reorder),
+        lubrication: beadmill::dem::LubricationIntegrator::Implicit,
+        skin,
+        ..Numerics::default()
+    };
+    World::new(beads, walls, effects, numerics, probe.dt)
+}
+
+/// Positions by bead id.
+fn by_id(w: &World) -> Vec<DVec3> {
+    w.slots_by_id().map(|k| w.beads.x[k]).collect()
+}
+
+/// Positions, velocities and spins by bead id.
+fn state_by_id(w: &World) -> Vec<[DVec3; 3]> {
+    w.slots_by_id()
+        .map(|k| [w.beads.x[k], w.beads.v[k], w.beads.w[k]])
+        .collect()
+}
+
+/// The largest distance between the same bead in two worlds, m.
+fn worst(a: &World, b: &World) -> f64 {
+    by_id(a)
+        .iter()
+        .zip(by_id(b))
+        .map(|(p, q)| p.distance(q))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn a_world_in_spatial_order_moves_as_one_in_id_order() {
+    let n = 6000;
+    let (mut sorted, mut plain) = (bed(n, true), bed(n, false));
+    assert!(sorted.reorders() && !plain.reorders());
+    for _ in 0..400 {
+        sorted.step().unwrap();
+        plain.step().unwrap();
+    }
+    assert!(
+        sorted.neighbour_builds() > 5,
+        "{} builds",
+        sorted.neighbour_builds()
+    );
+    // Contacts under way, so that histories are carried through the renumberings.
+    assert!(
+        sorted.last.contacts > n as u64 / 10,
+        "{} contacts",
+        sorted.last.contacts
+    );
+    // Renumbered: not in id order any more, and every id once.
+    assert!(sorted
+        .beads
+        .id
+        .iter()
+        .enumerate()
+        .any(|(k, &id)| id as usize != k));
+    assert!(plain
+        .beads
+        .id
+        .iter()
+        .enumerate()
+        .all(|(k, &id)| id as usize == k));
+    let mut ids = sorted.beads.id.clone();
+    ids.sort_unstable();
+    assert!(ids.iter().enumerate().all(|(k, &id)| id as usize == k));
+    // Only the order of the floating-point sums differs: positions agree to far below a
+    // micrometre (rounding, 1e-16 relative, grown by the bed's chaos over 400 steps), while a
+    // wrong renumbering (a bead given another's velocity or history) moves beads by the
+    // distance covered in a step, ~ 0.5 m/s × dt ≈ 3 µm.
+    let worst = worst(&sorted, &plain);
+    assert!(worst < 1e-9, "largest difference {worst:e} m");
+    assert!(sorted.energy.dissipated_friction > 0.0);
+    assert!(rel(sorted.energy.dissipated(), plain.energy.dissipated()) < 1e-9);
+}
+
+/// With implicit films (their solve's beads renumbered with the rest), a world in spatial
+/// order moves as one in id order to rounding, and gives the same bits on one thread and two.
+#[test]
+fn implicit_films_in_spatial_order_on_any_thread_count() {
+    let run = |threads: usize, reorder: bool| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            // A thin skin: the damped beads still renumber every few steps.
+            let mut w = wet_bed(5000, reorder, Some(1.0), 0.005);
+            let mut films = 0;
+            for _ in 0..150 {
+                w.step().unwrap();
+                films = films.max(w.last.lubricated_pairs);
+            }
+            assert!(w.lubrication_implicit());
+            assert!(films > 1000, "{films} films");
+            w
+        })
+    };
+    let (one, two, plain) = (run(1, true), run(2, true), run(2, false));
+    assert!(
+        one.neighbour_builds() > 10,
+        "{} builds",
+        one.neighbour_builds()
+    );
+    assert!(
+        state_by_id(&one) == state_by_id(&two),
+        "one thread and two differ"
+    );
+    assert_eq!(one.energy, two.energy);
+    let worst = worst(&two, &plain);
+    assert!(worst < 1e-9, "largest difference {worst:e} m");
+    assert!(
+        rel(
+            two.energy.dissipated_lubrication,
+            plain.energy.dissipated_lubrication
+        ) < 1e-9
+    );
+}
+
+#[test]
+fn a_world_in_spatial_order_continues_bit_for_bit_from_its_checkpoint() {
+    let d = fresh_dir("spatial", "checkpoint");
+    let mut a = bed(6000, true);
+    for _ in 0..300 {
+        a.step().unwrap();
+    }
+    let path = d.join("mid.state");
+    checkpoint::save(&a, &path).unwrap();
+    for _ in 0..300 {
+        a.step().unwrap();
+    }
+    // A fresh world, numbered by its own first build, takes the saved slots.
+    let mut b = bed(6000, true);
+    assert_ne!(a.beads.id, b.beads.id);
+    checkpoint::load(&mut b, &path).unwrap();
+    for _ in 0..300 {
+        b.step().unwrap();
+    }
+    assert!(a.neighbour_builds() > 10, "{} builds", a.neighbour_builds());
+    assert_eq!(a.beads.id, b.beads.id, "the same slots");
+    assert!(
+        state_by_id(&a) == state_by_id(&b),
+        "the continued run differs"
+    );
+    assert_eq!(a.energy, b.energy);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A checkpoint of format 2 (arrays in id order, no ids) loads into a world in spatial order,
+/// which renumbers it, and the run goes on as the saved world's own to rounding. Made from a
+/// format-3 file of a world in id order by its layout: the ids (a count and one u64 per bead)
+/// are the file's end.
+#[test]
+fn a_format_2_checkpoint_loads_into_a_world_in_spatial_order() {
+    let d = fresh_dir("spatial", "format2");
+    let mut plain = bed(6000, false);
+    for _ in 0..300 {
+        plain.step().unwrap();
+    }
+    let v3 = d.join("v3.state");
+    checkpoint::save(&plain, &v3).unwrap();
+    let bytes = std::fs::read(&v3).unwrap();
+    let n = plain.beads.len();
+    let mut v2 = bytes[..bytes.len() - 8 - 8 * n].to_vec();
+    v2[8..12].copy_from_slice(&2u32.to_le_bytes());
+    let v2_path = d.join("v2.state");
+    std::fs::write(&v2_path, v2).unwrap();
+    let mut sorted = bed(6000, true);
+    checkpoint::load(&mut sorted, &v2_path).unwrap();
+    assert!(
+        state_by_id(&sorted) == state_by_id(&plain),
+        "loaded as saved"
+    );
+    for _ in 0..300 {
+        plain.step().unwrap();
+        sorted.step().unwrap();
+    }
+    assert!(
+        plain.last.contacts > 600,
+        "{} contacts",
+        plain.last.contacts
+    );
+    let worst = worst(&sorted, &plain);
+    assert!(worst < 1e-9, "largest difference {worst:e} m");
+    let _ = std::fs::remove_dir_all(&d);
+}
