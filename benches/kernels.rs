@@ -156,6 +156,25 @@ fn neighbours(c: &mut Criterion) {
                 BatchSize::LargeInput,
             )
         });
+        // The same beads stored in the cells' order (as a world in spatial order keeps them),
+        // rebuilt over a list of the same beads (so that the histories are carried).
+        let order = NeighbourList::new(0.05, 0.1 * A).cell_order(&x, &r);
+        let xs: Vec<DVec3> = order.iter().map(|&o| x[o as usize]).collect();
+        let same: Vec<u32> = (0..x.len() as u32).collect();
+        g.bench_function(
+            format!("build, beads in cell order, {} beads (per bead)", x.len()),
+            |b| {
+                b.iter_batched_ref(
+                    || {
+                        let mut list = NeighbourList::new(0.05, 0.1 * A);
+                        list.build_sorted(&xs, &r, true, &same);
+                        list
+                    },
+                    |list| list.build_sorted(black_box(&xs), &r, true, &same),
+                    BatchSize::LargeInput,
+                )
+            },
+        );
     }
     g.finish();
 }

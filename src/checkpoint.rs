@@ -4,7 +4,8 @@
 //!
 //! Layout (little endian): the magic `BEADMILL` and a format version (u32), a fingerprint of
 //! what must match to load it (bead count, each bead's diameter and mass by id, the walls), then
-//! the state arrays in the world's storage order, and the id of the bead in each slot. A checkpoint is only loaded into a world with the same beads and walls; the
+//! the state arrays in the world's storage order, the id of the bead in each slot, and whether
+//! the world renumbers its beads at list builds. A checkpoint is only loaded into a world with the same beads and walls; the
 //! effects, the drive and the time step may differ (a sweep starts every point from one fill).
 
 use crate::dem::{DynamicState, World};
@@ -139,6 +140,7 @@ fn write(world: &World, w: &mut impl Write) -> io::Result<()> {
     for &id in &s.id {
         o.u64(id as u64)?;
     }
+    o.u64(s.reorders as u64)?;
     o.0.flush()
 }
 
@@ -250,6 +252,7 @@ pub fn load(world: &mut World, path: &Path) -> Result<(), CheckpointError> {
             .map(|_| i.u64().map(|v| v.min(u32::MAX as u64) as u32))
             .collect::<io::Result<_>>()
             .map_err(truncated)?;
+        s.reorders = i.u64().map_err(truncated)? != 0;
     }
     world.restore(s).map_err(|e| incompatible(e.to_string()))
 }

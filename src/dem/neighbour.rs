@@ -53,6 +53,27 @@ impl NeighbourList {
         self.j.len()
     }
 
+    /// The mean distance in the arrays between the two beads of a listed pair, as they are
+    /// numbered now or, with `renumbered` (`renumbered[slot]`: another slot), as that would
+    /// number them.
+    pub fn mean_index_gap(&self, renumbered: Option<&[u32]>) -> f64 {
+        let n = self.start.len().saturating_sub(1);
+        let slot = |k: usize| renumbered.map_or(k as u64, |r| r[k] as u64);
+        let sum: u64 = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut s = 0u64;
+                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    for &j in &self.j[self.start[i]..self.start[i + 1]] {
+                        s += slot(i).abs_diff(slot(j as usize));
+                    }
+                }
+                s
+            })
+            .sum();
+        sum as f64 / self.pairs().max(1) as f64
+    }
+
     /// Positions at the last build (the rebuild test measures displacements from them).
     pub fn positions_at_build(&self) -> &[DVec3] {
         &self.x_build

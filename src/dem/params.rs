@@ -34,9 +34,12 @@ pub struct Numerics {
     /// Keep the beads in the order of the neighbour cells, renumbering them at every list
     /// build, so that the beads a bead meets lie near it in memory. Buys speed only: the
     /// physics is the same but for the order of floating-point sums (positions agree to
-    /// rounding, tests/physics/neighbours.rs); outputs name beads by id either way. Default
-    /// `None`: on from [`super::world::REORDER_MIN_BEADS`] beads, where it makes the dry
-    /// `ls1` step 1.6× faster (docs/performance.md).
+    /// rounding, tests/physics/spatial_order.rs); outputs name beads by id either way. Default
+    /// `None`: from [`super::world::REORDER_MIN_BEADS`] beads, once mixing has scrambled the
+    /// numbering ([`super::world::SCRAMBLED_RATIO`]): the stirred `ls1` mill's dry step is then
+    /// 1.6–1.8× faster, while a fill's lattice order, which a slow drum keeps, is left alone
+    /// (on a 100,000-bead drum the cells' order is 12% slower than that lattice;
+    /// docs/performance.md).
     pub spatial_order: Option<bool>,
 }
 

@@ -70,6 +70,8 @@ pub struct DynamicState {
     /// The id of the bead in each slot; the per-bead arrays are in this order (empty: in id
     /// order).
     pub id: Vec<u32>,
+    /// The world renumbers its beads at each list build (see [`World::reorders`]).
+    pub reorders: bool,
     /// Ledger: dissipated contact, friction, lubrication; work of the walls; the squeeze and
     /// rolling parts of the lubrication.
     pub energy: [f64; 6],
@@ -286,16 +288,24 @@ pub struct World {
     /// With implicit films: the drift velocities of the step.
     v_mid: Vec<DVec3>,
     w_mid: Vec<DVec3>,
-    /// Keep the beads in the cells' order, renumbering them at each list build.
+    /// Renumber the beads into the cells' order at each list build ([`Numerics::spatial_order`];
+    /// left to the engine, from the build at which their numbering is found scrambled on).
     reorder: bool,
     /// The slot of each bead id.
     slot: Vec<u32>,
     scratch: state::Scratch,
 }
 
-/// Worlds of this many beads or more keep them in spatial order unless told otherwise
-/// ([`Numerics::spatial_order`]); below it their arrays fit in cache anyway.
+/// Worlds of this many beads or more keep them in spatial order once their numbering has lost
+/// it, unless told otherwise ([`Numerics::spatial_order`]); below it their arrays fit in cache
+/// anyway.
 pub const REORDER_MIN_BEADS: usize = 4096;
+
+/// The numbering has lost its spatial order when a bead's listed partners lie, on average,
+/// more than this many times further from it in the arrays than they would in the cells'
+/// order. A fill's lattice is as good as the cells' order (1,692 against 1,712 slots on a
+/// 100,000-bead drum); six revolutions of the stirred `ls1` mill leave 10,387 against 1,870.
+pub const SCRAMBLED_RATIO: f64 = 2.0;
 
 impl World {
     /// Builds a world and evaluates the forces at t = 0.
@@ -348,9 +358,7 @@ impl World {
             slot: Vec::new(),
             scratch: state::Scratch::default(),
         };
-        w.reorder = numerics
-            .spatial_order
-            .unwrap_or(w.beads.len() >= REORDER_MIN_BEADS);
+        w.reorder = numerics.spatial_order == Some(true);
         w.slot = w.beads.id.clone();
         w.implicit_lub =
             lubrication_is_implicit(&w.beads, !w.walls.is_empty(), &w.effects, &w.numerics);
@@ -361,11 +369,34 @@ impl World {
         w
     }
 
-    /// Whether the beads are kept in spatial order ([`Numerics::spatial_order`]): at each build
-    /// of the neighbour list they are renumbered into the order of its cells. Slots change,
-    /// ids do not ([`Beads::id`], [`World::slot_of`]).
+    /// Whether the beads are kept in spatial order now ([`Numerics::spatial_order`]): at each
+    /// build of the neighbour list they are renumbered into the order of its cells. Slots
+    /// change, ids do not ([`Beads::id`], [`World::slot_of`]).
     pub fn reorders(&self) -> bool {
         self.reorder
+    }
+
+    /// With `spatial_order` left to the engine: starts renumbering when the numbering has lost
+    /// its spatial order (see [`SCRAMBLED_RATIO`]), judged on the pairs of the list about to be
+    /// replaced, numbered as they are and as the cells' order would number them.
+    fn decide_reorder(&mut self) {
+        if self.reorder
+            || self.numerics.spatial_order.is_some()
+            || self.beads.len() < REORDER_MIN_BEADS
+            || self.neighbours.pairs() == 0
+        {
+            return;
+        }
+        let order = self
+            .neighbours
+            .cell_order(&self.beads.x, &self.beads.radius);
+        let mut new_slot = vec![0u32; order.len()];
+        for (k, &o) in order.iter().enumerate() {
+            new_slot[o as usize] = k as u32;
+        }
+        let now = self.neighbours.mean_index_gap(None);
+        let cells = self.neighbours.mean_index_gap(Some(&new_slot));
+        self.reorder = now > SCRAMBLED_RATIO * cells;
     }
 
     /// The slot in the arrays of [`World::beads`] of the bead with this id.
@@ -638,6 +669,7 @@ impl World {
             angle: self.rotation.angle,
             omega: self.rotation.omega,
             id: b.id.clone(),
+            reorders: self.reorder,
             energy: [
                 self.energy.dissipated_contact,
                 self.energy.dissipated_friction,
@@ -699,6 +731,9 @@ impl World {
         }
         let order: Vec<u32> = id.iter().map(|&i| self.slot[i as usize]).collect();
         self.permute(&order, true);
+        // Renumbering once begun goes on; the saved world's choice is this one's unless the
+        // scene decides.
+        self.reorder = self.numerics.spatial_order.unwrap_or(s.reorders);
         self.time = s.time;
         self.steps = s.steps;
         self.rotation = Rotation::new(s.angle, s.omega);
@@ -917,6 +952,7 @@ impl World {
         rebuild: bool,
     ) -> Option<(usize, &'static str)> {
         if rebuild {
+            self.decide_reorder();
             self.rebuild_neighbours();
         }
         let npairs = self.neighbours.pairs();

@@ -16,12 +16,19 @@ use glam::DVec3;
 /// A frictional bed of `n` beads falling into a box, as a world that keeps its beads in spatial
 /// order or not.
 fn bed(n: usize, reorder: bool) -> World {
-    wet_bed(n, reorder, None, Numerics::default().skin)
+    wet_bed(n, Some(reorder), None, Numerics::default().skin, false)
 }
 
 /// The bed, wetted by a liquid of `eta` Pa s when given (films integrated implicitly), with
-/// a Verlet skin of `skin` diameters.
-fn wet_bed(n: usize, reorder: bool, eta: Option<f64>, skin: f64) -> World {
+/// a Verlet skin of `skin` diameters, `spatial_order` as given, its beads numbered layer by
+/// layer as a fill numbers them or, with `shuffled`, at random.
+fn wet_bed(
+    n: usize,
+    spatial_order: Option<bool>,
+    eta: Option<f64>,
+    skin: f64,
+    shuffled: bool,
+) -> World {
     let mut rng = SplitMix64::new(21);
     let mut beads = Beads::default();
     let s = 1.05 * D;
@@ -37,6 +44,16 @@ fn wet_bed(n: usize, reorder: bool, eta: Option<f64>, skin: f64) -> World {
         );
         beads.push(x, v, DVec3::ZERO, D, DENSITY);
     }
+    if shuffled {
+        // Fisher–Yates, then the ids renamed in that order: a numbering with no relation to
+        // the places.
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        for k in (1..n).rev() {
+            order.swap(k, (rng.next_u64() % (k as u64 + 1)) as usize);
+        }
+        beads.permute(&order, true, &mut Default::default());
+        beads.id = (0..n as u32).collect();
+    }
     let effects = Effects {
         gravity: Some(DVec3::new(0.0, 0.0, -9.81)),
         contact: Some(contact_model(&beads, 0.5, 0.4)),
@@ -49,7 +66,7 @@ fn wet_bed(n: usize, reorder: bool, eta: Option<f64>, skin: f64) -> World {
     );
     let probe = world(beads.clone(), walls.clone(), effects.clone(), None);
     let numerics = Numerics {
-        spatial_order: Some(reorder),
+        spatial_order,
         lubrication: beadmill::dem::LubricationIntegrator::Implicit,
         skin,
         ..Numerics::default()
@@ -135,7 +152,7 @@ fn implicit_films_in_spatial_order_on_any_thread_count() {
             .unwrap();
         pool.install(|| {
             // A thin skin: the damped beads still renumber every few steps.
-            let mut w = wet_bed(5000, reorder, Some(1.0), 0.005);
+            let mut w = wet_bed(5000, Some(reorder), Some(1.0), 0.005, false);
             let mut films = 0;
             for _ in 0..150 {
                 w.step().unwrap();
@@ -170,7 +187,10 @@ fn implicit_films_in_spatial_order_on_any_thread_count() {
 #[test]
 fn a_world_in_spatial_order_continues_bit_for_bit_from_its_checkpoint() {
     let d = fresh_dir("spatial", "checkpoint");
-    let mut a = bed(6000, true);
+    // Left to the engine, which renumbers a scrambled numbering from its first rebuild: the
+    // checkpoint must carry that choice as well as the slots.
+    let scrambled = || wet_bed(6000, None, None, Numerics::default().skin, true);
+    let mut a = scrambled();
     for _ in 0..300 {
         a.step().unwrap();
     }
@@ -179,8 +199,10 @@ fn a_world_in_spatial_order_continues_bit_for_bit_from_its_checkpoint() {
     for _ in 0..300 {
         a.step().unwrap();
     }
-    // A fresh world, numbered by its own first build, takes the saved slots.
-    let mut b = bed(6000, true);
+    assert!(a.reorders());
+    // A fresh world, not renumbering yet, takes the saved slots and choice.
+    let mut b = scrambled();
+    assert!(!b.reorders());
     assert_ne!(a.beads.id, b.beads.id);
     checkpoint::load(&mut b, &path).unwrap();
     for _ in 0..300 {
@@ -233,4 +255,50 @@ fn a_format_2_checkpoint_loads_into_a_world_in_spatial_order() {
     let worst = worst(&sorted, &plain);
     assert!(worst < 1e-9, "largest difference {worst:e} m");
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Left to the engine, spatial order begins only where it pays: a bed numbered as a fill
+/// numbers it (layer by layer, as good as the cells' order) is never renumbered, the same bed
+/// numbered at random is from its first rebuild on, and both move alike.
+#[test]
+fn spatial_order_begins_once_the_numbering_is_scrambled() {
+    let n = 6000;
+    let (mut lattice, mut shuffled) = (
+        wet_bed(n, None, None, Numerics::default().skin, false),
+        wet_bed(n, None, None, Numerics::default().skin, true),
+    );
+    assert!(!lattice.reorders() && !shuffled.reorders());
+    for _ in 0..400 {
+        lattice.step().unwrap();
+        shuffled.step().unwrap();
+    }
+    assert!(
+        lattice.neighbour_builds() > 5,
+        "{} builds",
+        lattice.neighbour_builds()
+    );
+    assert!(!lattice.reorders(), "a fill's numbering was renumbered");
+    assert!(lattice
+        .beads
+        .id
+        .iter()
+        .enumerate()
+        .all(|(k, &id)| id as usize == k));
+    assert!(shuffled.reorders(), "a scrambled numbering was kept");
+    // The two beds are the same beads under other names: bead k of the lattice is the
+    // shuffled bed's bead whose place it took.
+    let worst = lattice
+        .beads
+        .x
+        .iter()
+        .map(|p| {
+            shuffled
+                .beads
+                .x
+                .iter()
+                .map(|q| p.distance(*q))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-9, "largest difference {worst:e} m");
 }
