@@ -139,13 +139,9 @@ impl NeighbourList {
             })
             .collect();
 
-        let (start, jlist) = Self::concat(n, &chunks);
-        let hist = if friction {
-            self.carry_history(&start, &jlist, n)
-        } else {
-            Vec::new()
-        };
-        self.finish(x, start, jlist, hist);
+        self.finish(x, &chunks, friction, |old, start, jlist| {
+            old.carry_history(start, jlist, n)
+        });
     }
 
     /// Rebuilds the list for beads stored in the order of [`NeighbourList::cell_order`], just
@@ -245,13 +241,9 @@ impl NeighbourList {
                 (counts, js)
             })
             .collect();
-        let (start, jlist) = Self::concat(n, &chunks);
-        let hist = if friction {
-            self.carry_history_renumbered(&start, &jlist, order)
-        } else {
-            Vec::new()
-        };
-        self.finish(x, start, jlist, hist);
+        self.finish(x, &chunks, friction, |old, start, jlist| {
+            old.carry_history_renumbered(start, jlist, order)
+        });
     }
 
     /// The per-chunk partner lists as one CSR list.
@@ -268,10 +260,23 @@ impl NeighbourList {
         (start, jlist)
     }
 
-    /// Stores a new list (`start`, `jlist`, `hist`) with its reverse index and the positions
-    /// of the build.
-    fn finish(&mut self, x: &[DVec3], start: Vec<usize>, jlist: Vec<u32>, hist: Vec<DVec3>) {
+    /// Stores the new list made of the chunks' partner lists, with the histories `carry` takes
+    /// over from the old one (when `friction`), its reverse index and the positions of the
+    /// build.
+    fn finish(
+        &mut self,
+        x: &[DVec3],
+        chunks: &[(Vec<usize>, Vec<u32>)],
+        friction: bool,
+        carry: impl Fn(&Self, &[usize], &[u32]) -> Vec<DVec3>,
+    ) {
         let n = x.len();
+        let (start, jlist) = Self::concat(n, chunks);
+        let hist = if friction {
+            carry(self, &start, &jlist)
+        } else {
+            Vec::new()
+        };
         // Reverse index by counting sort on j; pairs are visited in ascending (i, j) order.
         let mut rstart = vec![0usize; n + 1];
         for &j in &jlist {

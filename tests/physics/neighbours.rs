@@ -14,6 +14,35 @@ use beadmill::dem::{Beads, Effects, Numerics, Wall, World};
 use beadmill::rng::SplitMix64;
 use glam::DVec3;
 
+/// Every pair (i < j) within the list's per-pair reach (a_i + a_j)(1 + range) + skin, by brute
+/// force.
+fn brute_force(x: &[DVec3], r: &[f64], range: f64, skin: f64) -> Vec<(usize, usize)> {
+    let mut expect = Vec::new();
+    for i in 0..x.len() {
+        for j in i + 1..x.len() {
+            let reach = (r[i] + r[j]) * (1.0 + range) + skin;
+            if (x[i] - x[j]).length_squared() < reach * reach {
+                expect.push((i, j));
+            }
+        }
+    }
+    expect
+}
+
+/// The reverse index lists every pair once, under its j.
+fn reverse_index_holds_every_pair_once(nl: &NeighbourList) {
+    let n = nl.rstart.len() - 1;
+    let mut seen = vec![false; nl.pairs()];
+    for j in 0..n {
+        for &p in &nl.rpair[nl.rstart[j]..nl.rstart[j + 1]] {
+            assert_eq!(nl.j[p as usize] as usize, j);
+            assert!(!seen[p as usize]);
+            seen[p as usize] = true;
+        }
+    }
+    assert!(seen.iter().all(|&s| s));
+}
+
 #[test]
 fn list_matches_brute_force() {
     let mut rng = SplitMix64::new(4);
@@ -36,28 +65,10 @@ fn list_matches_brute_force() {
                 listed.push((i, nl.j[p] as usize));
             }
         }
-        // Brute force with the same per-pair reach: (a_i + a_j)(1 + range) + skin.
-        let mut expect = Vec::new();
-        for i in 0..x.len() {
-            for j in i + 1..x.len() {
-                let reach = (r[i] + r[j]) * (1.0 + range) + skin;
-                if (x[i] - x[j]).length_squared() < reach * reach {
-                    expect.push((i, j));
-                }
-            }
-        }
+        let expect = brute_force(&x, &r, range, skin);
         assert!(!expect.is_empty());
         assert_eq!(listed, expect, "range {range}, skin {skin}");
-        // Reverse index: every pair once, under its j.
-        let mut seen = vec![false; nl.pairs()];
-        for j in 0..x.len() {
-            for &p in &nl.rpair[nl.rstart[j]..nl.rstart[j + 1]] {
-                assert_eq!(nl.j[p as usize] as usize, j);
-                assert!(!seen[p as usize]);
-                seen[p as usize] = true;
-            }
-        }
-        assert!(seen.iter().all(|&s| s));
+        reverse_index_holds_every_pair_once(&nl);
     }
     assert!(!close_pairs_bruteforce(&x, &r, 1.0).is_empty());
 }
@@ -109,26 +120,10 @@ fn list_of_beads_in_cell_order_matches_brute_force() {
                 }
             }
             listed.sort_unstable();
-            let mut expect = Vec::new();
-            for i in 0..x.len() {
-                for j in i + 1..x.len() {
-                    let reach = (r[i] + r[j]) * (1.0 + range) + skin;
-                    if (x[i] - x[j]).length_squared() < reach * reach {
-                        expect.push((i, j));
-                    }
-                }
-            }
+            let expect = brute_force(&x, &r, range, skin);
             assert!(expect.len() > 1000, "{} pairs", expect.len());
             assert_eq!(listed, expect, "range {range}, skin {skin}, equal {equal}");
-            let mut seen = vec![false; nl.pairs()];
-            for j in 0..xs.len() {
-                for &p in &nl.rpair[nl.rstart[j]..nl.rstart[j + 1]] {
-                    assert_eq!(nl.j[p as usize] as usize, j);
-                    assert!(!seen[p as usize]);
-                    seen[p as usize] = true;
-                }
-            }
-            assert!(seen.iter().all(|&s| s));
+            reverse_index_holds_every_pair_once(&nl);
         }
     }
 }
