@@ -110,6 +110,22 @@ pub fn check_report(sc: &Scene, source: &SceneSource, built: &Built) -> String {
         w.skin(),
         w.neighbour_pairs()
     );
+    let n = w.beads.len();
+    put!(
+        "order      {}",
+        match w.numerics.spatial_order {
+            Some(true) =>
+                "beads renumbered into the neighbour cells' order at every list build".to_string(),
+            Some(false) => "beads kept in id order".to_string(),
+            None if n < crate::dem::world::REORDER_MIN_BEADS => format!(
+                "beads kept in id order ({n} beads, under {} for spatial order)",
+                crate::dem::world::REORDER_MIN_BEADS
+            ),
+            None =>
+                "beads renumbered into the neighbour cells' order once mixing has scrambled them"
+                    .to_string(),
+        }
+    );
     let per_bead = 6 * 24 + 4 * 8;
     let per_pair = 4 + 4 + 24 + 24 + if w.effects.friction { 24 } else { 0 };
     let bytes = w.beads.len() * per_bead + w.neighbour_pairs() * per_pair;
