@@ -5,8 +5,9 @@
 //! Layout (little endian): the magic `BEADMILL` and a format version (u32), a fingerprint of
 //! what must match to load it (bead count, each bead's diameter and mass by id, the walls), then
 //! the state arrays in the world's storage order, the id of the bead in each slot, and whether
-//! the world renumbers its beads at list builds. A checkpoint is only loaded into a world with the same beads and walls; the
-//! effects, the drive and the time step may differ (a sweep starts every point from one fill).
+//! the world renumbers its beads at list builds. A checkpoint is only loaded into a world with
+//! the same beads and walls; the effects, the drive and the time step may differ (a sweep
+//! starts every point from one fill).
 
 use crate::dem::{DynamicState, World};
 use crate::output::AtomicFile;

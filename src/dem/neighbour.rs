@@ -352,7 +352,7 @@ impl NeighbourList {
                         } else {
                             (ob, oa, -1.0)
                         };
-                        // Rows are short: a scan beats a bisection.
+                        // Rows are short (four or five pairs in a dense bed): a plain scan.
                         let row = self.start[lo as usize]..self.start[lo as usize + 1];
                         if let Some(p) = self.j[row.clone()].iter().position(|&j| j >= hi) {
                             if self.j[row.start + p] == hi {
