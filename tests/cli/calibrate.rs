@@ -3,21 +3,8 @@
 //! is the grid — and its residuals are the simulated minus the measured powers; bad data files
 //! are refused with file and line.
 
-use crate::common::bin;
+use crate::common::{bin, SMALL_MILL};
 use std::process::Command;
-
-const SMALL: [&str; 10] = [
-    "--set",
-    "geometry.scale=0.2",
-    "--set",
-    "beads.count=600",
-    "--set",
-    "run.duration=0.02",
-    "--set",
-    "beads.settle=0.005",
-    "--set",
-    "run.sample_every=5e-4",
-];
 
 fn beadmill(args: &[&str]) -> (bool, String, String) {
     let o = Command::new(bin()).args(args).output().unwrap();
@@ -48,7 +35,7 @@ fn recovers_the_nearest_candidates_to_the_friction_and_viscosity_that_made_the_d
     // away), so the nearest candidate in the parameter is the nearest in power.
     let state = format!("{dir}/truth.state");
     let mut f = vec!["fill", "ls1-small", "--out", &state, "-q"];
-    f.extend(SMALL);
+    f.extend(SMALL_MILL);
     let (ok, _, err) = beadmill(&f);
     assert!(ok, "{err}");
     let mut csv = String::from(
@@ -63,7 +50,7 @@ fn recovers_the_nearest_candidates_to_the_friction_and_viscosity_that_made_the_d
     ] {
         let out = format!("{dir}/truth-{rpm}-{liquid}");
         let mut a = vec!["run", "ls1-small", "--from", &state, "--out", &out, "-q"];
-        a.extend(SMALL);
+        a.extend(SMALL_MILL);
         let r = format!("stirrer.rpm={rpm}");
         let m = "material.friction=0.32".to_string();
         let e = format!("effects.lubrication.viscosity={eta}");
@@ -92,7 +79,7 @@ fn recovers_the_nearest_candidates_to_the_friction_and_viscosity_that_made_the_d
         "--jobs",
         "2",
     ];
-    a.extend(SMALL);
+    a.extend(SMALL_MILL);
     let (ok, stdout, err) = beadmill(&a);
     assert!(ok, "{err}");
     assert!(stdout.contains("friction μ = 0.3"), "{stdout}");

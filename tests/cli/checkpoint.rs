@@ -4,19 +4,15 @@
 //! and nothing written.
 
 use crate::common;
-use crate::common::bin;
-use std::process::Command;
 
 fn tmp(tag: &str) -> std::path::PathBuf {
     crate::common::fresh_dir("ckpt", tag)
 }
 
+/// Runs the program: (whether it succeeded, its standard error).
 fn beadmill(args: &[&str]) -> (bool, String) {
-    let o = Command::new(bin()).args(args).output().unwrap();
-    (
-        o.status.success(),
-        String::from_utf8_lossy(&o.stderr).into(),
-    )
+    let (ok, _, err) = common::beadmill(args);
+    (ok, err)
 }
 
 #[test]

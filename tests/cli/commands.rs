@@ -1,21 +1,11 @@
 //! The command line as a user meets it: presets, check, every preset running through `run`
 //! with the documented outputs, `--set` switching an effect on, and determinism.
 
-use crate::common::bin;
+use crate::common::{beadmill, bin};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 fn tempdir(tag: &str) -> PathBuf {
     crate::common::fresh_dir("cli", tag)
-}
-
-fn beadmill(args: &[&str]) -> (bool, String, String) {
-    let o = Command::new(bin()).args(args).output().unwrap();
-    (
-        o.status.success(),
-        String::from_utf8_lossy(&o.stdout).into(),
-        String::from_utf8_lossy(&o.stderr).into(),
-    )
 }
 
 fn run_to(scene: &str, out: &Path, extra: &[&str]) -> serde_json::Value {

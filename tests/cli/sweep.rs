@@ -1,26 +1,13 @@
 //! `beadmill sweep`: a grid of speeds and viscosities from one fill, `power.csv` with a row
 //! per point, shards that split the grid and resume, and bad grids refused.
 
-use crate::common::bin;
+use crate::common::{bin, SMALL_MILL};
 use std::process::Command;
-
-const SMALL: [&str; 10] = [
-    "--set",
-    "geometry.scale=0.2",
-    "--set",
-    "beads.count=600",
-    "--set",
-    "run.duration=0.02",
-    "--set",
-    "beads.settle=0.005",
-    "--set",
-    "run.sample_every=5e-4",
-];
 
 fn sweep(out: &str, extra: &[&str]) -> (bool, String) {
     let mut c = Command::new(bin());
     c.args(["sweep", "ls1-small", "--out", out, "-q"])
-        .args(SMALL)
+        .args(SMALL_MILL)
         .args(extra);
     let o = c.output().unwrap();
     (

@@ -70,6 +70,34 @@ pub fn bin() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_BIN_EXE_beadmill"))
 }
 
+/// Runs the program: (whether it succeeded, its standard output, its standard error).
+pub fn beadmill(args: &[&str]) -> (bool, String, String) {
+    let o = std::process::Command::new(bin())
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).into(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
+}
+
+/// Overrides that make `ls1-small` a mill of 600 beads at a fifth of the size, run for 20 ms
+/// after 5 ms of settling (the sweep and calibration tests).
+pub const SMALL_MILL: [&str; 10] = [
+    "--set",
+    "geometry.scale=0.2",
+    "--set",
+    "beads.count=600",
+    "--set",
+    "run.duration=0.02",
+    "--set",
+    "beads.settle=0.005",
+    "--set",
+    "run.sample_every=5e-4",
+];
+
 /// What a hard case did: whether every step stayed finite (else the error), the most beads
 /// outside the walls at any sample, the deepest overlap (fraction of a diameter), the energy
 /// balance error over the run, and the world at the end.
