@@ -41,11 +41,12 @@ fn rebound(wall: Wall, start: DVec3, normal: DVec3) -> DVec3 {
     w.beads.v[0]
 }
 
-#[test]
-fn every_wall_primitive_rebounds_along_its_normal() {
-    let disk = || Wall {
+/// A turning disk of the mill's kind (70 mm across, 8 mm thick, six 14 mm holes) at axial
+/// position `centre`.
+fn perforated_disk(centre: f64) -> Wall {
+    Wall {
         shape: Shape::Disk {
-            centre: 0.1,
+            centre,
             half_thickness: 0.004,
             radius: 0.035,
             holes: 6,
@@ -53,7 +54,12 @@ fn every_wall_primitive_rebounds_along_its_normal() {
             pitch_radius: 0.024,
         },
         rotating: true,
-    };
+    }
+}
+
+#[test]
+fn every_wall_primitive_rebounds_along_its_normal() {
+    let disk = || perforated_disk(0.1);
     let gap = 2e-5;
     let cases = [
         (
@@ -126,17 +132,7 @@ fn every_wall_primitive_rebounds_along_its_normal() {
 #[test]
 fn a_spinning_disk_drags_a_resting_bead_to_its_surface_velocity() {
     let omega = 10.0;
-    let disk = Wall {
-        shape: Shape::Disk {
-            centre: 0.0,
-            half_thickness: 0.004,
-            radius: 0.035,
-            holes: 6,
-            hole_radius: 0.007,
-            pitch_radius: 0.024,
-        },
-        rotating: true,
-    };
+    let disk = perforated_disk(0.0);
     let mut beads = Beads::default();
     // On the face at radius 15 mm, pressed onto it by gravity along −x.
     let x0 = DVec3::new(0.004 + A, 0.0, 0.015);
