@@ -304,7 +304,8 @@ pub const REORDER_MIN_BEADS: usize = 4096;
 /// The numbering has lost its spatial order when a bead's listed partners lie, on average,
 /// more than this many times further from it in the arrays than they would in the cells'
 /// order. A fill's lattice is as good as the cells' order (1,692 against 1,712 slots on a
-/// 100,000-bead drum); six revolutions of the stirred `ls1` mill leave 10,387 against 1,870.
+/// 100,000-bead drum); six revolutions of the stirred `ls1` mill leave 10,387 against 1,870
+/// (read once, docs/performance.md).
 pub const SCRAMBLED_RATIO: f64 = 2.0;
 
 impl World {

@@ -4,8 +4,9 @@
 //! of the older format (arrays in id order) loads into it.
 //!
 //! Failures they guard: a bead given another's velocity, spin or tangential history at a
-//! renumbering moves beads by micrometres within a step (the sign of carried histories
-//! dropped: 43 µm after 400 steps, against 2e-17 m of rounding).
+//! renumbering moves beads by micrometres within a step (checked by dropping the sign of the
+//! carried histories in `carry_history_renumbered`: 43 µm after 400 steps, against 2e-17 m of
+//! rounding).
 
 use crate::common::*;
 use beadmill::checkpoint;
@@ -136,6 +137,8 @@ fn a_world_in_spatial_order_moves_as_one_in_id_order() {
     // wrong renumbering (a bead given another's velocity or history) moves beads by the
     // distance covered in a step, ~ 0.5 m/s × dt ≈ 3 µm.
     let worst = worst(&sorted, &plain);
+    // The figure the README quotes (`-- --nocapture` shows it).
+    eprintln!("spatial against id order, 400 steps: largest difference {worst:e} m");
     assert!(worst < 1e-9, "largest difference {worst:e} m");
     assert!(sorted.energy.dissipated_friction > 0.0);
     assert!(rel(sorted.energy.dissipated(), plain.energy.dissipated()) < 1e-9);
