@@ -9,7 +9,7 @@
 //! the same beads and walls; the effects, the drive and the time step may differ (a sweep
 //! starts every point from one fill).
 
-use crate::dem::{DynamicState, World};
+use crate::dem::{DynamicState, EnergyLedger, World};
 use crate::output::AtomicFile;
 use glam::DVec3;
 use std::io::{self, BufReader, Read, Write};
@@ -121,7 +121,7 @@ fn write(world: &World, w: &mut impl Write) -> io::Result<()> {
     o.u64(s.steps)?;
     o.f64(s.angle)?;
     o.f64(s.omega)?;
-    for e in s.energy {
+    for e in s.energy.to_array() {
         o.f64(e)?;
     }
     o.f64(s.elastic)?;
@@ -211,9 +211,11 @@ pub fn load(world: &mut World, path: &Path) -> Result<(), CheckpointError> {
         ..Default::default()
     };
     let ledger = if found == VERSION_1 { 4 } else { 6 };
-    for e in &mut s.energy[..ledger] {
+    let mut energy = [0.0; 6];
+    for e in &mut energy[..ledger] {
         *e = i.f64().map_err(truncated)?;
     }
+    s.energy = EnergyLedger::from_array(energy);
     s.elastic = i.f64().map_err(truncated)?;
     for v in [
         &mut s.x,

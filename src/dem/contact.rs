@@ -112,7 +112,9 @@ impl ContactModel {
     }
 
     /// Coefficients for effective radius R* and effective mass m*, of a bead–wall contact when
-    /// `wall`.
+    /// `wall`. Never inlined: inlined into a kernel, its `powf` may be computed for every
+    /// contact even when the cached coefficients are used.
+    #[inline(never)]
     pub fn coeffs_raw(&self, r_eff: f64, m_eff: f64, wall: bool) -> PairCoeffs {
         let (mat, zeta) = if wall {
             (&self.wall_material, self.wall_zeta)

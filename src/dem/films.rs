@@ -32,6 +32,7 @@
 //! translation and rotation. Only beads with a film enter the solve; pair sums run over fixed
 //! chunks of beads in a fixed order, so the result does not depend on the thread count.
 
+use super::ledger::Tally;
 use super::lubrication::{
     self, LubricationModel, PairFactors, PairResistance, WallFactors, WallResistance,
 };
@@ -193,24 +194,6 @@ pub struct FilmMotion<'a> {
     pub w_end: &'a mut [DVec3],
     pub kick_v: &'a mut [DVec3],
     pub kick_w: &'a mut [DVec3],
-}
-
-/// What the films did in a step, for the ledger and the torques.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct FilmTally {
-    /// Energy the films took out of the beads, J.
-    pub dissipated: f64,
-    /// Of `dissipated`: the squeeze and the rolling resistance, J, apportioned by the share
-    /// each has of the films' dissipation rate at the drift velocities.
-    pub squeeze: f64,
-    pub rolling: f64,
-    /// Work of the moving walls through their films, J.
-    pub work_walls: f64,
-    /// Torque (about x) the rotating walls' films exert on the beads, and the beads' films on
-    /// the fixed walls, N m.
-    pub stirrer_torque: f64,
-    pub wall_torque: f64,
-    pub films: u64,
 }
 
 impl Films {
@@ -695,12 +678,11 @@ impl Films {
     /// The films' energy and torques over the step, once the beads have their velocities at its
     /// end: the energy they took is W_walls − Σ J · (q_n + q_{n+1})/2, the exact change of
     /// kinetic energy their impulses made; the walls' films do the work J_w · v_w.
-    pub fn tally(&self, beads: &Beads, walls: &[Wall], mechanisms: bool) -> FilmTally {
+    /// Of the tally, the squeeze and the rolling resistance are apportioned by the share each
+    /// has of the films' dissipation rate at the drift velocities (with `mechanisms`).
+    pub fn tally(&self, beads: &Beads, walls: &[Wall], mechanisms: bool) -> Tally {
         let dt = self.dt;
-        let mut t = FilmTally {
-            films: (self.pairs.len() + self.walls.len()) as u64,
-            ..Default::default()
-        };
+        let mut t = Tally::default();
         let mut kinetic = 0.0;
         for k in 0..self.beads.len() {
             let i = self.beads[k] as usize;
@@ -719,14 +701,14 @@ impl Films {
                 t.wall_torque -= torque;
             }
         }
-        t.dissipated = t.work_walls - kinetic;
+        t.dissipated_lubrication = t.work_walls - kinetic;
         if !mechanisms {
             return t;
         }
         let [total, squeeze, rolling] = self.dissipation_rates();
         if total > 0.0 {
-            t.squeeze = t.dissipated * (squeeze / total);
-            t.rolling = t.dissipated * (rolling / total);
+            t.dissipated_squeeze = t.dissipated_lubrication * (squeeze / total);
+            t.dissipated_film_rolling = t.dissipated_lubrication * (rolling / total);
         }
         t
     }

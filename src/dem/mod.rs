@@ -4,9 +4,12 @@
 pub mod contact;
 pub mod drive;
 pub mod films;
+mod kernels;
+pub mod ledger;
 pub mod lubrication;
 pub mod neighbour;
 pub mod params;
+pub mod pipeline;
 pub mod stability;
 pub mod state;
 pub mod timing;
@@ -15,12 +18,12 @@ pub mod world;
 
 pub use contact::{ContactMaterial, ContactModel, Stiffness};
 pub use drive::Drive;
+pub use ledger::{EnergyLedger, Tally, MECHANISMS};
 pub use lubrication::LubricationModel;
 pub use params::{LubricationIntegrator, Numerics};
+pub use pipeline::Effects;
 pub use stability::{stability_bounds, tightest, DtBound};
 pub use state::Beads;
 pub use timing::{Stage, StageTimers};
 pub use walls::{Rotation, Shape, Wall};
-pub use world::{
-    DynamicState, Effects, EnergyLedger, RestoreError, StepError, Tally, World, MECHANISMS,
-};
+pub use world::{DynamicState, RestoreError, StepError, World};

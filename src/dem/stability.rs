@@ -6,9 +6,9 @@
 
 use super::lubrication;
 use super::params::{LubricationIntegrator, Numerics};
+use super::pipeline::Effects;
 use super::state::Beads;
 use super::walls::Wall;
-use super::world::Effects;
 
 /// Which stability bound sets the automatic time step.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -193,3 +193,58 @@ fn implicit_films_only_take_energy_and_the_balance_closes() {
     let w = channels_only_grow_and_the_balance_closes(w, 5_000);
     assert!(w.energy.dissipated_lubrication > 0.0);
 }
+
+/// With gravity alone (no contact, no films, friction declared without contact and so
+/// ignored) beads fall freely, passing through each other: velocity Verlet is exact for a
+/// constant force, so x = x₀ + v₀ t + g t²/2 and v = v₀ + g t to rounding. A force left over
+/// from the step before (forces summed across steps instead of evaluated afresh) makes the
+/// fall after 1000 steps hundreds of times too deep.
+#[test]
+fn gravity_alone_is_free_fall() {
+    let g = DVec3::new(0.0, 0.0, -9.81);
+    let mut beads = Beads::default();
+    beads.push(
+        DVec3::ZERO,
+        DVec3::new(0.1, 0.0, 0.0),
+        DVec3::ZERO,
+        D,
+        DENSITY,
+    );
+    beads.push(
+        DVec3::new(0.5 * D, 0.0, 0.0),
+        DVec3::ZERO,
+        DVec3::ZERO,
+        D,
+        DENSITY,
+    );
+    let effects = Effects {
+        gravity: Some(g),
+        friction: true,
+        ..Effects::default()
+    };
+    assert_eq!(effects.names(false), ["gravity"]);
+    let dt = 1e-5;
+    let mut w = World::new(beads, vec![], effects, Default::default(), dt);
+    let x0 = w.beads.x.clone();
+    let v0 = w.beads.v.clone();
+    for _ in 0..1000 {
+        w.step().unwrap();
+    }
+    let t = w.time;
+    for k in 0..2 {
+        let x = x0[k] + v0[k] * t + g * (0.5 * t * t);
+        let v = v0[k] + g * t;
+        // 1000 steps of rounding in positions of millimetres: 1e-12 m and 1e-12 m/s.
+        assert!(
+            w.beads.x[k].distance(x) < 1e-12,
+            "bead {k} at {}, free fall {x}",
+            w.beads.x[k]
+        );
+        assert!(
+            w.beads.v[k].distance(v) < 1e-12,
+            "bead {k} at {} m/s, free fall {v}",
+            w.beads.v[k]
+        );
+    }
+    assert_eq!(w.energy.dissipated(), 0.0);
+}

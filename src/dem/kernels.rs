@@ -1,0 +1,333 @@
+//! The force kernels of a step, chunk by chunk: the pair stage and the per-bead pass (gather,
+//! walls, body forces, second half kick). Generic over the laws of [`super::pipeline`], so each
+//! world runs a kernel with only its own effects compiled in.
+
+use super::contact::RelativeMotion;
+use super::ledger::Tally;
+use super::pipeline::{FilmSite, PairFilm, Solid, WallFilm};
+use super::walls::{Rotation, Wall};
+use glam::DVec3;
+use std::time::Instant;
+
+/// Read-only inputs of the pair stage.
+pub(super) struct PairCtx<'a> {
+    pub x: &'a [DVec3],
+    /// Mid-step velocities (tangential displacement increments).
+    pub v_half: &'a [DVec3],
+    pub w_half: &'a [DVec3],
+    /// End-of-step velocities (dashpots, lubrication).
+    pub v: &'a [DVec3],
+    pub w: &'a [DVec3],
+    pub radius: &'a [f64],
+    pub mass: &'a [f64],
+    pub start: &'a [usize],
+    pub j: &'a [u32],
+    pub dt: f64,
+}
+
+impl PairCtx<'_> {
+    /// The pairs of beads `i0..i0 + f.len()`; `pf`, `pt`, `hist` are that range's pair slots.
+    /// Each bead keeps the force and torque of its pairs on itself; those on j go per pair into
+    /// `pf`, `pt` for the gather.
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn chunk<S: Solid, M: PairFilm>(
+        &self,
+        solid: &S,
+        film: &M,
+        i0: usize,
+        f: &mut [DVec3],
+        t: &mut [DVec3],
+        pf: &mut [DVec3],
+        pt: &mut [DVec3],
+        hist: &mut [DVec3],
+    ) -> Tally {
+        // The laws as locals: their constants stay in registers, clear of the slices written.
+        let (solid, film) = (*solid, *film);
+        let mut tally = Tally::default();
+        let k0 = self.start[i0];
+        let reach_factor = 1.0 + film.reach();
+        let mut scratch = DVec3::ZERO;
+        for k in 0..f.len() {
+            let i = i0 + k;
+            let (xi, vi, wi, ai, mi) = (
+                self.x[i],
+                self.v[i],
+                self.w[i],
+                self.radius[i],
+                self.mass[i],
+            );
+            let (mut fi, mut ti) = (DVec3::ZERO, DVec3::ZERO);
+            for p in self.start[i]..self.start[i + 1] {
+                let j = self.j[p] as usize;
+                let s = p - k0;
+                let d = xi - self.x[j];
+                let r2 = d.length_squared();
+                let aj = self.radius[j];
+                let aij = ai + aj;
+                let reach = aij * reach_factor;
+                let (mut fp, mut tip, mut tjp) = (DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
+                let hk = if S::FRICTION {
+                    &mut hist[s]
+                } else {
+                    &mut scratch
+                };
+                if r2 < reach * reach {
+                    let r = r2.sqrt();
+                    let n = if r > 1e-12 * aij {
+                        d / r
+                    } else {
+                        tally.coincident += 1;
+                        DVec3::X
+                    };
+                    let h = r - aij;
+                    if h < 0.0 {
+                        let now = RelativeMotion {
+                            v: vi - self.v[j],
+                            w_arm: wi * ai + self.w[j] * aj,
+                        };
+                        let half = if S::FRICTION {
+                            RelativeMotion {
+                                v: self.v_half[i] - self.v_half[j],
+                                w_arm: self.w_half[i] * ai + self.w_half[j] * aj,
+                            }
+                        } else {
+                            now
+                        };
+                        let out =
+                            solid.pair(ai, aj, mi, self.mass[j], n, -h, now, half, self.dt, hk);
+                        if let Some(out) = out {
+                            fp += out.force;
+                            tip += out.torque_i;
+                            tjp += out.torque_j;
+                            tally.dissipated_contact += out.dissipated_normal;
+                            tally.dissipated_friction += out.dissipated_tangential;
+                            tally.elastic += out.elastic;
+                            tally.contacts += 1;
+                        }
+                    } else if S::FRICTION {
+                        solid.pair_apart(ai, aj, mi, self.mass[j], hk, &mut tally);
+                    }
+                    let site = FilmSite {
+                        ai,
+                        aj,
+                        aij,
+                        h,
+                        n,
+                        vi,
+                        vj: self.v[j],
+                        wi,
+                        wj: self.w[j],
+                    };
+                    film.pair(&site, self.dt, &mut fp, &mut tip, &mut tjp, &mut tally);
+                } else if S::FRICTION {
+                    solid.pair_apart(ai, aj, mi, self.mass[j], hk, &mut tally);
+                }
+                fi += fp;
+                ti += tip;
+                pf[s] = -fp;
+                pt[s] = tjp;
+            }
+            f[k] = fi;
+            t[k] = ti;
+        }
+        tally
+    }
+}
+
+/// Read-only inputs of the per-bead pass.
+pub(super) struct BeadCtx<'a> {
+    pub x: &'a [DVec3],
+    pub radius: &'a [f64],
+    pub mass: &'a [f64],
+    pub inv_mass: &'a [f64],
+    pub inv_inertia: &'a [f64],
+    pub v_end: &'a [DVec3],
+    pub w_end: &'a [DVec3],
+    pub rstart: &'a [usize],
+    pub rpair: &'a [u32],
+    pub pair_force: &'a [DVec3],
+    pub pair_torque: &'a [DVec3],
+    pub walls: &'a [Wall],
+    pub wall_mask: &'a [u64],
+    pub rotation: Rotation,
+    pub gravity: Option<DVec3>,
+    pub dt: f64,
+    /// With implicit films, what the kick adds besides the forces' half kick.
+    pub film_kick: Option<(&'a [DVec3], &'a [DVec3])>,
+}
+
+/// What one chunk of the per-bead pass returns: its wall tally, its first non-finite bead
+/// (slot, what) and the seconds it spent in [gather, walls, body forces, kick].
+pub(super) type BeadChunk = (Tally, Option<(usize, &'static str)>, [f64; 4]);
+
+impl BeadCtx<'_> {
+    /// Beads `i0..i0 + f.len()`; `v`, `w` are their mid-step velocities until kicked.
+    #[allow(clippy::too_many_arguments)]
+    pub fn chunk<S: Solid, W: WallFilm, const KICK: bool>(
+        &self,
+        solid: &S,
+        film: &W,
+        i0: usize,
+        f: &mut [DVec3],
+        t: &mut [DVec3],
+        v: &mut [DVec3],
+        w: &mut [DVec3],
+        hist: &mut [DVec3],
+    ) -> BeadChunk {
+        let mut secs = [0.0; 4];
+        let mut tally = Tally::default();
+        let t0 = Instant::now();
+        // Gather: the forces and torques stored for these beads as the j side of a pair.
+        for k in 0..f.len() {
+            let j = i0 + k;
+            let (mut fj, mut tj) = (DVec3::ZERO, DVec3::ZERO);
+            for &p in &self.rpair[self.rstart[j]..self.rstart[j + 1]] {
+                fj += self.pair_force[p as usize];
+                tj += self.pair_torque[p as usize];
+            }
+            f[k] += fj;
+            t[k] += tj;
+        }
+        let t1 = Instant::now();
+        secs[0] = (t1 - t0).as_secs_f64();
+        if S::ON || W::ON {
+            self.walls_of(solid, film, i0, f, t, v, w, hist, &mut tally);
+        }
+        let t2 = Instant::now();
+        secs[1] = (t2 - t1).as_secs_f64();
+        if let Some(g) = self.gravity {
+            for (fk, m) in f.iter_mut().zip(&self.mass[i0..]) {
+                *fk += g * *m;
+            }
+        }
+        let t3 = Instant::now();
+        secs[2] = (t3 - t2).as_secs_f64();
+        let mut bad = None;
+        if KICK {
+            let dt = self.dt;
+            if let Some((kv, kw)) = self.film_kick {
+                for k in 0..f.len() {
+                    v[k] += kv[i0 + k];
+                    w[k] += kw[i0 + k];
+                }
+            }
+            for k in 0..f.len() {
+                let i = i0 + k;
+                v[k] += f[k] * (0.5 * dt * self.inv_mass[i]);
+                w[k] += t[k] * (0.5 * dt * self.inv_inertia[i]);
+                if bad.is_none() {
+                    if !self.x[i].is_finite() {
+                        bad = Some((i, "position"));
+                    } else if !(v[k].is_finite() && w[k].is_finite()) {
+                        bad = Some((i, "velocity"));
+                    }
+                }
+            }
+        }
+        secs[3] = t3.elapsed().as_secs_f64();
+        (tally, bad, secs)
+    }
+
+    /// Bead–wall contact and films for the walls within reach.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn walls_of<S: Solid, W: WallFilm>(
+        &self,
+        solid: &S,
+        film: &W,
+        i0: usize,
+        f: &mut [DVec3],
+        t: &mut [DVec3],
+        v_half: &[DVec3],
+        w_half: &[DVec3],
+        hist: &mut [DVec3],
+        tally: &mut Tally,
+    ) {
+        let (solid, film) = (*solid, *film);
+        let nw = self.walls.len();
+        let dt = self.dt;
+        let mut none = DVec3::ZERO;
+        for k in 0..f.len() {
+            let i = i0 + k;
+            let mut mask = self.wall_mask[i];
+            if mask == 0 {
+                continue;
+            }
+            let (xi, vi, wi, ai, mi) = (
+                self.x[i],
+                self.v_end[i],
+                self.w_end[i],
+                self.radius[i],
+                self.mass[i],
+            );
+            let (mut fi, mut ti) = (DVec3::ZERO, DVec3::ZERO);
+            while mask != 0 {
+                let wi_idx = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let wall = &self.walls[wi_idx];
+                let q = wall.query(xi, self.rotation);
+                let h = q.distance - ai;
+                if q.distance < 0.0 {
+                    tally.in_wall += 1;
+                    if tally.in_wall_first.is_none() {
+                        tally.in_wall_first = Some((i as u32, wi_idx as u32, -q.distance / ai));
+                    }
+                }
+                let mut fw = DVec3::ZERO;
+                if S::ON {
+                    let hk = if S::FRICTION {
+                        &mut hist[k * nw + wi_idx]
+                    } else {
+                        &mut none
+                    };
+                    if h < 0.0 {
+                        let now = RelativeMotion {
+                            v: vi - q.velocity,
+                            w_arm: wi * ai,
+                        };
+                        let half = RelativeMotion {
+                            v: v_half[k] - q.velocity,
+                            w_arm: w_half[k] * ai,
+                        };
+                        if let Some(out) = solid.wall(ai, mi, q.normal, -h, now, half, dt, hk) {
+                            fw += out.force;
+                            ti += out.torque_i;
+                            tally.dissipated_contact += out.dissipated_normal;
+                            tally.dissipated_friction += out.dissipated_tangential;
+                            tally.elastic += out.elastic;
+                            tally.wall_contacts += 1;
+                        }
+                    } else if S::FRICTION {
+                        solid.wall_apart(ai, mi, hk, tally);
+                    }
+                }
+                if W::ON {
+                    film.wall(
+                        ai,
+                        h,
+                        q.normal,
+                        vi - q.velocity,
+                        wi,
+                        dt,
+                        &mut fw,
+                        &mut ti,
+                        tally,
+                    );
+                }
+                if fw != DVec3::ZERO {
+                    fi += fw;
+                    tally.work_walls += fw.dot(q.velocity) * dt;
+                    let p = xi - q.normal * q.distance;
+                    if wall.rotating {
+                        tally.stirrer_torque += p.cross(fw).x;
+                    } else {
+                        tally.wall_torque -= p.cross(fw).x;
+                    }
+                }
+            }
+            f[k] += fi;
+            t[k] += ti;
+        }
+    }
+}

@@ -1,0 +1,176 @@
+//! The world's dynamic state as a checkpoint saves it, and its restoration.
+
+use super::World;
+use crate::dem::ledger::{EnergyLedger, Tally};
+use crate::dem::state;
+use crate::dem::walls::Rotation;
+use glam::DVec3;
+
+/// Everything that evolves in a world, as saved in a checkpoint.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DynamicState {
+    pub time: f64,
+    pub steps: u64,
+    pub angle: f64,
+    pub omega: f64,
+    /// The id of the bead in each slot; the per-bead arrays are in this order (empty: in id
+    /// order).
+    pub id: Vec<u32>,
+    /// The world renumbers its beads at each list build (see [`World::reorders`]).
+    pub reorders: bool,
+    pub energy: EnergyLedger,
+    pub elastic: f64,
+    pub x: Vec<DVec3>,
+    pub v: Vec<DVec3>,
+    pub w: Vec<DVec3>,
+    pub f: Vec<DVec3>,
+    pub t: Vec<DVec3>,
+    pub v_end: Vec<DVec3>,
+    pub w_end: Vec<DVec3>,
+    pub x_build: Vec<DVec3>,
+    pub pair_history: Vec<(u32, u32, DVec3)>,
+    pub wall_history: Vec<DVec3>,
+}
+
+/// A saved state that does not fit the world it is restored into.
+#[derive(Debug, thiserror::Error)]
+pub enum RestoreError {
+    #[error("{what}: {len} entries for {beads} beads")]
+    Length {
+        what: &'static str,
+        len: usize,
+        beads: usize,
+    },
+    #[error("beads {i} and {j} have contact history but are not neighbours")]
+    History { i: u32, j: u32 },
+    #[error("the bead ids are not each bead once")]
+    Ids,
+}
+
+impl World {
+    /// The complete dynamic state, enough to continue bit for bit: see [`DynamicState`].
+    pub fn dynamic_state(&self) -> DynamicState {
+        let b = &self.beads;
+        DynamicState {
+            time: self.time,
+            steps: self.steps,
+            angle: self.rotation.angle,
+            omega: self.rotation.omega,
+            id: b.id.clone(),
+            reorders: self.reorder,
+            energy: self.energy,
+            elastic: self.last.elastic,
+            x: b.x.clone(),
+            v: b.v.clone(),
+            w: b.w.clone(),
+            f: b.f.clone(),
+            t: b.t.clone(),
+            v_end: self.v_end.clone(),
+            w_end: self.w_end.clone(),
+            x_build: self.neighbours.positions_at_build().to_vec(),
+            pair_history: self.neighbours.histories(),
+            wall_history: self.wall_hist.clone(),
+        }
+    }
+
+    /// Continues from a saved state of a world with the same beads and walls (the caller
+    /// checks that). The neighbour list is rebuilt at the positions of its last build, so it
+    /// is the list the saved world had; histories are put back into it.
+    pub fn restore(&mut self, mut s: DynamicState) -> Result<(), RestoreError> {
+        let n = self.beads.len();
+        for (name, len) in [
+            ("positions", s.x.len()),
+            ("velocities", s.v.len()),
+            ("spins", s.w.len()),
+            ("forces", s.f.len()),
+            ("torques", s.t.len()),
+            ("predicted velocities", s.v_end.len()),
+            ("predicted spins", s.w_end.len()),
+            ("list positions", s.x_build.len()),
+        ] {
+            if len != n {
+                return Err(RestoreError::Length {
+                    what: name,
+                    len,
+                    beads: n,
+                });
+            }
+        }
+        // The beads into the saved state's slots.
+        let id = if s.id.is_empty() {
+            (0..n as u32).collect()
+        } else {
+            s.id
+        };
+        let mut seen = vec![false; n];
+        if id.len() != n
+            || id
+                .iter()
+                .any(|&i| i as usize >= n || std::mem::replace(&mut seen[i as usize], true))
+        {
+            return Err(RestoreError::Ids);
+        }
+        let order: Vec<u32> = id.iter().map(|&i| self.slot[i as usize]).collect();
+        self.permute(&order, true);
+        // Renumbering once begun goes on; the saved world's choice is this one's unless the
+        // scene decides.
+        self.reorder = self.numerics.spatial_order.unwrap_or(s.reorders);
+        self.time = s.time;
+        self.steps = s.steps;
+        self.rotation = Rotation::new(s.angle, s.omega);
+        self.energy = s.energy;
+        self.beads.v = s.v;
+        self.beads.w = s.w;
+        self.v_end = s.v_end;
+        self.w_end = s.w_end;
+        if self.effects.frictional() && s.wall_history.len() == self.wall_hist.len() {
+            self.wall_hist = s.wall_history;
+        }
+        self.beads.x = s.x_build;
+        // Only the saved histories count, not what this world's list carried.
+        self.neighbours.hist.clear();
+        // A state saved in another order (an older format, or saved without reordering) is
+        // renumbered by this build; its positions and histories follow.
+        let histories = match self.rebuild_neighbours() {
+            Some(order) => {
+                let mut new_slot = vec![0u32; n];
+                for (k, &o) in order.iter().enumerate() {
+                    new_slot[o as usize] = k as u32;
+                }
+                let h = s.pair_history.iter().map(|&(i, j, u)| {
+                    let (a, b) = (new_slot[i as usize], new_slot[j as usize]);
+                    if a < b {
+                        (a, b, u)
+                    } else {
+                        (b, a, -u)
+                    }
+                });
+                let mut scratch = Vec::new();
+                for v in [&mut s.x, &mut s.f, &mut s.t] {
+                    state::permute(v, &order, &mut scratch);
+                }
+                h.collect()
+            }
+            None => s.pair_history,
+        };
+        self.beads.x = s.x;
+        self.beads.f = s.f;
+        self.beads.t = s.t;
+        if self.effects.frictional() {
+            for (i, j, u) in histories {
+                if !self.neighbours.set_history(i as usize, j as usize, u) {
+                    let id = |k: u32| self.beads.id[k as usize];
+                    return Err(RestoreError::History { i: id(i), j: id(j) });
+                }
+            }
+        }
+        let npairs = self.neighbours.pairs();
+        self.pair_force.resize(npairs, DVec3::ZERO);
+        self.pair_torque.resize(npairs, DVec3::ZERO);
+        self.last = Tally {
+            elastic: s.elastic,
+            ..Tally::default()
+        };
+        Ok(())
+    }
+}
