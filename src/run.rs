@@ -261,6 +261,9 @@ pub enum Start<'a> {
 
 /// Runs a built scene to its duration and writes its outputs into `out` (created if needed).
 /// Nothing is written under a final name unless the run completes.
+///
+/// In three phases: [`begin`] (resume, checkpoint or settling), the steps with their samples
+/// ([`Driver::steps`]), then the summary ([`Driver::finish`]).
 pub fn run(
     scene: &Scene,
     origin: &str,
@@ -270,10 +273,49 @@ pub fn run(
     progress: bool,
     observers: &mut [Box<dyn Observer>],
 ) -> anyhow::Result<Summary> {
-    let mut world = built.world;
-    let duration = scene.run.duration;
-    let every = scene.run.sample_every;
-    let steps = (duration / world.dt).ceil() as u64;
+    let Built {
+        mut world,
+        settle,
+        dt_auto,
+        dt_bound,
+        ..
+    } = built;
+    let (resume, settled) = begin(scene, &mut world, settle, start, out, progress)?;
+    let mut driver = Driver::new(scene, world, resume.as_ref(), settled, out)?;
+    if resume.is_none() {
+        for o in observers.iter_mut() {
+            o.sample(&driver.world)?;
+        }
+    }
+    let failure = driver.steps(progress, observers)?;
+    let meta = RunMeta {
+        scene: scene.name.clone(),
+        origin: origin.to_string(),
+        dt_auto,
+        dt_bound: dt_bound.map(|b| b.describe()),
+    };
+    driver.finish(meta, failure, observers)
+}
+
+/// What a summary says of a run besides the world's own figures.
+struct RunMeta {
+    scene: String,
+    origin: String,
+    dt_auto: bool,
+    dt_bound: Option<String>,
+}
+
+/// Where the run starts: the saved progress of an interrupted run, loaded, or a checkpoint
+/// loaded, or the scene's beads settled. Returns the progress to resume and the seconds
+/// settled before t = 0.
+fn begin(
+    scene: &Scene,
+    world: &mut World,
+    settle_s: f64,
+    start: Start,
+    out: &Path,
+    progress: bool,
+) -> anyhow::Result<(Option<Resume>, f64)> {
     let resume = match start {
         Start::Resume => {
             let path = out.join("resume.json");
@@ -288,229 +330,324 @@ pub fn run(
             if scene.analysis_config().is_some() {
                 anyhow::bail!("a run with [analysis] cannot be resumed (its samples are not saved); run it again");
             }
-            crate::checkpoint::load(&mut world, &out.join("resume.state"))?;
+            crate::checkpoint::load(world, &out.join("resume.state"))?;
             Some(r)
         }
         _ => None,
     };
     let settled = match start {
         Start::Checkpoint(path) => {
-            crate::checkpoint::load(&mut world, path)?;
+            crate::checkpoint::load(world, path)?;
             0.0
         }
-        Start::Scene => built.settle,
+        Start::Scene => settle_s,
         Start::Resume => resume.as_ref().map_or(0.0, |r| r.settled),
     };
     // The ledger splits the films' dissipation by mechanism only for a collision analysis.
     world.track_mechanisms(scene.analysis_config().is_some_and(|c| c.collisions));
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     if settled > 0.0 && resume.is_none() {
-        settle(&mut world, settled, progress).map_err(|e| run_failed(e, out))?;
+        settle(world, settled, progress).map_err(|e| run_failed(e, out))?;
         if stopped() {
             anyhow::bail!("interrupted while settling, before t = 0: nothing was saved or written");
         }
     }
-    let mut ts = AtomicFile::create(&out.join("timeseries.csv"))
-        .with_context(|| format!("cannot write into {}", out.display()))?;
-    writeln!(ts, "{TIMESERIES_HEADER}")?;
-    let mut samples = Vec::new();
-    match &resume {
-        Some(r) => {
-            for row in &r.rows {
-                samples.push(
-                    Sample::parse(row).with_context(|| format!("resume.json: bad row `{row}`"))?,
-                );
-                ts.write_all(row.as_bytes())?;
-            }
-        }
-        None => {
-            let first = Sample::of(&world);
-            ts.write_all(first.csv_row().as_bytes())?;
-            samples.push(first);
-        }
-    }
-    let first = *samples.first().context("resume.json has no rows")?;
-    let mut analysis = scene.analysis_config().map(Analysis::new);
-    if let Some(a) = &mut analysis {
-        a.observe(&world);
-    }
-    if resume.is_none() {
-        for o in observers.iter_mut() {
-            o.sample(&world)?;
-        }
-    }
-    let mut watch = match &resume {
-        Some(r) => r.watch.clone(),
-        None => Watch::new(&world),
-    };
-    let mut last_good = world.dynamic_state();
-    let mut next_sample = resume.as_ref().map_or(every, |r| r.next_sample);
-    let (done, wall_before) = resume.as_ref().map_or((0, 0.0), |r| (r.done, r.wall_s));
-    // The step count at this run's t = 0 (a checkpoint carries the steps that made it).
-    let steps0 = world.steps.saturating_sub(done);
+    Ok((resume, settled))
+}
 
-    let bar = progress.then(|| {
-        let bar = indicatif::ProgressBar::new(steps);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{spinner} {elapsed_precise} [{bar:40}] {percent:>3}% t={msg} ETA {eta}",
-            )
-            .unwrap()
-            .progress_chars("=> "),
-        );
-        bar
-    });
-    world.reset_counters();
-    let t_wall = Instant::now();
-    let mut last = *samples.last().expect("a first sample");
-    let mut failure: Option<(StepError, String)> = None;
-    for k in done..steps {
-        if stopped() {
-            if let Some(b) = &bar {
-                b.abandon();
+/// A run under way: the world, its samples and `timeseries.csv` being written, the analysis
+/// and the guards watching it.
+struct Driver<'o> {
+    world: World,
+    out: &'o Path,
+    duration: f64,
+    every: f64,
+    settled: f64,
+    ts: AtomicFile,
+    samples: Vec<Sample>,
+    analysis: Option<Analysis>,
+    watch: Watch,
+    /// The state at the last sample, kept for a step that fails.
+    last_good: DynamicState,
+    next_sample: f64,
+    /// Steps and wall seconds done before this process (a resumed run).
+    done: u64,
+    wall_before: f64,
+    wall: f64,
+    /// The step count at this run's t = 0 (a checkpoint carries the steps that made it).
+    steps0: u64,
+}
+
+impl<'o> Driver<'o> {
+    /// Opens `timeseries.csv` with the first sample (or the resumed run's rows) and starts the
+    /// analysis and the guards.
+    fn new(
+        scene: &Scene,
+        world: World,
+        resume: Option<&Resume>,
+        settled: f64,
+        out: &'o Path,
+    ) -> anyhow::Result<Self> {
+        let mut ts = AtomicFile::create(&out.join("timeseries.csv"))
+            .with_context(|| format!("cannot write into {}", out.display()))?;
+        writeln!(ts, "{TIMESERIES_HEADER}")?;
+        let mut samples = Vec::new();
+        match resume {
+            Some(r) => {
+                for row in &r.rows {
+                    samples.push(
+                        Sample::parse(row)
+                            .with_context(|| format!("resume.json: bad row `{row}`"))?,
+                    );
+                    ts.write_all(row.as_bytes())?;
+                }
+                if samples.is_empty() {
+                    anyhow::bail!("resume.json has no rows");
+                }
             }
-            drop(ts);
-            let r = Resume {
-                done: k,
-                next_sample,
-                wall_s: wall_before + t_wall.elapsed().as_secs_f64(),
-                settled,
-                watch,
-                // Rows print f64 in their shortest round-trip form: re-printing the parsed
-                // samples gives the rows back to the byte.
-                rows: samples.iter().map(Sample::csv_row).collect(),
-            };
-            return Err(save_for_resume(&world, &r, steps, out));
-        }
-        if let Err(e) = world.step() {
-            if let Some(b) = &bar {
-                b.abandon();
+            None => {
+                let first = Sample::of(&world);
+                ts.write_all(first.csv_row().as_bytes())?;
+                samples.push(first);
             }
-            let note = keep_last_good(&mut world, &last_good, out);
-            failure = Some((e, note));
-            break;
         }
+        let mut analysis = scene.analysis_config().map(Analysis::new);
         if let Some(a) = &mut analysis {
             a.observe(&world);
         }
-        if world.time + 1e-9 * world.dt >= next_sample || k + 1 == steps {
-            last = Sample::of(&world);
-            ts.write_all(last.csv_row().as_bytes())?;
-            samples.push(last);
-            watch.look(&world);
-            last_good = world.dynamic_state();
-            for o in observers.iter_mut() {
-                o.sample(&world)?;
+        let watch = match resume {
+            Some(r) => r.watch.clone(),
+            None => Watch::new(&world),
+        };
+        let (done, wall_before) = resume.map_or((0, 0.0), |r| (r.done, r.wall_s));
+        Ok(Self {
+            last_good: world.dynamic_state(),
+            steps0: world.steps.saturating_sub(done),
+            duration: scene.run.duration,
+            every: scene.run.sample_every,
+            next_sample: resume.map_or(scene.run.sample_every, |r| r.next_sample),
+            world,
+            out,
+            settled,
+            ts,
+            samples,
+            analysis,
+            watch,
+            done,
+            wall_before,
+            wall: wall_before,
+        })
+    }
+
+    /// Steps to the end of the run, sampling every `run.sample_every`. Returns the step that
+    /// failed, if one did (with the note on the state kept), or the interruption as an error
+    /// once the state is saved for `--resume`.
+    fn steps(
+        &mut self,
+        progress: bool,
+        observers: &mut [Box<dyn Observer>],
+    ) -> anyhow::Result<Option<(StepError, String)>> {
+        let steps = (self.duration / self.world.dt).ceil() as u64;
+        let bar = progress.then(|| {
+            progress_bar(
+                steps,
+                "{spinner} {elapsed_precise} [{bar:40}] {percent:>3}% t={msg} ETA {eta}",
+            )
+        });
+        self.world.reset_counters();
+        let t_wall = Instant::now();
+        let mut failure = None;
+        for k in self.done..steps {
+            if stopped() {
+                if let Some(b) = &bar {
+                    b.abandon();
+                }
+                let r = Resume {
+                    done: k,
+                    next_sample: self.next_sample,
+                    wall_s: self.wall_before + t_wall.elapsed().as_secs_f64(),
+                    settled: self.settled,
+                    watch: self.watch.clone(),
+                    // Rows print f64 in their shortest round-trip form: re-printing the parsed
+                    // samples gives the rows back to the byte.
+                    rows: self.samples.iter().map(Sample::csv_row).collect(),
+                };
+                return Err(save_for_resume(&self.world, &r, steps, self.out));
             }
-            while next_sample <= world.time + 1e-9 * world.dt {
-                next_sample += every;
+            if let Err(e) = self.world.step() {
+                if let Some(b) = &bar {
+                    b.abandon();
+                }
+                let note = keep_last_good(&mut self.world, &self.last_good, self.out);
+                failure = Some((e, note));
+                break;
+            }
+            if let Some(a) = &mut self.analysis {
+                a.observe(&self.world);
+            }
+            let w = &self.world;
+            if w.time + 1e-9 * w.dt >= self.next_sample || k + 1 == steps {
+                self.sample(observers)?;
+            }
+            if let Some(b) = &bar {
+                if k % 64 == 0 {
+                    b.set_position(k);
+                    b.set_message(format!("{:.4e} s", self.world.time));
+                }
             }
         }
+        self.wall = self.wall_before + t_wall.elapsed().as_secs_f64();
         if let Some(b) = &bar {
-            if k % 64 == 0 {
-                b.set_position(k);
-                b.set_message(format!("{:.4e} s", world.time));
+            b.finish_and_clear();
+        }
+        Ok(failure)
+    }
+
+    /// A sample: a row of `timeseries.csv`, the guards, the state kept, the observers.
+    fn sample(&mut self, observers: &mut [Box<dyn Observer>]) -> anyhow::Result<()> {
+        let w = &self.world;
+        let s = Sample::of(w);
+        self.ts.write_all(s.csv_row().as_bytes())?;
+        self.samples.push(s);
+        self.watch.look(w);
+        self.last_good = w.dynamic_state();
+        for o in observers.iter_mut() {
+            o.sample(w)?;
+        }
+        while self.next_sample <= w.time + 1e-9 * w.dt {
+            self.next_sample += self.every;
+        }
+        Ok(())
+    }
+
+    /// Commits `timeseries.csv` and, when the run completed, `beads.csv` and the analysis'
+    /// files; writes `summary.json` (also for a failed run, with `completed: false`).
+    fn finish(
+        self,
+        meta: RunMeta,
+        failure: Option<(StepError, String)>,
+        observers: &mut [Box<dyn Observer>],
+    ) -> anyhow::Result<Summary> {
+        let Self {
+            world,
+            out,
+            ts,
+            samples,
+            analysis,
+            watch,
+            settled,
+            steps0,
+            wall,
+            ..
+        } = self;
+        ts.commit()?;
+        if failure.is_none() {
+            write_atomic(&out.join("beads.csv"), beads_csv(&world).as_bytes())?;
+        }
+        let first = samples[0];
+        let last = *samples.last().expect("a first sample");
+        let omega = world.rotation.omega;
+        let rotating = world.walls.iter().any(|w| w.rotating) && omega != 0.0;
+        let power = if rotating {
+            let series: Vec<(f64, f64)> = samples.iter().map(|s| (s.t, s.work_stirrer)).collect();
+            steady::analyse(&series, world.drive.last_change(), omega)
+        } else {
+            None
+        };
+        let balance = match power {
+            Some(p) => {
+                let a = samples.iter().find(|s| s.t >= p.t0).unwrap_or(&first);
+                energy_balance_error(a, &last)
+            }
+            None => energy_balance_error(&first, &last),
+        };
+        let window = power.map_or([0.0, last.t], |p| [p.t0, p.t1]);
+        let analysis = analysis.filter(|_| failure.is_none());
+        let (analysis_results, analysis_files) = match &analysis {
+            Some(a) => {
+                let (r, files) = a.finish(window, out)?;
+                (Some(r), files)
+            }
+            None => (None, Vec::new()),
+        };
+        let mut effects = world.effects.names(!world.walls.is_empty());
+        if let Some(a) = &analysis {
+            effects.extend(a.config.names());
+        }
+        let steps = world.steps - steps0;
+        let summary = Summary {
+            scene: meta.scene,
+            origin: meta.origin,
+            beads: world.beads.len(),
+            steps,
+            dt: world.dt,
+            dt_auto: meta.dt_auto,
+            dt_bound: meta.dt_bound,
+            simulated_time: world.time,
+            wall_time_s: wall,
+            particle_steps_per_s: world.beads.len() as f64 * steps as f64 / wall.max(1e-12),
+            threads: rayon::current_num_threads(),
+            effects: effects.iter().map(|e| e.to_string()).collect(),
+            rpm: omega / RAD_PER_S_PER_RPM,
+            completed: failure.is_none(),
+            stopped_by: failure.as_ref().map(|(e, _)| e.to_string()),
+            steady_window: power.map(|p| [p.t0, p.t1]),
+            window_revolutions: power.map(|p| p.revolutions),
+            stirrer_torque_Nm: power.map(|p| p.mean_torque),
+            stirrer_torque_se_Nm: power.map(|p| p.torque_se),
+            stirrer_power_W: power.map(|p| p.mean_power),
+            stirrer_power_se_W: power.map(|p| p.power_se),
+            steady: power.map(|p| p.steady),
+            power_drift_W: power.map(|p| p.drift),
+            power_drift_se_W: power.map(|p| p.drift_se),
+            energy_balance_error: balance,
+            energy_balance_error_run: energy_balance_error(&first, &last),
+            settled_s: settled,
+            kinetic_energy_J: last.kinetic_energy + last.rotational_energy,
+            dissipated_contact_J: world.energy.dissipated_contact,
+            dissipated_friction_J: world.energy.dissipated_friction,
+            dissipated_lubrication_J: world.energy.dissipated_lubrication,
+            work_walls_J: world.energy.work_walls,
+            neighbour_pairs: world.neighbour_pairs(),
+            neighbour_builds: world.neighbour_builds(),
+            guards: guards(&world, &watch),
+            stages: stage_times(&world, analysis.as_ref()),
+            analysis: analysis_results,
+            analysis_files,
+        };
+        if failure.is_none() {
+            for o in observers.iter_mut() {
+                o.finish(&world, &summary)?;
             }
         }
-    }
-    let wall = wall_before + t_wall.elapsed().as_secs_f64();
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
-    ts.commit()?;
-    if failure.is_none() {
-        write_atomic(&out.join("beads.csv"), beads_csv(&world).as_bytes())?;
-    }
-    let omega = world.rotation.omega;
-    let rotating = world.walls.iter().any(|w| w.rotating) && omega != 0.0;
-    let power = if rotating {
-        let series: Vec<(f64, f64)> = samples.iter().map(|s| (s.t, s.work_stirrer)).collect();
-        steady::analyse(&series, world.drive.last_change(), omega)
-    } else {
-        None
-    };
-    let balance = match power {
-        Some(p) => {
-            let a = samples.iter().find(|s| s.t >= p.t0).unwrap_or(&first);
-            energy_balance_error(a, &last)
+        write_atomic(
+            &out.join("summary.json"),
+            serde_json::to_string_pretty(&summary)?.as_bytes(),
+        )?;
+        for f in ["resume.json", "resume.state"] {
+            let _ = std::fs::remove_file(out.join(f));
         }
-        None => energy_balance_error(&first, &last),
-    };
-    let window = power.map_or([0.0, last.t], |p| [p.t0, p.t1]);
-    let analysis = analysis.filter(|_| failure.is_none());
-    let (analysis_results, analysis_files) = match &analysis {
-        Some(a) => {
-            let (r, files) = a.finish(window, out)?;
-            (Some(r), files)
-        }
-        None => (None, Vec::new()),
-    };
-    let mut effects = world.effects.names(!world.walls.is_empty());
-    if let Some(a) = &analysis {
-        effects.extend(a.config.names());
-    }
-    let summary = Summary {
-        scene: scene.name.clone(),
-        origin: origin.to_string(),
-        beads: world.beads.len(),
-        steps: world.steps - steps0,
-        dt: world.dt,
-        dt_auto: built.dt_auto,
-        dt_bound: built.dt_bound.map(|b| b.describe()),
-        simulated_time: world.time,
-        wall_time_s: wall,
-        particle_steps_per_s: world.beads.len() as f64 * (world.steps - steps0) as f64
-            / wall.max(1e-12),
-        threads: rayon::current_num_threads(),
-        effects: effects.iter().map(|e| e.to_string()).collect(),
-        rpm: omega / RAD_PER_S_PER_RPM,
-        completed: failure.is_none(),
-        stopped_by: failure.as_ref().map(|(e, _)| e.to_string()),
-        steady_window: power.map(|p| [p.t0, p.t1]),
-        window_revolutions: power.map(|p| p.revolutions),
-        stirrer_torque_Nm: power.map(|p| p.mean_torque),
-        stirrer_torque_se_Nm: power.map(|p| p.torque_se),
-        stirrer_power_W: power.map(|p| p.mean_power),
-        stirrer_power_se_W: power.map(|p| p.power_se),
-        steady: power.map(|p| p.steady),
-        power_drift_W: power.map(|p| p.drift),
-        power_drift_se_W: power.map(|p| p.drift_se),
-        energy_balance_error: balance,
-        energy_balance_error_run: energy_balance_error(&first, &last),
-        settled_s: settled,
-        kinetic_energy_J: last.kinetic_energy + last.rotational_energy,
-        dissipated_contact_J: world.energy.dissipated_contact,
-        dissipated_friction_J: world.energy.dissipated_friction,
-        dissipated_lubrication_J: world.energy.dissipated_lubrication,
-        work_walls_J: world.energy.work_walls,
-        neighbour_pairs: world.neighbour_pairs(),
-        neighbour_builds: world.neighbour_builds(),
-        guards: guards(&world, &watch),
-        stages: stage_times(&world, analysis.as_ref()),
-        analysis: analysis_results,
-        analysis_files,
-    };
-    if failure.is_none() {
-        for o in observers.iter_mut() {
-            o.finish(&world, &summary)?;
+        match failure {
+            Some((e, note)) => Err(anyhow::anyhow!(
+                "{e}{note}\nsummary.json (completed: false) and timeseries.csv up to t = {:.6e} s \
+                 are in {}",
+                last.t,
+                out.display()
+            )),
+            None => Ok(summary),
         }
     }
-    write_atomic(
-        &out.join("summary.json"),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
-    for f in ["resume.json", "resume.state"] {
-        let _ = std::fs::remove_file(out.join(f));
-    }
-    match failure {
-        Some((e, note)) => Err(anyhow::anyhow!(
-            "{e}{note}\nsummary.json (completed: false) and timeseries.csv up to t = {:.6e} s are \
-             in {}",
-            last.t,
-            out.display()
-        )),
-        None => Ok(summary),
-    }
+}
+
+/// A progress bar of `steps` steps in the given template.
+fn progress_bar(steps: u64, template: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(steps);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(template)
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    bar
 }
 
 /// A settling in progress: the beads settle under gravity with the rotating parts held still
@@ -543,15 +680,10 @@ pub fn settle(world: &mut World, seconds: f64, progress: bool) -> Result<(), Ste
     let settling = Settling::start(world, seconds);
     let steps = settling.steps;
     let bar = progress.then(|| {
-        let bar = indicatif::ProgressBar::new(steps);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "settling {elapsed_precise} [{bar:40}] {percent:>3}% ETA {eta}",
-            )
-            .unwrap()
-            .progress_chars("=> "),
-        );
-        bar
+        progress_bar(
+            steps,
+            "settling {elapsed_precise} [{bar:40}] {percent:>3}% ETA {eta}",
+        )
     });
     for k in 0..steps {
         if stopped() {
