@@ -4,7 +4,7 @@
 
 use super::contact::RelativeMotion;
 use super::ledger::Tally;
-use super::pipeline::{FilmSite, PairFilm, Solid, WallFilm};
+use super::pipeline::{FilmSite, PairFilm, Partners, Solid, Touch, WallFilm, WallSite};
 use super::walls::{Rotation, Wall};
 use glam::DVec3;
 use std::time::Instant;
@@ -67,6 +67,13 @@ impl PairCtx<'_> {
                 let aij = ai + aj;
                 let reach = aij * reach_factor;
                 let (mut fp, mut tip, mut tjp) = (DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
+                // Built only where used: the partner's mass is read for contacts alone.
+                let partners = || Partners::Beads {
+                    ai,
+                    aj,
+                    mi,
+                    mj: self.mass[j],
+                };
                 let hk = if S::FRICTION {
                     &mut hist[s]
                 } else {
@@ -94,9 +101,13 @@ impl PairCtx<'_> {
                         } else {
                             now
                         };
-                        let out =
-                            solid.pair(ai, aj, mi, self.mass[j], n, -h, now, half, self.dt, hk);
-                        if let Some(out) = out {
+                        let touch = Touch {
+                            n,
+                            delta: -h,
+                            now,
+                            half,
+                        };
+                        if let Some(out) = solid.touch(partners(), &touch, self.dt, hk) {
                             fp += out.force;
                             tip += out.torque_i;
                             tjp += out.torque_j;
@@ -105,8 +116,8 @@ impl PairCtx<'_> {
                             tally.elastic += out.elastic;
                             tally.contacts += 1;
                         }
-                    } else if S::FRICTION {
-                        solid.pair_apart(ai, aj, mi, self.mass[j], hk, &mut tally);
+                    } else if S::FRICTION && *hk != DVec3::ZERO {
+                        solid.apart(partners(), hk, &mut tally);
                     }
                     let site = FilmSite {
                         ai,
@@ -119,9 +130,13 @@ impl PairCtx<'_> {
                         wi,
                         wj: self.w[j],
                     };
-                    film.pair(&site, self.dt, &mut fp, &mut tip, &mut tjp, &mut tally);
-                } else if S::FRICTION {
-                    solid.pair_apart(ai, aj, mi, self.mass[j], hk, &mut tally);
+                    if let Some(out) = film.pair(&site, self.dt, &mut tally) {
+                        fp += out.force_i;
+                        tip += out.torque_i;
+                        tjp += out.torque_j;
+                    }
+                } else if S::FRICTION && *hk != DVec3::ZERO {
+                    solid.apart(partners(), hk, &mut tally);
                 }
                 fi += fp;
                 ti += tip;
@@ -276,6 +291,7 @@ impl BeadCtx<'_> {
                 }
                 let mut fw = DVec3::ZERO;
                 if S::ON {
+                    let partners = Partners::Wall { a: ai, m: mi };
                     let hk = if S::FRICTION {
                         &mut hist[k * nw + wi_idx]
                     } else {
@@ -290,7 +306,13 @@ impl BeadCtx<'_> {
                             v: v_half[k] - q.velocity,
                             w_arm: w_half[k] * ai,
                         };
-                        if let Some(out) = solid.wall(ai, mi, q.normal, -h, now, half, dt, hk) {
+                        let touch = Touch {
+                            n: q.normal,
+                            delta: -h,
+                            now,
+                            half,
+                        };
+                        if let Some(out) = solid.touch(partners, &touch, dt, hk) {
                             fw += out.force;
                             ti += out.torque_i;
                             tally.dissipated_contact += out.dissipated_normal;
@@ -298,22 +320,22 @@ impl BeadCtx<'_> {
                             tally.elastic += out.elastic;
                             tally.wall_contacts += 1;
                         }
-                    } else if S::FRICTION {
-                        solid.wall_apart(ai, mi, hk, tally);
+                    } else if S::FRICTION && *hk != DVec3::ZERO {
+                        solid.apart(partners, hk, tally);
                     }
                 }
                 if W::ON {
-                    film.wall(
-                        ai,
+                    let site = WallSite {
+                        a: ai,
                         h,
-                        q.normal,
-                        vi - q.velocity,
-                        wi,
-                        dt,
-                        &mut fw,
-                        &mut ti,
-                        tally,
-                    );
+                        n: q.normal,
+                        v: vi - q.velocity,
+                        w: wi,
+                    };
+                    if let Some(out) = film.wall(&site, dt, tally) {
+                        fw += out.force_i;
+                        ti += out.torque_i;
+                    }
                 }
                 if fw != DVec3::ZERO {
                     fi += fw;

@@ -14,7 +14,9 @@
 
 use super::contact::{self, ContactModel, ContactOut, PairCoeffs, RelativeMotion};
 use super::ledger::Tally;
-use super::lubrication::{self, LubricationModel, PairFactors, PairResistance, WallResistance};
+use super::lubrication::{
+    self, LubOut, LubricationModel, PairFactors, PairResistance, WallResistance,
+};
 use glam::DVec3;
 
 /// The effects a world computes, resolved from a scene. What is `None`/false is not built.
@@ -58,6 +60,24 @@ impl Effects {
     }
 }
 
+/// Who touches: two beads (radii and masses), or a bead and a wall.
+#[derive(Clone, Copy, Debug)]
+pub enum Partners {
+    Beads { ai: f64, aj: f64, mi: f64, mj: f64 },
+    Wall { a: f64, m: f64 },
+}
+
+/// A contact of the step: the overlap `delta` along the unit normal `n` (pointing at bead i),
+/// the relative motion at the end of the step (`now`, seen by the dashpots) and at its middle
+/// (`half`, whose slip moves the tangential spring).
+#[derive(Clone, Copy, Debug)]
+pub struct Touch {
+    pub n: DVec3,
+    pub delta: f64,
+    pub now: RelativeMotion,
+    pub half: RelativeMotion,
+}
+
 /// What touching surfaces do (bead–bead and bead–wall).
 pub trait Solid: Copy + Send + Sync {
     /// Whether surfaces touch at all (without, the walls are skipped unless a film needs them).
@@ -65,43 +85,12 @@ pub trait Solid: Copy + Send + Sync {
     /// Contacts keep a tangential spring (the pair's history slot is read and written).
     const FRICTION: bool;
 
-    /// A bead pair overlapping by `delta` along `n` (from j to i); `hist` is its tangential
-    /// spring. None without contact.
-    #[allow(clippy::too_many_arguments)]
-    fn pair(
-        &self,
-        ai: f64,
-        aj: f64,
-        mi: f64,
-        mj: f64,
-        n: DVec3,
-        delta: f64,
-        now: RelativeMotion,
-        half: RelativeMotion,
-        dt: f64,
-        hist: &mut DVec3,
-    ) -> Option<ContactOut>;
+    /// Partners that overlap; `hist` is their tangential spring. None without contact.
+    fn touch(&self, p: Partners, t: &Touch, dt: f64, hist: &mut DVec3) -> Option<ContactOut>;
 
-    /// A bead of radius `a` and mass `m` overlapping a wall by `delta` along `n`.
-    #[allow(clippy::too_many_arguments)]
-    fn wall(
-        &self,
-        a: f64,
-        m: f64,
-        n: DVec3,
-        delta: f64,
-        now: RelativeMotion,
-        half: RelativeMotion,
-        dt: f64,
-        hist: &mut DVec3,
-    ) -> Option<ContactOut>;
-
-    /// A pair apart: the energy its tangential spring held is tallied as lost, the contact
+    /// Partners apart: the energy their tangential spring held is tallied as lost, the contact
     /// having opened, and the spring cleared (nothing when it held none).
-    fn pair_apart(&self, ai: f64, aj: f64, mi: f64, mj: f64, hist: &mut DVec3, tally: &mut Tally);
-
-    /// A bead apart from a wall, as [`Solid::pair_apart`].
-    fn wall_apart(&self, a: f64, m: f64, hist: &mut DVec3, tally: &mut Tally);
+    fn apart(&self, p: Partners, hist: &mut DVec3, tally: &mut Tally);
 }
 
 /// No contact law: beads pass through each other and the walls.
@@ -112,45 +101,28 @@ impl Solid for NoContact {
     const ON: bool = false;
     const FRICTION: bool = false;
     #[inline(always)]
-    fn pair(
-        &self,
-        _: f64,
-        _: f64,
-        _: f64,
-        _: f64,
-        _: DVec3,
-        _: f64,
-        _: RelativeMotion,
-        _: RelativeMotion,
-        _: f64,
-        _: &mut DVec3,
-    ) -> Option<ContactOut> {
+    fn touch(&self, _: Partners, _: &Touch, _: f64, _: &mut DVec3) -> Option<ContactOut> {
         None
     }
     #[inline(always)]
-    fn wall(
-        &self,
-        _: f64,
-        _: f64,
-        _: DVec3,
-        _: f64,
-        _: RelativeMotion,
-        _: RelativeMotion,
-        _: f64,
-        _: &mut DVec3,
-    ) -> Option<ContactOut> {
-        None
-    }
-    #[inline(always)]
-    fn pair_apart(&self, _: f64, _: f64, _: f64, _: f64, _: &mut DVec3, _: &mut Tally) {}
-    #[inline(always)]
-    fn wall_apart(&self, _: f64, _: f64, _: &mut DVec3, _: &mut Tally) {}
+    fn apart(&self, _: Partners, _: &mut DVec3, _: &mut Tally) {}
 }
 
 /// The spring–dashpot contact of [`contact::contact`], with friction and tangential history
 /// when `FRICTION`.
 #[derive(Clone, Copy, Debug)]
 pub struct Contact<const FRICTION: bool>(pub ContactModel);
+
+impl<const FRICTION: bool> Contact<FRICTION> {
+    /// The partners' coefficients and the lever arms of their torques.
+    #[inline(always)]
+    fn coeffs(&self, p: Partners) -> (PairCoeffs, f64, f64) {
+        match p {
+            Partners::Beads { ai, aj, mi, mj } => (self.0.pair(ai, aj, mi, mj), ai, aj),
+            Partners::Wall { a, m } => (self.0.wall(a, m), a, 0.0),
+        }
+    }
+}
 
 /// A contact has opened: its tangential spring's energy is lost.
 #[cold]
@@ -163,51 +135,16 @@ impl<const FRICTION: bool> Solid for Contact<FRICTION> {
     const ON: bool = true;
     const FRICTION: bool = FRICTION;
     #[inline(always)]
-    fn pair(
-        &self,
-        ai: f64,
-        aj: f64,
-        mi: f64,
-        mj: f64,
-        n: DVec3,
-        delta: f64,
-        now: RelativeMotion,
-        half: RelativeMotion,
-        dt: f64,
-        hist: &mut DVec3,
-    ) -> Option<ContactOut> {
-        let co = self.0.pair(ai, aj, mi, mj);
+    fn touch(&self, p: Partners, t: &Touch, dt: f64, hist: &mut DVec3) -> Option<ContactOut> {
+        let (co, ai, aj) = self.coeffs(p);
         Some(contact::contact::<FRICTION>(
-            &co, n, delta, now, half, ai, aj, dt, hist,
+            &co, t.n, t.delta, t.now, t.half, ai, aj, dt, hist,
         ))
     }
     #[inline(always)]
-    fn wall(
-        &self,
-        a: f64,
-        m: f64,
-        n: DVec3,
-        delta: f64,
-        now: RelativeMotion,
-        half: RelativeMotion,
-        dt: f64,
-        hist: &mut DVec3,
-    ) -> Option<ContactOut> {
-        let co = self.0.wall(a, m);
-        Some(contact::contact::<FRICTION>(
-            &co, n, delta, now, half, a, 0.0, dt, hist,
-        ))
-    }
-    #[inline(always)]
-    fn pair_apart(&self, ai: f64, aj: f64, mi: f64, mj: f64, hist: &mut DVec3, tally: &mut Tally) {
+    fn apart(&self, p: Partners, hist: &mut DVec3, tally: &mut Tally) {
         if FRICTION && *hist != DVec3::ZERO {
-            forget(self.0.pair(ai, aj, mi, mj), hist, tally);
-        }
-    }
-    #[inline(always)]
-    fn wall_apart(&self, a: f64, m: f64, hist: &mut DVec3, tally: &mut Tally) {
-        if FRICTION && *hist != DVec3::ZERO {
-            forget(self.0.wall(a, m), hist, tally);
+            forget(self.coeffs(p).0, hist, tally);
         }
     }
 }
@@ -232,17 +169,9 @@ pub trait PairFilm: Copy + Send + Sync {
     /// How far beyond contact the film reaches, as a fraction of a_i + a_j (0: none).
     fn reach(&self) -> f64;
 
-    /// The film of a pair within reach: adds its force on i and torques on i and j, and
-    /// tallies what it dissipates over `dt`.
-    fn pair(
-        &self,
-        s: &FilmSite,
-        dt: f64,
-        force_i: &mut DVec3,
-        torque_i: &mut DVec3,
-        torque_j: &mut DVec3,
-        tally: &mut Tally,
-    );
+    /// The film of a pair within reach: its force on i and torques on i and j (None where it
+    /// applies none), with what it dissipates over `dt` tallied.
+    fn pair(&self, s: &FilmSite, dt: f64, tally: &mut Tally) -> Option<LubOut>;
 }
 
 /// No liquid between the beads.
@@ -255,15 +184,8 @@ impl PairFilm for NoFilm {
         0.0
     }
     #[inline(always)]
-    fn pair(
-        &self,
-        _: &FilmSite,
-        _: f64,
-        _: &mut DVec3,
-        _: &mut DVec3,
-        _: &mut DVec3,
-        _: &mut Tally,
-    ) {
+    fn pair(&self, _: &FilmSite, _: f64, _: &mut Tally) -> Option<LubOut> {
+        None
     }
 }
 
@@ -283,56 +205,25 @@ impl PairFilm for ExplicitFilm {
         self.model.outer_cutoff
     }
     #[inline(always)]
-    fn pair(
-        &self,
-        s: &FilmSite,
-        dt: f64,
-        force_i: &mut DVec3,
-        torque_i: &mut DVec3,
-        torque_j: &mut DVec3,
-        tally: &mut Tally,
-    ) {
+    fn pair(&self, s: &FilmSite, dt: f64, tally: &mut Tally) -> Option<LubOut> {
         let lm = &self.model;
-        if s.h < lm.outer_cutoff * s.aij {
-            self.film(s, dt, force_i, torque_i, torque_j, tally);
+        if s.h >= lm.outer_cutoff * s.aij || s.h.is_nan() {
+            return None;
         }
-    }
-}
-
-impl ExplicitFilm {
-    #[inline(always)]
-    fn film(
-        &self,
-        s: &FilmSite,
-        dt: f64,
-        force_i: &mut DVec3,
-        torque_i: &mut DVec3,
-        torque_j: &mut DVec3,
-        tally: &mut Tally,
-    ) {
-        let lm = &self.model;
         let factors = match self.uniform {
             Some(u) => u,
             None => PairFactors::new(s.ai, s.aj).with_log_weight(lm.log_weight()),
         };
-        let r = PairResistance::new(
-            &factors,
-            lm.viscosity,
-            s.h,
-            lm.inner_cutoff * s.aij,
-            s.aij,
-            s.n,
-        );
+        let h_in = lm.inner_cutoff * s.aij;
+        let r = PairResistance::new(&factors, lm.viscosity, s.h, h_in, s.aij, s.n);
         let out = lubrication::pair_with(&r, s.vi, s.vj, s.wi, s.wj);
-        *force_i += out.force_i;
-        *torque_i += out.torque_i;
-        *torque_j += out.torque_j;
         tally.dissipated_lubrication += out.power * dt;
         if self.mechanisms {
             tally.dissipated_squeeze += r.squeeze(s.vi, s.vj) * dt;
             tally.dissipated_film_rolling += r.rolling(s.wi, s.wj) * dt;
         }
         tally.lubricated_pairs += 1;
+        Some(out)
     }
 }
 
@@ -349,19 +240,24 @@ impl PairFilm for ImplicitFilm {
         self.outer_cutoff
     }
     #[inline(always)]
-    fn pair(
-        &self,
-        s: &FilmSite,
-        _: f64,
-        _: &mut DVec3,
-        _: &mut DVec3,
-        _: &mut DVec3,
-        t: &mut Tally,
-    ) {
+    fn pair(&self, s: &FilmSite, _: f64, tally: &mut Tally) -> Option<LubOut> {
         if s.h < self.outer_cutoff * s.aij {
-            t.lubricated_pairs += 1;
+            tally.lubricated_pairs += 1;
         }
+        None
     }
+}
+
+/// One bead facing a wall, as a film sees it: the bead's radius, the gap `h`, the wall's
+/// normal `n` (pointing at the bead), the bead's velocity relative to the wall's surface and
+/// its spin.
+#[derive(Clone, Copy, Debug)]
+pub struct WallSite {
+    pub a: f64,
+    pub h: f64,
+    pub n: DVec3,
+    pub v: DVec3,
+    pub w: DVec3,
 }
 
 /// What the liquid between a bead and a wall does in the explicit per-bead stage.
@@ -370,21 +266,9 @@ pub trait WallFilm: Copy + Send + Sync {
     /// skips the walls).
     const ON: bool;
 
-    /// The film of a bead of radius `a` at gap `h` from a wall whose normal `n` points at it,
-    /// moving at `v` relative to the wall with spin `w`: adds its force and torque on the bead.
-    #[allow(clippy::too_many_arguments)]
-    fn wall(
-        &self,
-        a: f64,
-        h: f64,
-        n: DVec3,
-        v: DVec3,
-        w: DVec3,
-        dt: f64,
-        force: &mut DVec3,
-        torque: &mut DVec3,
-        tally: &mut Tally,
-    );
+    /// The film of a bead at a wall: its force and torque on the bead (None where it applies
+    /// none), with what it dissipates over `dt` tallied.
+    fn wall(&self, s: &WallSite, dt: f64, tally: &mut Tally) -> Option<LubOut>;
 }
 
 /// Dry walls (or wall films left to the implicit solver).
@@ -394,18 +278,8 @@ pub struct DryWalls;
 impl WallFilm for DryWalls {
     const ON: bool = false;
     #[inline(always)]
-    fn wall(
-        &self,
-        _: f64,
-        _: f64,
-        _: DVec3,
-        _: DVec3,
-        _: DVec3,
-        _: f64,
-        _: &mut DVec3,
-        _: &mut DVec3,
-        _: &mut Tally,
-    ) {
+    fn wall(&self, _: &WallSite, _: f64, _: &mut Tally) -> Option<LubOut> {
+        None
     }
 }
 
@@ -420,51 +294,26 @@ pub struct ExplicitWallFilm {
 impl WallFilm for ExplicitWallFilm {
     const ON: bool = true;
     #[inline(always)]
-    fn wall(
-        &self,
-        a: f64,
-        h: f64,
-        n: DVec3,
-        v: DVec3,
-        w: DVec3,
-        dt: f64,
-        force: &mut DVec3,
-        torque: &mut DVec3,
-        tally: &mut Tally,
-    ) {
+    fn wall(&self, s: &WallSite, dt: f64, tally: &mut Tally) -> Option<LubOut> {
         let lm = &self.model;
-        let d = 2.0 * a;
-        if h < lm.outer_cutoff * d {
-            self.film(a, h, n, v, w, dt, force, torque, tally);
+        let d = 2.0 * s.a;
+        if s.h >= lm.outer_cutoff * d || s.h.is_nan() {
+            return None;
         }
-    }
-}
-
-impl ExplicitWallFilm {
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn film(
-        &self,
-        a: f64,
-        h: f64,
-        n: DVec3,
-        v: DVec3,
-        w: DVec3,
-        dt: f64,
-        force: &mut DVec3,
-        torque: &mut DVec3,
-        tally: &mut Tally,
-    ) {
-        let lm = &self.model;
-        let d = 2.0 * a;
-        let r = WallResistance::new(lm.viscosity, h, lm.inner_cutoff * d, a, n, lm.log_weight());
-        let out = lubrication::wall_with(&r, v, w);
-        *force += out.force_i;
-        *torque += out.torque_i;
+        let r = WallResistance::new(
+            lm.viscosity,
+            s.h,
+            lm.inner_cutoff * d,
+            s.a,
+            s.n,
+            lm.log_weight(),
+        );
+        let out = lubrication::wall_with(&r, s.v, s.w);
         tally.dissipated_lubrication += out.power * dt;
         if self.mechanisms {
-            tally.dissipated_squeeze += r.squeeze(v) * dt;
+            tally.dissipated_squeeze += r.squeeze(s.v) * dt;
         }
+        Some(out)
     }
 }
 

@@ -3,17 +3,7 @@
 //! is the grid — and its residuals are the simulated minus the measured powers; bad data files
 //! are refused with file and line.
 
-use crate::common::{bin, SMALL_MILL};
-use std::process::Command;
-
-fn beadmill(args: &[&str]) -> (bool, String, String) {
-    let o = Command::new(bin()).args(args).output().unwrap();
-    (
-        o.status.success(),
-        String::from_utf8_lossy(&o.stdout).into(),
-        String::from_utf8_lossy(&o.stderr).into(),
-    )
-}
+use crate::common::{beadmill, SMALL_MILL};
 
 /// Mean power the way calibrate reads a run: the summary's mean over its window.
 fn simulated_power(out: &str) -> f64 {
