@@ -171,30 +171,59 @@ impl App {
         Ok(())
     }
 
+    /// One frame: the newest snapshot and status, the panels and their commands, the drawing.
     fn frame(&mut self, event_loop: &ActiveEventLoop) -> Result<()> {
         self.sim.take_snapshot(&mut self.snap);
         self.status = self.sim.status();
-        let Some(gpu) = self.gpu.as_mut() else {
+        if self.gpu.is_none() {
             return Ok(());
-        };
-        if gpu.generation != self.status.generation {
-            gpu.renderer = Renderer::new(
-                &gpu.device,
-                &gpu.queue,
-                gpu.config.format,
-                &self.status.walls,
-                self.status.domain,
-            );
-            gpu.generation = self.status.generation;
-            gpu.field = None;
-            self.camera = Camera::framing_aspect(
-                self.status.domain.0.as_vec3(),
-                self.status.domain.1.as_vec3(),
-                View::Perspective,
-                self.aspect,
-            );
-            self.controls = Controls::from_status(&self.status);
         }
+        self.follow_scene();
+        self.tick();
+        let before = self.controls.clone();
+        let (out, central, actions) = self.panels();
+        self.act(&before, actions, central);
+        let last = self.opts.frames.is_some_and(|n| self.frames + 1 >= n);
+        if !self.draw(out, central, last)? {
+            return Ok(());
+        }
+        self.frames += 1;
+        let gpu = self.gpu.as_ref().expect("a window");
+        if last {
+            event_loop.exit();
+        } else {
+            gpu.window.request_redraw();
+        }
+        Ok(())
+    }
+
+    /// A new scene (loaded, or reset with other walls): a renderer for its walls, the camera
+    /// framing its domain, the controls at its values.
+    fn follow_scene(&mut self) {
+        let gpu = self.gpu.as_mut().expect("a window");
+        if gpu.generation == self.status.generation {
+            return;
+        }
+        gpu.renderer = Renderer::new(
+            &gpu.device,
+            &gpu.queue,
+            gpu.config.format,
+            &self.status.walls,
+            self.status.domain,
+        );
+        gpu.generation = self.status.generation;
+        gpu.field = None;
+        self.camera = Camera::framing_aspect(
+            self.status.domain.0.as_vec3(),
+            self.status.domain.1.as_vec3(),
+            View::Perspective,
+            self.aspect,
+        );
+        self.controls = Controls::from_status(&self.status);
+    }
+
+    /// The frame rate (smoothed) and the colour range (following the beads when automatic).
+    fn tick(&mut self) {
         let now = Instant::now();
         let dt = now.duration_since(self.last_frame).as_secs_f64();
         self.last_frame = now;
@@ -214,8 +243,12 @@ impl App {
         } else {
             self.controls.range
         };
+    }
 
-        let before = self.controls.clone();
+    /// The panels and the mouse on the 3-D view: egui's output, the view's rectangle between
+    /// the panels, and the buttons pressed.
+    fn panels(&mut self) -> (egui::FullOutput, egui::Rect, Actions) {
+        let gpu = self.gpu.as_mut().expect("a window");
         let mut actions = Actions::default();
         let raw = gpu.egui_state.take_egui_input(&gpu.window);
         let presets: Vec<&str> = crate::scene::presets::ALL.iter().map(|p| p.name).collect();
@@ -260,9 +293,13 @@ impl App {
                     }
                 });
         });
-        gpu.egui_state
-            .handle_platform_output(&gpu.window, out.platform_output);
-        for c in self.controls.commands(&before) {
+        (out, central, actions)
+    }
+
+    /// Sends what the controls changed since `before` and the buttons pressed to the
+    /// simulation; frames the camera when a view was asked for.
+    fn act(&mut self, before: &Controls, actions: Actions, central: egui::Rect) {
+        for c in self.controls.commands(before) {
             self.sim.send(c);
         }
         if actions.step {
@@ -285,14 +322,22 @@ impl App {
         if let Some(name) = actions.load {
             self.sim.send(Cmd::Load(name));
         }
+    }
 
+    /// Draws the mill into the 3-D view and the panels over it, and presents the frame (into a
+    /// screenshot too on the `last` frame when one is asked for). False when the surface was
+    /// lost and has been configured again (nothing drawn).
+    fn draw(&mut self, out: egui::FullOutput, central: egui::Rect, last: bool) -> Result<bool> {
+        let gpu = self.gpu.as_mut().expect("a window");
+        gpu.egui_state
+            .handle_platform_output(&gpu.window, out.platform_output);
         let frame = match gpu.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(f)
             | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
             _ => {
                 gpu.surface.configure(&gpu.device, &gpu.config);
                 gpu.window.request_redraw();
-                return Ok(());
+                return Ok(false);
             }
         };
         let params = FrameParams {
@@ -346,7 +391,6 @@ impl App {
             size_in_pixels: [gpu.config.width, gpu.config.height],
             pixels_per_point: out.pixels_per_point,
         };
-        let last = self.opts.frames.is_some_and(|n| self.frames + 1 >= n);
         // The screenshot is drawn into a copyable texture as well, with the same passes.
         let shot = (last && self.opts.screenshot.is_some()).then(|| {
             gpu.device.create_texture(&wgpu::TextureDescriptor {
@@ -412,13 +456,7 @@ impl App {
             r.read(&gpu.device, bgra, &mut rgba)?;
             crate::headless::save_png(path, &rgba, gpu.config.width, gpu.config.height)?;
         }
-        self.frames += 1;
-        if last {
-            event_loop.exit();
-        } else {
-            gpu.window.request_redraw();
-        }
-        Ok(())
+        Ok(true)
     }
 }
 
