@@ -88,8 +88,8 @@ pub trait Solid: Copy + Send + Sync {
     /// Partners that overlap; `hist` is their tangential spring. None without contact.
     fn touch(&self, p: Partners, t: &Touch, dt: f64, hist: &mut DVec3) -> Option<ContactOut>;
 
-    /// Partners apart: the energy their tangential spring held is tallied as lost, the contact
-    /// having opened, and the spring cleared (nothing when it held none).
+    /// Partners apart whose tangential spring holds a stretch (the kernels call it only then):
+    /// its energy is tallied as lost, the contact having opened, and the spring cleared.
     fn apart(&self, p: Partners, hist: &mut DVec3, tally: &mut Tally);
 }
 
@@ -143,7 +143,7 @@ impl<const FRICTION: bool> Solid for Contact<FRICTION> {
     }
     #[inline(always)]
     fn apart(&self, p: Partners, hist: &mut DVec3, tally: &mut Tally) {
-        if FRICTION && *hist != DVec3::ZERO {
+        if FRICTION {
             forget(self.coeffs(p).0, hist, tally);
         }
     }

@@ -22,7 +22,7 @@ use super::lubrication::{LubricationModel, PairFactors};
 use super::neighbour::{split_mut, NeighbourList, CHUNK};
 use super::params::Numerics;
 use super::pipeline::Effects;
-use super::pipeline::{BeadStage, PairFilm, PairStage, Pipeline, Solid, WallFilm};
+use super::pipeline::{BeadStage, FilmKind, PairFilm, PairStage, Pipeline, Solid, WallFilm};
 use super::stability::{
     lubrication_is_implicit, no_tunnelling_bound, rotating_reach, stability_bounds, tightest,
 };
@@ -97,8 +97,6 @@ pub struct World {
     w_end: Vec<DVec3>,
     /// Per bead, the walls (as bits) it may touch before the next rebuild.
     wall_mask: Vec<u64>,
-    /// Bead–bead lubrication solved implicitly (see [`LubricationIntegrator`]).
-    implicit_lub: bool,
     /// Split the films' dissipation into squeeze, shear and rolling in the ledger (only when
     /// an analysis asks: see [`World::track_mechanisms`]).
     mechanisms: bool,
@@ -172,7 +170,6 @@ impl World {
             v_end: Vec::new(),
             w_end: Vec::new(),
             wall_mask: Vec::new(),
-            implicit_lub: false,
             mechanisms: false,
             films: Films::default(),
             kick_v: Vec::new(),
@@ -343,13 +340,12 @@ impl World {
     /// Chooses the films' integrator and the laws of the step from the effects.
     fn resolve(&mut self) {
         let walls = !self.walls.is_empty();
-        self.implicit_lub =
-            lubrication_is_implicit(&self.beads, walls, &self.effects, &self.numerics);
+        let implicit = lubrication_is_implicit(&self.beads, walls, &self.effects, &self.numerics);
         self.pipeline = Pipeline::new(
             &self.effects,
             walls,
             self.uniform_lub,
-            self.implicit_lub,
+            implicit,
             self.mechanisms,
         );
     }
@@ -361,7 +357,7 @@ impl World {
 
     /// Whether bead–bead lubrication is being integrated implicitly.
     pub fn lubrication_implicit(&self) -> bool {
-        self.implicit_lub && self.effects.lubrication.is_some()
+        matches!(self.pipeline.film, FilmKind::Implicit(_))
     }
 
     /// The implicit films' solver figures since the counters were last reset.
@@ -541,7 +537,10 @@ impl World {
     pub fn step(&mut self) -> Result<(), StepError> {
         let dt = self.dt;
         let t0 = Instant::now();
-        let films = self.effects.lubrication.filter(|_| self.implicit_lub);
+        let films = self
+            .effects
+            .lubrication
+            .filter(|_| self.lubrication_implicit());
         let (moved2, t0) = match &films {
             Some(lm) => {
                 let moved2 = self.film_drift(lm);
