@@ -72,9 +72,13 @@ impl CutPlane {
 
     /// Parses `AXIS=VALUE` (`y=0`), `AXIS=VALUE:THICKNESS` for a slab, or
     /// `NX,NY,NZ=VALUE` for a free normal; values in metres.
-    pub fn parse(s: &str) -> Result<CutPlane, String> {
+    pub fn parse(s: &str) -> Result<CutPlane, CutPlaneError> {
+        let err = |problem: String| CutPlaneError {
+            input: s.to_string(),
+            problem,
+        };
         let (n, rest) = s.split_once('=').ok_or_else(|| {
-            format!("cut plane `{s}`: expected AXIS=OFFSET[:THICKNESS], e.g. y=0 or x=0.1:0.0115")
+            err("expected AXIS=OFFSET[:THICKNESS], e.g. y=0 or x=0.1:0.0115".into())
         })?;
         let normal = match n.trim() {
             "x" => Vec3::X,
@@ -85,10 +89,10 @@ impl CutPlane {
                     .split(',')
                     .map(|c| c.trim().parse::<f32>())
                     .collect::<Result<_, _>>()
-                    .map_err(|_| format!("cut plane `{s}`: normal must be x, y, z or NX,NY,NZ"))?;
+                    .map_err(|_| err("normal must be x, y, z or NX,NY,NZ".into()))?;
                 if v.len() != 3 || Vec3::from_slice(&v).length() == 0.0 {
-                    return Err(format!(
-                        "cut plane `{s}`: normal must be x, y, z or three numbers, not all zero"
+                    return Err(err(
+                        "normal must be x, y, z or three numbers, not all zero".into()
                     ));
                 }
                 Vec3::from_slice(&v).normalize()
@@ -99,15 +103,13 @@ impl CutPlane {
                 .parse::<f32>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| format!("cut plane `{s}`: `{t}` is not a number"))
+                .ok_or_else(|| err(format!("`{t}` is not a number")))
         };
         let (offset, mode) = match rest.split_once(':') {
             Some((o, t)) => {
                 let t = num(t)?;
                 if t <= 0.0 {
-                    return Err(format!(
-                        "cut plane `{s}`: the slab thickness must be positive"
-                    ));
+                    return Err(err("the slab thickness must be positive".into()));
                 }
                 (
                     num(o)?,
@@ -124,6 +126,14 @@ impl CutPlane {
             mode,
         })
     }
+}
+
+/// A `--cut-plane` that cannot be read.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("cut plane `{input}`: {problem}")]
+pub struct CutPlaneError {
+    pub input: String,
+    pub problem: String,
 }
 
 /// What one frame shows, besides the beads.

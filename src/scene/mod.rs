@@ -18,7 +18,6 @@ use crate::dem::{
 };
 use crate::rng::SplitMix64;
 use glam::DVec3;
-use std::fmt;
 
 /// Where a scene's text came from, for messages.
 #[derive(Clone, Debug)]
@@ -75,8 +74,9 @@ pub struct Problem {
     pub message: String,
 }
 
-/// A scene that cannot run, with every problem found.
-#[derive(Clone, Debug, PartialEq)]
+/// A scene that cannot run, with every problem found: one line each, `origin:line: `key`: message`.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{}", self.lines())]
 pub struct SceneError {
     pub origin: String,
     pub problems: Vec<Problem>,
@@ -93,29 +93,67 @@ impl SceneError {
             }],
         }
     }
-}
 
-impl fmt::Display for SceneError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+    fn lines(&self) -> String {
+        use std::fmt::Write;
+        let mut f = String::new();
         for (k, p) in self.problems.iter().enumerate() {
             if k > 0 {
-                writeln!(f)?;
+                f.push('\n');
             }
-            write!(f, "{}", self.origin)?;
+            f.push_str(&self.origin);
             if let Some(l) = p.line {
-                write!(f, ":{l}")?;
+                let _ = write!(f, ":{l}");
             }
-            write!(f, ": ")?;
+            f.push_str(": ");
             if let Some(key) = &p.key {
-                write!(f, "`{key}`: ")?;
+                let _ = write!(f, "`{key}`: ");
             }
-            write!(f, "{}", p.message)?;
+            f.push_str(&p.message);
         }
-        Ok(())
+        f
     }
 }
 
-impl std::error::Error for SceneError {}
+/// A `--set KEY.PATH=VALUE` that cannot be applied.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum OverrideError {
+    #[error("--set `{0}`: expected KEY.PATH=VALUE")]
+    NoValue(String),
+    #[error("--set `{assignment}`: empty key in `{path}`")]
+    EmptyKey { assignment: String, path: String },
+    #[error("--set `{assignment}`: `{value}` is a value, not a table")]
+    NotATable { assignment: String, value: String },
+}
+
+/// Why `--beads N` cannot scale a scene.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum ScaleError {
+    #[error("--beads needs a filled scene (beads.count), not a list of beads")]
+    NotFilled,
+    #[error("--beads must be at least 1")]
+    Zero,
+    #[error("--beads: the box needs geometry.min and geometry.max")]
+    OpenBox,
+    #[error("--beads: a scene with beads.region cannot be scaled; use --set beads.count")]
+    Region,
+    #[error("--beads needs a geometry (box, ls1 or drum) to scale")]
+    NoGeometry,
+}
+
+/// [`load`], then scaled to `beads` when given (`--beads N`).
+pub fn load_scaled(
+    source: &SceneSource,
+    overrides: &[String],
+    beads: Option<usize>,
+) -> Result<Scene, SceneError> {
+    let mut sc = load(source, overrides)?;
+    if let Some(n) = beads {
+        sc.scale_to_beads(n)
+            .map_err(|e| SceneError::single(&source.origin, None, None, e.to_string()))?;
+    }
+    Ok(sc)
+}
 
 /// Parses a scene, applying `--set key.path=value` overrides first.
 pub fn load(source: &SceneSource, overrides: &[String]) -> Result<Scene, SceneError> {
@@ -123,7 +161,8 @@ pub fn load(source: &SceneSource, overrides: &[String]) -> Result<Scene, SceneEr
     let text = &source.text;
     let mut table: toml::Table = toml::from_str(text).map_err(|e| toml_error(source, &e, false))?;
     for o in overrides {
-        apply_override(&mut table, o).map_err(|m| SceneError::single(origin, None, None, m))?;
+        apply_override(&mut table, o)
+            .map_err(|e| SceneError::single(origin, None, None, e.to_string()))?;
     }
     if let Some((key, what)) = first_non_finite(&toml::Value::Table(table.clone()), "") {
         let line = locate::line_of(text, &key);
@@ -158,15 +197,18 @@ fn toml_error(source: &SceneSource, e: &toml::de::Error, overridden: bool) -> Sc
 
 /// Sets the value at a dotted path, creating tables on the way. The value is parsed as TOML
 /// (numbers, booleans, arrays, quoted strings) and taken as a bare string otherwise.
-pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
+pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), OverrideError> {
     let Some((path, raw)) = assignment.split_once('=') else {
-        return Err(format!("--set `{assignment}`: expected KEY.PATH=VALUE"));
+        return Err(OverrideError::NoValue(assignment.into()));
     };
     let path = path.trim();
     let raw = raw.trim();
     let keys: Vec<&str> = path.split('.').collect();
     if keys.iter().any(|k| k.is_empty()) {
-        return Err(format!("--set `{assignment}`: empty key in `{path}`"));
+        return Err(OverrideError::EmptyKey {
+            assignment: assignment.into(),
+            path: path.into(),
+        });
     }
     let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
         Ok(mut t) => t.remove("v").unwrap(),
@@ -180,10 +222,10 @@ pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), S
         cur = match entry {
             toml::Value::Table(t) => t,
             _ => {
-                return Err(format!(
-                    "--set `{assignment}`: `{}` is a value, not a table",
-                    keys[..=depth].join(".")
-                ))
+                return Err(OverrideError::NotATable {
+                    assignment: assignment.into(),
+                    value: keys[..=depth].join("."),
+                })
             }
         };
     }
@@ -938,13 +980,10 @@ impl Scene {
     /// `--beads N`: the same scene with N beads at the same solid fraction and bead size,
     /// every length of the geometry scaled by (N / count)^(1/3) so the shape is kept. (To keep
     /// the geometry and change only the count, and so the fill, use `--set beads.count=N`.)
-    pub fn scale_to_beads(&mut self, n: usize) -> Result<(), String> {
-        let count = self
-            .beads
-            .count
-            .ok_or("--beads needs a filled scene (beads.count), not a list of beads")?;
+    pub fn scale_to_beads(&mut self, n: usize) -> Result<(), ScaleError> {
+        let count = self.beads.count.ok_or(ScaleError::NotFilled)?;
         if n == 0 {
-            return Err("--beads must be at least 1".into());
+            return Err(ScaleError::Zero);
         }
         let k = (n as f64 / count as f64).cbrt();
         let g = &mut self.geometry;
@@ -956,19 +995,31 @@ impl Scene {
             }
             GeometryKind::Box => {
                 let (Some(lo), Some(hi)) = (g.min, g.max) else {
-                    return Err("--beads: the box needs geometry.min and geometry.max".into());
+                    return Err(ScaleError::OpenBox);
                 };
                 g.max = Some(std::array::from_fn(|i| lo[i] + (hi[i] - lo[i]) * k));
                 if self.beads.region.is_some() {
-                    return Err("--beads: a scene with beads.region cannot be scaled; use --set beads.count".into());
+                    return Err(ScaleError::Region);
                 }
             }
-            GeometryKind::None => {
-                return Err("--beads needs a geometry (box, ls1 or drum) to scale".into())
-            }
+            GeometryKind::None => return Err(ScaleError::NoGeometry),
         }
         self.beads.count = Some(n);
         Ok(())
+    }
+
+    /// `run --analysis`: every analysis the scene allows (collision events, the regions of a
+    /// chamber, the coarse-grained fields of a domain), unless its `[analysis]` asks for some.
+    pub fn ask_every_analysis(&mut self) {
+        let asks = |a: &AnalysisSpec| a.collisions || a.regions || a.coarse_grain.is_some();
+        if self.analysis.as_ref().is_some_and(asks) {
+            return;
+        }
+        let (regions, coarse) = (self.chamber().is_some(), self.domain().is_some());
+        let a = self.analysis.get_or_insert_with(Default::default);
+        a.collisions = true;
+        a.regions = regions;
+        a.coarse_grain = coarse.then(CoarseGrainSpec::default);
     }
 
     /// The cylindrical chamber along x (radius, length) of a mill or drum.

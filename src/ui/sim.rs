@@ -248,11 +248,7 @@ impl Sim {
     /// Builds the scene's world (not yet settled: the thread settles it first).
     pub fn load(name: &str, set: &[String], beads: Option<usize>) -> anyhow::Result<Self> {
         let source = SceneSource::resolve(name)?;
-        let mut sc = scene::load(&source, set)?;
-        if let Some(n) = beads {
-            sc.scale_to_beads(n)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", source.origin))?;
-        }
+        let sc = scene::load_scaled(&source, set, beads)?;
         let built = sc.build(&source)?;
         let mut world = built.world;
         let domain = sc.domain().unwrap_or_else(|| world.beads.bounds());
