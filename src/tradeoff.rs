@@ -257,7 +257,7 @@ pub fn run(t: Tradeoff) -> Result<Vec<Row>> {
     let summaries = dirs
         .iter()
         .map(|d| Summary::read(d))
-        .collect::<Result<Vec<_>>>()?;
+        .collect::<std::result::Result<Vec<_>, _>>()?;
     for ((v, d), s) in values.iter().zip(&dirs).zip(&summaries) {
         let metric = match window {
             Some((t0, t1)) => mean_power(&d.join("timeseries.csv"), t0, t1)?,

@@ -14,6 +14,39 @@ use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+/// A file of a run that cannot be read back: missing, or not in the format this beadmill
+/// writes (from another version, or damaged); names the file, and the line where it has one.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    #[error("cannot read {}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    #[error("{}: not a summary this beadmill reads (written by another version?)", path.display())]
+    Summary {
+        path: PathBuf,
+        #[source]
+        source: serde_json::Error,
+    },
+    #[error("{}:{line}: {what}", path.display())]
+    Line {
+        path: PathBuf,
+        line: usize,
+        what: String,
+    },
+}
+
+impl ReadError {
+    fn io(path: &Path) -> impl FnOnce(io::Error) -> ReadError + '_ {
+        move |source| ReadError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
 /// A file being written; it appears under its final name only on [`AtomicFile::commit`].
 /// Dropped without commit, the temporary file is removed.
 pub struct AtomicFile {

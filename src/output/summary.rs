@@ -2,7 +2,7 @@
 //! (sweep, calibrate, tradeoff), `report` and the tests. Field names carry their SI unit.
 
 use crate::analysis::Results;
-use anyhow::{Context, Result};
+use super::ReadError;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -112,15 +112,9 @@ pub struct Guards {
 impl Summary {
     /// `DIR/summary.json`; an error names the file and what is wrong (missing, not JSON, or a
     /// field missing or of the wrong type, as from an older beadmill).
-    pub fn read(dir: &Path) -> Result<Summary> {
+    pub fn read(dir: &Path) -> Result<Summary, ReadError> {
         let path = dir.join("summary.json");
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
-        serde_json::from_str(&text).with_context(|| {
-            format!(
-                "{}: not a summary this beadmill reads (written by another version?)",
-                path.display()
-            )
-        })
+        let text = std::fs::read_to_string(&path).map_err(ReadError::io(&path))?;
+        serde_json::from_str(&text).map_err(|source| ReadError::Summary { path, source })
     }
 }

@@ -1,7 +1,7 @@
 //! `timeseries.csv`: one [`Sample`] of the world per row, at every `run.sample_every`.
 
 use super::cell;
-use anyhow::{bail, Context, Result};
+use super::ReadError;
 use serde::Serialize;
 use std::path::Path;
 
@@ -97,23 +97,26 @@ impl Sample {
 
 /// Every row of a `timeseries.csv`, checked against the header this beadmill writes; an error
 /// names the file and the line.
-pub fn read_timeseries(path: &Path) -> Result<Vec<Sample>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+pub fn read_timeseries(path: &Path) -> Result<Vec<Sample>, ReadError> {
+    let text = std::fs::read_to_string(path).map_err(ReadError::io(path))?;
+    let at = |line: usize, what: String| ReadError::Line {
+        path: path.to_path_buf(),
+        line,
+        what,
+    };
     let mut lines = text.lines();
     if lines.next() != Some(TIMESERIES_HEADER) {
-        bail!(
-            "{}:1: not the header of a beadmill timeseries.csv (written by another version?): \
-             expected `{TIMESERIES_HEADER}`",
-            path.display()
-        );
+        return Err(at(
+            1,
+            format!(
+                "not the header of a beadmill timeseries.csv (written by another version?): \
+                 expected `{TIMESERIES_HEADER}`"
+            ),
+        ));
     }
     lines
         .enumerate()
-        .map(|(k, row)| {
-            Sample::parse(row)
-                .with_context(|| format!("{}:{}: bad row `{row}`", path.display(), k + 2))
-        })
+        .map(|(k, row)| Sample::parse(row).ok_or_else(|| at(k + 2, format!("bad row `{row}`"))))
         .collect()
 }
 
