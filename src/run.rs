@@ -12,7 +12,7 @@ use anyhow::Context;
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 impl Sample {
     pub fn of(world: &World) -> Self {
@@ -236,7 +236,7 @@ fn stopped() -> bool {
 }
 
 /// Progress of an interrupted run, saved next to its checkpoint (`DIR/resume.json`, with
-/// `DIR/resume.state`).
+/// the state file it names).
 #[derive(Clone, Debug, Serialize, serde::Deserialize)]
 struct Resume {
     /// Steps done of the run (after settling).
@@ -247,6 +247,21 @@ struct Resume {
     watch: Watch,
     /// `timeseries.csv` rows written so far.
     rows: Vec<String>,
+    /// What the analysis has gathered (a run with `[analysis]`).
+    #[serde(default)]
+    analysis: Option<crate::analysis::Progress>,
+    /// The checkpoint file beside it that holds the state (one of [`STATE_FILES`]).
+    #[serde(default = "first_state_file")]
+    state: String,
+}
+
+/// The two names a run's checkpoint for `--resume` takes in turn: a new one is written under
+/// the name `resume.json` does not point to, and only then does `resume.json` point to it, so
+/// that a run killed while saving still leaves a matching pair.
+const STATE_FILES: [&str; 2] = ["resume.state", "resume-b.state"];
+
+fn first_state_file() -> String {
+    STATE_FILES[0].into()
 }
 
 /// Where a run starts.
@@ -257,6 +272,16 @@ pub enum Start<'a> {
     Checkpoint(&'a Path),
     /// Where an interrupted run into the same `--out` folder stopped.
     Resume,
+}
+
+/// How a run reports and guards its progress.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Options {
+    /// Draw a progress bar.
+    pub progress: bool,
+    /// Also save what `--resume` needs every this much wall time (at the next sample), so
+    /// that a run killed outright loses at most about that much; None: only when interrupted.
+    pub checkpoint_every: Option<Duration>,
 }
 
 /// Runs a built scene to its duration and writes its outputs into `out` (created if needed).
@@ -270,7 +295,7 @@ pub fn run(
     built: Built,
     start: Start,
     out: &Path,
-    progress: bool,
+    options: Options,
     observers: &mut [Box<dyn Observer>],
 ) -> anyhow::Result<Summary> {
     let Built {
@@ -280,14 +305,15 @@ pub fn run(
         dt_bound,
         ..
     } = built;
-    let (resume, settled) = begin(scene, &mut world, settle, start, out, progress)?;
-    let mut driver = Driver::new(scene, world, resume.as_ref(), settled, out)?;
-    if resume.is_none() {
+    let (resume, settled) = begin(scene, &mut world, settle, start, out, options.progress)?;
+    let mut driver = Driver::new(scene, world, resume, settled, out)?;
+    driver.checkpoint_every = options.checkpoint_every;
+    if !driver.resumed() {
         for o in observers.iter_mut() {
             o.sample(&driver.world)?;
         }
     }
-    let failure = driver.steps(progress, observers)?;
+    let failure = driver.steps(options.progress, observers)?;
     let meta = RunMeta {
         scene: scene.name.clone(),
         origin: origin.to_string(),
@@ -327,10 +353,18 @@ fn begin(
             })?;
             let r: Resume = serde_json::from_str(&text)
                 .with_context(|| format!("{} is damaged", path.display()))?;
-            if scene.analysis_config().is_some() {
-                anyhow::bail!("a run with [analysis] cannot be resumed (its samples are not saved); run it again");
+            if scene.analysis_config().is_some() && r.analysis.is_none() {
+                anyhow::bail!(
+                    "{} holds no analysis (the run was made without [analysis], or by an older \
+                     beadmill): run it again",
+                    path.display()
+                );
             }
-            crate::checkpoint::load(world, &out.join("resume.state"))?;
+            if !STATE_FILES.contains(&r.state.as_str()) {
+                anyhow::bail!("{} is damaged: no state file `{}`", path.display(), r.state);
+            }
+            crate::checkpoint::load(world, &out.join(&r.state))?;
+            remove_stale_temporaries(out);
             Some(r)
         }
         _ => None,
@@ -376,6 +410,12 @@ struct Driver<'o> {
     wall: f64,
     /// The step count at this run's t = 0 (a checkpoint carries the steps that made it).
     steps0: u64,
+    /// Whether it goes on from an interrupted run.
+    resumed: bool,
+    /// Wall time between the saves for `--resume` (None: only when interrupted).
+    checkpoint_every: Option<Duration>,
+    /// The state file of the last save for `--resume` (or of the one resumed from).
+    state_file: Option<String>,
 }
 
 impl<'o> Driver<'o> {
@@ -384,7 +424,7 @@ impl<'o> Driver<'o> {
     fn new(
         scene: &Scene,
         world: World,
-        resume: Option<&Resume>,
+        resume: Option<Resume>,
         settled: f64,
         out: &'o Path,
     ) -> anyhow::Result<Self> {
@@ -392,7 +432,7 @@ impl<'o> Driver<'o> {
             .with_context(|| format!("cannot write into {}", out.display()))?;
         writeln!(ts, "{TIMESERIES_HEADER}")?;
         let mut samples = Vec::new();
-        match resume {
+        match &resume {
             Some(r) => {
                 for row in &r.rows {
                     samples.push(
@@ -411,21 +451,32 @@ impl<'o> Driver<'o> {
                 samples.push(first);
             }
         }
-        let mut analysis = scene.analysis_config().map(Analysis::new);
-        if let Some(a) = &mut analysis {
-            a.observe(&world);
-        }
-        let watch = match resume {
+        let analysis = match (scene.analysis_config(), &resume) {
+            (None, _) => None,
+            (Some(c), None) => {
+                let mut a = Analysis::new(c);
+                a.observe(&world);
+                Some(a)
+            }
+            (Some(c), Some(r)) => {
+                let saved = r.analysis.clone().context("resume.json holds no analysis")?;
+                Some(Analysis::resume(c, saved).context(
+                    "resume.json's analysis asked for other things than the scene's [analysis] \
+                     does now: resume with the scene and options of the interrupted run",
+                )?)
+            }
+        };
+        let watch = match &resume {
             Some(r) => r.watch.clone(),
             None => Watch::new(&world),
         };
-        let (done, wall_before) = resume.map_or((0, 0.0), |r| (r.done, r.wall_s));
+        let (done, wall_before) = resume.as_ref().map_or((0, 0.0), |r| (r.done, r.wall_s));
         Ok(Self {
             last_good: world.dynamic_state(),
             steps0: world.steps.saturating_sub(done),
             duration: scene.run.duration,
             every: scene.run.sample_every,
-            next_sample: resume.map_or(scene.run.sample_every, |r| r.next_sample),
+            next_sample: resume.as_ref().map_or(scene.run.sample_every, |r| r.next_sample),
             world,
             out,
             settled,
@@ -436,7 +487,54 @@ impl<'o> Driver<'o> {
             done,
             wall_before,
             wall: wall_before,
+            resumed: resume.is_some(),
+            checkpoint_every: None,
+            state_file: resume.as_ref().map(|r| r.state.clone()),
         })
+    }
+
+    fn resumed(&self) -> bool {
+        self.resumed
+    }
+
+    /// Saves what `--resume` needs to go on after `done` steps, `wall_s` seconds of wall time
+    /// in: the state under the name the last save did not use, then `resume.json` pointing to
+    /// it (each atomically), then the older state is removed. Returns the state's path.
+    fn save_for_resume(&mut self, done: u64, wall_s: f64) -> anyhow::Result<std::path::PathBuf> {
+        let name = match self.state_file.as_deref() {
+            Some(n) if n == STATE_FILES[0] => STATE_FILES[1],
+            _ => STATE_FILES[0],
+        };
+        let mut r = self.progress(done, wall_s);
+        r.state = name.into();
+        let path = self.out.join(name);
+        crate::checkpoint::save(&self.world, &path)?;
+        write_atomic(
+            &self.out.join("resume.json"),
+            serde_json::to_string(&r)?.as_bytes(),
+        )?;
+        if let Some(old) = self.state_file.replace(name.into()) {
+            if old != name {
+                let _ = std::fs::remove_file(self.out.join(old));
+            }
+        }
+        Ok(path)
+    }
+
+    /// What `--resume` needs to go on after `done` steps, `wall_s` seconds of wall time in.
+    fn progress(&self, done: u64, wall_s: f64) -> Resume {
+        Resume {
+            done,
+            next_sample: self.next_sample,
+            wall_s,
+            settled: self.settled,
+            watch: self.watch.clone(),
+            // Rows print f64 in their shortest round-trip form: re-printing the parsed
+            // samples gives the rows back to the byte.
+            rows: self.samples.iter().map(Sample::csv_row).collect(),
+            analysis: self.analysis.as_ref().map(Analysis::progress),
+            state: first_state_file(),
+        }
     }
 
     /// Steps to the end of the run, sampling every `run.sample_every`. Returns the step that
@@ -456,23 +554,23 @@ impl<'o> Driver<'o> {
         });
         self.world.reset_counters();
         let t_wall = Instant::now();
+        let mut saved_at = t_wall;
         let mut failure = None;
         for k in self.done..steps {
             if stopped() {
                 if let Some(b) = &bar {
                     b.abandon();
                 }
-                let r = Resume {
-                    done: k,
-                    next_sample: self.next_sample,
-                    wall_s: self.wall_before + t_wall.elapsed().as_secs_f64(),
-                    settled: self.settled,
-                    watch: self.watch.clone(),
-                    // Rows print f64 in their shortest round-trip form: re-printing the parsed
-                    // samples gives the rows back to the byte.
-                    rows: self.samples.iter().map(Sample::csv_row).collect(),
-                };
-                return Err(save_for_resume(&self.world, &r, steps, self.out));
+                let wall = self.wall_before + t_wall.elapsed().as_secs_f64();
+                return Err(match self.save_for_resume(k, wall) {
+                    Err(e) => e.context("interrupted, and the state could not be saved"),
+                    Ok(path) => anyhow::anyhow!(
+                        "interrupted at t = {:.6e} s (step {k} of {steps}); the state is saved in \
+                         {}: continue with the same command and --resume",
+                        self.world.time,
+                        path.display()
+                    ),
+                });
             }
             if let Err(e) = self.world.step() {
                 if let Some(b) = &bar {
@@ -488,6 +586,15 @@ impl<'o> Driver<'o> {
             let w = &self.world;
             if w.time + 1e-9 * w.dt >= self.next_sample || k + 1 == steps {
                 self.sample(observers)?;
+                if self
+                    .checkpoint_every
+                    .is_some_and(|every| saved_at.elapsed() >= every && k + 1 < steps)
+                {
+                    let wall = self.wall_before + t_wall.elapsed().as_secs_f64();
+                    self.save_for_resume(k + 1, wall)
+                        .context("cannot save the checkpoint for --resume")?;
+                    saved_at = Instant::now();
+                }
             }
             if let Some(b) = &bar {
                 if k % 64 == 0 {
@@ -624,7 +731,7 @@ impl<'o> Driver<'o> {
             &out.join("summary.json"),
             serde_json::to_string_pretty(&summary)?.as_bytes(),
         )?;
-        for f in ["resume.json", "resume.state"] {
+        for f in STATE_FILES.iter().chain(&["resume.json"]) {
             let _ = std::fs::remove_file(out.join(f));
         }
         match failure {
@@ -703,27 +810,16 @@ pub fn settle(world: &mut World, seconds: f64, progress: bool) -> Result<(), Ste
     Ok(())
 }
 
-/// Saves what `--resume` needs (the state and the progress `r`) into `out`; the error that
-/// ends the interrupted run, saying how to continue.
-fn save_for_resume(world: &World, r: &Resume, steps: u64, out: &Path) -> anyhow::Error {
-    let saved = crate::checkpoint::save(world, &out.join("resume.state"))
-        .map_err(anyhow::Error::from)
-        .and_then(|_| {
-            write_atomic(
-                &out.join("resume.json"),
-                serde_json::to_string(r)?.as_bytes(),
-            )?;
-            Ok(())
-        });
-    match saved {
-        Err(e) => e.context("interrupted, and the state could not be saved"),
-        Ok(()) => anyhow::anyhow!(
-            "interrupted at t = {:.6e} s (step {} of {steps}); the state is saved in {}: continue \
-             with the same command and --resume",
-            world.time,
-            r.done,
-            out.join("resume.state").display()
-        ),
+/// Removes what a run killed outright left half-written in `out` (its `.NAME.PID.tmp` files).
+fn remove_stale_temporaries(out: &Path) {
+    let Ok(dir) = std::fs::read_dir(out) else {
+        return;
+    };
+    for e in dir.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        if name.starts_with('.') && name.ends_with(".tmp") {
+            let _ = std::fs::remove_file(e.path());
+        }
     }
 }
 

@@ -76,11 +76,30 @@ impl Slab {
 }
 
 /// Per grid node: mass density, momentum density and the mass-weighted spin density.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Field {
     pub rho: Vec<f64>,
+    #[serde(with = "vectors")]
     pub p: Vec<DVec3>,
+    #[serde(with = "vectors")]
     pub l: Vec<DVec3>,
+}
+
+/// Vectors as `[x, y, z]` triples (saved with an interrupted run's analysis).
+mod vectors {
+    use glam::DVec3;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &[DVec3], s: S) -> Result<S::Ok, S::Error> {
+        v.iter().map(|x| x.to_array()).collect::<Vec<_>>().serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<DVec3>, D::Error> {
+        Ok(Vec::<[f64; 3]>::deserialize(d)?
+            .into_iter()
+            .map(DVec3::from_array)
+            .collect())
+    }
 }
 
 impl Field {

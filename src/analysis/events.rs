@@ -21,9 +21,10 @@ use super::regions::Regions;
 use super::typology::{self, Body};
 use super::{bin_of, BINS};
 use crate::dem::World;
+use serde::{Deserialize, Serialize};
 
 /// Events of one region that began in one block.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RegionEvents {
     pub events: u64,
     /// Events whose largest mode energy is each mode (impact, torsion, shearing, rolling).
@@ -48,13 +49,14 @@ impl RegionEvents {
 }
 
 /// What began in one block of time (t0, t1].
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Block {
     pub t0: f64,
     pub t1: f64,
     /// Per region (index 0 holds everything when regions are not asked).
     pub regions: [RegionEvents; 9],
     /// Per mode, and for the sum of the modes (index 4), events by onset energy bin.
+    #[serde(with = "spectra")]
     pub spectra: [[u64; BINS]; 5],
     /// Solid contacts that began (the same as the collisions in a dry scene).
     pub contacts: u64,
@@ -82,7 +84,7 @@ impl Block {
 const NONE: u32 = u32::MAX;
 
 /// An event under way: its pair key, onset, block, dominant mode and region.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 struct Active {
     key: u64,
     t0: f64,
@@ -91,15 +93,20 @@ struct Active {
     region: u8,
 }
 
-/// The pairs in range at the last step, sorted by key.
-#[derive(Default)]
+/// The pairs in range at the last step, sorted by key (all that an interrupted run saves of
+/// it; the rest is the step's scratch).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 struct Tracker {
     active: Vec<Active>,
+    #[serde(skip)]
     next: Vec<Active>,
+    #[serde(skip)]
     now: Vec<u64>,
     /// Of the last step: indices into `active` of the events that began, and the events that
     /// ended with their durations.
+    #[serde(skip)]
     fresh: Vec<usize>,
+    #[serde(skip)]
     gone: Vec<(Active, f64)>,
 }
 
@@ -169,6 +176,7 @@ impl Tracker {
 }
 
 /// The collision and contact events of a run, in blocks of `every` simulated seconds.
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Events {
     every: f64,
     regions: Option<Regions>,
@@ -271,4 +279,26 @@ fn tally_onset(block: &mut Block, regions: Option<&Regions>, p: &Body, q: &Body)
         block.spectra[4][k] += 1;
     }
     (mode as u8, region)
+}
+
+/// The spectra as lists (serde's arrays stop at 32 elements).
+mod spectra {
+    use super::BINS;
+    use serde::{de::Error, Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &[[u64; BINS]; 5], s: S) -> Result<S::Ok, S::Error> {
+        v.iter().map(|r| r.to_vec()).collect::<Vec<_>>().serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<[[u64; BINS]; 5], D::Error> {
+        let rows = Vec::<Vec<u64>>::deserialize(d)?;
+        let mut out = [[0; BINS]; 5];
+        if rows.len() != 5 || rows.iter().any(|r| r.len() != BINS) {
+            return Err(D::Error::custom(format!("spectra: expected 5 rows of {BINS} bins")));
+        }
+        for (o, r) in out.iter_mut().zip(&rows) {
+            o.copy_from_slice(r);
+        }
+        Ok(out)
+    }
 }

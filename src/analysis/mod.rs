@@ -124,6 +124,16 @@ pub fn sample_contacts(world: &World, regions: Option<&Regions>) -> ContactSampl
     s
 }
 
+/// What an analysis has gathered so far: saved with an interrupted run's progress, so that
+/// `run --resume` ends with the tables of an uninterrupted run.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Progress {
+    events: Option<Events>,
+    snapshots: Vec<(f64, Field)>,
+    next_coarse: f64,
+    elapsed_s: f64,
+}
+
 /// The observer.
 pub struct Analysis {
     pub config: Config,
@@ -147,6 +157,31 @@ impl Analysis {
             next_coarse: 0.0,
             elapsed: Duration::ZERO,
         }
+    }
+
+    /// What it has gathered so far.
+    pub fn progress(&self) -> Progress {
+        Progress {
+            events: self.events.clone(),
+            snapshots: self.snapshots.clone(),
+            next_coarse: self.next_coarse,
+            elapsed_s: self.elapsed.as_secs_f64(),
+        }
+    }
+
+    /// Goes on from `progress`, saved by a run of the same `config`; None if it was saved
+    /// by an analysis that asked for other things.
+    pub fn resume(config: Config, progress: Progress) -> Option<Self> {
+        if config.contacts_needed() != progress.events.is_some() {
+            return None;
+        }
+        Some(Self {
+            config,
+            events: progress.events,
+            snapshots: progress.snapshots,
+            next_coarse: progress.next_coarse,
+            elapsed: Duration::from_secs_f64(progress.elapsed_s),
+        })
     }
 
     /// Takes the step's events and whatever snapshots are due (call after every step).

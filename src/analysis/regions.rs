@@ -6,7 +6,7 @@ use glam::DVec3;
 
 pub const NAMES: [&str; 9] = ["1B", "1C", "1F", "2B", "2C", "2F", "3B", "3C", "3F"];
 
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Regions {
     pub radius: f64,
     pub length: f64,

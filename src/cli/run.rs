@@ -29,9 +29,15 @@ pub struct RunArgs {
     #[arg(long, value_name = "STATE")]
     save_state: Option<PathBuf>,
     /// Continue a run into the same --out folder that was interrupted (Ctrl-C or SIGTERM),
-    /// from the checkpoint it saved there; the outputs equal those of an uninterrupted run.
+    /// or killed outright after a --checkpoint-every save, from the checkpoint it saved
+    /// there; the outputs (the analysis' included) equal those of an uninterrupted run.
     #[arg(long, conflicts_with = "from")]
     resume: bool,
+    /// Also save that checkpoint every MINUTES of wall time (at the next sample), so that a
+    /// run killed outright (SIGKILL, a batch system's limit, a lost machine) loses at most
+    /// about that much; 0: only when interrupted.
+    #[arg(long, value_name = "MINUTES", default_value_t = 30.0)]
+    checkpoint_every: f64,
     /// Compute every analysis the scene allows (collision typology, regions, coarse-grained
     /// fields with their defaults) unless the scene's [analysis] asks for some; writes
     /// collisions.csv, regions.csv, coarse.csv and their plots. See `beadmill report`.
@@ -119,13 +125,24 @@ pub fn run(a: RunArgs) -> Result<()> {
     if a.record.rrd.is_some() || a.record.connect.is_some() {
         anyhow::bail!("this beadmill was built without the `gui` feature: no rerun recordings");
     }
+    if !(a.checkpoint_every >= 0.0 && a.checkpoint_every.is_finite()) {
+        anyhow::bail!(
+            "--checkpoint-every must be a number of minutes, 0 or more, got {}",
+            a.checkpoint_every
+        );
+    }
+    let options = beadmill::run::Options {
+        progress: a.progress.shown(),
+        checkpoint_every: (a.checkpoint_every > 0.0)
+            .then(|| std::time::Duration::from_secs_f64(60.0 * a.checkpoint_every)),
+    };
     let s = beadmill::run::run(
         &sc,
         &source.origin,
         built,
         start,
         &out,
-        a.progress.shown(),
+        options,
         &mut observers,
     )?;
     println!(

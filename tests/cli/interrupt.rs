@@ -110,3 +110,93 @@ fn resume_without_an_interrupted_run_says_so() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("nothing to resume"));
 }
+
+/// A run killed outright (SIGKILL: no handler runs) goes on from its last periodic save
+/// (`--checkpoint-every`), analysis included: the resumed run's outputs and tables equal an
+/// uninterrupted run's byte for byte, and the half-written time series it left is removed.
+#[test]
+fn a_killed_analysis_run_resumes_from_its_last_periodic_save() {
+    let args = [
+        "run",
+        "ls1-small",
+        "--analysis",
+        "--set",
+        "run.duration=0.04",
+        "--threads",
+        "2",
+        "-q",
+        "--out",
+    ];
+    let whole = tempdir("whole-analysis");
+    let o = Command::new(bin())
+        .args(args)
+        .arg(&whole)
+        .args(["--checkpoint-every", "0"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    // A save every 0.6 s of wall time; killed a moment after the first.
+    let cut = tempdir("killed");
+    let every = ["--checkpoint-every", "0.01"];
+    let mut child = Command::new(bin())
+        .args(args)
+        .arg(&cut)
+        .args(every)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    while !cut.join("resume.json").exists() {
+        assert!(
+            t.elapsed() < Duration::from_secs(120),
+            "no periodic save came"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run finished before its first save; make it longer"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    child.kill().unwrap();
+    assert!(!child.wait().unwrap().success());
+    let left = names(&cut);
+    assert!(left.contains(&"resume.json".to_string()), "{left:?}");
+    assert!(
+        left.iter().any(|n| n.starts_with(".timeseries.csv")),
+        "a killed run leaves its time series half-written: {left:?}"
+    );
+    assert!(!left.iter().any(|n| n == "summary.json"), "{left:?}");
+
+    let o = Command::new(bin())
+        .args(args)
+        .arg(&cut)
+        .args(every)
+        .arg("--resume")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "beads.csv",
+        "timeseries.csv",
+        "collisions.csv",
+        "dissipation.csv",
+        "spectra.csv",
+        "regions.csv",
+        "coarse.csv",
+    ] {
+        let (a, b) = (
+            std::fs::read(whole.join(f)).unwrap(),
+            std::fs::read(cut.join(f)).unwrap(),
+        );
+        assert!(a == b, "{f} differs from the uninterrupted run");
+    }
+    let left = names(&cut);
+    assert!(
+        !left
+            .iter()
+            .any(|n| n.starts_with("resume") || n.ends_with(".tmp")),
+        "the checkpoints and the stale temporaries are removed: {left:?}"
+    );
+}
