@@ -308,7 +308,7 @@ pub fn run(
     let (resume, settled) = begin(scene, &mut world, settle, start, out, options.progress)?;
     let mut driver = Driver::new(scene, world, resume, settled, out)?;
     driver.checkpoint_every = options.checkpoint_every;
-    if !driver.resumed() {
+    if !driver.resumed {
         for o in observers.iter_mut() {
             o.sample(&driver.world)?;
         }
@@ -353,13 +353,6 @@ fn begin(
             })?;
             let r: Resume = serde_json::from_str(&text)
                 .with_context(|| format!("{} is damaged", path.display()))?;
-            if scene.analysis_config().is_some() && r.analysis.is_none() {
-                anyhow::bail!(
-                    "{} holds no analysis (the run was made without [analysis], or by an older \
-                     beadmill): run it again",
-                    path.display()
-                );
-            }
             if !STATE_FILES.contains(&r.state.as_str()) {
                 anyhow::bail!("{} is damaged: no state file `{}`", path.display(), r.state);
             }
@@ -459,7 +452,10 @@ impl<'o> Driver<'o> {
                 Some(a)
             }
             (Some(c), Some(r)) => {
-                let saved = r.analysis.clone().context("resume.json holds no analysis")?;
+                let saved = r.analysis.clone().context(
+                    "resume.json holds no analysis (the run was made without [analysis], or by \
+                     an older beadmill): run it again",
+                )?;
                 Some(Analysis::resume(c, saved).context(
                     "resume.json's analysis asked for other things than the scene's [analysis] \
                      does now: resume with the scene and options of the interrupted run",
@@ -491,10 +487,6 @@ impl<'o> Driver<'o> {
             checkpoint_every: None,
             state_file: resume.as_ref().map(|r| r.state.clone()),
         })
-    }
-
-    fn resumed(&self) -> bool {
-        self.resumed
     }
 
     /// Saves what `--resume` needs to go on after `done` steps, `wall_s` seconds of wall time

@@ -120,7 +120,10 @@ pub fn run_jobs(
             let mut c = Command::new(exe);
             c.arg("--threads").arg(threads.to_string());
             c.args(["run", scene]);
-            if let Some(state) = state {
+            // A run interrupted or killed in an earlier sweep goes on from its checkpoint.
+            if job.dir.join("resume.json").is_file() {
+                c.arg("--resume");
+            } else if let Some(state) = state {
                 c.arg("--from").arg(state);
             }
             c.arg("--out").arg(&job.dir).arg("-q");
