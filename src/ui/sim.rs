@@ -217,6 +217,9 @@ impl Drop for SimHandle {
     }
 }
 
+/// Wall time between the snapshots the thread publishes while the beads settle.
+const SETTLING_FRAME: Duration = Duration::from_millis(40);
+
 /// The simulation thread's state.
 pub struct Sim {
     pub world: World,
@@ -533,12 +536,21 @@ impl Sim {
                         c => pending.push(c),
                     }
                 }
-                let n = 200.min(steps - done);
-                if !self.advance(n as u32) {
+                // As many steps as fit in a frame of wall time (at least one), so that the
+                // window shows the bed falling into place however slow the steps are.
+                let frame = Instant::now();
+                let mut ok = true;
+                while ok && done < steps {
+                    ok = self.advance(1);
+                    done += 1;
+                    if frame.elapsed() >= SETTLING_FRAME {
+                        break;
+                    }
+                }
+                self.publish(&shared);
+                if !ok {
                     break;
                 }
-                done += n;
-                self.publish(&shared);
             }
             settling.finish(&mut self.world);
         }
