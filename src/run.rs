@@ -279,6 +279,9 @@ pub enum Start<'a> {
 pub struct Options {
     /// Draw a progress bar.
     pub progress: bool,
+    /// Without a bar (stderr not a terminal, e.g. a batch job's log), say at each periodic
+    /// checkpoint how far the run has come.
+    pub log_progress: bool,
     /// Also save what `--resume` needs every this much wall time (at the next sample), so
     /// that a run killed outright loses at most about that much; None: only when interrupted.
     pub checkpoint_every: Option<Duration>,
@@ -313,6 +316,7 @@ pub fn run(
             o.sample(&driver.world)?;
         }
     }
+    driver.log_progress = options.log_progress && !options.progress;
     let failure = driver.steps(options.progress, observers)?;
     let meta = RunMeta {
         scene: scene.name.clone(),
@@ -409,6 +413,8 @@ struct Driver<'o> {
     checkpoint_every: Option<Duration>,
     /// The state file of the last save for `--resume` (or of the one resumed from).
     state_file: Option<String>,
+    /// Say on stderr how far the run has come at each periodic checkpoint.
+    log_progress: bool,
 }
 
 impl<'o> Driver<'o> {
@@ -486,6 +492,7 @@ impl<'o> Driver<'o> {
             resumed: resume.is_some(),
             checkpoint_every: None,
             state_file: resume.as_ref().map(|r| r.state.clone()),
+            log_progress: false,
         })
     }
 
@@ -583,9 +590,25 @@ impl<'o> Driver<'o> {
                     .is_some_and(|every| saved_at.elapsed() >= every && k + 1 < steps)
                 {
                     let wall = self.wall_before + t_wall.elapsed().as_secs_f64();
-                    self.save_for_resume(k + 1, wall)
+                    let path = self
+                        .save_for_resume(k + 1, wall)
                         .context("cannot save the checkpoint for --resume")?;
                     saved_at = Instant::now();
+                    if self.log_progress {
+                        let done = (k + 1 - self.done) as f64;
+                        let left = (steps - k - 1) as f64;
+                        let eta = t_wall.elapsed().as_secs_f64() * left / done.max(1.0);
+                        eprintln!(
+                            "t = {:.6} s: step {} of {steps} ({:.1}%) after {:.1} min of wall time, \
+                             about {:.0} min to go; checkpoint saved in {}",
+                            self.world.time,
+                            k + 1,
+                            100.0 * (k + 1) as f64 / steps as f64,
+                            wall / 60.0,
+                            eta / 60.0,
+                            path.display()
+                        );
+                    }
                 }
             }
             if let Some(b) = &bar {

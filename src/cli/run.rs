@@ -133,6 +133,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     }
     let options = beadmill::run::Options {
         progress: a.progress.shown(),
+        log_progress: !a.progress.quiet,
         checkpoint_every: (a.checkpoint_every > 0.0)
             .then(|| std::time::Duration::from_secs_f64(60.0 * a.checkpoint_every)),
     };
