@@ -74,3 +74,30 @@ fn bad_grids_are_refused_before_anything_is_written() {
         assert!(!d.exists(), "{args:?} created the output folder");
     }
 }
+
+/// A point left unfinished with a checkpoint (`resume.json`) by an interrupted sweep is
+/// continued with `run --resume`, not started again from the fill: a damaged checkpoint in its
+/// folder is then what the sweep reports.
+#[test]
+fn a_point_under_way_goes_on_from_its_checkpoint() {
+    let d = std::env::temp_dir().join(format!("beadmill-sweep-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    let out = d.to_str().unwrap();
+    let grid = ["--rpm", "1000", "--viscosity", "0"];
+    let (ok, err) = sweep(out, &grid);
+    assert!(ok, "{err}");
+    let point = d.join("points").join("rpm1000_eta0");
+    assert!(point.join("summary.json").exists(), "{point:?}");
+    // Unfinished, with a checkpoint that cannot be read.
+    std::fs::remove_file(point.join("summary.json")).unwrap();
+    std::fs::write(point.join("resume.json"), "{").unwrap();
+    let (ok, err) = sweep(out, &grid);
+    assert!(!ok, "the sweep ran the point afresh instead of resuming it");
+    assert!(err.contains("resume.json"), "{err}");
+    // Without the checkpoint the point runs again from the fill.
+    std::fs::remove_file(point.join("resume.json")).unwrap();
+    let (ok, err) = sweep(out, &grid);
+    assert!(ok, "{err}");
+    assert!(point.join("summary.json").exists());
+    std::fs::remove_dir_all(&d).unwrap();
+}
