@@ -7,6 +7,8 @@ pub mod analysis;
 pub mod checkpoint;
 pub mod dem;
 #[cfg(feature = "gui")]
+pub mod gpu;
+#[cfg(feature = "gui")]
 pub mod headless;
 pub mod output;
 pub mod plot;

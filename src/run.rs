@@ -478,7 +478,9 @@ impl<'o> Driver<'o> {
             steps0: world.steps.saturating_sub(done),
             duration: scene.run.duration,
             every: scene.run.sample_every,
-            next_sample: resume.as_ref().map_or(scene.run.sample_every, |r| r.next_sample),
+            next_sample: resume
+                .as_ref()
+                .map_or(scene.run.sample_every, |r| r.next_sample),
             world,
             out,
             settled,

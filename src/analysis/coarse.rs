@@ -91,7 +91,10 @@ mod vectors {
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
     pub fn serialize<S: Serializer>(v: &[DVec3], s: S) -> Result<S::Ok, S::Error> {
-        v.iter().map(|x| x.to_array()).collect::<Vec<_>>().serialize(s)
+        v.iter()
+            .map(|x| x.to_array())
+            .collect::<Vec<_>>()
+            .serialize(s)
     }
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<DVec3>, D::Error> {

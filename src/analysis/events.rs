@@ -287,14 +287,19 @@ mod spectra {
     use serde::{de::Error, Deserialize, Deserializer, Serialize, Serializer};
 
     pub fn serialize<S: Serializer>(v: &[[u64; BINS]; 5], s: S) -> Result<S::Ok, S::Error> {
-        v.iter().map(|r| r.to_vec()).collect::<Vec<_>>().serialize(s)
+        v.iter()
+            .map(|r| r.to_vec())
+            .collect::<Vec<_>>()
+            .serialize(s)
     }
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<[[u64; BINS]; 5], D::Error> {
         let rows = Vec::<Vec<u64>>::deserialize(d)?;
         let mut out = [[0; BINS]; 5];
         if rows.len() != 5 || rows.iter().any(|r| r.len() != BINS) {
-            return Err(D::Error::custom(format!("spectra: expected 5 rows of {BINS} bins")));
+            return Err(D::Error::custom(format!(
+                "spectra: expected 5 rows of {BINS} bins"
+            )));
         }
         for (o, r) in out.iter_mut().zip(&rows) {
             o.copy_from_slice(r);

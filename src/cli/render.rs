@@ -73,7 +73,6 @@ pub struct RenderArgs {
     progress: Progress,
 }
 
-
 #[derive(clap::Args)]
 pub struct ViewArgs {
     /// Scene file or preset name.

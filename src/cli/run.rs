@@ -178,7 +178,10 @@ fn print_analysis(a: &beadmill::analysis::Results) {
         a.span[0], a.span[1], a.collisions, a.collision, a.contacts, a.coarse_snapshots
     );
     if a.collisions > 0 {
-        println!("  collision energy at onset: {}", shares(&|m| Some(m.share)));
+        println!(
+            "  collision energy at onset: {}",
+            shares(&|m| Some(m.share))
+        );
     }
     if let Some(p) = a.dissipated_power_W {
         println!("  dissipated {p:.4} W: {}", shares(&|m| m.dissipated_share));

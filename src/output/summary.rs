@@ -1,8 +1,8 @@
 //! `summary.json`: what a run did and measured, written by `run` and read back by the studies
 //! (sweep, calibrate, tradeoff), `report` and the tests. Field names carry their SI unit.
 
-use crate::analysis::Results;
 use super::ReadError;
+use crate::analysis::Results;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 

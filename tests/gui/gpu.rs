@@ -1,0 +1,165 @@
+//! The GPU's normal contact law (`shaders/contact.wgsl`) against the CPU's
+//! (`dem::contact::contact`), on a lattice of beads pressed into each other and moving at
+//! random, placed away from the origin as the mill's beads are.
+
+use beadmill::dem::contact::{contact, PairCoeffs, RelativeMotion};
+use beadmill::gpu::{Compute, ContactInput};
+use beadmill::rng::SplitMix64;
+use glam::DVec3;
+
+const D: f64 = 1.8e-3;
+const KN: f64 = 750.0;
+/// The dashpot of e = 0.5 for two of the paper's beads, kg/s.
+const GN: f64 = 0.0357;
+const DT: f64 = 6.27e-6;
+
+/// A 10 × 10 × 10 lattice at 0.99 d (each bead overlaps its six neighbours by about 1% of d,
+/// jittered by up to 0.5%), its corner at (0.1, −0.05, 0.07) m, velocities up to 1 m/s.
+fn lattice() -> (Vec<DVec3>, Vec<DVec3>, Vec<f64>) {
+    let mut rng = SplitMix64::new(7);
+    let corner = DVec3::new(0.1, -0.05, 0.07);
+    let (mut x, mut v, mut a) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..10 {
+        for j in 0..10 {
+            for k in 0..10 {
+                let jitter = DVec3::new(
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                );
+                x.push(
+                    corner
+                        + DVec3::new(i as f64, j as f64, k as f64) * 0.99 * D
+                        + jitter * 0.005 * D,
+                );
+                v.push(DVec3::new(
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                ));
+                a.push(0.5 * D * rng.range(0.99, 1.01));
+            }
+        }
+    }
+    (x, v, a)
+}
+
+/// Every overlapping pair, listed at both beads.
+fn full_list(x: &[DVec3], a: &[f64]) -> (Vec<u32>, Vec<u32>) {
+    let mut start = vec![0u32];
+    let mut partners = Vec::new();
+    for i in 0..x.len() {
+        for j in 0..x.len() {
+            if j != i && (x[i] - x[j]).length() < a[i] + a[j] {
+                partners.push(j as u32);
+            }
+        }
+        start.push(partners.len() as u32);
+    }
+    (start, partners)
+}
+
+#[test]
+fn the_gpu_normal_contact_agrees_with_the_cpu_law() {
+    if !crate::adapter_or_skip("the_gpu_normal_contact_agrees_with_the_cpu_law") {
+        return;
+    }
+    let gpu = Compute::new().unwrap();
+    let (x, v, a) = lattice();
+    let (start, partners) = full_list(&x, &a);
+    assert!(
+        partners.len() > 5_000,
+        "the lattice must press its beads together"
+    );
+    let cell = D;
+    let got = gpu
+        .normal_contact_forces(&ContactInput {
+            x: &x,
+            v: &v,
+            radius: &a,
+            start: &start,
+            partners: &partners,
+            kn: KN,
+            gn: GN,
+            dt: DT,
+            cell,
+        })
+        .unwrap();
+    let c = PairCoeffs {
+        kn: KN,
+        kt: 0.0,
+        gn: GN,
+        gt: 0.0,
+        mu: 0.0,
+    };
+    // f32 holds a separation formed from a cell and two offsets within cells to a few units
+    // of 2^-23 of the cell: an error ε in the overlap moves the spring by k_n ε and, for a
+    // contact begun within the step, the dashpot's onset share by ε / (|v_n| Δt), i.e. its force
+    // by γ_n ε / Δt. The bound is that for ε = 4 cell 2^-23 per pair, plus f32's rounding of the
+    // sum. (Absolute f32 positions 0.1 m from the origin would err by 2^-24 × 0.1 m ≈ 6 nm, ten
+    // times ε, and miss it.)
+    let eps = 4.0 * cell * 2f64.powi(-23);
+    let mut clipped = 0;
+    for i in 0..x.len() {
+        let (mut want, mut bound) = (DVec3::ZERO, 0.0);
+        for &j in &partners[start[i] as usize..start[i + 1] as usize] {
+            let j = j as usize;
+            let d = x[i] - x[j];
+            let r = d.length();
+            let now = RelativeMotion {
+                v: v[i] - v[j],
+                w_arm: DVec3::ZERO,
+            };
+            let mut none = DVec3::ZERO;
+            let out = contact::<false>(
+                &c,
+                d / r,
+                a[i] + a[j] - r,
+                now,
+                now,
+                a[i],
+                a[j],
+                DT,
+                &mut none,
+            );
+            if out.normal == 0.0 {
+                clipped += 1;
+            }
+            want += out.force;
+            bound += eps * (KN + GN / DT) + 2f64.powi(-20) * out.force.length();
+        }
+        let err = (got[i] - want).length();
+        assert!(
+            err <= bound,
+            "bead {i}: GPU {:?} against CPU {want:?}: off by {err:.3e} N, allowed {bound:.3e} N",
+            got[i]
+        );
+    }
+    assert!(
+        clipped > 0,
+        "some pairs part fast enough for the dashpot to cancel the spring"
+    );
+}
+
+#[test]
+fn a_list_that_does_not_fit_the_beads_is_refused() {
+    if !crate::adapter_or_skip("a_list_that_does_not_fit_the_beads_is_refused") {
+        return;
+    }
+    let gpu = Compute::new().unwrap();
+    let x = [DVec3::ZERO, DVec3::X * D];
+    let e = gpu
+        .normal_contact_forces(&ContactInput {
+            x: &x,
+            v: &[DVec3::ZERO; 2],
+            radius: &[0.5 * D; 2],
+            start: &[0, 1, 2],
+            partners: &[1, 2],
+            kn: KN,
+            gn: GN,
+            dt: DT,
+            cell: D,
+        })
+        .unwrap_err();
+    assert!(e.to_string().contains("neighbour list"), "{e}");
+}
