@@ -1,10 +1,10 @@
-//! The GPU engine's first kernel: the normal spring–dashpot contact evaluated in WGSL compute
-//! (`shaders/contact.wgsl`) over a full neighbour list, one invocation per bead gathering its
-//! own pairs (no float atomics, so the result is the same at every run on a device), in f32
-//! with each position split into its cell's integer coordinates and an offset within the cell.
-//! It runs on any wgpu adapter, the CPU Vulkan driver (lavapipe) included; its agreement with
-//! the CPU law is `tests/gui/gpu.rs`. The stepper around it (integration, friction with
-//! history, films, walls) is not built yet (docs/gpu.md).
+//! The GPU engine's first pieces: the normal spring–dashpot contact and velocity Verlet in
+//! WGSL compute (`shaders/contact.wgsl`), over a full neighbour list, one invocation per bead
+//! gathering its own pairs (no float atomics, so a device gives the same result at every run),
+//! in f32 with each position split into its cell's integer coordinates and an offset within
+//! the cell. It runs on any wgpu adapter, the CPU Vulkan driver (lavapipe) included; its
+//! agreement with the CPU engine is `tests/gui/gpu.rs`. Friction, films, walls, gravity and
+//! the neighbour list's build on the device are not there yet (docs/gpu.md).
 
 use bytemuck::{Pod, Zeroable};
 use glam::DVec3;
@@ -26,21 +26,25 @@ pub enum GpuError {
     Input(String),
 }
 
-/// A compute device with the contact kernel compiled.
+/// A compute device with the kernels compiled.
 pub struct Compute {
     device: wgpu::Device,
     queue: wgpu::Queue,
-    pipeline: wgpu::ComputePipeline,
+    layout: wgpu::BindGroupLayout,
+    contact: wgpu::ComputePipeline,
+    drift: wgpu::ComputePipeline,
+    kick: wgpu::ComputePipeline,
     /// "Vulkan llvmpipe (Cpu)" and the like.
     pub adapter: String,
 }
 
-/// Beads and their full neighbour list (every pair listed at both beads) for
-/// [`Compute::normal_contact_forces`], with the contact's uniform coefficients.
-pub struct ContactInput<'a> {
+/// Beads and their full neighbour list (every pair listed at both beads), with the contact's
+/// uniform coefficients.
+pub struct Input<'a> {
     pub x: &'a [DVec3],
     pub v: &'a [DVec3],
     pub radius: &'a [f64],
+    pub mass: &'a [f64],
     /// `partners[start[i]..start[i + 1]]` are bead i's partners.
     pub start: &'a [u32],
     pub partners: &'a [u32],
@@ -66,8 +70,20 @@ struct Params {
 
 const WORKGROUP: u32 = 64;
 
+/// The buffers' bindings in `shaders/contact.wgsl`: (binding, read-only storage, uniform).
+const BINDINGS: [(u32, bool, bool); 8] = [
+    (0, true, true),
+    (1, false, false),
+    (2, false, false),
+    (3, false, false),
+    (4, false, false),
+    (5, true, false),
+    (6, true, false),
+    (7, false, false),
+];
+
 impl Compute {
-    /// The first adapter wgpu offers (honouring `WGPU_BACKEND`), with the kernel compiled.
+    /// The first adapter wgpu offers (honouring `WGPU_BACKEND`), with the kernels compiled.
     pub fn new() -> Result<Self, GpuError> {
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
@@ -90,40 +106,82 @@ impl Compute {
             label: Some("contact"),
             source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/contact.wgsl").into()),
         });
-        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("normal contact"),
-            layout: None,
-            module: &module,
-            entry_point: Some("normal_contact"),
-            compilation_options: Default::default(),
-            cache: None,
+        let entries: Vec<wgpu::BindGroupLayoutEntry> = BINDINGS
+            .iter()
+            .map(
+                |&(binding, read_only, uniform)| wgpu::BindGroupLayoutEntry {
+                    binding,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: if uniform {
+                            wgpu::BufferBindingType::Uniform
+                        } else {
+                            wgpu::BufferBindingType::Storage { read_only }
+                        },
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+            )
+            .collect();
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("beads"),
+            entries: &entries,
         });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("beads"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = |entry: &str| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&pipeline_layout),
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
         Ok(Self {
+            contact: pipeline("normal_contact"),
+            drift: pipeline("drift"),
+            kick: pipeline("kick"),
             device,
             queue,
-            pipeline,
+            layout,
             adapter: name,
         })
     }
 
-    /// Each bead's total normal contact force, summed over its partners on the device.
-    pub fn normal_contact_forces(&self, c: &ContactInput) -> Result<Vec<DVec3>, GpuError> {
+    /// Each bead's total normal contact force, summed over its partners on the device (the
+    /// dashpots see the velocities `v`).
+    pub fn normal_contact_forces(&self, input: &Input) -> Result<Vec<DVec3>, GpuError> {
+        let s = self.stepper(input)?;
+        s.read(&s.forces)
+    }
+
+    /// The beads on the device, their forces computed once.
+    pub fn stepper(&self, c: &Input) -> Result<Stepper<'_>, GpuError> {
         let n = c.x.len();
-        if c.v.len() != n || c.radius.len() != n || c.start.len() != n + 1 {
+        if c.v.len() != n || c.radius.len() != n || c.mass.len() != n || c.start.len() != n + 1 {
             return Err(GpuError::Input(format!(
-                "{n} positions, {} velocities, {} radii, {} list starts: expected n, n, n, n + 1",
+                "{n} positions, {} velocities, {} radii, {} masses, {} list starts: expected n, n, \
+                 n, n, n + 1",
                 c.v.len(),
                 c.radius.len(),
+                c.mass.len(),
                 c.start.len()
             )));
         }
-        if c.start[n] as usize != c.partners.len() || c.partners.iter().any(|&j| j as usize >= n) {
+        if n == 0
+            || c.start[n] as usize != c.partners.len()
+            || c.partners.iter().any(|&j| j as usize >= n)
+        {
             return Err(GpuError::Input(
                 "the neighbour list does not fit the beads".into(),
             ));
-        }
-        if n == 0 {
-            return Ok(Vec::new());
         }
         // The position of each bead as its cell and its offset within it.
         let mut cells = Vec::with_capacity(n);
@@ -136,7 +194,8 @@ impl Compute {
         }
         let velocities: Vec<[f32; 4]> =
             c.v.iter()
-                .map(|v| [v.x as f32, v.y as f32, v.z as f32, 0.0])
+                .zip(c.mass)
+                .map(|(v, m)| [v.x as f32, v.y as f32, v.z as f32, (1.0 / m) as f32])
                 .collect();
         let groups = (n as u32).div_ceil(WORKGROUP);
         let (gx, gy) = (groups.min(65_535), groups.div_ceil(65_535));
@@ -157,39 +216,57 @@ impl Compute {
                 usage,
             })
         };
-        let storage = wgpu::BufferUsages::STORAGE;
+        let rw = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
         // A list with no pair still binds a buffer of one element.
         let partners: &[u32] = if c.partners.is_empty() {
             &[0]
         } else {
             c.partners
         };
-        let buffers = [
-            init(
+        let zeros = vec![[0f32; 4]; n];
+        let s = Stepper {
+            compute: self,
+            n,
+            cell: c.cell,
+            groups: (gx, gy),
+            params: init(
                 "params",
                 bytemuck::bytes_of(&params),
                 wgpu::BufferUsages::UNIFORM,
             ),
-            init("cells", bytemuck::cast_slice(&cells), storage),
-            init("offsets", bytemuck::cast_slice(&offsets), storage),
-            init("velocities", bytemuck::cast_slice(&velocities), storage),
-            init("start", bytemuck::cast_slice(c.start), storage),
-            init("partners", bytemuck::cast_slice(partners), storage),
+            cells: init("cells", bytemuck::cast_slice(&cells), rw),
+            offsets: init("offsets", bytemuck::cast_slice(&offsets), rw),
+            velocities: init("velocities", bytemuck::cast_slice(&velocities), rw),
+            v_end: init(
+                "end-of-step velocities",
+                bytemuck::cast_slice(&velocities),
+                rw,
+            ),
+            start: init(
+                "start",
+                bytemuck::cast_slice(c.start),
+                wgpu::BufferUsages::STORAGE,
+            ),
+            partners: init(
+                "partners",
+                bytemuck::cast_slice(partners),
+                wgpu::BufferUsages::STORAGE,
+            ),
+            forces: init("forces", bytemuck::cast_slice(&zeros), rw),
+            bind: None,
+        };
+        let mut s = s;
+        let buffers = [
+            &s.params,
+            &s.cells,
+            &s.offsets,
+            &s.velocities,
+            &s.v_end,
+            &s.start,
+            &s.partners,
+            &s.forces,
         ];
-        let size = (16 * n) as u64;
-        let forces = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("forces"),
-            size,
-            usage: storage | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        let readback = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("forces read-back"),
-            size,
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
-        let mut entries: Vec<wgpu::BindGroupEntry> = buffers
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
             .iter()
             .enumerate()
             .map(|(k, b)| wgpu::BindGroupEntry {
@@ -197,36 +274,116 @@ impl Compute {
                 resource: b.as_entire_binding(),
             })
             .collect();
-        entries.push(wgpu::BindGroupEntry {
-            binding: buffers.len() as u32,
-            resource: forces.as_entire_binding(),
-        });
-        let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("contact"),
-            layout: &self.pipeline.get_bind_group_layout(0),
+        s.bind = Some(d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("beads"),
+            layout: &self.layout,
             entries: &entries,
-        });
-        let mut enc = d.create_command_encoder(&Default::default());
+        }));
+        s.run(&[&self.contact]);
+        Ok(s)
+    }
+}
+
+/// Beads being stepped on the device: velocity Verlet with the normal contact, the neighbour
+/// list fixed (given at the start).
+pub struct Stepper<'c> {
+    compute: &'c Compute,
+    n: usize,
+    cell: f64,
+    groups: (u32, u32),
+    params: wgpu::Buffer,
+    cells: wgpu::Buffer,
+    offsets: wgpu::Buffer,
+    velocities: wgpu::Buffer,
+    v_end: wgpu::Buffer,
+    start: wgpu::Buffer,
+    partners: wgpu::Buffer,
+    forces: wgpu::Buffer,
+    bind: Option<wgpu::BindGroup>,
+}
+
+impl Stepper<'_> {
+    /// Dispatches `kernels` in order, each over every bead, and submits them.
+    fn run(&self, kernels: &[&wgpu::ComputePipeline]) {
+        let c = self.compute;
+        let mut enc = c.device.create_command_encoder(&Default::default());
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
-            pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &bind, &[]);
-            pass.dispatch_workgroups(gx, gy, 1);
+            pass.set_bind_group(0, self.bind.as_ref(), &[]);
+            for k in kernels {
+                pass.set_pipeline(k);
+                pass.dispatch_workgroups(self.groups.0, self.groups.1, 1);
+            }
         }
-        enc.copy_buffer_to_buffer(&forces, 0, &readback, 0, size);
-        self.queue.submit([enc.finish()]);
+        c.queue.submit([enc.finish()]);
+    }
+
+    /// `k` steps: each the first half kick and drift, the forces at the new positions, the
+    /// second half kick, as `dem::World::step` orders them.
+    pub fn steps(&mut self, k: usize) {
+        let c = self.compute;
+        const PER_SUBMIT: usize = 256;
+        let mut left = k;
+        while left > 0 {
+            let m = left.min(PER_SUBMIT);
+            let kernels: Vec<&wgpu::ComputePipeline> = (0..m)
+                .flat_map(|_| [&c.drift, &c.contact, &c.kick])
+                .collect();
+            self.run(&kernels);
+            left -= m;
+        }
+    }
+
+    /// The positions (from cells and offsets, in f64).
+    pub fn positions(&self) -> Result<Vec<DVec3>, GpuError> {
+        let cells: Vec<[i32; 4]> = self.read_raw(&self.cells)?;
+        let offsets: Vec<[f32; 4]> = self.read_raw(&self.offsets)?;
+        Ok(cells
+            .iter()
+            .zip(&offsets)
+            .map(|(k, o)| {
+                DVec3::new(k[0] as f64, k[1] as f64, k[2] as f64) * self.cell
+                    + DVec3::new(o[0] as f64, o[1] as f64, o[2] as f64)
+            })
+            .collect())
+    }
+
+    /// The velocities (after the last step's second half kick).
+    pub fn velocities(&self) -> Result<Vec<DVec3>, GpuError> {
+        self.read(&self.velocities)
+    }
+
+    fn read(&self, b: &wgpu::Buffer) -> Result<Vec<DVec3>, GpuError> {
+        let raw: Vec<[f32; 4]> = self.read_raw(b)?;
+        Ok(raw
+            .iter()
+            .map(|f| DVec3::new(f[0] as f64, f[1] as f64, f[2] as f64))
+            .collect())
+    }
+
+    /// A buffer of `n` 16-byte elements, copied back.
+    fn read_raw<T: Pod>(&self, b: &wgpu::Buffer) -> Result<Vec<T>, GpuError> {
+        let c = self.compute;
+        let size = (16 * self.n) as u64;
+        let readback = c.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("read-back"),
+            size,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        let mut enc = c.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(b, 0, &readback, 0, size);
+        c.queue.submit([enc.finish()]);
         let slice = readback.slice(..);
         slice.map_async(wgpu::MapMode::Read, |_| {});
-        d.poll(wgpu::PollType::wait_indefinitely())
+        c.device
+            .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| GpuError::ReadBack(format!("{e:?}")))?;
         let out = {
             let view = slice
                 .get_mapped_range()
                 .map_err(|e| GpuError::ReadBack(format!("{e:?}")))?;
-            bytemuck::cast_slice::<u8, [f32; 4]>(&view)
-                .iter()
-                .map(|f| DVec3::new(f[0] as f64, f[1] as f64, f[2] as f64))
-                .collect()
+            bytemuck::cast_slice::<u8, T>(&view).to_vec()
         };
         readback.unmap();
         Ok(out)

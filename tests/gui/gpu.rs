@@ -1,13 +1,14 @@
-//! The GPU's normal contact law (`shaders/contact.wgsl`) against the CPU's
-//! (`dem::contact::contact`), on a lattice of beads pressed into each other and moving at
-//! random, placed away from the origin as the mill's beads are.
+//! The GPU kernels (`shaders/contact.wgsl`) against the CPU engine: the normal contact law on
+//! a lattice of beads pressed into each other and moving at random, placed away from the
+//! origin as the mill's beads are; and a head-on collision of two beads stepped on each.
 
+use crate::common::{contact_model, world, A, D, DENSITY};
 use beadmill::dem::contact::{contact, PairCoeffs, RelativeMotion};
-use beadmill::gpu::{Compute, ContactInput};
+use beadmill::dem::{Beads, Effects};
+use beadmill::gpu::{Compute, Input};
 use beadmill::rng::SplitMix64;
 use glam::DVec3;
 
-const D: f64 = 1.8e-3;
 const KN: f64 = 750.0;
 /// The dashpot of e = 0.5 for two of the paper's beads, kg/s.
 const GN: f64 = 0.0357;
@@ -72,11 +73,13 @@ fn the_gpu_normal_contact_agrees_with_the_cpu_law() {
         "the lattice must press its beads together"
     );
     let cell = D;
+    let mass = vec![1e-5; x.len()];
     let got = gpu
-        .normal_contact_forces(&ContactInput {
+        .normal_contact_forces(&Input {
             x: &x,
             v: &v,
             radius: &a,
+            mass: &mass,
             start: &start,
             partners: &partners,
             kn: KN,
@@ -149,10 +152,11 @@ fn a_list_that_does_not_fit_the_beads_is_refused() {
     let gpu = Compute::new().unwrap();
     let x = [DVec3::ZERO, DVec3::X * D];
     let e = gpu
-        .normal_contact_forces(&ContactInput {
+        .normal_contact_forces(&Input {
             x: &x,
             v: &[DVec3::ZERO; 2],
             radius: &[0.5 * D; 2],
+            mass: &[1e-5; 2],
             start: &[0, 1, 2],
             partners: &[1, 2],
             kn: KN,
@@ -162,4 +166,89 @@ fn a_list_that_does_not_fit_the_beads_is_refused() {
         })
         .unwrap_err();
     assert!(e.to_string().contains("neighbour list"), "{e}");
+}
+
+/// Two beads closing head-on at 1 m/s, 0.1 m from the origin, stepped through their collision
+/// by the CPU engine (f64) and on the device (f32) at the same step: the same restitution (the
+/// target e = 0.5) and the same final velocities, within what f32 leaves of a step's velocity
+/// change, 2^-20 of the closing speed a step over 60 steps (the collision takes about 50).
+/// A second half kick of 0.45 instead of 0.5 of the step is off by 8 × 10⁻³ and fails.
+#[test]
+fn a_head_on_collision_rebounds_as_on_the_cpu() {
+    if !crate::adapter_or_skip("a_head_on_collision_rebounds_as_on_the_cpu") {
+        return;
+    }
+    let u = 1.0;
+    let centre = DVec3::new(0.1, -0.05, 0.07);
+    let mut beads = Beads::default();
+    for s in [-1.0, 1.0] {
+        beads.push(
+            centre + DVec3::X * s * (A + 1.3e-5),
+            DVec3::X * (-0.5 * s * u),
+            DVec3::ZERO,
+            D,
+            DENSITY,
+        );
+    }
+    let cm = contact_model(&beads, 0.5, 0.0);
+    let co = cm.pair(A, A, beads.mass[0], beads.mass[1]);
+    let input_beads = beads.clone();
+    let mut cpu = world(
+        beads,
+        vec![],
+        Effects {
+            contact: Some(cm),
+            ..Default::default()
+        },
+        None,
+    );
+    let dt = cpu.dt;
+    // Long enough for the contact (t_c ≈ 50 steps) and the parting.
+    let steps = 400;
+    for _ in 0..steps {
+        cpu.step().unwrap();
+    }
+    let gpu = Compute::new().unwrap();
+    let mut s = gpu
+        .stepper(&Input {
+            x: &input_beads.x,
+            v: &input_beads.v,
+            radius: &input_beads.radius,
+            mass: &input_beads.mass,
+            start: &[0, 1, 2],
+            partners: &[1, 0],
+            kn: co.kn,
+            gn: co.gn,
+            dt,
+            cell: D,
+        })
+        .unwrap();
+    s.steps(steps);
+    let v = s.velocities().unwrap();
+    let x = s.positions().unwrap();
+    assert!(x[1].x - x[0].x > 2.0 * A, "the beads have parted");
+    let e_cpu = (cpu.beads.v[1].x - cpu.beads.v[0].x) / u;
+    let e_gpu = (v[1].x - v[0].x) / u;
+    assert!((e_cpu - 0.5).abs() < 0.005, "CPU e = {e_cpu}");
+    let tol = 60.0 * 2f64.powi(-20) * u;
+    assert!(
+        (e_gpu - e_cpu).abs() <= tol,
+        "GPU e = {e_gpu}, CPU e = {e_cpu}: differ by more than {tol:.1e}"
+    );
+    for k in 0..2 {
+        let dv = (v[k] - cpu.beads.v[k]).length();
+        assert!(
+            dv <= tol,
+            "bead {k}: GPU {:?} against CPU {:?}",
+            v[k],
+            cpu.beads.v[k]
+        );
+        let dx = (x[k] - cpu.beads.x[k]).length();
+        assert!(
+            dx <= tol * dt * steps as f64 + 4.0 * D * 2f64.powi(-23),
+            "bead {k}: at {:?} against {:?}",
+            x[k],
+            cpu.beads.x[k]
+        );
+    }
 }
