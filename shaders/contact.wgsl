@@ -18,6 +18,8 @@ struct Params {
     row: u32,
     _pad0: u32,
     _pad1: u32,
+    // xyz: the acceleration of gravity (zero without it)
+    gravity: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -77,7 +79,7 @@ fn drift(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     let vw = velocities[i];
-    let dv = forces[i].xyz * (0.5 * params.dt * vw.w);
+    let dv = (forces[i].xyz * vw.w + params.gravity.xyz) * (0.5 * params.dt);
     let v = vw.xyz + dv;
     velocities[i] = vec4<f32>(v, vw.w);
     v_end[i] = vec4<f32>(v + dv, 0.0);
@@ -87,7 +89,7 @@ fn drift(@builtin(global_invocation_id) id: vec3<u32>) {
     offsets[i] = vec4<f32>(o - k * params.cell, offsets[i].w);
 }
 
-// The second half kick, with the forces at the new positions.
+// The second half kick, with the forces at the new positions (and gravity).
 @compute @workgroup_size(64)
 fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = bead(id);
@@ -95,5 +97,6 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     let vw = velocities[i];
-    velocities[i] = vec4<f32>(vw.xyz + forces[i].xyz * (0.5 * params.dt * vw.w), vw.w);
+    let dv = (forces[i].xyz * vw.w + params.gravity.xyz) * (0.5 * params.dt);
+    velocities[i] = vec4<f32>(vw.xyz + dv, vw.w);
 }

@@ -3,8 +3,8 @@
 //! gathering its own pairs (no float atomics, so a device gives the same result at every run),
 //! in f32 with each position split into its cell's integer coordinates and an offset within
 //! the cell. It runs on any wgpu adapter, the CPU Vulkan driver (lavapipe) included; its
-//! agreement with the CPU engine is `tests/gui/gpu.rs`. Friction, films, walls, gravity and
-//! the neighbour list's build on the device are not there yet (docs/gpu.md).
+//! agreement with the CPU engine is `tests/gui/gpu.rs`. Gravity is there; friction, films,
+//! walls and the neighbour list's build on the device are not yet (docs/gpu.md).
 
 use bytemuck::{Pod, Zeroable};
 use glam::DVec3;
@@ -54,6 +54,8 @@ pub struct Input<'a> {
     pub dt: f64,
     /// Edge of the cells the positions are split by, m (a bead diameter or so).
     pub cell: f64,
+    /// The acceleration of gravity, m/s² (zero without it).
+    pub gravity: DVec3,
 }
 
 #[repr(C)]
@@ -66,6 +68,7 @@ struct Params {
     n: u32,
     row: u32,
     _pad: [u32; 2],
+    gravity: [f32; 4],
 }
 
 const WORKGROUP: u32 = 64;
@@ -207,6 +210,12 @@ impl Compute {
             n: n as u32,
             row: gx * WORKGROUP,
             _pad: [0; 2],
+            gravity: [
+                c.gravity.x as f32,
+                c.gravity.y as f32,
+                c.gravity.z as f32,
+                0.0,
+            ],
         };
         let d = &self.device;
         let init = |label, contents: &[u8], usage| {

@@ -86,6 +86,7 @@ fn the_gpu_normal_contact_agrees_with_the_cpu_law() {
             gn: GN,
             dt: DT,
             cell,
+            gravity: DVec3::ZERO,
         })
         .unwrap();
     let c = PairCoeffs {
@@ -163,6 +164,7 @@ fn a_list_that_does_not_fit_the_beads_is_refused() {
             gn: GN,
             dt: DT,
             cell: D,
+            gravity: DVec3::ZERO,
         })
         .unwrap_err();
     assert!(e.to_string().contains("neighbour list"), "{e}");
@@ -221,6 +223,7 @@ fn a_head_on_collision_rebounds_as_on_the_cpu() {
             gn: co.gn,
             dt,
             cell: D,
+            gravity: DVec3::ZERO,
         })
         .unwrap();
     s.steps(steps);
@@ -251,4 +254,75 @@ fn a_head_on_collision_rebounds_as_on_the_cpu() {
             cpu.beads.x[k]
         );
     }
+}
+
+/// A bead falling from rest for 500 steps of 0.4 ms under gravity alone, on the CPU (f64) and
+/// on the device (f32), 0.1 m from the origin: velocity Verlet under a constant force is exact,
+/// so both follow z0 − g t²/2. f32 may lose 2^-23 of the speed each step and each drift a few
+/// 2^-24 of a cell; a scheme that kicked by g Δt in the drift instead of half in each kick would
+/// be off by g Δt t / 2 = 0.4 mm, 30 times the bound.
+#[test]
+fn a_falling_bead_follows_the_cpu() {
+    if !crate::adapter_or_skip("a_falling_bead_follows_the_cpu") {
+        return;
+    }
+    let (g, dt, steps) = (DVec3::new(0.0, 0.0, -9.81), 4e-4, 500);
+    let mut beads = Beads::default();
+    beads.push(
+        DVec3::new(0.1, -0.05, 0.07),
+        DVec3::ZERO,
+        DVec3::ZERO,
+        D,
+        DENSITY,
+    );
+    let input = beads.clone();
+    let mut cpu = world(
+        beads,
+        vec![],
+        Effects {
+            gravity: Some(g),
+            ..Default::default()
+        },
+        Some(dt),
+    );
+    for _ in 0..steps {
+        cpu.step().unwrap();
+    }
+    let gpu = Compute::new().unwrap();
+    let mut s = gpu
+        .stepper(&Input {
+            x: &input.x,
+            v: &input.v,
+            radius: &input.radius,
+            mass: &input.mass,
+            start: &[0, 0],
+            partners: &[],
+            kn: KN,
+            gn: GN,
+            dt,
+            cell: D,
+            gravity: g,
+        })
+        .unwrap();
+    s.steps(steps);
+    let (v, x) = (s.velocities().unwrap()[0], s.positions().unwrap()[0]);
+    let t = cpu.time;
+    assert!(
+        (cpu.beads.x[0].z - (0.07 - 0.5 * 9.81 * t * t)).abs() < 1e-12,
+        "CPU Verlet is exact"
+    );
+    let k = steps as f64;
+    let dv_bound = k * 2f64.powi(-23) * 9.81 * t;
+    let dx_bound = k * 4.0 * D * 2f64.powi(-24) + 0.5 * k * dt * dv_bound;
+    let (dv, dx) = ((v - cpu.beads.v[0]).length(), (x - cpu.beads.x[0]).length());
+    assert!(
+        dv <= dv_bound,
+        "{v:?} against {:?}: {dv:e} m/s",
+        cpu.beads.v[0]
+    );
+    assert!(
+        dx <= dx_bound,
+        "{x:?} against {:?}: {dx:e} m",
+        cpu.beads.x[0]
+    );
 }
