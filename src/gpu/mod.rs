@@ -1,9 +1,9 @@
-//! The GPU engine's first pieces: the normal spring–dashpot contact and velocity Verlet in
-//! WGSL compute (`shaders/contact.wgsl`), over a full neighbour list, one invocation per bead
+//! The GPU engine's first pieces: the spring–dashpot contact (with Coulomb friction and
+//! tangential history when asked) and velocity Verlet in WGSL compute (`shaders/contact.wgsl`), over a full neighbour list, one invocation per bead
 //! gathering its own pairs (no float atomics, so a device gives the same result at every run),
 //! in f32 with each position split into its cell's integer coordinates and an offset within
 //! the cell. It runs on any wgpu adapter, the CPU Vulkan driver (lavapipe) included; its
-//! agreement with the CPU engine is `tests/gui/gpu.rs`. Gravity is there; friction, films,
+//! agreement with the CPU engine is `tests/gui/gpu.rs`. Gravity and friction are there; films,
 //! walls and the neighbour list's build on the device are not yet (docs/gpu.md).
 
 use bytemuck::{Pod, Zeroable};
@@ -43,8 +43,11 @@ pub struct Compute {
 pub struct Input<'a> {
     pub x: &'a [DVec3],
     pub v: &'a [DVec3],
+    /// Spins, rad/s.
+    pub w: &'a [DVec3],
     pub radius: &'a [f64],
     pub mass: &'a [f64],
+    pub inv_inertia: &'a [f64],
     /// `partners[start[i]..start[i + 1]]` are bead i's partners.
     pub start: &'a [u32],
     pub partners: &'a [u32],
@@ -56,6 +59,9 @@ pub struct Input<'a> {
     pub cell: f64,
     /// The acceleration of gravity, m/s² (zero without it).
     pub gravity: DVec3,
+    /// Coulomb friction with a tangential spring and dashpot: (k_t N/m, γ_t kg/s, μ); None:
+    /// frictionless.
+    pub friction: Option<(f64, f64, f64)>,
 }
 
 #[repr(C)]
@@ -69,12 +75,13 @@ struct Params {
     row: u32,
     _pad: [u32; 2],
     gravity: [f32; 4],
+    tangential: [f32; 4],
 }
 
 const WORKGROUP: u32 = 64;
 
 /// The buffers' bindings in `shaders/contact.wgsl`: (binding, read-only storage, uniform).
-const BINDINGS: [(u32, bool, bool); 8] = [
+const BINDINGS: [(u32, bool, bool); 12] = [
     (0, true, true),
     (1, false, false),
     (2, false, false),
@@ -83,6 +90,10 @@ const BINDINGS: [(u32, bool, bool); 8] = [
     (5, true, false),
     (6, true, false),
     (7, false, false),
+    (8, false, false),
+    (9, false, false),
+    (10, false, false),
+    (11, false, false),
 ];
 
 impl Compute {
@@ -158,8 +169,8 @@ impl Compute {
         })
     }
 
-    /// Each bead's total normal contact force, summed over its partners on the device (the
-    /// dashpots see the velocities `v`).
+    /// Each bead's total contact force, summed over its partners on the device (the dashpots
+    /// see the velocities `v`; with friction the tangential springs start unstretched).
     pub fn normal_contact_forces(&self, input: &Input) -> Result<Vec<DVec3>, GpuError> {
         let s = self.stepper(input)?;
         s.read(&s.forces)
@@ -168,13 +179,17 @@ impl Compute {
     /// The beads on the device, their forces computed once.
     pub fn stepper(&self, c: &Input) -> Result<Stepper<'_>, GpuError> {
         let n = c.x.len();
-        if c.v.len() != n || c.radius.len() != n || c.mass.len() != n || c.start.len() != n + 1 {
+        let lens = [
+            c.v.len(),
+            c.w.len(),
+            c.radius.len(),
+            c.mass.len(),
+            c.inv_inertia.len(),
+        ];
+        if lens.iter().any(|&l| l != n) || c.start.len() != n + 1 {
             return Err(GpuError::Input(format!(
-                "{n} positions, {} velocities, {} radii, {} masses, {} list starts: expected n, n, \
-                 n, n, n + 1",
-                c.v.len(),
-                c.radius.len(),
-                c.mass.len(),
+                "{n} positions; velocities, spins, radii, masses, inverse inertias {lens:?}; {} \
+                 list starts: expected n of each and n + 1 starts",
                 c.start.len()
             )));
         }
@@ -216,7 +231,16 @@ impl Compute {
                 c.gravity.z as f32,
                 0.0,
             ],
+            tangential: match c.friction {
+                Some((kt, gt, mu)) => [kt as f32, gt as f32, mu as f32, 1.0],
+                None => [0.0; 4],
+            },
         };
+        let spins: Vec<[f32; 4]> =
+            c.w.iter()
+                .zip(c.inv_inertia)
+                .map(|(w, ii)| [w.x as f32, w.y as f32, w.z as f32, *ii as f32])
+                .collect();
         let d = &self.device;
         let init = |label, contents: &[u8], usage| {
             d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -233,6 +257,7 @@ impl Compute {
             c.partners
         };
         let zeros = vec![[0f32; 4]; n];
+        let no_stretch = vec![[0f32; 4]; partners.len()];
         let s = Stepper {
             compute: self,
             n,
@@ -262,6 +287,10 @@ impl Compute {
                 wgpu::BufferUsages::STORAGE,
             ),
             forces: init("forces", bytemuck::cast_slice(&zeros), rw),
+            spins: init("spins", bytemuck::cast_slice(&spins), rw),
+            w_end: init("end-of-step spins", bytemuck::cast_slice(&spins), rw),
+            torques: init("torques", bytemuck::cast_slice(&zeros), rw),
+            history: init("history", bytemuck::cast_slice(&no_stretch), rw),
             bind: None,
         };
         let mut s = s;
@@ -274,6 +303,10 @@ impl Compute {
             &s.start,
             &s.partners,
             &s.forces,
+            &s.spins,
+            &s.w_end,
+            &s.torques,
+            &s.history,
         ];
         let entries: Vec<wgpu::BindGroupEntry> = buffers
             .iter()
@@ -293,8 +326,8 @@ impl Compute {
     }
 }
 
-/// Beads being stepped on the device: velocity Verlet with the normal contact, the neighbour
-/// list fixed (given at the start).
+/// Beads being stepped on the device: velocity Verlet with the contact, the neighbour list
+/// fixed (given at the start).
 pub struct Stepper<'c> {
     compute: &'c Compute,
     n: usize,
@@ -308,6 +341,10 @@ pub struct Stepper<'c> {
     start: wgpu::Buffer,
     partners: wgpu::Buffer,
     forces: wgpu::Buffer,
+    spins: wgpu::Buffer,
+    w_end: wgpu::Buffer,
+    torques: wgpu::Buffer,
+    history: wgpu::Buffer,
     bind: Option<wgpu::BindGroup>,
 }
 
@@ -360,6 +397,11 @@ impl Stepper<'_> {
     /// The velocities (after the last step's second half kick).
     pub fn velocities(&self) -> Result<Vec<DVec3>, GpuError> {
         self.read(&self.velocities)
+    }
+
+    /// The spins (after the last step's second half kick).
+    pub fn spins(&self) -> Result<Vec<DVec3>, GpuError> {
+        self.read(&self.spins)
     }
 
     fn read(&self, b: &wgpu::Buffer) -> Result<Vec<DVec3>, GpuError> {

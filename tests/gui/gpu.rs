@@ -78,8 +78,10 @@ fn the_gpu_normal_contact_agrees_with_the_cpu_law() {
         .normal_contact_forces(&Input {
             x: &x,
             v: &v,
+            w: &vec![DVec3::ZERO; x.len()],
             radius: &a,
             mass: &mass,
+            inv_inertia: &mass,
             start: &start,
             partners: &partners,
             kn: KN,
@@ -87,6 +89,7 @@ fn the_gpu_normal_contact_agrees_with_the_cpu_law() {
             dt: DT,
             cell,
             gravity: DVec3::ZERO,
+            friction: None,
         })
         .unwrap();
     let c = PairCoeffs {
@@ -156,8 +159,10 @@ fn a_list_that_does_not_fit_the_beads_is_refused() {
         .normal_contact_forces(&Input {
             x: &x,
             v: &[DVec3::ZERO; 2],
+            w: &[DVec3::ZERO; 2],
             radius: &[0.5 * D; 2],
             mass: &[1e-5; 2],
+            inv_inertia: &[1e9; 2],
             start: &[0, 1, 2],
             partners: &[1, 2],
             kn: KN,
@@ -165,6 +170,7 @@ fn a_list_that_does_not_fit_the_beads_is_refused() {
             dt: DT,
             cell: D,
             gravity: DVec3::ZERO,
+            friction: None,
         })
         .unwrap_err();
     assert!(e.to_string().contains("neighbour list"), "{e}");
@@ -215,8 +221,10 @@ fn a_head_on_collision_rebounds_as_on_the_cpu() {
         .stepper(&Input {
             x: &input_beads.x,
             v: &input_beads.v,
+            w: &input_beads.w,
             radius: &input_beads.radius,
             mass: &input_beads.mass,
+            inv_inertia: &input_beads.inv_inertia,
             start: &[0, 1, 2],
             partners: &[1, 0],
             kn: co.kn,
@@ -224,6 +232,7 @@ fn a_head_on_collision_rebounds_as_on_the_cpu() {
             dt,
             cell: D,
             gravity: DVec3::ZERO,
+            friction: None,
         })
         .unwrap();
     s.steps(steps);
@@ -293,8 +302,10 @@ fn a_falling_bead_follows_the_cpu() {
         .stepper(&Input {
             x: &input.x,
             v: &input.v,
+            w: &input.w,
             radius: &input.radius,
             mass: &input.mass,
+            inv_inertia: &input.inv_inertia,
             start: &[0, 0],
             partners: &[],
             kn: KN,
@@ -302,6 +313,7 @@ fn a_falling_bead_follows_the_cpu() {
             dt,
             cell: D,
             gravity: g,
+            friction: None,
         })
         .unwrap();
     s.steps(steps);
@@ -325,4 +337,91 @@ fn a_falling_bead_follows_the_cpu() {
         "{x:?} against {:?}: {dx:e} m",
         cpu.beads.x[0]
     );
+}
+
+/// Two beads meeting off their line of motion with friction (μ = 0.3): closing at 1 m/s,
+/// sliding past each other at 0.6 m/s, one of them spinning. The CPU (f64) and the device
+/// (f32) give the same velocities and spins after the collision, within the same f32 bound
+/// as the head-on case (60 × 2^-20 of the relative speed, and of it over the radius for the
+/// spins): the tangential spring, its turn into the tangent plane and the Coulomb cap agree.
+/// Measured: 10⁻⁷ m/s apart; friction taken by the dashpot alone (the spring left out) is off
+/// by 1.6 × 10⁻² m/s and fails.
+#[test]
+fn an_oblique_collision_with_friction_spins_the_beads_as_on_the_cpu() {
+    if !crate::adapter_or_skip("an_oblique_collision_with_friction_spins_the_beads_as_on_the_cpu") {
+        return;
+    }
+    let centre = DVec3::new(0.1, -0.05, 0.07);
+    let mut beads = Beads::default();
+    for s in [-1.0, 1.0] {
+        beads.push(
+            centre + DVec3::X * s * (A + 1.3e-5),
+            DVec3::new(-0.5 * s, -0.3 * s, 0.0),
+            DVec3::new(0.0, 0.0, if s < 0.0 { 200.0 } else { 0.0 }),
+            D,
+            DENSITY,
+        );
+    }
+    let cm = contact_model(&beads, 0.5, 0.3);
+    let co = cm.pair(A, A, beads.mass[0], beads.mass[1]);
+    let input = beads.clone();
+    let mut cpu = world(
+        beads,
+        vec![],
+        Effects {
+            contact: Some(cm),
+            friction: true,
+            ..Default::default()
+        },
+        None,
+    );
+    let dt = cpu.dt;
+    let steps = 400;
+    for _ in 0..steps {
+        cpu.step().unwrap();
+    }
+    let gpu = Compute::new().unwrap();
+    let mut s = gpu
+        .stepper(&Input {
+            x: &input.x,
+            v: &input.v,
+            w: &input.w,
+            radius: &input.radius,
+            mass: &input.mass,
+            inv_inertia: &input.inv_inertia,
+            start: &[0, 1, 2],
+            partners: &[1, 0],
+            kn: co.kn,
+            gn: co.gn,
+            dt,
+            cell: D,
+            gravity: DVec3::ZERO,
+            friction: Some((co.kt, co.gt, co.mu)),
+        })
+        .unwrap();
+    s.steps(steps);
+    let (v, w) = (s.velocities().unwrap(), s.spins().unwrap());
+    let speed = (input.v[0] - input.v[1]).length();
+    let tol = 60.0 * 2f64.powi(-20) * speed;
+    assert!(
+        cpu.beads.w[1].length() > 10.0,
+        "friction spun the other bead up: {:?}",
+        cpu.beads.w[1]
+    );
+    for k in 0..2 {
+        let dv = (v[k] - cpu.beads.v[k]).length();
+        let dw = (w[k] - cpu.beads.w[k]).length() * A;
+        assert!(
+            dv <= tol,
+            "bead {k}: GPU v {:?} against CPU {:?}",
+            v[k],
+            cpu.beads.v[k]
+        );
+        assert!(
+            dw <= tol,
+            "bead {k}: GPU ω {:?} against CPU {:?}",
+            w[k],
+            cpu.beads.w[k]
+        );
+    }
 }
