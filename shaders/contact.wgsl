@@ -54,7 +54,7 @@ fn bead(id: vec3<u32>) -> u32 {
 }
 
 @compute @workgroup_size(64)
-fn normal_contact(@builtin(global_invocation_id) id: vec3<u32>) {
+fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = bead(id);
     if (i >= params.n) {
         return;
@@ -117,7 +117,8 @@ fn normal_contact(@builtin(global_invocation_id) id: vec3<u32>) {
                 f = f + ft;
                 t = t + cross(-n * oi.w, ft);
             }
-        } else if (friction) {
+        } else if (friction && any(history[p].xyz != vec3<f32>(0.0))) {
+            // The pair has parted: its spring lets go (written only when it held a stretch).
             history[p] = vec4<f32>(0.0);
         }
     }

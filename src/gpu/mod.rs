@@ -159,7 +159,7 @@ impl Compute {
             })
         };
         Ok(Self {
-            contact: pipeline("normal_contact"),
+            contact: pipeline("contact"),
             drift: pipeline("drift"),
             kick: pipeline("kick"),
             device,
@@ -171,9 +171,9 @@ impl Compute {
 
     /// Each bead's total contact force, summed over its partners on the device (the dashpots
     /// see the velocities `v`; with friction the tangential springs start unstretched).
-    pub fn normal_contact_forces(&self, input: &Input) -> Result<Vec<DVec3>, GpuError> {
+    pub fn contact_forces(&self, input: &Input) -> Result<Vec<DVec3>, GpuError> {
         let s = self.stepper(input)?;
-        s.read(&s.forces)
+        s.read(&s.buffers[FORCES])
     }
 
     /// The beads on the device, their forces computed once.
@@ -193,10 +193,10 @@ impl Compute {
                 c.start.len()
             )));
         }
-        if n == 0
-            || c.start[n] as usize != c.partners.len()
-            || c.partners.iter().any(|&j| j as usize >= n)
-        {
+        if n == 0 {
+            return Err(GpuError::Input("no beads".into()));
+        }
+        if c.start[n] as usize != c.partners.len() || c.partners.iter().any(|&j| j as usize >= n) {
             return Err(GpuError::Input(
                 "the neighbour list does not fit the beads".into(),
             ));
@@ -258,55 +258,29 @@ impl Compute {
         };
         let zeros = vec![[0f32; 4]; n];
         let no_stretch = vec![[0f32; 4]; partners.len()];
-        let s = Stepper {
-            compute: self,
-            n,
-            cell: c.cell,
-            groups: (gx, gy),
-            params: init(
+        let storage = wgpu::BufferUsages::STORAGE;
+        // In the order of their bindings (`BINDINGS`).
+        let buffers = [
+            init(
                 "params",
                 bytemuck::bytes_of(&params),
                 wgpu::BufferUsages::UNIFORM,
             ),
-            cells: init("cells", bytemuck::cast_slice(&cells), rw),
-            offsets: init("offsets", bytemuck::cast_slice(&offsets), rw),
-            velocities: init("velocities", bytemuck::cast_slice(&velocities), rw),
-            v_end: init(
+            init("cells", bytemuck::cast_slice(&cells), rw),
+            init("offsets", bytemuck::cast_slice(&offsets), rw),
+            init("velocities", bytemuck::cast_slice(&velocities), rw),
+            init(
                 "end-of-step velocities",
                 bytemuck::cast_slice(&velocities),
                 rw,
             ),
-            start: init(
-                "start",
-                bytemuck::cast_slice(c.start),
-                wgpu::BufferUsages::STORAGE,
-            ),
-            partners: init(
-                "partners",
-                bytemuck::cast_slice(partners),
-                wgpu::BufferUsages::STORAGE,
-            ),
-            forces: init("forces", bytemuck::cast_slice(&zeros), rw),
-            spins: init("spins", bytemuck::cast_slice(&spins), rw),
-            w_end: init("end-of-step spins", bytemuck::cast_slice(&spins), rw),
-            torques: init("torques", bytemuck::cast_slice(&zeros), rw),
-            history: init("history", bytemuck::cast_slice(&no_stretch), rw),
-            bind: None,
-        };
-        let mut s = s;
-        let buffers = [
-            &s.params,
-            &s.cells,
-            &s.offsets,
-            &s.velocities,
-            &s.v_end,
-            &s.start,
-            &s.partners,
-            &s.forces,
-            &s.spins,
-            &s.w_end,
-            &s.torques,
-            &s.history,
+            init("start", bytemuck::cast_slice(c.start), storage),
+            init("partners", bytemuck::cast_slice(partners), storage),
+            init("forces", bytemuck::cast_slice(&zeros), rw),
+            init("spins", bytemuck::cast_slice(&spins), rw),
+            init("end-of-step spins", bytemuck::cast_slice(&spins), rw),
+            init("torques", bytemuck::cast_slice(&zeros), rw),
+            init("history", bytemuck::cast_slice(&no_stretch), rw),
         ];
         let entries: Vec<wgpu::BindGroupEntry> = buffers
             .iter()
@@ -316,11 +290,19 @@ impl Compute {
                 resource: b.as_entire_binding(),
             })
             .collect();
-        s.bind = Some(d.create_bind_group(&wgpu::BindGroupDescriptor {
+        let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("beads"),
             layout: &self.layout,
             entries: &entries,
-        }));
+        });
+        let s = Stepper {
+            compute: self,
+            n,
+            cell: c.cell,
+            groups: (gx, gy),
+            buffers,
+            bind,
+        };
         s.run(&[&self.contact]);
         Ok(s)
     }
@@ -333,20 +315,17 @@ pub struct Stepper<'c> {
     n: usize,
     cell: f64,
     groups: (u32, u32),
-    params: wgpu::Buffer,
-    cells: wgpu::Buffer,
-    offsets: wgpu::Buffer,
-    velocities: wgpu::Buffer,
-    v_end: wgpu::Buffer,
-    start: wgpu::Buffer,
-    partners: wgpu::Buffer,
-    forces: wgpu::Buffer,
-    spins: wgpu::Buffer,
-    w_end: wgpu::Buffer,
-    torques: wgpu::Buffer,
-    history: wgpu::Buffer,
-    bind: Option<wgpu::BindGroup>,
+    /// The buffers of `shaders/contact.wgsl`, indexed by binding.
+    buffers: [wgpu::Buffer; BINDINGS.len()],
+    bind: wgpu::BindGroup,
 }
+
+/// The bindings read back.
+const CELLS: usize = 1;
+const OFFSETS: usize = 2;
+const VELOCITIES: usize = 3;
+const FORCES: usize = 7;
+const SPINS: usize = 8;
 
 impl Stepper<'_> {
     /// Dispatches `kernels` in order, each over every bead, and submits them.
@@ -355,7 +334,7 @@ impl Stepper<'_> {
         let mut enc = c.device.create_command_encoder(&Default::default());
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
-            pass.set_bind_group(0, self.bind.as_ref(), &[]);
+            pass.set_bind_group(0, &self.bind, &[]);
             for k in kernels {
                 pass.set_pipeline(k);
                 pass.dispatch_workgroups(self.groups.0, self.groups.1, 1);
@@ -382,8 +361,8 @@ impl Stepper<'_> {
 
     /// The positions (from cells and offsets, in f64).
     pub fn positions(&self) -> Result<Vec<DVec3>, GpuError> {
-        let cells: Vec<[i32; 4]> = self.read_raw(&self.cells)?;
-        let offsets: Vec<[f32; 4]> = self.read_raw(&self.offsets)?;
+        let cells: Vec<[i32; 4]> = self.read_raw(&self.buffers[CELLS])?;
+        let offsets: Vec<[f32; 4]> = self.read_raw(&self.buffers[OFFSETS])?;
         Ok(cells
             .iter()
             .zip(&offsets)
@@ -396,12 +375,12 @@ impl Stepper<'_> {
 
     /// The velocities (after the last step's second half kick).
     pub fn velocities(&self) -> Result<Vec<DVec3>, GpuError> {
-        self.read(&self.velocities)
+        self.read(&self.buffers[VELOCITIES])
     }
 
     /// The spins (after the last step's second half kick).
     pub fn spins(&self) -> Result<Vec<DVec3>, GpuError> {
-        self.read(&self.spins)
+        self.read(&self.buffers[SPINS])
     }
 
     fn read(&self, b: &wgpu::Buffer) -> Result<Vec<DVec3>, GpuError> {

@@ -4,7 +4,7 @@
 
 use crate::common::{contact_model, world, A, D, DENSITY};
 use beadmill::dem::contact::{contact, PairCoeffs, RelativeMotion};
-use beadmill::dem::{Beads, Effects};
+use beadmill::dem::{Beads, Effects, World};
 use beadmill::gpu::{Compute, Input};
 use beadmill::rng::SplitMix64;
 use glam::DVec3;
@@ -75,13 +75,14 @@ fn the_gpu_normal_contact_agrees_with_the_cpu_law() {
     let cell = D;
     let mass = vec![1e-5; x.len()];
     let got = gpu
-        .normal_contact_forces(&Input {
+        .contact_forces(&Input {
             x: &x,
             v: &v,
             w: &vec![DVec3::ZERO; x.len()],
             radius: &a,
             mass: &mass,
-            inv_inertia: &mass,
+            // no torque without friction
+            inv_inertia: &vec![0.0; x.len()],
             start: &start,
             partners: &partners,
             kn: KN,
@@ -156,7 +157,7 @@ fn a_list_that_does_not_fit_the_beads_is_refused() {
     let gpu = Compute::new().unwrap();
     let x = [DVec3::ZERO, DVec3::X * D];
     let e = gpu
-        .normal_contact_forces(&Input {
+        .contact_forces(&Input {
             x: &x,
             v: &[DVec3::ZERO; 2],
             w: &[DVec3::ZERO; 2],
@@ -176,6 +177,63 @@ fn a_list_that_does_not_fit_the_beads_is_refused() {
     assert!(e.to_string().contains("neighbour list"), "{e}");
 }
 
+/// Two beads (each pushed with its position and its velocity and spin, 0.1 m from the origin)
+/// stepped `COLLISION_STEPS` steps at the contact's automatic step (e = 0.5, friction `mu`, or
+/// none at 0) by the CPU engine in f64 and on the device in f32, the pair listed at both from
+/// the start. Returns the CPU world and the device's positions, velocities and spins.
+fn collide_on_both(start: [(DVec3, DVec3, DVec3); 2], mu: f64) -> (World, [Vec<DVec3>; 3]) {
+    let centre = DVec3::new(0.1, -0.05, 0.07);
+    let mut beads = Beads::default();
+    for (x, v, w) in start {
+        beads.push(centre + x, v, w, D, DENSITY);
+    }
+    let cm = contact_model(&beads, 0.5, mu);
+    let co = cm.pair(A, A, beads.mass[0], beads.mass[1]);
+    let input = beads.clone();
+    let mut cpu = world(
+        beads,
+        vec![],
+        Effects {
+            contact: Some(cm),
+            friction: mu > 0.0,
+            ..Default::default()
+        },
+        None,
+    );
+    for _ in 0..COLLISION_STEPS {
+        cpu.step().unwrap();
+    }
+    let gpu = Compute::new().unwrap();
+    let mut s = gpu
+        .stepper(&Input {
+            x: &input.x,
+            v: &input.v,
+            w: &input.w,
+            radius: &input.radius,
+            mass: &input.mass,
+            inv_inertia: &input.inv_inertia,
+            start: &[0, 1, 2],
+            partners: &[1, 0],
+            kn: co.kn,
+            gn: co.gn,
+            dt: cpu.dt,
+            cell: D,
+            gravity: DVec3::ZERO,
+            friction: (mu > 0.0).then_some((co.kt, co.gt, co.mu)),
+        })
+        .unwrap();
+    s.steps(COLLISION_STEPS);
+    let state = [
+        s.positions().unwrap(),
+        s.velocities().unwrap(),
+        s.spins().unwrap(),
+    ];
+    (cpu, state)
+}
+
+/// Long enough for a contact (t_c ≈ 50 steps) and the parting.
+const COLLISION_STEPS: usize = 400;
+
 /// Two beads closing head-on at 1 m/s, 0.1 m from the origin, stepped through their collision
 /// by the CPU engine (f64) and on the device (f32) at the same step: the same restitution (the
 /// target e = 0.5) and the same final velocities, within what f32 leaves of a step's velocity
@@ -187,57 +245,14 @@ fn a_head_on_collision_rebounds_as_on_the_cpu() {
         return;
     }
     let u = 1.0;
-    let centre = DVec3::new(0.1, -0.05, 0.07);
-    let mut beads = Beads::default();
-    for s in [-1.0, 1.0] {
-        beads.push(
-            centre + DVec3::X * s * (A + 1.3e-5),
-            DVec3::X * (-0.5 * s * u),
-            DVec3::ZERO,
-            D,
-            DENSITY,
-        );
-    }
-    let cm = contact_model(&beads, 0.5, 0.0);
-    let co = cm.pair(A, A, beads.mass[0], beads.mass[1]);
-    let input_beads = beads.clone();
-    let mut cpu = world(
-        beads,
-        vec![],
-        Effects {
-            contact: Some(cm),
-            ..Default::default()
-        },
-        None,
+    let gap = DVec3::X * (A + 1.3e-5);
+    let (cpu, [x, v, _]) = collide_on_both(
+        [
+            (-gap, DVec3::X * 0.5 * u, DVec3::ZERO),
+            (gap, DVec3::X * -0.5 * u, DVec3::ZERO),
+        ],
+        0.0,
     );
-    let dt = cpu.dt;
-    // Long enough for the contact (t_c ≈ 50 steps) and the parting.
-    let steps = 400;
-    for _ in 0..steps {
-        cpu.step().unwrap();
-    }
-    let gpu = Compute::new().unwrap();
-    let mut s = gpu
-        .stepper(&Input {
-            x: &input_beads.x,
-            v: &input_beads.v,
-            w: &input_beads.w,
-            radius: &input_beads.radius,
-            mass: &input_beads.mass,
-            inv_inertia: &input_beads.inv_inertia,
-            start: &[0, 1, 2],
-            partners: &[1, 0],
-            kn: co.kn,
-            gn: co.gn,
-            dt,
-            cell: D,
-            gravity: DVec3::ZERO,
-            friction: None,
-        })
-        .unwrap();
-    s.steps(steps);
-    let v = s.velocities().unwrap();
-    let x = s.positions().unwrap();
     assert!(x[1].x - x[0].x > 2.0 * A, "the beads have parted");
     let e_cpu = (cpu.beads.v[1].x - cpu.beads.v[0].x) / u;
     let e_gpu = (v[1].x - v[0].x) / u;
@@ -257,7 +272,7 @@ fn a_head_on_collision_rebounds_as_on_the_cpu() {
         );
         let dx = (x[k] - cpu.beads.x[k]).length();
         assert!(
-            dx <= tol * dt * steps as f64 + 4.0 * D * 2f64.powi(-23),
+            dx <= tol * cpu.time + 4.0 * D * 2f64.powi(-23),
             "bead {k}: at {:?} against {:?}",
             x[k],
             cpu.beads.x[k]
@@ -351,58 +366,16 @@ fn an_oblique_collision_with_friction_spins_the_beads_as_on_the_cpu() {
     if !crate::adapter_or_skip("an_oblique_collision_with_friction_spins_the_beads_as_on_the_cpu") {
         return;
     }
-    let centre = DVec3::new(0.1, -0.05, 0.07);
-    let mut beads = Beads::default();
-    for s in [-1.0, 1.0] {
-        beads.push(
-            centre + DVec3::X * s * (A + 1.3e-5),
-            DVec3::new(-0.5 * s, -0.3 * s, 0.0),
-            DVec3::new(0.0, 0.0, if s < 0.0 { 200.0 } else { 0.0 }),
-            D,
-            DENSITY,
-        );
-    }
-    let cm = contact_model(&beads, 0.5, 0.3);
-    let co = cm.pair(A, A, beads.mass[0], beads.mass[1]);
-    let input = beads.clone();
-    let mut cpu = world(
-        beads,
-        vec![],
-        Effects {
-            contact: Some(cm),
-            friction: true,
-            ..Default::default()
-        },
-        None,
+    let gap = DVec3::X * (A + 1.3e-5);
+    let (v0, v1) = (DVec3::new(0.5, 0.3, 0.0), DVec3::new(-0.5, -0.3, 0.0));
+    let (cpu, [_, v, w]) = collide_on_both(
+        [
+            (-gap, v0, DVec3::new(0.0, 0.0, 200.0)),
+            (gap, v1, DVec3::ZERO),
+        ],
+        0.3,
     );
-    let dt = cpu.dt;
-    let steps = 400;
-    for _ in 0..steps {
-        cpu.step().unwrap();
-    }
-    let gpu = Compute::new().unwrap();
-    let mut s = gpu
-        .stepper(&Input {
-            x: &input.x,
-            v: &input.v,
-            w: &input.w,
-            radius: &input.radius,
-            mass: &input.mass,
-            inv_inertia: &input.inv_inertia,
-            start: &[0, 1, 2],
-            partners: &[1, 0],
-            kn: co.kn,
-            gn: co.gn,
-            dt,
-            cell: D,
-            gravity: DVec3::ZERO,
-            friction: Some((co.kt, co.gt, co.mu)),
-        })
-        .unwrap();
-    s.steps(steps);
-    let (v, w) = (s.velocities().unwrap(), s.spins().unwrap());
-    let speed = (input.v[0] - input.v[1]).length();
-    let tol = 60.0 * 2f64.powi(-20) * speed;
+    let tol = 60.0 * 2f64.powi(-20) * (v0 - v1).length();
     assert!(
         cpu.beads.w[1].length() > 10.0,
         "friction spun the other bead up: {:?}",
