@@ -309,15 +309,13 @@ pub fn run(
         ..
     } = built;
     let (resume, settled) = begin(scene, &mut world, settle, start, out, options.progress)?;
-    let mut driver = Driver::new(scene, world, resume, settled, out)?;
-    driver.checkpoint_every = options.checkpoint_every;
+    let mut driver = Driver::new(scene, world, resume, settled, out, options)?;
     if !driver.resumed {
         for o in observers.iter_mut() {
             o.sample(&driver.world)?;
         }
     }
-    driver.log_progress = options.log_progress && !options.progress;
-    let failure = driver.steps(options.progress, observers)?;
+    let failure = driver.steps(observers)?;
     let meta = RunMeta {
         scene: scene.name.clone(),
         origin: origin.to_string(),
@@ -409,12 +407,10 @@ struct Driver<'o> {
     steps0: u64,
     /// Whether it goes on from an interrupted run.
     resumed: bool,
-    /// Wall time between the saves for `--resume` (None: only when interrupted).
-    checkpoint_every: Option<Duration>,
+    /// The progress bar, and the saves for `--resume` with their log lines.
+    options: Options,
     /// The state file of the last save for `--resume` (or of the one resumed from).
     state_file: Option<String>,
-    /// Say on stderr how far the run has come at each periodic checkpoint.
-    log_progress: bool,
 }
 
 impl<'o> Driver<'o> {
@@ -426,6 +422,7 @@ impl<'o> Driver<'o> {
         resume: Option<Resume>,
         settled: f64,
         out: &'o Path,
+        options: Options,
     ) -> anyhow::Result<Self> {
         let mut ts = AtomicFile::create(&out.join("timeseries.csv"))
             .with_context(|| format!("cannot write into {}", out.display()))?;
@@ -492,9 +489,8 @@ impl<'o> Driver<'o> {
             wall_before,
             wall: wall_before,
             resumed: resume.is_some(),
-            checkpoint_every: None,
+            options,
             state_file: resume.as_ref().map(|r| r.state.clone()),
-            log_progress: false,
         })
     }
 
@@ -506,8 +502,18 @@ impl<'o> Driver<'o> {
             Some(n) if n == STATE_FILES[0] => STATE_FILES[1],
             _ => STATE_FILES[0],
         };
-        let mut r = self.progress(done, wall_s);
-        r.state = name.into();
+        let r = Resume {
+            done,
+            next_sample: self.next_sample,
+            wall_s,
+            settled: self.settled,
+            watch: self.watch.clone(),
+            // Rows print f64 in their shortest round-trip form: re-printing the parsed
+            // samples gives the rows back to the byte.
+            rows: self.samples.iter().map(Sample::csv_row).collect(),
+            analysis: self.analysis.as_ref().map(Analysis::progress),
+            state: name.into(),
+        };
         let path = self.out.join(name);
         crate::checkpoint::save(&self.world, &path)?;
         write_atomic(
@@ -522,32 +528,15 @@ impl<'o> Driver<'o> {
         Ok(path)
     }
 
-    /// What `--resume` needs to go on after `done` steps, `wall_s` seconds of wall time in.
-    fn progress(&self, done: u64, wall_s: f64) -> Resume {
-        Resume {
-            done,
-            next_sample: self.next_sample,
-            wall_s,
-            settled: self.settled,
-            watch: self.watch.clone(),
-            // Rows print f64 in their shortest round-trip form: re-printing the parsed
-            // samples gives the rows back to the byte.
-            rows: self.samples.iter().map(Sample::csv_row).collect(),
-            analysis: self.analysis.as_ref().map(Analysis::progress),
-            state: first_state_file(),
-        }
-    }
-
     /// Steps to the end of the run, sampling every `run.sample_every`. Returns the step that
     /// failed, if one did (with the note on the state kept), or the interruption as an error
     /// once the state is saved for `--resume`.
     fn steps(
         &mut self,
-        progress: bool,
         observers: &mut [Box<dyn Observer>],
     ) -> anyhow::Result<Option<(StepError, String)>> {
         let steps = (self.duration / self.world.dt).ceil() as u64;
-        let bar = progress.then(|| {
+        let bar = self.options.progress.then(|| {
             progress_bar(
                 steps,
                 "{spinner} {elapsed_precise} [{bar:40}] {percent:>3}% t={msg} ETA {eta}",
@@ -588,6 +577,7 @@ impl<'o> Driver<'o> {
             if w.time + 1e-9 * w.dt >= self.next_sample || k + 1 == steps {
                 self.sample(observers)?;
                 if self
+                    .options
                     .checkpoint_every
                     .is_some_and(|every| saved_at.elapsed() >= every && k + 1 < steps)
                 {
@@ -596,7 +586,7 @@ impl<'o> Driver<'o> {
                         .save_for_resume(k + 1, wall)
                         .context("cannot save the checkpoint for --resume")?;
                     saved_at = Instant::now();
-                    if self.log_progress {
+                    if self.options.log_progress && !self.options.progress {
                         let done = (k + 1 - self.done) as f64;
                         let left = (steps - k - 1) as f64;
                         let eta = t_wall.elapsed().as_secs_f64() * left / done.max(1.0);
