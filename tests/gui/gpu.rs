@@ -1,6 +1,7 @@
 //! The GPU kernels (`shaders/contact.wgsl`) against the CPU engine: the normal contact law on
 //! a lattice of beads pressed into each other and moving at random, placed away from the
-//! origin as the mill's beads are; and a head-on collision of two beads stepped on each.
+//! origin as the mill's beads are; collisions of two beads stepped on each; and the neighbour
+//! list the device builds, against every pair within reach and through its rebuilds.
 
 use crate::common::{contact_model, world, A, D, DENSITY};
 use beadmill::dem::contact::{contact, PairCoeffs, RelativeMotion};
@@ -13,6 +14,9 @@ const KN: f64 = 750.0;
 /// The dashpot of e = 0.5 for two of the paper's beads, kg/s.
 const GN: f64 = 0.0357;
 const DT: f64 = 6.27e-6;
+/// The skin of the neighbour list, and cells that hold the reach of two beads and the skin.
+const SKIN: f64 = 0.05 * D;
+const CELL: f64 = 1.1 * D;
 
 /// A 10 × 10 × 10 lattice at 0.99 d (each bead overlaps its six neighbours by about 1% of d,
 /// jittered by up to 0.5%), its corner at (0.1, −0.05, 0.07) m, velocities up to 1 m/s.
@@ -72,7 +76,7 @@ fn the_gpu_normal_contact_agrees_with_the_cpu_law() {
         partners.len() > 5_000,
         "the lattice must press its beads together"
     );
-    let cell = D;
+    let cell = CELL;
     let mass = vec![1e-5; x.len()];
     let got = gpu
         .contact_forces(&Input {
@@ -83,12 +87,11 @@ fn the_gpu_normal_contact_agrees_with_the_cpu_law() {
             mass: &mass,
             // no torque without friction
             inv_inertia: &vec![0.0; x.len()],
-            start: &start,
-            partners: &partners,
             kn: KN,
             gn: GN,
             dt: DT,
             cell,
+            skin: SKIN,
             gravity: DVec3::ZERO,
             friction: None,
         })
@@ -149,32 +152,206 @@ fn the_gpu_normal_contact_agrees_with_the_cpu_law() {
     );
 }
 
+/// Beads at rest at `x`, of radius `a` and mass 10⁻⁵ kg, frictionless, in cells of `cell`.
+fn at_rest<'a>(
+    x: &'a [DVec3],
+    a: &'a [f64],
+    zeros: &'a [DVec3],
+    cell: f64,
+    skin: f64,
+) -> Input<'a> {
+    Input {
+        x,
+        v: zeros,
+        w: zeros,
+        radius: a,
+        mass: &MASSES[..x.len()],
+        inv_inertia: &[0.0; 1000][..x.len()],
+        kn: KN,
+        gn: GN,
+        dt: DT,
+        cell,
+        skin,
+        gravity: DVec3::ZERO,
+        friction: None,
+    }
+}
+
+const MASSES: [f64; 1000] = [1e-5; 1000];
+
 #[test]
-fn a_list_that_does_not_fit_the_beads_is_refused() {
-    if !crate::adapter_or_skip("a_list_that_does_not_fit_the_beads_is_refused") {
+fn cells_smaller_than_the_reach_are_refused() {
+    if !crate::adapter_or_skip("cells_smaller_than_the_reach_are_refused") {
         return;
     }
     let gpu = Compute::new().unwrap();
     let x = [DVec3::ZERO, DVec3::X * D];
+    let zeros = [DVec3::ZERO; 2];
+    // Two radii of 0.5 d and a skin of 0.05 d do not fit a cell of one d.
     let e = gpu
-        .contact_forces(&Input {
-            x: &x,
-            v: &[DVec3::ZERO; 2],
-            w: &[DVec3::ZERO; 2],
-            radius: &[0.5 * D; 2],
-            mass: &[1e-5; 2],
-            inv_inertia: &[1e9; 2],
-            start: &[0, 1, 2],
-            partners: &[1, 2],
-            kn: KN,
-            gn: GN,
-            dt: DT,
-            cell: D,
-            gravity: DVec3::ZERO,
-            friction: None,
-        })
+        .contact_forces(&at_rest(&x, &[0.5 * D; 2], &zeros, D, SKIN))
         .unwrap_err();
-    assert!(e.to_string().contains("neighbour list"), "{e}");
+    assert!(e.to_string().contains("largest reach"), "{e}");
+}
+
+/// 400 beads scattered at random through a cube of 6 d, overlapping as they fall (about ten
+/// within reach of each): the device's rows are, bead by bead and in increasing order, the
+/// beads within a_i + a_j + skin, found by brute force in f64 (pairs within 10⁻⁶ d of the reach,
+/// where f32 may decide either way, left out of the comparison). The spatial hash's buckets
+/// (1,024) hold several cells each, so a bead found in a bucket but not in the cell looked for
+/// would show as a duplicate or a stranger.
+#[test]
+fn the_device_lists_every_pair_within_reach() {
+    if !crate::adapter_or_skip("the_device_lists_every_pair_within_reach") {
+        return;
+    }
+    let gpu = Compute::new().unwrap();
+    let mut rng = SplitMix64::new(11);
+    let corner = DVec3::new(0.1, -0.05, 0.07);
+    let n = 400;
+    let x: Vec<DVec3> = (0..n)
+        .map(|_| {
+            corner
+                + DVec3::new(
+                    rng.range(0.0, 6.0),
+                    rng.range(0.0, 6.0),
+                    rng.range(0.0, 6.0),
+                ) * D
+        })
+        .collect();
+    let a: Vec<f64> = (0..n).map(|_| 0.5 * D * rng.range(0.95, 1.05)).collect();
+    let zeros = vec![DVec3::ZERO; n];
+    let s = gpu.stepper(&at_rest(&x, &a, &zeros, CELL, SKIN)).unwrap();
+    let rows = s.neighbours().unwrap();
+    let (mut listed, mut close) = (0, 0);
+    for i in 0..n {
+        assert!(
+            rows[i].windows(2).all(|p| p[0] < p[1]),
+            "bead {i}: row {:?} not strictly increasing (a bead listed twice?)",
+            rows[i]
+        );
+        let mut want = Vec::new();
+        for j in 0..n {
+            let r = (x[i] - x[j]).length();
+            let reach = a[i] + a[j] + SKIN;
+            if j == i {
+                continue;
+            }
+            if (r - reach).abs() < 1e-6 * D {
+                close += 1;
+                continue;
+            }
+            if r < reach {
+                want.push(j as u32);
+            }
+        }
+        let got: Vec<u32> = rows[i]
+            .iter()
+            .copied()
+            .filter(|&j| {
+                ((x[i] - x[j as usize]).length() - (a[i] + a[j as usize] + SKIN)).abs() >= 1e-6 * D
+            })
+            .collect();
+        assert_eq!(got, want, "bead {i}");
+        listed += rows[i].len();
+    }
+    // About nine within reach inside the cube (4π/3 (1.05 d)³ × 400 / 216 d³), fewer by its faces.
+    assert!(listed > 5 * n, "{listed} entries: the beads must crowd");
+    assert!(close < 10, "{close} pairs at the reach");
+    assert_eq!(s.builds().unwrap(), 1);
+}
+
+/// 26 beads flying together with friction and spin, colliding, and parting, stepped twice on
+/// the device in the same cells: once with a skin of 30 d (every pair listed from the start,
+/// the list never rebuilt) and once with a skin of 0.002 d (rebuilt every few steps). A rebuild
+/// that lost a pair's tangential stretch, or a pair, would change the motion; carried over, it
+/// gives the same bits, the rows being sorted so that each bead sums its contacts in the same
+/// order. The rebuilt run repeated gives the same bits too.
+#[test]
+fn rebuilding_the_list_changes_nothing() {
+    if !crate::adapter_or_skip("rebuilding_the_list_changes_nothing") {
+        return;
+    }
+    let gpu = Compute::new().unwrap();
+    let mut rng = SplitMix64::new(5);
+    let centre = DVec3::new(0.1, -0.05, 0.07);
+    // A 3 × 3 × 3 lattice at 1.6 d without its middle, jittered, each bead heading inwards.
+    let mut beads = Beads::default();
+    for k in 0..27 {
+        let dir = DVec3::new((k % 3) as f64, (k / 3 % 3) as f64, (k / 9) as f64) - DVec3::ONE;
+        if dir == DVec3::ZERO {
+            continue;
+        }
+        let jitter = DVec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        );
+        let x = centre + dir * 1.6 * D + jitter * 0.1 * D;
+        let v = -dir.normalize() * 0.8 + jitter * 0.2;
+        let spin = DVec3::new(rng.range(-300.0, 300.0), 0.0, rng.range(-300.0, 300.0));
+        beads.push(x, v, spin, D, DENSITY);
+    }
+    let n = beads.len();
+    let cm = contact_model(&beads, 0.5, 0.3);
+    let co = cm.pair(A, A, beads.mass[0], beads.mass[1]);
+    let cell = 32.0 * D;
+    let run = |skin: f64| {
+        let mut s = gpu
+            .stepper(&Input {
+                x: &beads.x,
+                v: &beads.v,
+                w: &beads.w,
+                radius: &beads.radius,
+                mass: &beads.mass,
+                inv_inertia: &beads.inv_inertia,
+                kn: co.kn,
+                gn: co.gn,
+                dt: DT,
+                cell,
+                skin,
+                gravity: DVec3::ZERO,
+                friction: Some((co.kt, co.gt, co.mu)),
+            })
+            .unwrap();
+        s.steps(1500).unwrap();
+        (
+            [
+                s.positions().unwrap(),
+                s.velocities().unwrap(),
+                s.spins().unwrap(),
+            ],
+            s.builds().unwrap(),
+        )
+    };
+    let (kept, kept_builds) = run(30.0 * D);
+    let (rebuilt, builds) = run(0.002 * D);
+    assert_eq!(kept_builds, 1);
+    assert!(builds > 100, "{builds} builds");
+    let moved: f64 = (0..n)
+        .map(|i| (kept[0][i] - beads.x[i]).length())
+        .fold(0.0, f64::max);
+    assert!(moved > D, "the beads met and flew apart: {moved:e} m");
+    let spun: f64 = (0..n)
+        .map(|i| (kept[2][i] - beads.w[i]).length())
+        .fold(0.0, f64::max);
+    assert!(spun > 10.0, "friction changed the spins: {spun} rad/s");
+    let apart = |p: &[Vec<DVec3>; 3], q: &[Vec<DVec3>; 3]| {
+        (0..3)
+            .flat_map(|k| (0..n).map(move |i| (p[k][i] - q[k][i]).length()))
+            .fold(0.0, f64::max)
+    };
+    assert!(
+        kept == rebuilt,
+        "rebuilt every few steps against never: apart by up to {:e}",
+        apart(&kept, &rebuilt)
+    );
+    let again = run(0.002 * D).0;
+    assert!(
+        again == rebuilt,
+        "the same run twice: apart by up to {:e}",
+        apart(&again, &rebuilt)
+    );
 }
 
 /// Two beads (each pushed with its position and its velocity and spin, 0.1 m from the origin)
@@ -212,17 +389,16 @@ fn collide_on_both(start: [(DVec3, DVec3, DVec3); 2], mu: f64) -> (World, [Vec<D
             radius: &input.radius,
             mass: &input.mass,
             inv_inertia: &input.inv_inertia,
-            start: &[0, 1, 2],
-            partners: &[1, 0],
             kn: co.kn,
             gn: co.gn,
             dt: cpu.dt,
-            cell: D,
+            cell: CELL,
+            skin: SKIN,
             gravity: DVec3::ZERO,
             friction: (mu > 0.0).then_some((co.kt, co.gt, co.mu)),
         })
         .unwrap();
-    s.steps(COLLISION_STEPS);
+    s.steps(COLLISION_STEPS).unwrap();
     let state = [
         s.positions().unwrap(),
         s.velocities().unwrap(),
@@ -272,7 +448,7 @@ fn a_head_on_collision_rebounds_as_on_the_cpu() {
         );
         let dx = (x[k] - cpu.beads.x[k]).length();
         assert!(
-            dx <= tol * cpu.time + 4.0 * D * 2f64.powi(-23),
+            dx <= tol * cpu.time + 4.0 * CELL * 2f64.powi(-23),
             "bead {k}: at {:?} against {:?}",
             x[k],
             cpu.beads.x[k]
@@ -321,17 +497,16 @@ fn a_falling_bead_follows_the_cpu() {
             radius: &input.radius,
             mass: &input.mass,
             inv_inertia: &input.inv_inertia,
-            start: &[0, 0],
-            partners: &[],
             kn: KN,
             gn: GN,
             dt,
-            cell: D,
+            cell: CELL,
+            skin: SKIN,
             gravity: g,
             friction: None,
         })
         .unwrap();
-    s.steps(steps);
+    s.steps(steps).unwrap();
     let (v, x) = (s.velocities().unwrap()[0], s.positions().unwrap()[0]);
     let t = cpu.time;
     assert!(
@@ -340,7 +515,7 @@ fn a_falling_bead_follows_the_cpu() {
     );
     let k = steps as f64;
     let dv_bound = k * 2f64.powi(-23) * 9.81 * t;
-    let dx_bound = k * 4.0 * D * 2f64.powi(-24) + 0.5 * k * dt * dv_bound;
+    let dx_bound = k * 4.0 * CELL * 2f64.powi(-24) + 0.5 * k * dt * dv_bound;
     let (dv, dx) = ((v - cpu.beads.v[0]).length(), (x - cpu.beads.x[0]).length());
     assert!(
         dv <= dv_bound,
