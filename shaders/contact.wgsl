@@ -1,7 +1,8 @@
 // The GPU stepper's kernels: the spring–dashpot contact of `dem::contact::contact`, with
 // Coulomb friction and tangential history when asked, velocity Verlet's drift and kick
-// (velocities and spins), as the CPU engine steps them, and the neighbour list built on the
-// device as the beads move.
+// (velocities and spins), as the CPU engine steps them, the analytic walls of `dem::walls`
+// (planes, the chamber's shell, the shaft, the perforated disks) turning with the stirrer, and
+// the neighbour list built on the device as the beads move.
 //
 // Forces: one invocation per bead over its full neighbour list; each bead sums the forces of
 // its own pairs, so nothing is accumulated across invocations and no float atomics are needed.
@@ -32,12 +33,50 @@ struct Params {
     stride: u32,
     // the spatial hash's buckets, a power of two
     buckets: u32,
+    // the walls in `walls`
+    walls: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
     // xyz: the acceleration of gravity (zero without it)
     gravity: vec4<f32>,
     // k_t, γ_t, μ, and 1 with friction (0 without)
     tangential: vec4<f32>,
     // x: the skin of the neighbour list, m
     list: vec4<f32>,
+    // the bead–wall contact: k_n, γ_n, and the stirrer's angular velocity about x, rad/s
+    wall_normal: vec4<f32>,
+    // k_t, γ_t, μ of the bead–wall contact
+    wall_tangential: vec4<f32>,
+}
+
+// A wall of `dem::walls`: its shape (0 plane, 1 inside of a cylinder about x, 2 outside of
+// one, 3 perforated disk on x), whether it turns, and where it is. Its reference point (a
+// plane's point, a disk's centre on the axis, the origin for a cylinder) is held as a cell
+// and an offset, as the beads' positions are, so that a bead's position relative to it keeps
+// f32's precision.
+struct Wall {
+    kind: u32,
+    rotating: u32,
+    holes: u32,
+    _pad: u32,
+    cell: vec4<i32>,
+    offset: vec4<f32>,
+    // a plane's normal into the domain
+    normal: vec4<f32>,
+    // a cylinder: its radius; a disk: half thickness, radius, hole radius, pitch radius
+    size: vec4<f32>,
+}
+
+// The stirrer's angle as a 64-bit fraction of a turn (hi, lo), advanced each step by an exact
+// increment (so that it never drifts), and the direction (cos, sin) it gives.
+struct Turning {
+    hi: u32,
+    lo: u32,
+    step_hi: u32,
+    step_lo: u32,
+    dir: vec2<f32>,
+    _pad: vec2<f32>,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -74,6 +113,16 @@ struct Params {
 @group(0) @binding(18) var<storage, read_write> ref_offsets: array<vec4<f32>>;
 // 0: the list is stale; 1: the longest row found beyond the stride (0 if none); 2: builds
 @group(0) @binding(19) var<storage, read_write> flags: array<atomic<u32>, 4>;
+@group(0) @binding(20) var<storage, read_write> walls: array<Wall>;
+// per bead and wall (bead i's at i * walls + k): the tangential stretch of its contact
+@group(0) @binding(21) var<storage, read_write> wall_history: array<vec4<f32>>;
+// per bead: the walls within reach at the last build, a bit each
+@group(0) @binding(22) var<storage, read_write> wall_mask: array<u32>;
+// per bead, summed over the steps since the host last cleared it: the torque about x of its
+// contacts on the turning walls, the same on the fixed ones (as the chamber feels it), and the
+// work the walls' motion did on it, J
+@group(0) @binding(23) var<storage, read_write> wall_sums: array<vec4<f32>>;
+@group(0) @binding(24) var<storage, read_write> turning: Turning;
 
 // The slip of the contact points for unit normal n (`RelativeMotion::slip`).
 fn slip(v: vec3<f32>, w_arm: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
@@ -82,6 +131,71 @@ fn slip(v: vec3<f32>, w_arm: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
 
 fn bead(id: vec3<u32>) -> u32 {
     return id.x + id.y * params.row;
+}
+
+// What a contact does to bead i in a step: the force, the torque, and the tangential stretch
+// it leaves.
+struct Touch {
+    force: vec3<f32>,
+    torque: vec3<f32>,
+    stretch: vec3<f32>,
+    // the normal force's magnitude
+    normal: f32,
+}
+
+// The spring–dashpot contact of `dem::contact::contact` for overlap `delta` along the unit
+// normal `n` (pointing at bead i, of radius `a`): the relative velocity and spin arm at the
+// end of the step (`v`, `arm`, seen by the dashpots) and at its middle (`v_half`, `arm_half`,
+// whose slip stretches the tangential spring `u`); `normal` is (k_n, γ_n), `tangential`
+// (k_t, γ_t, μ, and 1 with friction).
+fn touch(
+    normal: vec2<f32>,
+    tangential: vec4<f32>,
+    n: vec3<f32>,
+    delta: f32,
+    v: vec3<f32>,
+    arm: vec3<f32>,
+    v_half: vec3<f32>,
+    arm_half: vec3<f32>,
+    a: f32,
+    u_old: vec3<f32>,
+) -> Touch {
+    let vn = dot(v, n);
+    // The dashpot of a contact that began within the step acts over the part of the step
+    // since its onset (as on the CPU).
+    let approach = -vn * params.dt;
+    var onset = 1.0;
+    if (delta < approach) {
+        onset = delta / approach + 0.5;
+    }
+    let fnorm = max(normal.x * delta - normal.y * vn * onset, 0.0);
+    var out = Touch(n * fnorm, vec3<f32>(0.0), vec3<f32>(0.0), fnorm);
+    if (tangential.w > 0.0) {
+        let vt = slip(v, arm, n);
+        // The stretch turned into the tangent plane, its length kept.
+        var u = u_old;
+        let u2_old = dot(u, u);
+        if (u2_old > 0.0) {
+            u = u - n * dot(u, n);
+            let u2 = dot(u, u);
+            if (u2 > 0.0) {
+                u = u * sqrt(u2_old / u2);
+            }
+        }
+        u = u + slip(v_half, arm_half, n) * params.dt;
+        var ft = -(u * tangential.x) - vt * tangential.y;
+        let cap = tangential.z * fnorm;
+        let ft2 = dot(ft, ft);
+        var s = 1.0;
+        if (ft2 > cap * cap) {
+            s = cap / sqrt(ft2);
+        }
+        ft = ft * s;
+        out.stretch = u * s;
+        out.force = out.force + ft;
+        out.torque = cross(-n * a, ft);
+    }
+    return out;
 }
 
 @compute @workgroup_size(64)
@@ -105,49 +219,22 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
         let r = length(d);
         let delta = oi.w + oj.w - r;
         if (delta > 0.0 && r > 0.0) {
-            let n = d / r;
-            let v_rel = vi - v_end[j].xyz;
-            let vn = dot(v_rel, n);
-            // The dashpot of a contact that began within the step acts over the part of the
-            // step since its onset (as on the CPU).
-            let approach = -vn * params.dt;
-            var onset = 1.0;
-            if (delta < approach) {
-                onset = delta / approach + 0.5;
-            }
-            let fnorm = max(params.kn * delta - params.gn * vn * onset, 0.0);
-            f = f + n * fnorm;
+            let c = touch(
+                vec2<f32>(params.kn, params.gn),
+                params.tangential,
+                d / r,
+                delta,
+                vi - v_end[j].xyz,
+                wi * oi.w + w_end[j].xyz * oj.w,
+                velocities[i].xyz - velocities[j].xyz,
+                spins[i].xyz * oi.w + spins[j].xyz * oj.w,
+                oi.w,
+                history[p].xyz,
+            );
+            f = f + c.force;
+            t = t + c.torque;
             if (friction) {
-                let kt = params.tangential.x;
-                let gt = params.tangential.y;
-                let vt = slip(v_rel, wi * oi.w + w_end[j].xyz * oj.w, n);
-                // The stretch turned into the tangent plane, its length kept.
-                var u = history[p].xyz;
-                let u2_old = dot(u, u);
-                if (u2_old > 0.0) {
-                    u = u - n * dot(u, n);
-                    let u2 = dot(u, u);
-                    if (u2 > 0.0) {
-                        u = u * sqrt(u2_old / u2);
-                    }
-                }
-                let half = slip(
-                    velocities[i].xyz - velocities[j].xyz,
-                    spins[i].xyz * oi.w + spins[j].xyz * oj.w,
-                    n
-                );
-                u = u + half * params.dt;
-                var ft = -(u * kt) - vt * gt;
-                let cap = params.tangential.z * fnorm;
-                let ft2 = dot(ft, ft);
-                var s = 1.0;
-                if (ft2 > cap * cap) {
-                    s = cap / sqrt(ft2);
-                }
-                ft = ft * s;
-                history[p] = vec4<f32>(u * s, 0.0);
-                f = f + ft;
-                t = t + cross(-n * oi.w, ft);
+                history[p] = vec4<f32>(c.stretch, 0.0);
             }
         } else if (friction && any(history[p].xyz != vec3<f32>(0.0))) {
             // The pair has parted: its spring lets go (written only when it held a stretch).
@@ -156,6 +243,192 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     forces[i] = vec4<f32>(f, 0.0);
     torques[i] = vec4<f32>(t, 0.0);
+}
+
+// What a wall looks like from a bead centre (`dem::walls::WallPoint`): the signed distance to
+// its surface, the unit normal there into the domain, and the surface's velocity.
+struct WallPoint {
+    distance: f32,
+    normal: vec3<f32>,
+    velocity: vec3<f32>,
+    // the closest surface point's y and z (the arm of the torque about x)
+    arm: vec2<f32>,
+}
+
+// The signed distance of an extrusion from the in-plane one `d2` and the axial one `du`, with
+// the weights of the in-plane and axial normals (`dem::walls::extrude`).
+fn extrude(d2: f32, du: f32) -> vec3<f32> {
+    if (d2 > 0.0 && du > 0.0) {
+        let d = sqrt(d2 * d2 + du * du);
+        return vec3<f32>(d, d2 / d, du / d);
+    } else if (d2 > du) {
+        return vec3<f32>(d2, 1.0, 0.0);
+    }
+    return vec3<f32>(du, 0.0, 1.0);
+}
+
+// The distance from the x axis and the radial unit vector (`dem::walls::radial`).
+fn radial(y: f32, z: f32) -> vec4<f32> {
+    let rho = sqrt(y * y + z * z);
+    if (rho > 0.0) {
+        return vec4<f32>(rho, 0.0, y / rho, z / rho);
+    }
+    return vec4<f32>(0.0, 0.0, 1.0, 0.0);
+}
+
+// Bead centre `rel` (relative to the wall's reference point, `yz` its absolute y and z) seen
+// from wall `w`, the stirrer turned to `dir`; `envelope`: for a disk, the distance to its
+// outline without the holes (a bound that holds at any angle).
+fn query(w: Wall, rel: vec3<f32>, yz: vec2<f32>, dir: vec2<f32>, envelope: bool) -> WallPoint {
+    var d = 0.0;
+    var n = vec3<f32>(0.0);
+    if (w.kind == 0u) {
+        d = dot(rel, w.normal.xyz);
+        n = w.normal.xyz;
+    } else if (w.kind == 1u) {
+        let r = radial(rel.y, rel.z);
+        d = w.size.x - r.x;
+        n = -r.yzw;
+    } else if (w.kind == 2u) {
+        let r = radial(rel.y, rel.z);
+        d = r.x - w.size.x;
+        n = r.yzw;
+    } else {
+        let half = w.size.x;
+        let radius = w.size.y;
+        let q = rel.yz;
+        let rho = length(q);
+        var out_dir = vec2<f32>(1.0, 0.0);
+        if (rho > 0.0) {
+            out_dir = q / rho;
+        }
+        var d2 = rho - radius;
+        var n2 = out_dir;
+        if (!envelope) {
+            // The nearest of the rim and the hole walls; the holes' centres the first at the
+            // stirrer's angle, the others a turn of 2π/holes apart.
+            let step = 6.283185307179586 / f32(max(w.holes, 1u));
+            let turn = vec2<f32>(cos(step), sin(step));
+            var hole_dir = dir;
+            for (var k = 0u; k < w.holes; k = k + 1u) {
+                let c = hole_dir * w.size.w;
+                hole_dir = vec2<f32>(
+                    turn.x * hole_dir.x - turn.y * hole_dir.y,
+                    turn.y * hole_dir.x + turn.x * hole_dir.y
+                );
+                let to_c = c - q;
+                let dc = length(to_c);
+                var hd = vec2<f32>(1.0, 0.0);
+                if (dc > 0.0) {
+                    hd = to_c / dc;
+                }
+                let dh = w.size.z - dc;
+                if (dh > 0.0) {
+                    d2 = dh;
+                    n2 = hd;
+                    break;
+                }
+                if (rho < radius && dh > d2) {
+                    d2 = dh;
+                    n2 = hd;
+                }
+            }
+        }
+        let u = rel.x;
+        var su = 1.0;
+        if (u < 0.0) {
+            su = -1.0;
+        }
+        let e = extrude(d2, abs(u) - half);
+        d = e.x;
+        n = vec3<f32>(su * e.z, n2.x * e.y, n2.y * e.y);
+    }
+    let arm = yz - n.yz * d;
+    var velocity = vec3<f32>(0.0);
+    if (w.rotating != 0u) {
+        let omega = params.wall_normal.z;
+        velocity = vec3<f32>(0.0, -omega * arm.y, omega * arm.x);
+    }
+    return WallPoint(d, n, velocity, arm);
+}
+
+// A bead's centre relative to a wall's reference point.
+fn relative(w: Wall, c: vec4<i32>, o: vec3<f32>) -> vec3<f32> {
+    return vec3<f32>((c - w.cell).xyz) * params.cell + (o - w.offset.xyz);
+}
+
+// The stirrer turns by a step (after the drift, before the forces, as on the CPU).
+@compute @workgroup_size(1)
+fn turn() {
+    let lo = turning.lo + turning.step_lo;
+    var carry = 0u;
+    if (lo < turning.lo) {
+        carry = 1u;
+    }
+    turning.hi = turning.hi + turning.step_hi + carry;
+    turning.lo = lo;
+    let angle = 6.283185307179586 * (f32(turning.hi) * 2.3283064e-10 + f32(turning.lo) * 5.421011e-20);
+    turning.dir = vec2<f32>(cos(angle), sin(angle));
+}
+
+// Bead–wall contacts for the walls within reach, added to the forces and torques of the
+// bead–bead contacts; their torques about x and the walls' work summed per bead.
+@compute @workgroup_size(64)
+fn wall_contacts(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = bead(id);
+    if (i >= params.n) {
+        return;
+    }
+    var mask = wall_mask[i];
+    if (mask == 0u) {
+        return;
+    }
+    let ci = cells[i];
+    let oi = offsets[i];
+    let yz = vec2<f32>(ci.yz) * params.cell + oi.yz;
+    let friction = params.tangential.w > 0.0;
+    var f = vec3<f32>(0.0);
+    var t = vec3<f32>(0.0);
+    var sums = wall_sums[i];
+    while (mask != 0u) {
+        let k = firstTrailingBit(mask);
+        mask = mask & (mask - 1u);
+        let w = walls[k];
+        let q = query(w, relative(w, ci, oi.xyz), yz, turning.dir, false);
+        let slot = i * params.walls + k;
+        let h = q.distance - oi.w;
+        if (h < 0.0) {
+            let c = touch(
+                params.wall_normal.xy,
+                vec4<f32>(params.wall_tangential.xyz, params.tangential.w),
+                q.normal,
+                -h,
+                v_end[i].xyz - q.velocity,
+                w_end[i].xyz * oi.w,
+                velocities[i].xyz - q.velocity,
+                spins[i].xyz * oi.w,
+                oi.w,
+                wall_history[slot].xyz,
+            );
+            if (friction) {
+                wall_history[slot] = vec4<f32>(c.stretch, 0.0);
+            }
+            f = f + c.force;
+            t = t + c.torque;
+            let torque_x = q.arm.x * c.force.z - q.arm.y * c.force.y;
+            if (w.rotating != 0u) {
+                sums.x = sums.x + torque_x;
+            } else {
+                sums.y = sums.y - torque_x;
+            }
+            sums.z = sums.z + dot(c.force, q.velocity) * params.dt;
+        } else if (friction && any(wall_history[slot].xyz != vec3<f32>(0.0))) {
+            wall_history[slot] = vec4<f32>(0.0);
+        }
+    }
+    forces[i] = forces[i] + vec4<f32>(f, 0.0);
+    torques[i] = torques[i] + vec4<f32>(t, 0.0);
+    wall_sums[i] = sums;
 }
 
 // The first half kick and the drift: the velocity to mid-step, the position by a whole step
@@ -356,6 +629,16 @@ fn rows(@builtin(global_invocation_id) id: vec3<u32>) {
         new_history[first + k] = u;
     }
     lengths[i].y = len;
+    // The walls within reach until the next build whatever the stirrer's angle.
+    var mask = 0u;
+    let yz = vec2<f32>(ci.yz) * params.cell + oi.yz;
+    for (var k = 0u; k < params.walls; k = k + 1u) {
+        let w = walls[k];
+        if (query(w, relative(w, cells[i], oi.xyz), yz, vec2<f32>(1.0, 0.0), true).distance < oi.w + params.list.x) {
+            mask = mask | (1u << k);
+        }
+    }
+    wall_mask[i] = mask;
 }
 
 // The new rows become the list; the positions are remembered for the next staleness test.

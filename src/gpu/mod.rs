@@ -5,9 +5,11 @@
 //! so a device gives the same result at every run), in f32 with each position split into its
 //! cell's integer coordinates and an offset within the cell. It runs on any wgpu adapter, the
 //! CPU Vulkan driver (lavapipe) included; its agreement with the CPU engine is
-//! `tests/gui/gpu.rs`. Gravity and friction are there; films and walls are not yet
-//! (docs/gpu.md).
+//! `tests/gui/gpu.rs`. Gravity, friction and the analytic walls (turning with the stirrer,
+//! their torques summed) are there; films are not yet (docs/gpu.md).
 
+use crate::dem::contact::PairCoeffs;
+use crate::dem::walls::{Rotation, Shape, Wall};
 use bytemuck::{Pod, Zeroable};
 use glam::DVec3;
 use wgpu::util::DeviceExt;
@@ -41,6 +43,8 @@ pub struct Compute {
     contact: wgpu::ComputePipeline,
     drift: wgpu::ComputePipeline,
     kick: wgpu::ComputePipeline,
+    turn: wgpu::ComputePipeline,
+    wall_contacts: wgpu::ComputePipeline,
     /// The neighbour list's build, in order, each with what it runs over.
     build: Vec<(wgpu::ComputePipeline, Over)>,
     /// "Vulkan llvmpipe (Cpu)" and the like.
@@ -69,8 +73,108 @@ pub struct Input<'a> {
     /// The acceleration of gravity, m/s² (zero without it).
     pub gravity: DVec3,
     /// Coulomb friction with a tangential spring and dashpot: (k_t N/m, γ_t kg/s, μ); None:
-    /// frictionless.
+    /// frictionless (at the walls too).
     pub friction: Option<(f64, f64, f64)>,
+    /// The walls, if any.
+    pub walls: Option<Walls<'a>>,
+}
+
+/// The analytic walls of a scene, at most [`MAX_WALLS`].
+pub struct Walls<'a> {
+    pub walls: &'a [Wall],
+    /// The bead–wall contact's coefficients (`ContactModel::wall`; all beads alike).
+    pub law: PairCoeffs,
+    /// The turning walls' angle at the start and their angular velocity about x.
+    pub rotation: Rotation,
+}
+
+/// The walls a bead's mask can hold.
+pub const MAX_WALLS: usize = 32;
+
+/// A wall as `shaders/contact.wgsl` reads it.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct GpuWall {
+    kind: u32,
+    rotating: u32,
+    holes: u32,
+    _pad: u32,
+    cell: [i32; 4],
+    offset: [f32; 4],
+    normal: [f32; 4],
+    size: [f32; 4],
+}
+
+/// The stirrer's angle as a 64-bit fraction of a turn and its exact increment a step.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Turning {
+    hi: u32,
+    lo: u32,
+    step_hi: u32,
+    step_lo: u32,
+    dir: [f32; 4],
+}
+
+/// A fraction of a turn as 64-bit fixed point, wrapped into [0, 1).
+fn turns(x: f64) -> u64 {
+    let f = x.rem_euclid(1.0);
+    ((f * 2f64.powi(64)) as u128 % (1u128 << 64)) as u64
+}
+
+/// A point as the integer coordinates of its cell and its offset within it.
+fn split(x: DVec3, cell: f64) -> ([i32; 4], DVec3) {
+    let k = (x / cell).floor();
+    ([k.x as i32, k.y as i32, k.z as i32, 0], x - k * cell)
+}
+
+fn gpu_wall(w: &Wall, cell: f64) -> GpuWall {
+    let (kind, point, normal, size, holes) = match w.shape {
+        Shape::Plane { point, normal } => (0, point, normal, [0.0; 4], 0),
+        Shape::CylinderInside { radius } => {
+            (1, DVec3::ZERO, DVec3::ZERO, [radius, 0.0, 0.0, 0.0], 0)
+        }
+        Shape::CylinderOutside { radius } => {
+            (2, DVec3::ZERO, DVec3::ZERO, [radius, 0.0, 0.0, 0.0], 0)
+        }
+        Shape::Disk {
+            centre,
+            half_thickness,
+            radius,
+            holes,
+            hole_radius,
+            pitch_radius,
+        } => (
+            3,
+            DVec3::new(centre, 0.0, 0.0),
+            DVec3::ZERO,
+            [half_thickness, radius, hole_radius, pitch_radius],
+            holes,
+        ),
+    };
+    let (k, o) = split(point, cell);
+    GpuWall {
+        kind,
+        rotating: w.rotating as u32,
+        holes,
+        _pad: 0,
+        cell: k,
+        offset: [o.x as f32, o.y as f32, o.z as f32, 0.0],
+        normal: [normal.x as f32, normal.y as f32, normal.z as f32, 0.0],
+        size: size.map(|v| v as f32),
+    }
+}
+
+/// What the walls did, summed over beads and over the steps since the last [`Stepper::take_wall_sums`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WallSums {
+    /// The torque about x of the contacts on the turning walls, N m, summed over steps (the
+    /// stirrer's torque times the steps).
+    pub stirrer_torque: f64,
+    /// The same on the fixed walls, as the chamber feels it.
+    pub chamber_torque: f64,
+    /// The work the walls' motion did on the beads, J.
+    pub work: f64,
 }
 
 #[repr(C)]
@@ -84,9 +188,13 @@ struct Params {
     row: u32,
     stride: u32,
     buckets: u32,
+    walls: u32,
+    _pad: [u32; 3],
     gravity: [f32; 4],
     tangential: [f32; 4],
     list: [f32; 4],
+    wall_normal: [f32; 4],
+    wall_tangential: [f32; 4],
 }
 
 const WORKGROUP: u32 = 64;
@@ -105,7 +213,7 @@ enum Over {
 }
 
 /// The number of buffers `shaders/contact.wgsl` binds, the first a uniform, the rest storage.
-const BINDINGS: usize = 20;
+const BINDINGS: usize = 25;
 
 impl Compute {
     /// The first adapter wgpu offers (honouring `WGPU_BACKEND`), with the kernels compiled.
@@ -170,6 +278,8 @@ impl Compute {
             contact: pipeline("contact"),
             drift: pipeline("drift"),
             kick: pipeline("kick"),
+            turn: pipeline("turn"),
+            wall_contacts: pipeline("wall_contacts"),
             build: [
                 ("clear", Over::Buckets),
                 ("count", Over::Beads),
@@ -218,6 +328,13 @@ impl Compute {
         if n > 1 << 24 {
             return Err(GpuError::Input(format!("{n} beads: at most 2^24")));
         }
+        let walls = c.walls.as_ref().map_or(&[][..], |w| w.walls);
+        if walls.len() > MAX_WALLS {
+            return Err(GpuError::Input(format!(
+                "{} walls: at most {MAX_WALLS}",
+                walls.len()
+            )));
+        }
         let reach = 2.0 * c.radius.iter().fold(0.0f64, |m, &a| m.max(a)) + c.skin;
         if !(c.skin >= 0.0 && c.cell >= reach) {
             return Err(GpuError::Input(format!(
@@ -230,9 +347,8 @@ impl Compute {
         let mut cells = Vec::with_capacity(n);
         let mut offsets = Vec::with_capacity(n);
         for (x, a) in c.x.iter().zip(c.radius) {
-            let k = (*x / c.cell).floor();
-            let o = *x - k * c.cell;
-            cells.push([k.x as i32, k.y as i32, k.z as i32, 0]);
+            let (k, o) = split(*x, c.cell);
+            cells.push(k);
             offsets.push([o.x as f32, o.y as f32, o.z as f32, *a as f32]);
         }
         let velocities: Vec<[f32; 4]> =
@@ -265,7 +381,44 @@ impl Compute {
                 None => [0.0; 4],
             },
             list: [c.skin as f32, 0.0, 0.0, 0.0],
+            walls: walls.len() as u32,
+            _pad: [0; 3],
+            wall_normal: match &c.walls {
+                Some(w) => [
+                    w.law.kn as f32,
+                    w.law.gn as f32,
+                    w.rotation.omega as f32,
+                    0.0,
+                ],
+                None => [0.0; 4],
+            },
+            wall_tangential: match &c.walls {
+                Some(w) => [w.law.kt as f32, w.law.gt as f32, w.law.mu as f32, 0.0],
+                None => [0.0; 4],
+            },
         };
+        let rotation = c.walls.as_ref().map_or(Rotation::default(), |w| w.rotation);
+        let (at, by) = (
+            turns(rotation.angle / std::f64::consts::TAU),
+            turns(rotation.omega * c.dt / std::f64::consts::TAU),
+        );
+        let turning = Turning {
+            hi: (at >> 32) as u32,
+            lo: at as u32,
+            step_hi: (by >> 32) as u32,
+            step_lo: by as u32,
+            dir: [
+                rotation.angle.cos() as f32,
+                rotation.angle.sin() as f32,
+                0.0,
+                0.0,
+            ],
+        };
+        let mut gpu_walls: Vec<GpuWall> = walls.iter().map(|w| gpu_wall(w, c.cell)).collect();
+        if gpu_walls.is_empty() {
+            // A scene without walls still binds a buffer of one.
+            gpu_walls.push(GpuWall::zeroed());
+        }
         let spins: Vec<[f32; 4]> =
             c.w.iter()
                 .zip(c.inv_inertia)
@@ -279,7 +432,9 @@ impl Compute {
                 usage,
             })
         };
-        let rw = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
+        let rw = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
         let zeroed = |label, size: usize| {
             d.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -322,6 +477,11 @@ impl Compute {
             init("cells at the build", bytemuck::cast_slice(&cells), rw),
             init("offsets at the build", bytemuck::cast_slice(&offsets), rw),
             init("list flags", bytemuck::cast_slice(&flags), rw),
+            init("walls", bytemuck::cast_slice(&gpu_walls), rw),
+            zeroed("wall history", 16 * n * walls.len().max(1)),
+            zeroed("wall masks", 4 * n),
+            zeroed("wall sums", 16 * n),
+            init("turning", bytemuck::bytes_of(&turning), rw),
         ];
         let entries: Vec<wgpu::BindGroupEntry> = buffers
             .iter()
@@ -342,11 +502,13 @@ impl Compute {
             Over::Buckets => grid(buckets),
             Over::Once => (1, 1),
         };
-        let mut step = vec![(&self.drift, beads)];
+        let forces = [(&self.contact, beads), (&self.wall_contacts, beads)];
+        let mut step = vec![(&self.drift, beads), (&self.turn, (1, 1))];
         step.extend(self.build.iter().map(|(k, o)| (k, over(*o))));
-        step.extend([(&self.contact, beads), (&self.kick, beads)]);
+        step.extend(forces);
+        step.push((&self.kick, beads));
         let mut first: Vec<_> = self.build.iter().map(|(k, o)| (k, over(*o))).collect();
-        first.push((&self.contact, beads));
+        first.extend(forces);
         let s = Stepper {
             compute: self,
             n,
@@ -382,7 +544,9 @@ const LENGTHS: usize = 5;
 const PARTNERS: usize = 6;
 const FORCES: usize = 7;
 const SPINS: usize = 8;
+const TORQUES: usize = 10;
 const FLAGS: usize = 19;
+const WALL_SUMS: usize = 23;
 
 impl Stepper<'_> {
     /// Dispatches `kernels` in order, `times` over, and submits them.
@@ -430,6 +594,21 @@ impl Stepper<'_> {
         Ok([f[0], f[1], f[2], f[3]])
     }
 
+    /// What the walls did since the last call (or since the start, the first forces
+    /// included), summed in f64 over the beads; the device's sums start again from zero.
+    pub fn take_wall_sums(&mut self) -> Result<WallSums, GpuError> {
+        let per_bead: Vec<[f32; 4]> = self.read_raw(&self.buffers[WALL_SUMS], self.n)?;
+        let c = self.compute;
+        let mut enc = c.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(&self.buffers[WALL_SUMS], 0, None);
+        c.queue.submit([enc.finish()]);
+        Ok(per_bead.iter().fold(WallSums::default(), |s, b| WallSums {
+            stirrer_torque: s.stirrer_torque + b[0] as f64,
+            chamber_torque: s.chamber_torque + b[1] as f64,
+            work: s.work + b[2] as f64,
+        }))
+    }
+
     /// How many times the neighbour list has been built (the first build included).
     pub fn builds(&self) -> Result<u32, GpuError> {
         Ok(self.flags()?[2])
@@ -463,6 +642,16 @@ impl Stepper<'_> {
     /// The velocities (after the last step's second half kick).
     pub fn velocities(&self) -> Result<Vec<DVec3>, GpuError> {
         self.read(&self.buffers[VELOCITIES])
+    }
+
+    /// Each bead's force at the last step (contacts and walls, without gravity).
+    pub fn forces(&self) -> Result<Vec<DVec3>, GpuError> {
+        self.read(&self.buffers[FORCES])
+    }
+
+    /// Each bead's torque at the last step.
+    pub fn torques(&self) -> Result<Vec<DVec3>, GpuError> {
+        self.read(&self.buffers[TORQUES])
     }
 
     /// The spins (after the last step's second half kick).

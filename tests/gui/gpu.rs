@@ -94,6 +94,7 @@ fn the_gpu_normal_contact_agrees_with_the_cpu_law() {
             skin: SKIN,
             gravity: DVec3::ZERO,
             friction: None,
+            walls: None,
         })
         .unwrap();
     let c = PairCoeffs {
@@ -174,6 +175,7 @@ fn at_rest<'a>(
         skin,
         gravity: DVec3::ZERO,
         friction: None,
+        walls: None,
     }
 }
 
@@ -312,6 +314,7 @@ fn rebuilding_the_list_changes_nothing() {
                 skin,
                 gravity: DVec3::ZERO,
                 friction: Some((co.kt, co.gt, co.mu)),
+                walls: None,
             })
             .unwrap();
         s.steps(1500).unwrap();
@@ -396,6 +399,7 @@ fn collide_on_both(start: [(DVec3, DVec3, DVec3); 2], mu: f64) -> (World, [Vec<D
             skin: SKIN,
             gravity: DVec3::ZERO,
             friction: (mu > 0.0).then_some((co.kt, co.gt, co.mu)),
+            walls: None,
         })
         .unwrap();
     s.steps(COLLISION_STEPS).unwrap();
@@ -504,6 +508,7 @@ fn a_falling_bead_follows_the_cpu() {
             skin: SKIN,
             gravity: g,
             friction: None,
+            walls: None,
         })
         .unwrap();
     s.steps(steps).unwrap();
@@ -572,4 +577,226 @@ fn an_oblique_collision_with_friction_spins_the_beads_as_on_the_cpu() {
             cpu.beads.w[k]
         );
     }
+}
+
+/// Beads pressed into the walls of the full LS1 mill (its shell, end plates, shaft and five
+/// perforated disks, the stirrer at 0.3 rad turning at 2500 rpm), each at a random point of
+/// the chamber moved along the nearest wall's normal to overlap it by up to 2% of its radius,
+/// moving at up to 1 m/s and spinning at up to 500 rad/s, with friction (μ = 0.3): every bead's
+/// force and torque on the device agree with `dem::walls` and the CPU contact law (their
+/// first step, springs unstretched), and so does the stirrer's torque summed over them.
+///
+/// The bound: f32 holds a bead's place relative to a wall to a few 2^-23 of the larger of a
+/// cell and the chamber's radius (a cylinder's distance is formed from y and z), ε, and the
+/// holes' centres, turned five times in f32 from the stirrer's direction, to a few 2^-23 of
+/// the pitch radius; ε moves the spring by k_n ε, a dashpot begun within the step by γ_n ε / Δt,
+/// and the tangential spring's first stretch (the slip times Δt) and dashpot turn with the
+/// normal, by |v| (k_t Δt + γ_t) ε / a; plus 2^-20 of the force for f32's rounding.
+#[test]
+fn the_walls_push_the_beads_as_on_the_cpu() {
+    if !crate::adapter_or_skip("the_walls_push_the_beads_as_on_the_cpu") {
+        return;
+    }
+    use beadmill::dem::walls::{ls1, ls1_dims, Rotation};
+    use beadmill::gpu::Walls;
+    let walls = ls1(1.0);
+    let rot = Rotation::new(0.3, 2500.0 * std::f64::consts::TAU / 60.0);
+    let mut rng = SplitMix64::new(3);
+    let mut beads = Beads::default();
+    while beads.len() < 1000 {
+        let rho = ls1_dims::CHAMBER_RADIUS * rng.range(0.0, 1.0).sqrt();
+        let phi = rng.range(0.0, std::f64::consts::TAU);
+        let p = DVec3::new(
+            rng.range(0.0, ls1_dims::LENGTH),
+            rho * phi.cos(),
+            rho * phi.sin(),
+        );
+        let near = walls
+            .iter()
+            .map(|w| w.query(p, rot))
+            .min_by(|a, b| a.distance.total_cmp(&b.distance))
+            .unwrap();
+        if near.distance < 0.0 {
+            continue;
+        }
+        let x = p - near.normal * (near.distance - A * (1.0 - 0.02 * rng.range(0.0, 1.0)));
+        let v = DVec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        );
+        let w = DVec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        ) * 500.0;
+        beads.push(x, v, w, D, DENSITY);
+    }
+    let n = beads.len();
+    let cm = contact_model(&beads, 0.5, 0.3);
+    let law = cm.wall(A, beads.mass[0]);
+    let gpu = Compute::new().unwrap();
+    // No bead–bead contact: these beads are placed without regard to each other.
+    let mut s = gpu
+        .stepper(&Input {
+            x: &beads.x,
+            v: &beads.v,
+            w: &beads.w,
+            radius: &beads.radius,
+            mass: &beads.mass,
+            inv_inertia: &beads.inv_inertia,
+            kn: 0.0,
+            gn: 0.0,
+            dt: DT,
+            cell: CELL,
+            skin: SKIN,
+            gravity: DVec3::ZERO,
+            friction: Some((0.0, 0.0, 0.0)),
+            walls: Some(Walls {
+                walls: &walls,
+                law,
+                rotation: rot,
+            }),
+        })
+        .unwrap();
+    let f_gpu = s.forces().unwrap();
+    let t_gpu = s.torques().unwrap();
+    let sums = s.take_wall_sums().unwrap();
+    let eps = 4.0 * 2f64.powi(-23) * (CELL.max(ls1_dims::CHAMBER_RADIUS) + ls1_dims::PITCH_RADIUS);
+    let (mut touching, mut torque, mut torque_bound) = (0, 0.0, 0.0);
+    for i in 0..n {
+        let (x, v, w) = (beads.x[i], beads.v[i], beads.w[i]);
+        let (mut f, mut t, mut bound) = (DVec3::ZERO, DVec3::ZERO, 0.0);
+        for wall in &walls {
+            let q = wall.query(x, rot);
+            if q.distance >= A {
+                continue;
+            }
+            let rel = RelativeMotion {
+                v: v - q.velocity,
+                w_arm: w * A,
+            };
+            let mut hist = DVec3::ZERO;
+            let out = contact::<true>(
+                &law,
+                q.normal,
+                A - q.distance,
+                rel,
+                rel,
+                A,
+                0.0,
+                DT,
+                &mut hist,
+            );
+            f += out.force;
+            t += out.torque_i;
+            let speed = (rel.v.length() + rel.w_arm.length()) * (law.kt * DT + law.gt);
+            let b = eps * (law.kn + law.gn / DT + speed / A) + 2f64.powi(-20) * out.force.length();
+            bound += b;
+            touching += 1;
+            if wall.rotating {
+                let p = x - q.normal * q.distance;
+                torque += p.cross(out.force).x;
+                torque_bound += b * p.length();
+            }
+        }
+        let (df, dt) = ((f_gpu[i] - f).length(), (t_gpu[i] - t).length());
+        assert!(
+            df <= bound,
+            "bead {i} at {x:?}: GPU force {:?} against CPU {f:?}: off by {df:.3e} N, allowed {bound:.3e} N",
+            f_gpu[i]
+        );
+        assert!(
+            dt <= bound * A,
+            "bead {i} at {x:?}: GPU torque {:?} against CPU {t:?}: off by {dt:.3e} N m",
+            t_gpu[i]
+        );
+    }
+    assert!(touching >= n, "every bead touches a wall: {touching}");
+    assert!(
+        (sums.stirrer_torque - torque).abs() <= torque_bound,
+        "stirrer torque: GPU {} N m against CPU {torque} N m (allowed {torque_bound:.2e})",
+        sums.stirrer_torque
+    );
+    assert_eq!(
+        s.take_wall_sums().unwrap(),
+        Default::default(),
+        "taken, the sums start again"
+    );
+}
+
+/// A bead thrown obliquely at a plane 0.1 m from the origin with friction (μ = 0.3) and spin,
+/// stepped through its impact on the CPU (f64) and on the device (f32): the same velocity and
+/// spin after it, within the f32 bound of the bead–bead collisions (60 × 2^-20 of the speed).
+#[test]
+fn an_oblique_wall_impact_with_friction_rebounds_as_on_the_cpu() {
+    if !crate::adapter_or_skip("an_oblique_wall_impact_with_friction_rebounds_as_on_the_cpu") {
+        return;
+    }
+    use beadmill::dem::walls::{Rotation, Wall};
+    use beadmill::gpu::Walls;
+    let floor = DVec3::new(0.1, -0.05, 0.07);
+    let walls = vec![Wall::plane(floor, DVec3::Z)];
+    let mut beads = Beads::default();
+    let v0 = DVec3::new(0.6, 0.2, -1.0);
+    beads.push(
+        floor + DVec3::Z * (A + 1.3e-5),
+        v0,
+        DVec3::new(0.0, 150.0, 0.0),
+        D,
+        DENSITY,
+    );
+    let cm = contact_model(&beads, 0.5, 0.3);
+    let law = cm.wall(A, beads.mass[0]);
+    let input = beads.clone();
+    let mut cpu = world(
+        beads,
+        walls.clone(),
+        Effects {
+            contact: Some(cm),
+            friction: true,
+            ..Default::default()
+        },
+        None,
+    );
+    for _ in 0..COLLISION_STEPS {
+        cpu.step().unwrap();
+    }
+    let gpu = Compute::new().unwrap();
+    let mut s = gpu
+        .stepper(&Input {
+            x: &input.x,
+            v: &input.v,
+            w: &input.w,
+            radius: &input.radius,
+            mass: &input.mass,
+            inv_inertia: &input.inv_inertia,
+            kn: KN,
+            gn: GN,
+            dt: cpu.dt,
+            cell: CELL,
+            skin: SKIN,
+            gravity: DVec3::ZERO,
+            friction: Some((law.kt, law.gt, law.mu)),
+            walls: Some(Walls {
+                walls: &walls,
+                law,
+                rotation: Rotation::default(),
+            }),
+        })
+        .unwrap();
+    s.steps(COLLISION_STEPS).unwrap();
+    let (v, w) = (s.velocities().unwrap()[0], s.spins().unwrap()[0]);
+    let (vc, wc) = (cpu.beads.v[0], cpu.beads.w[0]);
+    assert!(vc.z > 0.3, "the CPU bead rebounded: {vc:?}");
+    assert!(
+        (vc.x - v0.x).abs() > 0.05,
+        "friction slowed the slide: {vc:?}"
+    );
+    let tol = 60.0 * 2f64.powi(-20) * v0.length();
+    assert!((v - vc).length() <= tol, "GPU v {v:?} against CPU {vc:?}");
+    assert!(
+        (w - wc).length() * A <= tol,
+        "GPU ω {w:?} against CPU {wc:?}"
+    );
 }
