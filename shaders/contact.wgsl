@@ -119,9 +119,9 @@ struct Turning {
 // per bead: the walls within reach at the last build, a bit each
 @group(0) @binding(22) var<storage, read_write> wall_mask: array<u32>;
 // per bead, summed over the steps since the host last cleared it: the torque about x of its
-// contacts on the turning walls, the same on the fixed ones (as the chamber feels it), and the
-// work the walls' motion did on it, J
-@group(0) @binding(23) var<storage, read_write> wall_sums: array<vec4<f32>>;
+// contacts on the turning walls, the same on the fixed ones (as the chamber feels it), the
+// work the walls' motion did on it (J), and gravity's torque about x on it
+@group(0) @binding(23) var<storage, read_write> sums: array<vec4<f32>>;
 @group(0) @binding(24) var<storage, read_write> turning: Turning;
 
 // The slip of the contact points for unit normal n (`RelativeMotion::slip`).
@@ -389,7 +389,7 @@ fn wall_contacts(@builtin(global_invocation_id) id: vec3<u32>) {
     let friction = params.tangential.w > 0.0;
     var f = vec3<f32>(0.0);
     var t = vec3<f32>(0.0);
-    var sums = wall_sums[i];
+    var tally = sums[i];
     while (mask != 0u) {
         let k = firstTrailingBit(mask);
         mask = mask & (mask - 1u);
@@ -417,18 +417,18 @@ fn wall_contacts(@builtin(global_invocation_id) id: vec3<u32>) {
             t = t + c.torque;
             let torque_x = q.arm.x * c.force.z - q.arm.y * c.force.y;
             if (w.rotating != 0u) {
-                sums.x = sums.x + torque_x;
+                tally.x = tally.x + torque_x;
             } else {
-                sums.y = sums.y - torque_x;
+                tally.y = tally.y - torque_x;
             }
-            sums.z = sums.z + dot(c.force, q.velocity) * params.dt;
+            tally.z = tally.z + dot(c.force, q.velocity) * params.dt;
         } else if (friction && any(wall_history[slot].xyz != vec3<f32>(0.0))) {
             wall_history[slot] = vec4<f32>(0.0);
         }
     }
     forces[i] = forces[i] + vec4<f32>(f, 0.0);
     torques[i] = torques[i] + vec4<f32>(t, 0.0);
-    wall_sums[i] = sums;
+    sums[i] = tally;
 }
 
 // The first half kick and the drift: the velocity to mid-step, the position by a whole step
@@ -461,7 +461,8 @@ fn drift(@builtin(global_invocation_id) id: vec3<u32>) {
     }
 }
 
-// The second half kick, with the forces at the new positions (and gravity).
+// The second half kick, with the forces at the new positions (and gravity, whose torque about
+// x is summed).
 @compute @workgroup_size(64)
 fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = bead(id);
@@ -469,6 +470,11 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     let vw = velocities[i];
+    let g = params.gravity.xyz;
+    if (any(g != vec3<f32>(0.0))) {
+        let yz = vec2<f32>(cells[i].yz) * params.cell + offsets[i].yz;
+        sums[i].w = sums[i].w + (yz.x * g.z - yz.y * g.y) / vw.w;
+    }
     let dv = (forces[i].xyz * vw.w + params.gravity.xyz) * (0.5 * params.dt);
     velocities[i] = vec4<f32>(vw.xyz + dv, vw.w);
     let sw = spins[i];

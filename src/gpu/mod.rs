@@ -79,6 +79,66 @@ pub struct Input<'a> {
     pub walls: Option<Walls<'a>>,
 }
 
+impl<'a> Input<'a> {
+    /// A world as the device steps it: its beads and walls, its contact and friction, its
+    /// gravity and skin, the stirrer at its angle turning at its present speed. Refused: what
+    /// the device does not step yet (films) and what it takes as uniform (the contact's
+    /// coefficients, so beads of one size).
+    pub fn of_world(w: &'a crate::dem::World) -> Result<Self, GpuError> {
+        let e = &w.effects;
+        if e.lubrication.is_some() {
+            return Err(GpuError::Input(
+                "the GPU engine does not step lubrication films yet: run this scene on the CPU"
+                    .into(),
+            ));
+        }
+        let b = &w.beads;
+        if b.is_empty() {
+            return Err(GpuError::Input("no beads".into()));
+        }
+        if e.contact.is_some() && !b.monodisperse() {
+            return Err(GpuError::Input(
+                "the GPU engine takes one set of contact coefficients: beads of one size and \
+                 density only"
+                    .into(),
+            ));
+        }
+        let (a, m) = (b.radius[0], b.mass[0]);
+        let none = PairCoeffs {
+            kn: 0.0,
+            kt: 0.0,
+            gn: 0.0,
+            gt: 0.0,
+            mu: 0.0,
+        };
+        let (pair, wall) = match &e.contact {
+            Some(cm) => (cm.pair(a, a, m, m), cm.wall(a, m)),
+            None => (none, none),
+        };
+        let skin = w.skin();
+        Ok(Input {
+            x: &b.x,
+            v: &b.v,
+            w: &b.w,
+            radius: &b.radius,
+            mass: &b.mass,
+            inv_inertia: &b.inv_inertia,
+            kn: pair.kn,
+            gn: pair.gn,
+            dt: w.dt,
+            cell: 2.0 * b.max_radius() + skin,
+            skin,
+            gravity: e.gravity.unwrap_or(DVec3::ZERO),
+            friction: e.frictional().then_some((pair.kt, pair.gt, pair.mu)),
+            walls: (!w.walls.is_empty()).then_some(Walls {
+                walls: &w.walls,
+                law: wall,
+                rotation: w.rotation,
+            }),
+        })
+    }
+}
+
 /// The analytic walls of a scene, at most [`MAX_WALLS`].
 pub struct Walls<'a> {
     pub walls: &'a [Wall],
@@ -165,9 +225,10 @@ fn gpu_wall(w: &Wall, cell: f64) -> GpuWall {
     }
 }
 
-/// What the walls did, summed over beads and over the steps since the last [`Stepper::take_wall_sums`].
+/// What the walls and gravity did, summed over beads and over the steps since the last
+/// [`Stepper::take_sums`].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct WallSums {
+pub struct Sums {
     /// The torque about x of the contacts on the turning walls, N m, summed over steps (the
     /// stirrer's torque times the steps).
     pub stirrer_torque: f64,
@@ -175,6 +236,9 @@ pub struct WallSums {
     pub chamber_torque: f64,
     /// The work the walls' motion did on the beads, J.
     pub work: f64,
+    /// Gravity's torque about x on the beads, N m, summed over steps (at each second half
+    /// kick).
+    pub gravity_torque: f64,
 }
 
 #[repr(C)]
@@ -480,7 +544,7 @@ impl Compute {
             init("walls", bytemuck::cast_slice(&gpu_walls), rw),
             zeroed("wall history", 16 * n * walls.len().max(1)),
             zeroed("wall masks", 4 * n),
-            zeroed("wall sums", 16 * n),
+            zeroed("sums", 16 * n),
             init("turning", bytemuck::bytes_of(&turning), rw),
         ];
         let entries: Vec<wgpu::BindGroupEntry> = buffers
@@ -546,7 +610,7 @@ const FORCES: usize = 7;
 const SPINS: usize = 8;
 const TORQUES: usize = 10;
 const FLAGS: usize = 19;
-const WALL_SUMS: usize = 23;
+const SUMS: usize = 23;
 
 impl Stepper<'_> {
     /// Dispatches `kernels` in order, `times` over, and submits them.
@@ -594,18 +658,20 @@ impl Stepper<'_> {
         Ok([f[0], f[1], f[2], f[3]])
     }
 
-    /// What the walls did since the last call (or since the start, the first forces
-    /// included), summed in f64 over the beads; the device's sums start again from zero.
-    pub fn take_wall_sums(&mut self) -> Result<WallSums, GpuError> {
-        let per_bead: Vec<[f32; 4]> = self.read_raw(&self.buffers[WALL_SUMS], self.n)?;
+    /// What the walls and gravity did since the last call (or since the start, the walls'
+    /// first forces included), summed in f64 over the beads; the device's sums start again
+    /// from zero (each bead's in f32: take them every few hundred steps).
+    pub fn take_sums(&mut self) -> Result<Sums, GpuError> {
+        let per_bead: Vec<[f32; 4]> = self.read_raw(&self.buffers[SUMS], self.n)?;
         let c = self.compute;
         let mut enc = c.device.create_command_encoder(&Default::default());
-        enc.clear_buffer(&self.buffers[WALL_SUMS], 0, None);
+        enc.clear_buffer(&self.buffers[SUMS], 0, None);
         c.queue.submit([enc.finish()]);
-        Ok(per_bead.iter().fold(WallSums::default(), |s, b| WallSums {
+        Ok(per_bead.iter().fold(Sums::default(), |s, b| Sums {
             stirrer_torque: s.stirrer_torque + b[0] as f64,
             chamber_torque: s.chamber_torque + b[1] as f64,
             work: s.work + b[2] as f64,
+            gravity_torque: s.gravity_torque + b[3] as f64,
         }))
     }
 

@@ -661,7 +661,7 @@ fn the_walls_push_the_beads_as_on_the_cpu() {
         .unwrap();
     let f_gpu = s.forces().unwrap();
     let t_gpu = s.torques().unwrap();
-    let sums = s.take_wall_sums().unwrap();
+    let sums = s.take_sums().unwrap();
     let eps = 4.0 * 2f64.powi(-23) * (CELL.max(ls1_dims::CHAMBER_RADIUS) + ls1_dims::PITCH_RADIUS);
     let (mut touching, mut torque, mut torque_bound) = (0, 0.0, 0.0);
     for i in 0..n {
@@ -719,7 +719,7 @@ fn the_walls_push_the_beads_as_on_the_cpu() {
         sums.stirrer_torque
     );
     assert_eq!(
-        s.take_wall_sums().unwrap(),
+        s.take_sums().unwrap(),
         Default::default(),
         "taken, the sums start again"
     );
@@ -798,5 +798,162 @@ fn an_oblique_wall_impact_with_friction_rebounds_as_on_the_cpu() {
     assert!(
         (w - wc).length() * A <= tol,
         "GPU ω {w:?} against CPU {wc:?}"
+    );
+}
+
+/// The beads' angular momentum about the mill's axis (x), N m s.
+fn axial_momentum(x: &[DVec3], v: &[DVec3], w: &[DVec3], mass: &[f64], inv_inertia: &[f64]) -> f64 {
+    (0..x.len())
+        .map(|i| mass[i] * (x[i].y * v[i].z - x[i].z * v[i].y) + w[i].x / inv_inertia[i])
+        .sum()
+}
+
+/// `ls1-small`, dry (4,000 beads, friction, gravity), settled on the CPU and stepped on the
+/// device with the stirrer started at once at 2500 rpm, for two revolutions: the bed is thrown
+/// into motion and stirred. As on the CPU (tests/physics/mill.rs), velocity Verlet changes the
+/// beads' angular momentum by the trapezoid rule of their torques, so ∫ T_stirrer dt =
+/// ∫ (T_chamber − T_gravity) dt + ΔL, closed to 10⁻³ of the stirrer's integral but for the
+/// pair forces' lever arms (their overlaps against the chamber's radius). f32 adds to it: each
+/// bead's sums are taken every 256 steps (256 × 2⁻²⁴ of each, summed in f64), and the kicks'
+/// rounding of the velocities, 2⁻²⁴ of each a step, is unbiased; the bound allows 10⁻³ more.
+/// Measured: 7 × 10⁻⁵. Gravity's torque with its sign turned is off by 3 × 10⁻³ and fails; the
+/// stirrer's, by far more.
+#[test]
+fn on_the_device_the_stirrer_torque_balances_the_chamber_gravity_and_the_beds_angular_momentum() {
+    if !crate::adapter_or_skip(
+        "on_the_device_the_stirrer_torque_balances_the_chamber_gravity_and_the_beds_angular_momentum",
+    ) {
+        return;
+    }
+    use beadmill::dem::walls::Rotation;
+    let world = crate::common::ls1_small_from_settled(&[]).unwrap();
+    let g = world.effects.gravity.expect("the mill has gravity");
+    let omega = 2500.0 * std::f64::consts::TAU / 60.0;
+    let mut input = Input::of_world(&world).unwrap();
+    if let Some(w) = &mut input.walls {
+        w.rotation = Rotation::new(world.rotation.angle, omega);
+    }
+    let (mass, inv_inertia) = (world.beads.mass.clone(), world.beads.inv_inertia.clone());
+    let gpu = Compute::new().unwrap();
+    let mut s = gpu.stepper(&input).unwrap();
+    let dt = world.dt;
+    let momentum = |s: &beadmill::gpu::Stepper| {
+        let x = s.positions().unwrap();
+        axial_momentum(
+            &x,
+            &s.velocities().unwrap(),
+            &s.spins().unwrap(),
+            &mass,
+            &inv_inertia,
+        )
+    };
+    let gravity_now = |s: &beadmill::gpu::Stepper| {
+        let x = s.positions().unwrap();
+        (0..x.len())
+            .map(|i| mass[i] * (x[i].y * g.z - x[i].z * g.y))
+            .sum::<f64>()
+    };
+    let first = s.take_sums().unwrap();
+    let (l0, g0) = (momentum(&s), gravity_now(&s));
+    let steps = (2.0 * 60.0 / 2500.0 / dt).ceil() as usize;
+    let mut total = beadmill::gpu::Sums::default();
+    let add = |t: &mut beadmill::gpu::Sums, u: beadmill::gpu::Sums| {
+        t.stirrer_torque += u.stirrer_torque;
+        t.chamber_torque += u.chamber_torque;
+        t.gravity_torque += u.gravity_torque;
+    };
+    let mut done = 0;
+    while done < steps - 1 {
+        let k = 256.min(steps - 1 - done);
+        s.steps(k).unwrap();
+        add(&mut total, s.take_sums().unwrap());
+        done += k;
+    }
+    s.steps(1).unwrap();
+    let last = s.take_sums().unwrap();
+    add(&mut total, last);
+    // The trapezoid rule over the steps 0..=N: the sums hold steps 1..=N.
+    let stirrer =
+        dt * (0.5 * first.stirrer_torque + total.stirrer_torque - 0.5 * last.stirrer_torque);
+    let chamber =
+        dt * (0.5 * first.chamber_torque + total.chamber_torque - 0.5 * last.chamber_torque);
+    let gravity = dt * (0.5 * g0 + total.gravity_torque - 0.5 * last.gravity_torque);
+    let gained = momentum(&s) - l0;
+    let residual = stirrer - (chamber - gravity + gained);
+    eprintln!(
+        "∫T_stirrer {stirrer:.4e}, ∫T_chamber {chamber:.4e}, ∫T_gravity {gravity:.4e}, \
+         ΔL {gained:.4e} N m s; residual {:.2e} of the stirrer's",
+        residual / stirrer
+    );
+    assert!(
+        stirrer > 0.0,
+        "the stirrer drives the beads: {stirrer} N m s"
+    );
+    assert!(
+        residual.abs() < 2e-3 * stirrer,
+        "∫T_stirrer {stirrer:.4e} against ∫T_chamber {chamber:.4e} − ∫T_gravity {gravity:.4e} + \
+         ΔL {gained:.4e} N m s: off by {:.3e} of the stirrer's",
+        residual / stirrer
+    );
+    assert!(
+        s.builds().unwrap() > 10,
+        "the list was rebuilt as the bed moved"
+    );
+}
+
+/// The mean and its standard error of `blocks`.
+fn mean_and_error(blocks: &[f64]) -> (f64, f64) {
+    let n = blocks.len() as f64;
+    let mean = blocks.iter().sum::<f64>() / n;
+    let var = blocks.iter().map(|b| (b - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// `ls1-small`, dry, from the same settled bed with the stirrer started at once at 2500 rpm,
+/// stepped for two revolutions on the CPU (f64) and on the device (f32): the two diverge bead
+/// by bead within milliseconds (the bed is chaotic), so what must agree is the statistics. The
+/// stirrer's mean power over the second revolution, from its 8 blocks of 1/8 revolution,
+/// agrees within three standard errors of the difference. Measured: 3.70 ± 0.10 W on lavapipe
+/// against 3.60 ± 0.11 W on the CPU; without friction at the walls the device draws
+/// 0.55 ± 0.06 W and fails.
+#[test]
+fn the_device_draws_the_cpus_power_from_ls1_small() {
+    if !crate::adapter_or_skip("the_device_draws_the_cpus_power_from_ls1_small") {
+        return;
+    }
+    use beadmill::dem::walls::Rotation;
+    let mut world = crate::common::ls1_small_from_settled(&[]).unwrap();
+    let omega = 2500.0 * std::f64::consts::TAU / 60.0;
+    let mut input = Input::of_world(&world).unwrap();
+    if let Some(w) = &mut input.walls {
+        w.rotation = Rotation::new(world.rotation.angle, omega);
+    }
+    let gpu = Compute::new().unwrap();
+    let mut s = gpu.stepper(&input).unwrap();
+    let block = (60.0 / 2500.0 / 8.0 / world.dt).round() as usize;
+    let mut device = Vec::new();
+    s.take_sums().unwrap();
+    for _ in 0..16 {
+        s.steps(block).unwrap();
+        device.push(s.take_sums().unwrap().stirrer_torque * omega / block as f64);
+    }
+    world.drive = beadmill::dem::drive::Drive::constant(omega);
+    world.rotation = Rotation::new(world.rotation.angle, omega);
+    let mut cpu = Vec::new();
+    for _ in 0..16 {
+        let mut sum = 0.0;
+        for _ in 0..block {
+            world.step().unwrap();
+            sum += world.last.stirrer_torque;
+        }
+        cpu.push(sum * omega / block as f64);
+    }
+    let (pg, eg) = mean_and_error(&device[8..]);
+    let (pc, ec) = mean_and_error(&cpu[8..]);
+    eprintln!("second revolution: device {pg:.2} ± {eg:.2} W, CPU {pc:.2} ± {ec:.2} W");
+    assert!(pc > 1.0, "the CPU's stirrer draws power: {pc} W");
+    assert!(
+        (pg - pc).abs() <= 3.0 * (eg * eg + ec * ec).sqrt(),
+        "device {pg:.2} ± {eg:.2} W against CPU {pc:.2} ± {ec:.2} W"
     );
 }
