@@ -2,6 +2,7 @@
 //! dry and with lubrication at 1 Pa s, and (without `--quick`) the full `ls1` mill at
 //! 2500 rpm, 2 ms after a fill or from a checkpoint, with the per-stage breakdown. The dry
 //! mill is timed twice, with its beads in spatial order (the default) and in id order.
+//! `--backend gpu` times the same dry cases on the GPU stepper instead (`beadmill::gpu`).
 
 use anyhow::Result;
 use beadmill::dem::{self, Beads, LubricationModel, Stage, World};
@@ -35,6 +36,13 @@ struct Report {
     cpu: String,
     threads: usize,
     cases: Vec<Case>,
+}
+
+/// The engine `bench` times.
+#[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
+pub enum Backend {
+    Cpu,
+    Gpu,
 }
 
 fn cpu_model() -> String {
@@ -122,9 +130,9 @@ fn dry_and_wet(world: &World) -> (World, World, World) {
     )
 }
 
-/// The full `ls1` mill at 2500 rpm, dry and at 1 Pa s: filled and settled once and stirred
-/// for 2 ms dry, or loaded from a checkpoint; then each case timed from that state.
-fn mill(json: bool, from: Option<&Path>) -> Result<Vec<Case>> {
+/// The full `ls1` mill at 2500 rpm, filled and settled once and stirred for 2 ms dry, or
+/// loaded from a checkpoint; and how it was made.
+fn mill_state(json: bool, from: Option<&Path>) -> Result<(World, String)> {
     let source = SceneSource::resolve("ls1")?;
     let overrides: Vec<String> = if from.is_some() {
         vec!["beads.settle=0".into()]
@@ -150,6 +158,34 @@ fn mill(json: bool, from: Option<&Path>) -> Result<Vec<Case>> {
             "2 ms after the fill".into()
         }
     };
+    Ok((world, when))
+}
+
+/// The dense box of `box-settle` (1,500 beads with `quick`), settled.
+fn dense_box(quick: bool, json: bool) -> Result<World> {
+    let source = SceneSource::resolve("box-settle")?;
+    let overrides: Vec<String> = if quick {
+        vec!["beads.count=1500".into()]
+    } else {
+        vec![]
+    };
+    let sc = scene::load(&source, &overrides)?;
+    let built = sc.build(&source)?;
+    let mut world = built.world;
+    // Settle until the packing is dense: the column falls and comes to rest.
+    let settle = (if quick { 0.04 } else { 0.1 } / world.dt).ceil() as u64;
+    if !json {
+        eprintln!("settling {} beads for {settle} steps …", world.beads.len());
+    }
+    for _ in 0..settle {
+        world.step()?;
+    }
+    Ok(world)
+}
+
+/// The full `ls1` mill at 2500 rpm, dry and at 1 Pa s, each case timed from the same state.
+fn mill(json: bool, from: Option<&Path>) -> Result<Vec<Case>> {
+    let (world, when) = mill_state(json, from)?;
     let in_id_order = copy(
         &world,
         beads_by_id(&world),
@@ -180,27 +216,14 @@ fn mill(json: bool, from: Option<&Path>) -> Result<Vec<Case>> {
     ])
 }
 
-pub fn run(quick: bool, json: bool, from: Option<&Path>) -> Result<()> {
+pub fn run(quick: bool, json: bool, from: Option<&Path>, backend: Backend) -> Result<()> {
     if quick && from.is_some() {
         anyhow::bail!("--from times the mill, which --quick leaves out");
     }
-    let source = SceneSource::resolve("box-settle")?;
-    let overrides: Vec<String> = if quick {
-        vec!["beads.count=1500".into()]
-    } else {
-        vec![]
-    };
-    let sc = scene::load(&source, &overrides)?;
-    let built = sc.build(&source)?;
-    let mut world = built.world;
-    // Settle until the packing is dense: the column falls and comes to rest.
-    let settle = (if quick { 0.04 } else { 0.1 } / world.dt).ceil() as u64;
-    if !json {
-        eprintln!("settling {} beads for {settle} steps …", world.beads.len());
+    if backend == Backend::Gpu {
+        return gpu::run(quick, json, from);
     }
-    for _ in 0..settle {
-        world.step()?;
-    }
+    let world = dense_box(quick, json)?;
     let steps = if quick { 300 } else { 3000 };
     let (dry, explicit, implicit) = dry_and_wet(&world);
     let mut cases = vec![
@@ -238,4 +261,109 @@ pub fn run(quick: bool, json: bool, from: Option<&Path>) -> Result<()> {
         println!("    {}", parts.join(", "));
     }
     Ok(())
+}
+
+/// The dry cases on the GPU stepper.
+#[cfg(feature = "gui")]
+mod gpu {
+    use super::{dense_box, mill_state};
+    use anyhow::Result;
+    use beadmill::dem::World;
+    use beadmill::gpu::{Compute, Input};
+    use serde::Serialize;
+    use std::path::Path;
+    use std::time::Instant;
+
+    #[derive(Serialize)]
+    struct Case {
+        case: String,
+        beads: usize,
+        steps: usize,
+        dt: f64,
+        wall_s: f64,
+        particle_steps_per_s: f64,
+        sim_seconds_per_wall_s: f64,
+        /// Pairs in the device's neighbour list at the end.
+        neighbour_pairs: usize,
+        /// Builds of the list per 100 steps.
+        builds_per_100_steps: f64,
+    }
+
+    #[derive(Serialize)]
+    struct Report {
+        adapter: String,
+        cases: Vec<Case>,
+    }
+
+    /// Steps a copy of `world` on the device: 20 steps to start, then `steps` timed (the
+    /// clock stops once the device has finished them).
+    fn measure(gpu: &Compute, name: &str, world: &World, steps: usize) -> Result<Case> {
+        let mut s = gpu.stepper(&Input::of_world(world)?)?;
+        s.steps(20)?;
+        let builds0 = s.builds()?;
+        let t = Instant::now();
+        s.steps(steps)?;
+        let wall = t.elapsed().as_secs_f64();
+        let builds = s.builds()? - builds0;
+        let n = world.beads.len();
+        Ok(Case {
+            case: name.into(),
+            beads: n,
+            steps,
+            dt: world.dt,
+            wall_s: wall,
+            particle_steps_per_s: n as f64 * steps as f64 / wall,
+            sim_seconds_per_wall_s: world.dt * steps as f64 / wall,
+            neighbour_pairs: s.neighbours()?.iter().map(Vec::len).sum::<usize>() / 2,
+            builds_per_100_steps: 100.0 * builds as f64 / steps as f64,
+        })
+    }
+
+    pub fn run(quick: bool, json: bool, from: Option<&Path>) -> Result<()> {
+        let gpu = Compute::new()?;
+        if !json {
+            eprintln!("adapter: {}", gpu.adapter);
+        }
+        let world = dense_box(quick, json)?;
+        let steps = if quick { 300 } else { 3000 };
+        let mut cases = vec![measure(
+            &gpu,
+            "box-settle dense, dry (contact + friction)",
+            &world,
+            steps,
+        )?];
+        if !quick {
+            let (mill, when) = mill_state(json, from)?;
+            cases.push(measure(
+                &gpu,
+                &format!("ls1 128k beads, 2500 rpm, dry, {when}"),
+                &mill,
+                300,
+            )?);
+        }
+        let report = Report {
+            adapter: gpu.adapter.clone(),
+            cases,
+        };
+        if json {
+            println!("{}", serde_json::to_string_pretty(&report)?);
+            return Ok(());
+        }
+        println!("adapter: {} (GPU stepper)", report.adapter);
+        for c in &report.cases {
+            println!(
+                "{:<48} {:>6} beads {:>6} steps of {:.3e} s  {:>10.3e} particle-steps/s  {:.3e} simulated s per s  ({} pairs listed, {:.1} builds per 100 steps)",
+                c.case, c.beads, c.steps, c.dt, c.particle_steps_per_s, c.sim_seconds_per_wall_s, c.neighbour_pairs, c.builds_per_100_steps
+            );
+        }
+        println!("    (no stage breakdown on the GPU yet: it needs timestamp queries)");
+        Ok(())
+    }
+}
+
+#[cfg(not(feature = "gui"))]
+mod gpu {
+    pub fn run(_: bool, _: bool, _: Option<&std::path::Path>) -> anyhow::Result<()> {
+        anyhow::bail!("this beadmill was built without the GPU (feature `gui`)")
+    }
 }

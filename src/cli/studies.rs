@@ -103,6 +103,11 @@ pub struct BenchArgs {
     /// instead of 2 ms after a fresh fill
     #[arg(long, value_name = "STATE")]
     from: Option<PathBuf>,
+    /// The engine to time: `cpu` (the reference, with its stage breakdown) or `gpu` (the wgpu
+    /// compute stepper on the first adapter, `WGPU_BACKEND` honoured: the dry cases, as far as
+    /// it steps them)
+    #[arg(long, value_enum, default_value = "cpu")]
+    backend: bench::Backend,
 }
 
 pub fn sweep(a: SweepArgs) -> Result<()> {
@@ -158,5 +163,5 @@ pub fn tradeoff(a: TradeoffArgs) -> Result<()> {
 }
 
 pub fn bench(a: BenchArgs) -> Result<()> {
-    bench::run(a.quick, a.json, a.from.as_deref())
+    bench::run(a.quick, a.json, a.from.as_deref(), a.backend)
 }

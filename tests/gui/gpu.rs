@@ -957,3 +957,37 @@ fn the_device_draws_the_cpus_power_from_ls1_small() {
         "device {pg:.2} ± {eg:.2} W against CPU {pc:.2} ± {ec:.2} W"
     );
 }
+
+/// `bench --backend gpu --quick` times the dense box on the device and reports the adapter and
+/// well-formed numbers (no timing asserted).
+#[test]
+fn bench_on_the_gpu_reports_its_adapter_and_well_formed_numbers() {
+    if !crate::adapter_or_skip("bench_on_the_gpu_reports_its_adapter_and_well_formed_numbers") {
+        return;
+    }
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_beadmill"))
+        .args(["bench", "--backend", "gpu", "--quick", "--json"])
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{stderr}");
+    let r: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert!(!r["adapter"].as_str().unwrap().is_empty());
+    let cases = r["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 1);
+    let c = &cases[0];
+    for k in [
+        "particle_steps_per_s",
+        "wall_s",
+        "dt",
+        "sim_seconds_per_wall_s",
+    ] {
+        let v = c[k].as_f64().unwrap();
+        assert!(v.is_finite() && v > 0.0, "{k} = {v}");
+    }
+    // A settled dense box: each bead touches several others.
+    assert!(c["neighbour_pairs"].as_u64().unwrap() > 2 * c["beads"].as_u64().unwrap());
+}
