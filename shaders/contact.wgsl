@@ -1,8 +1,9 @@
 // The GPU stepper's kernels: the spring–dashpot contact of `dem::contact::contact`, with
 // Coulomb friction and tangential history when asked, velocity Verlet's drift and kick
 // (velocities and spins), as the CPU engine steps them, the analytic walls of `dem::walls`
-// (planes, the chamber's shell, the shaft, the perforated disks) turning with the stirrer, and
-// the neighbour list built on the device as the beads move.
+// (planes, the chamber's shell, the shaft, the perforated disks) turning with the stirrer, the
+// explicit lubrication films of `dem::lubrication` between beads and at the walls, and the
+// neighbour list built on the device as the beads move.
 //
 // Forces: one invocation per bead over its full neighbour list; each bead sums the forces of
 // its own pairs, so nothing is accumulated across invocations and no float atomics are needed.
@@ -42,12 +43,21 @@ struct Params {
     gravity: vec4<f32>,
     // k_t, γ_t, μ, and 1 with friction (0 without)
     tangential: vec4<f32>,
-    // x: the skin of the neighbour list, m
+    // x: the skin of the neighbour list, m; y: how far beyond contact a film reaches, as a
+    // fraction of a_i + a_j (0 without films)
     list: vec4<f32>,
     // the bead–wall contact: k_n, γ_n, and the stirrer's angular velocity about x, rad/s
     wall_normal: vec4<f32>,
     // k_t, γ_t, μ of the bead–wall contact
     wall_tangential: vec4<f32>,
+    // the films: η (0 without), the inner and outer cut-offs as fractions of a_i + a_j (of 2a
+    // at a wall), and 1 where the walls are wetted too
+    film: vec4<f32>,
+    // a pair's resistance factors (`dem::lubrication::PairFactors`, the beads all alike, the
+    // log weight applied): xa_sing, xa_log, ya, yb11; then yb21, yc11, yc12, yc22
+    pair_factors: array<vec4<f32>, 2>,
+    // a bead's against a wall (`WallFactors`): xa_sing, xa_log, ya, yb; then yc, a
+    wall_factors: array<vec4<f32>, 2>,
 }
 
 // A wall of `dem::walls`: its shape (0 plane, 1 inside of a cylinder about x, 2 outside of
@@ -123,6 +133,9 @@ struct Turning {
 // work the walls' motion did on it (J), and gravity's torque about x on it
 @group(0) @binding(23) var<storage, read_write> sums: array<vec4<f32>>;
 @group(0) @binding(24) var<storage, read_write> turning: Turning;
+// per bead: its position within its cell as a 64-bit fraction of the cell on each axis, the
+// high words at 2i and the low at 2i + 1 (`offsets` is this rounded to f32)
+@group(0) @binding(25) var<storage, read_write> fractions: array<vec4<u32>>;
 
 // The slip of the contact points for unit normal n (`RelativeMotion::slip`).
 fn slip(v: vec3<f32>, w_arm: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
@@ -198,6 +211,63 @@ fn touch(
     return out;
 }
 
+// What a film does to bead i (radius a_i) and its partner j: the force on i, the torques on
+// both.
+struct Film {
+    force: vec3<f32>,
+    torque_i: vec3<f32>,
+    torque_j: vec3<f32>,
+}
+
+// The explicit film of `dem::lubrication::pair` between beads i and j at gap h (held at the
+// inner cut-off below it), normal n from j to i, a_i + a_j = aij, at the beads' velocities
+// and spins; the force on j is the opposite.
+fn pair_film(h: f32, aij: f32, n: vec3<f32>, vi: vec3<f32>, vj: vec3<f32>, wi: vec3<f32>, wj: vec3<f32>) -> Film {
+    let f = params.pair_factors;
+    let xi = 2.0 * max(h, params.film.y * aij) / aij;
+    let ln = log(1.0 / xi);
+    let xa = f[0].x / xi + f[0].y * ln;
+    let ya = f[0].z * ln;
+    let yb11 = f[0].w * ln;
+    let yb21 = f[1].x * ln;
+    let yc11 = f[1].y * ln;
+    let yc12 = f[1].z * ln;
+    let yc22 = f[1].w * ln;
+    let eta = params.film.x;
+    let u = vi - vj;
+    let un = dot(u, n);
+    let ut = u - n * un;
+    let wi_t = wi - n * dot(wi, n);
+    let wj_t = wj - n * dot(wj, n);
+    let nxu = cross(n, u);
+    var out: Film;
+    out.force = -eta * (n * (xa * un) + ut * ya - cross(n, wi) * yb11 - cross(n, wj) * yb21);
+    out.torque_i = -eta * (nxu * yb11 + wi_t * yc11 + wj_t * yc12);
+    out.torque_j = -eta * (nxu * yb21 + wi_t * yc12 + wj_t * yc22);
+    return out;
+}
+
+// The explicit film of `dem::lubrication::wall` of a bead at gap h from a wall (normal n
+// towards the bead), moving at u relative to it with spin w: (force, torque) on the bead.
+fn wall_film(h: f32, n: vec3<f32>, u: vec3<f32>, w: vec3<f32>) -> array<vec3<f32>, 2> {
+    let f = params.wall_factors;
+    let a = f[1].y;
+    let hc = max(h, params.film.y * 2.0 * a);
+    let ln = log(a / hc);
+    let xa = f[0].x / hc + f[0].y * ln;
+    let ya = f[0].z * ln;
+    let yb = f[0].w * ln;
+    let yc = f[1].x * ln;
+    let eta = params.film.x;
+    let un = dot(u, n);
+    let ut = u - n * un;
+    let w_t = w - n * dot(w, n);
+    return array<vec3<f32>, 2>(
+        -eta * (n * (xa * un) + ut * ya - cross(n, w) * yb),
+        -eta * (cross(n, u) * yb + w_t * yc)
+    );
+}
+
 @compute @workgroup_size(64)
 fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = bead(id);
@@ -239,6 +309,20 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
         } else if (friction && any(history[p].xyz != vec3<f32>(0.0))) {
             // The pair has parted: its spring lets go (written only when it held a stretch).
             history[p] = vec4<f32>(0.0);
+        }
+        let aij = oi.w + oj.w;
+        if (params.film.x > 0.0 && -delta < params.film.z * aij && r > 0.0) {
+            // Evaluated with the lower index as the film's first bead, so that the two beads
+            // of a pair see exactly opposite forces.
+            if (i < j) {
+                let m = pair_film(-delta, aij, d / r, vi, v_end[j].xyz, wi, w_end[j].xyz);
+                f = f + m.force;
+                t = t + m.torque_i;
+            } else {
+                let m = pair_film(-delta, aij, -d / r, v_end[j].xyz, vi, w_end[j].xyz, wi);
+                f = f - m.force;
+                t = t + m.torque_j;
+            }
         }
     }
     forces[i] = vec4<f32>(f, 0.0);
@@ -425,6 +509,18 @@ fn wall_contacts(@builtin(global_invocation_id) id: vec3<u32>) {
         } else if (friction && any(wall_history[slot].xyz != vec3<f32>(0.0))) {
             wall_history[slot] = vec4<f32>(0.0);
         }
+        if (params.film.w > 0.0 && h < params.film.z * 2.0 * oi.w) {
+            let m = wall_film(h, q.normal, v_end[i].xyz - q.velocity, w_end[i].xyz);
+            f = f + m[0];
+            t = t + m[1];
+            let torque_x = q.arm.x * m[0].z - q.arm.y * m[0].y;
+            if (w.rotating != 0u) {
+                tally.x = tally.x + torque_x;
+            } else {
+                tally.y = tally.y - torque_x;
+            }
+            tally.z = tally.z + dot(m[0], q.velocity) * params.dt;
+        }
     }
     forces[i] = forces[i] + vec4<f32>(f, 0.0);
     torques[i] = torques[i] + vec4<f32>(t, 0.0);
@@ -448,10 +544,27 @@ fn drift(@builtin(global_invocation_id) id: vec3<u32>) {
     let dw = torques[i].xyz * (0.5 * params.dt * sw.w);
     spins[i] = vec4<f32>(sw.xyz + dw, sw.w);
     w_end[i] = vec4<f32>(sw.xyz + dw + dw, 0.0);
-    let o = offsets[i].xyz + v * params.dt;
-    let k = floor(o / params.cell);
-    let c = cells[i] + vec4<i32>(vec3<i32>(k), 0);
-    let oc = o - k * params.cell;
+    // The drift, added exactly to the position held as the cell and a 64-bit fraction of it
+    // (`fractions`): a step of a slow bead in a film moves it by about an f32 offset's last
+    // digit, and an f32 sum of such steps would walk a gap of micrometres off by a percent in
+    // 10⁴ steps. Only the step itself is rounded (to f32), never the sum.
+    let t = v * (params.dt / params.cell) * 4294967296.0;
+    let whole = floor(t);
+    let step_hi = bitcast<vec3<u32>>(vec3<i32>(whole));
+    let step_lo = vec3<u32>((t - whole) * 4294967296.0);
+    let hi = fractions[2u * i].xyz;
+    let lo = fractions[2u * i + 1u].xyz;
+    let lo_new = lo + step_lo;
+    let carry_lo = select(vec3<u32>(0u), vec3<u32>(1u), lo_new < lo);
+    let hi_1 = hi + step_hi;
+    let hi_new = hi_1 + carry_lo;
+    let carry_hi = select(vec3<i32>(0), vec3<i32>(1), hi_1 < hi)
+        + select(vec3<i32>(0), vec3<i32>(1), hi_new < hi_1);
+    let sign = select(vec3<i32>(0), vec3<i32>(-1), whole < vec3<f32>(0.0));
+    let c = cells[i] + vec4<i32>(sign + carry_hi, 0);
+    fractions[2u * i] = vec4<u32>(hi_new, 0u);
+    fractions[2u * i + 1u] = vec4<u32>(lo_new, 0u);
+    let oc = (vec3<f32>(hi_new) * 2.3283064e-10 + vec3<f32>(lo_new) * 5.421011e-20) * params.cell;
     cells[i] = c;
     offsets[i] = vec4<f32>(oc, offsets[i].w);
     let moved = vec3<f32>((c - ref_cells[i]).xyz) * params.cell + (oc - ref_offsets[i].xyz);
@@ -596,7 +709,7 @@ fn rows(@builtin(global_invocation_id) id: vec3<u32>) {
                     }
                     let oj = offsets[j];
                     let d = vec3<f32>(ci - c) * params.cell + (oi.xyz - oj.xyz);
-                    let reach = oi.w + oj.w + params.list.x;
+                    let reach = (oi.w + oj.w) * (1.0 + params.list.y) + params.list.x;
                     if (dot(d, d) >= reach * reach) {
                         continue;
                     }
@@ -640,7 +753,8 @@ fn rows(@builtin(global_invocation_id) id: vec3<u32>) {
     let yz = vec2<f32>(ci.yz) * params.cell + oi.yz;
     for (var k = 0u; k < params.walls; k = k + 1u) {
         let w = walls[k];
-        if (query(w, relative(w, cells[i], oi.xyz), yz, vec2<f32>(1.0, 0.0), true).distance < oi.w + params.list.x) {
+        let wet = params.film.w * params.film.z * 2.0 * oi.w;
+        if (query(w, relative(w, cells[i], oi.xyz), yz, vec2<f32>(1.0, 0.0), true).distance < oi.w + wet + params.list.x) {
             mask = mask | (1u << k);
         }
     }

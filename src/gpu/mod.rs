@@ -9,6 +9,7 @@
 //! their torques summed) are there; films are not yet (docs/gpu.md).
 
 use crate::dem::contact::PairCoeffs;
+use crate::dem::lubrication::{LubricationModel, PairFactors, WallFactors};
 use crate::dem::walls::{Rotation, Shape, Wall};
 use bytemuck::{Pod, Zeroable};
 use glam::DVec3;
@@ -77,6 +78,9 @@ pub struct Input<'a> {
     pub friction: Option<(f64, f64, f64)>,
     /// The walls, if any.
     pub walls: Option<Walls<'a>>,
+    /// Lubrication films, integrated explicitly (beads all alike), at the walls too where the
+    /// model says so.
+    pub films: Option<LubricationModel>,
 }
 
 impl<'a> Input<'a> {
@@ -86,9 +90,10 @@ impl<'a> Input<'a> {
     /// coefficients, so beads of one size).
     pub fn of_world(w: &'a crate::dem::World) -> Result<Self, GpuError> {
         let e = &w.effects;
-        if e.lubrication.is_some() {
+        if e.lubrication.is_some() && w.lubrication_implicit() {
             return Err(GpuError::Input(
-                "the GPU engine does not step lubrication films yet: run this scene on the CPU"
+                "the GPU engine integrates the films explicitly only: set \
+                 numerics.lubrication = \"explicit\" (at its smaller time step) or run on the CPU"
                     .into(),
             ));
         }
@@ -96,7 +101,7 @@ impl<'a> Input<'a> {
         if b.is_empty() {
             return Err(GpuError::Input("no beads".into()));
         }
-        if e.contact.is_some() && !b.monodisperse() {
+        if (e.contact.is_some() || e.lubrication.is_some()) && !b.monodisperse() {
             return Err(GpuError::Input(
                 "the GPU engine takes one set of contact coefficients: beads of one size and \
                  density only"
@@ -116,6 +121,7 @@ impl<'a> Input<'a> {
             None => (none, none),
         };
         let skin = w.skin();
+        let outer = e.lubrication.map_or(0.0, |l| l.outer_cutoff);
         Ok(Input {
             x: &b.x,
             v: &b.v,
@@ -126,7 +132,7 @@ impl<'a> Input<'a> {
             kn: pair.kn,
             gn: pair.gn,
             dt: w.dt,
-            cell: 2.0 * b.max_radius() + skin,
+            cell: 2.0 * b.max_radius() * (1.0 + outer) + skin,
             skin,
             gravity: e.gravity.unwrap_or(DVec3::ZERO),
             friction: e.frictional().then_some((pair.kt, pair.gt, pair.mu)),
@@ -135,6 +141,7 @@ impl<'a> Input<'a> {
                 law: wall,
                 rotation: w.rotation,
             }),
+            films: e.lubrication,
         })
     }
 }
@@ -180,6 +187,13 @@ struct Turning {
 fn turns(x: f64) -> u64 {
     let f = x.rem_euclid(1.0);
     ((f * 2f64.powi(64)) as u128 % (1u128 << 64)) as u64
+}
+
+/// A fraction of a cell in [0, 1) as the high and low words of a 64-bit fraction.
+fn fraction(f: f64) -> (u32, u32) {
+    let hi = (f * 2f64.powi(32)).floor();
+    let lo = ((f * 2f64.powi(32) - hi) * 2f64.powi(32)).floor();
+    (hi as u32, lo as u32)
 }
 
 /// A point as the integer coordinates of its cell and its offset within it.
@@ -259,6 +273,9 @@ struct Params {
     list: [f32; 4],
     wall_normal: [f32; 4],
     wall_tangential: [f32; 4],
+    film: [f32; 4],
+    pair_factors: [[f32; 4]; 2],
+    wall_factors: [[f32; 4]; 2],
 }
 
 const WORKGROUP: u32 = 64;
@@ -277,7 +294,7 @@ enum Over {
 }
 
 /// The number of buffers `shaders/contact.wgsl` binds, the first a uniform, the rest storage.
-const BINDINGS: usize = 25;
+const BINDINGS: usize = 26;
 
 impl Compute {
     /// The first adapter wgpu offers (honouring `WGPU_BACKEND`), with the kernels compiled.
@@ -399,21 +416,34 @@ impl Compute {
                 walls.len()
             )));
         }
-        let reach = 2.0 * c.radius.iter().fold(0.0f64, |m, &a| m.max(a)) + c.skin;
+        let a_max = c.radius.iter().fold(0.0f64, |m, &a| m.max(a));
+        if c.films.is_some() && c.radius.iter().any(|&a| a != c.radius[0]) {
+            return Err(GpuError::Input(
+                "the GPU films take one set of resistance factors: beads of one size only".into(),
+            ));
+        }
+        let outer = c.films.map_or(0.0, |l| l.outer_cutoff);
+        let reach = 2.0 * a_max * (1.0 + outer) + c.skin;
         if !(c.skin >= 0.0 && c.cell >= reach) {
             return Err(GpuError::Input(format!(
                 "cells of {:e} m with a skin of {:e} m: a cell must hold the largest reach, \
-                 two radii and the skin, {reach:e} m",
+                 two radii (and the films' reach beyond them) and the skin, {reach:e} m",
                 c.cell, c.skin
             )));
         }
         // The position of each bead as its cell and its offset within it.
         let mut cells = Vec::with_capacity(n);
         let mut offsets = Vec::with_capacity(n);
+        let mut fractions = Vec::with_capacity(2 * n);
         for (x, a) in c.x.iter().zip(c.radius) {
             let (k, o) = split(*x, c.cell);
             cells.push(k);
             offsets.push([o.x as f32, o.y as f32, o.z as f32, *a as f32]);
+            let f = (o / c.cell)
+                .to_array()
+                .map(|f| fraction(f.clamp(0.0, 1.0 - f64::EPSILON)));
+            fractions.push([f[0].0, f[1].0, f[2].0, 0]);
+            fractions.push([f[0].1, f[1].1, f[2].1, 0]);
         }
         let velocities: Vec<[f32; 4]> =
             c.v.iter()
@@ -444,7 +474,7 @@ impl Compute {
                 Some((kt, gt, mu)) => [kt as f32, gt as f32, mu as f32, 1.0],
                 None => [0.0; 4],
             },
-            list: [c.skin as f32, 0.0, 0.0, 0.0],
+            list: [c.skin as f32, outer as f32, 0.0, 0.0],
             walls: walls.len() as u32,
             _pad: [0; 3],
             wall_normal: match &c.walls {
@@ -460,7 +490,32 @@ impl Compute {
                 Some(w) => [w.law.kt as f32, w.law.gt as f32, w.law.mu as f32, 0.0],
                 None => [0.0; 4],
             },
+            film: match c.films {
+                Some(l) => [
+                    l.viscosity as f32,
+                    l.inner_cutoff as f32,
+                    l.outer_cutoff as f32,
+                    (l.walls as u32) as f32,
+                ],
+                None => [0.0; 4],
+            },
+            pair_factors: [[0.0; 4]; 2],
+            wall_factors: [[0.0; 4]; 2],
         };
+        let mut params = params;
+        if let Some(l) = c.films {
+            let a = c.radius[0];
+            let p = PairFactors::new(a, a).with_log_weight(l.log_weight());
+            let w = WallFactors::new(a).with_log_weight(l.log_weight());
+            params.pair_factors = [
+                [p.xa_sing, p.xa_log, p.ya, p.yb11].map(|v| v as f32),
+                [p.yb21, p.yc11, p.yc12, p.yc22].map(|v| v as f32),
+            ];
+            params.wall_factors = [
+                [w.xa_sing, w.xa_log, w.ya, w.yb].map(|v| v as f32),
+                [w.yc, a, 0.0, 0.0].map(|v| v as f32),
+            ];
+        }
         let rotation = c.walls.as_ref().map_or(Rotation::default(), |w| w.rotation);
         let (at, by) = (
             turns(rotation.angle / std::f64::consts::TAU),
@@ -546,6 +601,7 @@ impl Compute {
             zeroed("wall masks", 4 * n),
             zeroed("sums", 16 * n),
             init("turning", bytemuck::bytes_of(&turning), rw),
+            init("fractions", bytemuck::cast_slice(&fractions), rw),
         ];
         let entries: Vec<wgpu::BindGroupEntry> = buffers
             .iter()
@@ -602,7 +658,6 @@ pub struct Stepper<'c> {
 
 /// The bindings read back.
 const CELLS: usize = 1;
-const OFFSETS: usize = 2;
 const VELOCITIES: usize = 3;
 const LENGTHS: usize = 5;
 const PARTNERS: usize = 6;
@@ -611,6 +666,7 @@ const SPINS: usize = 8;
 const TORQUES: usize = 10;
 const FLAGS: usize = 19;
 const SUMS: usize = 23;
+const FRACTIONS: usize = 25;
 
 impl Stepper<'_> {
     /// Dispatches `kernels` in order, `times` over, and submits them.
@@ -691,16 +747,20 @@ impl Stepper<'_> {
             .collect())
     }
 
-    /// The positions (from cells and offsets, in f64).
+    /// The positions (each from its cell and its 64-bit fraction of it, in f64).
     pub fn positions(&self) -> Result<Vec<DVec3>, GpuError> {
         let cells: Vec<[i32; 4]> = self.read_raw(&self.buffers[CELLS], self.n)?;
-        let offsets: Vec<[f32; 4]> = self.read_raw(&self.buffers[OFFSETS], self.n)?;
+        let fractions: Vec<[u32; 4]> = self.read_raw(&self.buffers[FRACTIONS], 2 * self.n)?;
         Ok(cells
             .iter()
-            .zip(&offsets)
-            .map(|(k, o)| {
-                DVec3::new(k[0] as f64, k[1] as f64, k[2] as f64) * self.cell
-                    + DVec3::new(o[0] as f64, o[1] as f64, o[2] as f64)
+            .zip(fractions.chunks(2))
+            .map(|(k, f)| {
+                let at = |a: usize| {
+                    (k[a] as f64
+                        + (f[0][a] as f64 + f[1][a] as f64 * 2f64.powi(-32)) * 2f64.powi(-32))
+                        * self.cell
+                };
+                DVec3::new(at(0), at(1), at(2))
             })
             .collect())
     }

@@ -95,6 +95,7 @@ fn the_gpu_normal_contact_agrees_with_the_cpu_law() {
             gravity: DVec3::ZERO,
             friction: None,
             walls: None,
+            films: None,
         })
         .unwrap();
     let c = PairCoeffs {
@@ -176,6 +177,7 @@ fn at_rest<'a>(
         gravity: DVec3::ZERO,
         friction: None,
         walls: None,
+        films: None,
     }
 }
 
@@ -315,6 +317,7 @@ fn rebuilding_the_list_changes_nothing() {
                 gravity: DVec3::ZERO,
                 friction: Some((co.kt, co.gt, co.mu)),
                 walls: None,
+                films: None,
             })
             .unwrap();
         s.steps(1500).unwrap();
@@ -400,6 +403,7 @@ fn collide_on_both(start: [(DVec3, DVec3, DVec3); 2], mu: f64) -> (World, [Vec<D
             gravity: DVec3::ZERO,
             friction: (mu > 0.0).then_some((co.kt, co.gt, co.mu)),
             walls: None,
+            films: None,
         })
         .unwrap();
     s.steps(COLLISION_STEPS).unwrap();
@@ -509,6 +513,7 @@ fn a_falling_bead_follows_the_cpu() {
             gravity: g,
             friction: None,
             walls: None,
+            films: None,
         })
         .unwrap();
     s.steps(steps).unwrap();
@@ -657,6 +662,7 @@ fn the_walls_push_the_beads_as_on_the_cpu() {
                 law,
                 rotation: rot,
             }),
+            films: None,
         })
         .unwrap();
     let f_gpu = s.forces().unwrap();
@@ -783,6 +789,7 @@ fn an_oblique_wall_impact_with_friction_rebounds_as_on_the_cpu() {
                 law,
                 rotation: Rotation::default(),
             }),
+            films: None,
         })
         .unwrap();
     s.steps(COLLISION_STEPS).unwrap();
@@ -990,4 +997,390 @@ fn bench_on_the_gpu_reports_its_adapter_and_well_formed_numbers() {
     }
     // A settled dense box: each bead touches several others.
     assert!(c["neighbour_pairs"].as_u64().unwrap() > 2 * c["beads"].as_u64().unwrap());
+}
+
+/// Isolated pairs of beads at gaps from overlapping to beyond the films' reach (−2% to 5.5% of
+/// a_i + a_j), and beads alone above a wetted plane at such gaps, all moving at up to 0.5 m/s
+/// and spinning at up to 300 rad/s, in a liquid of 1 Pa s, 0.1 m from the origin: every bead's
+/// film force and torque on the device agree with `dem::lubrication` in f64 (no contact: the
+/// films alone). The bound is what f32 leaves of the gap, the film evaluated in f64 at the gap
+/// moved by ε = 4 cell 2⁻²³ either way, plus 2⁻¹⁸ of the force for f32's rounding of the
+/// resistance functions and the velocities.
+#[test]
+fn the_gpu_films_agree_with_the_cpu_law() {
+    if !crate::adapter_or_skip("the_gpu_films_agree_with_the_cpu_law") {
+        return;
+    }
+    use beadmill::dem::lubrication::{self, LubricationModel, PairFactors};
+    use beadmill::dem::walls::{Rotation, Wall};
+    use beadmill::gpu::Walls;
+    let mut rng = SplitMix64::new(17);
+    let floor = DVec3::new(0.1, -0.05, 0.07);
+    let film = LubricationModel {
+        walls: true,
+        ..LubricationModel::with_viscosity(1.0)
+    };
+    let mut beads = Beads::default();
+    let random_unit = |rng: &mut SplitMix64| {
+        DVec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        )
+        .normalize()
+    };
+    let random_motion = |rng: &mut SplitMix64| {
+        (
+            random_unit(rng) * rng.range(0.0, 0.5),
+            random_unit(rng) * rng.range(0.0, 300.0),
+        )
+    };
+    // 100 pairs on a 10 × 10 grid 4 d apart, 10 d above the floor.
+    for k in 0..100 {
+        let c = floor + DVec3::new((k % 10) as f64, (k / 10) as f64, 2.5) * 4.0 * D;
+        let n = random_unit(&mut rng);
+        let h = rng.range(-0.02, 0.055) * D;
+        for side in [-0.5, 0.5] {
+            let (v, w) = random_motion(&mut rng);
+            beads.push(c + n * side * (D + h), v, w, D, DENSITY);
+        }
+    }
+    // 100 beads alone above the floor.
+    for k in 0..100 {
+        let h = rng.range(-0.02, 0.11) * A;
+        let x = floor + DVec3::new((k % 10) as f64 * 4.0 * D, (k / 10) as f64 * 4.0 * D, A + h);
+        let (v, w) = random_motion(&mut rng);
+        beads.push(x, v, w, D, DENSITY);
+    }
+    let walls = vec![Wall::plane(floor, DVec3::Z)];
+    let none = beadmill::dem::contact::PairCoeffs {
+        kn: 0.0,
+        kt: 0.0,
+        gn: 0.0,
+        gt: 0.0,
+        mu: 0.0,
+    };
+    let cell = CELL * 1.05;
+    let gpu = Compute::new().unwrap();
+    let s = gpu
+        .stepper(&Input {
+            x: &beads.x,
+            v: &beads.v,
+            w: &beads.w,
+            radius: &beads.radius,
+            mass: &beads.mass,
+            inv_inertia: &beads.inv_inertia,
+            kn: 0.0,
+            gn: 0.0,
+            dt: DT,
+            cell,
+            skin: SKIN,
+            gravity: DVec3::ZERO,
+            friction: None,
+            walls: Some(Walls {
+                walls: &walls,
+                law: none,
+                rotation: Rotation::default(),
+            }),
+            films: Some(film),
+        })
+        .unwrap();
+    let (f_gpu, t_gpu) = (s.forces().unwrap(), s.torques().unwrap());
+    let eps = 4.0 * cell * 2f64.powi(-23);
+    let p = PairFactors::new(A, A);
+    let h_in = film.inner_cutoff * D;
+    let (mut filmed, mut checked) = (0, 0);
+    let mut check = |i: usize, f: DVec3, t: DVec3, spread: (f64, f64)| {
+        let (bf, bt) = (
+            spread.0 + 2f64.powi(-18) * f.length(),
+            spread.1 + 2f64.powi(-18) * t.length(),
+        );
+        let (df, dt) = ((f_gpu[i] - f).length(), (t_gpu[i] - t).length());
+        assert!(
+            df <= bf,
+            "bead {i}: GPU force {:?} against CPU {f:?}: off by {df:.3e} N, allowed {bf:.3e}",
+            f_gpu[i]
+        );
+        assert!(
+            dt <= bt,
+            "bead {i}: GPU torque {:?} against CPU {t:?}: off by {dt:.3e} N m, allowed {bt:.3e}",
+            t_gpu[i]
+        );
+        checked += 1;
+    };
+    for k in 0..100 {
+        let (i, j) = (2 * k, 2 * k + 1);
+        let d = beads.x[i] - beads.x[j];
+        let (r, n) = (d.length(), d.normalize());
+        let h = r - D;
+        let at = |h: f64| {
+            if h >= film.outer_cutoff * D {
+                return lubrication::LubOut::default();
+            }
+            lubrication::pair(
+                &p, 1.0, h, h_in, A, A, n, beads.v[i], beads.v[j], beads.w[i], beads.w[j],
+            )
+        };
+        let (o, lo, hi) = (at(h), at(h - eps), at(h + eps));
+        if o.force_i != DVec3::ZERO {
+            filmed += 1;
+        }
+        let spread = |g: &dyn Fn(&lubrication::LubOut) -> DVec3| {
+            (g(&lo) - g(&o)).length().max((g(&hi) - g(&o)).length())
+        };
+        let sf = spread(&|m| m.force_i);
+        check(i, o.force_i, o.torque_i, (sf, spread(&|m| m.torque_i)));
+        check(j, -o.force_i, o.torque_j, (sf, spread(&|m| m.torque_j)));
+    }
+    for i in 200..300 {
+        let h = beads.x[i].z - floor.z - A;
+        let at = |h: f64| {
+            if h >= film.outer_cutoff * D {
+                return lubrication::LubOut::default();
+            }
+            lubrication::wall(
+                1.0,
+                h,
+                h_in,
+                A,
+                DVec3::Z,
+                beads.v[i],
+                DVec3::ZERO,
+                beads.w[i],
+                1.0,
+            )
+        };
+        let (o, lo, hi) = (at(h), at(h - eps), at(h + eps));
+        if o.force_i != DVec3::ZERO {
+            filmed += 1;
+        }
+        let sf = (lo.force_i - o.force_i)
+            .length()
+            .max((hi.force_i - o.force_i).length());
+        let st = (lo.torque_i - o.torque_i)
+            .length()
+            .max((hi.torque_i - o.torque_i).length());
+        check(i, o.force_i, o.torque_i, (sf, st));
+    }
+    assert_eq!(checked, 300);
+    assert!(filmed > 120, "{filmed} films within reach");
+}
+
+/// Two beads closing head-on at 0.05 m/s in a liquid, from a gap of 4% of a_i + a_j, the
+/// viscosity chosen so that the squeeze stops them at 0.5% (about 9 µm), stepped on the CPU
+/// (f64) and on the device (f32) at the explicit films' own step: both stop at the gap
+/// ∫ η X11A dh = m* u0 gives, within 1%, and the device within 10⁻³ of the CPU — f32 holds the
+/// gap to 4 cell 2⁻²³ ≈ 10⁻⁹ m, 10⁻⁴ of it. Measured: 9.0018 µm on lavapipe, 8.9990 µm on
+/// the CPU. Without the logarithmic term of X11A the device's beads close to 7.34 µm and fail.
+#[test]
+fn a_squeeze_film_stops_two_beads_at_the_cpus_gap() {
+    if !crate::adapter_or_skip("a_squeeze_film_stops_two_beads_at_the_cpus_gap") {
+        return;
+    }
+    use beadmill::dem::lubrication::{LubricationModel, PairFactors};
+    let (h0, u0) = (0.04 * D, 0.05);
+    let centre = DVec3::new(0.1, -0.05, 0.07);
+    let mut beads = Beads::default();
+    beads.push(centre, DVec3::X * u0, DVec3::ZERO, D, DENSITY);
+    beads.push(
+        centre + DVec3::X * (D + h0),
+        DVec3::ZERO,
+        DVec3::ZERO,
+        D,
+        DENSITY,
+    );
+    let m_eff = 0.5 * beads.mass[0];
+    let target = 0.005 * D;
+    let p = PairFactors::new(A, A);
+    let c = A;
+    let prim = |h: f64| p.xa_sing * c * h.ln() - p.xa_log * (h * (h / c).ln() - h);
+    let eta = m_eff * u0 / (prim(h0) - prim(target));
+    let film = LubricationModel::with_viscosity(eta);
+    let input = beads.clone();
+    let mut cpu = world(
+        beads,
+        vec![],
+        Effects {
+            lubrication: Some(film),
+            ..Default::default()
+        },
+        None,
+    );
+    let dt = cpu.dt;
+    let gap = |x: &[DVec3]| x[1].x - x[0].x - D;
+    let steps = 4000;
+    for _ in 0..steps {
+        cpu.step().unwrap();
+    }
+    let gpu = Compute::new().unwrap();
+    let mut s = gpu
+        .stepper(&Input {
+            x: &input.x,
+            v: &input.v,
+            w: &input.w,
+            radius: &input.radius,
+            mass: &input.mass,
+            inv_inertia: &input.inv_inertia,
+            kn: 0.0,
+            gn: 0.0,
+            dt,
+            cell: CELL,
+            skin: SKIN,
+            gravity: DVec3::ZERO,
+            friction: None,
+            walls: None,
+            films: Some(film),
+        })
+        .unwrap();
+    s.steps(steps).unwrap();
+    let (x, v) = (s.positions().unwrap(), s.velocities().unwrap());
+    let (g_cpu, g_gpu) = (gap(&cpu.beads.x), gap(&x));
+    let closing = cpu.beads.v[0].x - cpu.beads.v[1].x;
+    eprintln!(
+        "stopped at {g_cpu:e} m on the CPU, {g_gpu:e} m on the device, {target:e} m by the \
+         closed form; closing at {closing:e} and {:e} m/s after {} s",
+        v[0].x - v[1].x,
+        cpu.time
+    );
+    assert!(
+        closing.abs() < 1e-3 * u0,
+        "the CPU's beads have stopped: {closing:e} m/s"
+    );
+    assert!(
+        (g_cpu - target).abs() < 0.01 * target,
+        "CPU: {g_cpu:e} against {target:e}"
+    );
+    assert!(
+        (g_gpu - g_cpu).abs() < 1e-3 * g_cpu,
+        "device {g_gpu:e} against CPU {g_cpu:e}"
+    );
+}
+
+/// A column of four beads sinking under gravity onto a wetted plane through 1 Pa s, from rest
+/// with every gap at 4% of d, stepped 20 ms on the CPU (f64) and on the device (f32) at the
+/// explicit films' step: each gap carries the weight above it (the bottom one, against the
+/// wall, four beads'), and every gap on the device is within 2 × 10⁻³ of the CPU's: f32 holds a
+/// gap of a few µm to 10⁻⁹ m, 2 × 10⁻⁴ of the smallest, and the positions are summed exactly
+/// (a cell and a 64-bit fraction of it) over the 55,700 steps; the bound leaves a factor of
+/// ten. Measured: 1.1 × 10⁻⁵ at most; with f32 offsets summed step by step the smallest gap
+/// was off by 0.9%. The bottom gap also stays within 2% of the quasi-static closed form
+/// ∫_{h}^{h₀} η XA dh = 4 m g t (measured 1.4% off, on both engines alike: the column's motion
+/// from rest, not f32).
+#[test]
+fn a_column_of_beads_sinks_through_its_films_as_on_the_cpu() {
+    if !crate::adapter_or_skip("a_column_of_beads_sinks_through_its_films_as_on_the_cpu") {
+        return;
+    }
+    use beadmill::dem::lubrication::{LubricationModel, WallFactors};
+    use beadmill::dem::walls::{Rotation, Wall};
+    use beadmill::gpu::Walls;
+    let floor = DVec3::new(0.1, -0.05, 0.07);
+    let g = DVec3::new(0.0, 0.0, -9.81);
+    let h0 = 0.04 * D;
+    let film = LubricationModel {
+        walls: true,
+        ..LubricationModel::with_viscosity(1.0)
+    };
+    let mut beads = Beads::default();
+    for k in 0..4 {
+        let z = A + h0 + k as f64 * (D + h0);
+        beads.push(floor + DVec3::Z * z, DVec3::ZERO, DVec3::ZERO, D, DENSITY);
+    }
+    let walls = vec![Wall::plane(floor, DVec3::Z)];
+    let input = beads.clone();
+    let m = beads.mass[0];
+    let mut cpu = world(
+        beads,
+        walls.clone(),
+        Effects {
+            gravity: Some(g),
+            lubrication: Some(film),
+            ..Default::default()
+        },
+        None,
+    );
+    let steps = (0.02 / cpu.dt).ceil() as usize;
+    for _ in 0..steps {
+        cpu.step().unwrap();
+    }
+    let none = beadmill::dem::contact::PairCoeffs {
+        kn: 0.0,
+        kt: 0.0,
+        gn: 0.0,
+        gt: 0.0,
+        mu: 0.0,
+    };
+    let gpu = Compute::new().unwrap();
+    let mut s = gpu
+        .stepper(&Input {
+            x: &input.x,
+            v: &input.v,
+            w: &input.w,
+            radius: &input.radius,
+            mass: &input.mass,
+            inv_inertia: &input.inv_inertia,
+            kn: 0.0,
+            gn: 0.0,
+            dt: cpu.dt,
+            cell: CELL,
+            skin: SKIN,
+            gravity: g,
+            friction: None,
+            walls: Some(Walls {
+                walls: &walls,
+                law: none,
+                rotation: Rotation::default(),
+            }),
+            films: Some(film),
+        })
+        .unwrap();
+    s.steps(steps).unwrap();
+    let x = s.positions().unwrap();
+    let gaps = |x: &[DVec3]| -> Vec<f64> {
+        (0..4)
+            .map(|k| {
+                if k == 0 {
+                    x[0].z - floor.z - A
+                } else {
+                    x[k].z - x[k - 1].z - D
+                }
+            })
+            .collect()
+    };
+    let (on_cpu, on_gpu) = (gaps(&cpu.beads.x), gaps(&x));
+    // The wall film's X: XA = 6πa (a/h + ln(a/h)/5), its primitive, and the gap it leaves.
+    let wf = WallFactors::new(A);
+    let prim = |h: f64| wf.xa_sing * h.ln() - wf.xa_log * (h * (h / A).ln() - h);
+    let load = 4.0 * m * 9.81;
+    let (mut lo, mut hi) = (film.inner_cutoff * D, h0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if film.viscosity * (prim(h0) - prim(mid)) > load * cpu.time {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let quasi_static = 0.5 * (lo + hi);
+    eprintln!(
+        "gaps after {} s ({steps} steps of {:e} s, implicit films on the CPU: {}): CPU \
+         {on_cpu:?}, device {on_gpu:?}; closed form {quasi_static:e} m",
+        cpu.time,
+        cpu.dt,
+        cpu.lubrication_implicit()
+    );
+    assert!(on_cpu[0] < 0.5 * h0, "the column has sunk: {on_cpu:?}");
+    for k in 0..4 {
+        assert!(
+            (on_gpu[k] - on_cpu[k]).abs() <= 2e-3 * on_cpu[k],
+            "gap {k}: device {:e} m against CPU {:e} m",
+            on_gpu[k],
+            on_cpu[k]
+        );
+    }
+    assert!(
+        (on_gpu[0] - quasi_static).abs() <= 0.02 * quasi_static,
+        "the bottom gap: device {:e} m against the closed form {quasi_static:e} m",
+        on_gpu[0]
+    );
 }
