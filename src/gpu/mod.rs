@@ -5,8 +5,8 @@
 //! so a device gives the same result at every run), in f32 with each position split into its
 //! cell's integer coordinates and an offset within the cell. It runs on any wgpu adapter, the
 //! CPU Vulkan driver (lavapipe) included; its agreement with the CPU engine is
-//! `tests/gui/gpu.rs`. Gravity, friction and the analytic walls (turning with the stirrer,
-//! their torques summed) are there; films are not yet (docs/gpu.md).
+//! `tests/gui/gpu.rs`. Gravity, friction, the analytic walls (turning with the stirrer, their
+//! torques summed) and the explicit lubrication films are there (docs/gpu.md).
 
 use crate::dem::contact::PairCoeffs;
 use crate::dem::lubrication::{LubricationModel, PairFactors, WallFactors};
