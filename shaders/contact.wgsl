@@ -121,8 +121,10 @@ struct Turning {
 // the positions at the last build
 @group(0) @binding(17) var<storage, read_write> ref_cells: array<vec4<i32>>;
 @group(0) @binding(18) var<storage, read_write> ref_offsets: array<vec4<f32>>;
-// 0: the list is stale; 1: the longest row found beyond the stride (0 if none); 2: builds
-@group(0) @binding(19) var<storage, read_write> flags: array<atomic<u32>, 4>;
+// 0: the list is stale; 1: the longest row found beyond the stride (0 if none); 2: builds;
+// the guards: 3: the first bead (lowest index) whose state is not finite, 4: the first bead
+// whose centre is inside a wall and 5 that wall (0xffffffff where none)
+@group(0) @binding(19) var<storage, read_write> flags: array<atomic<u32>, 8>;
 @group(0) @binding(20) var<storage, read_write> walls: array<Wall>;
 // per bead and wall (bead i's at i * walls + k): the tangential stretch of its contact
 @group(0) @binding(21) var<storage, read_write> wall_history: array<vec4<f32>>;
@@ -481,6 +483,12 @@ fn wall_contacts(@builtin(global_invocation_id) id: vec3<u32>) {
         let q = query(w, relative(w, ci, oi.xyz), yz, turning.dir, false);
         let slot = i * params.walls + k;
         let h = q.distance - oi.w;
+        if (q.distance < 0.0) {
+            // The centre has gone through the wall's surface: the step is lost.
+            if (atomicMin(&flags[4], i) > i) {
+                atomicStore(&flags[5], k);
+            }
+        }
         if (h < 0.0) {
             let c = touch(
                 params.wall_normal.xy,
@@ -591,7 +599,17 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
     let dv = (forces[i].xyz * vw.w + params.gravity.xyz) * (0.5 * params.dt);
     velocities[i] = vec4<f32>(vw.xyz + dv, vw.w);
     let sw = spins[i];
-    spins[i] = vec4<f32>(sw.xyz + torques[i].xyz * (0.5 * params.dt * sw.w), sw.w);
+    let w = sw.xyz + torques[i].xyz * (0.5 * params.dt * sw.w);
+    spins[i] = vec4<f32>(w, sw.w);
+    // A state that is not finite (NaN or ±∞: every exponent bit set, read as integers so that
+    // no float rewriting can hide it) stops the run at the first bead it reaches.
+    let e = vec3<u32>(0x7f800000u);
+    let bad = (bitcast<vec3<u32>>(vw.xyz + dv) & e) == e;
+    let bad_w = (bitcast<vec3<u32>>(w) & e) == e;
+    let bad_x = (bitcast<vec3<u32>>(offsets[i].xyz) & e) == e;
+    if (any(bad) || any(bad_w) || any(bad_x)) {
+        atomicMin(&flags[3], i);
+    }
 }
 
 // The neighbour list's build, each kernel a no-op unless the drift found it stale.

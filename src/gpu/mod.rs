@@ -30,6 +30,16 @@ pub enum GpuError {
     #[error("{0}")]
     Input(String),
     #[error(
+        "bead {bead}'s state is no longer finite on the device: the step is too long for the \
+         forces (check the scene with `beadmill check`)"
+    )]
+    NonFinite { bead: u32 },
+    #[error(
+        "bead {bead}'s centre went into {wall} on the device: the contact is too soft or the \
+         step too long for the speeds (check the scene with `beadmill check`)"
+    )]
+    InWall { bead: u32, wall: String },
+    #[error(
         "a bead has {0} beads within reach, more than the {ROW} a row of the neighbour list \
          holds: the beads overlap far more than a contact allows, or the skin is too wide"
     )]
@@ -154,6 +164,9 @@ pub struct Walls<'a> {
     /// The turning walls' angle at the start and their angular velocity about x.
     pub rotation: Rotation,
 }
+
+/// "None" in the guards' flags.
+const NONE: u32 = u32::MAX;
 
 /// The walls a bead's mask can hold.
 pub const MAX_WALLS: usize = 32;
@@ -406,6 +419,11 @@ impl Compute {
         if n == 0 {
             return Err(GpuError::Input("no beads".into()));
         }
+        if c.x.iter().chain(c.v).chain(c.w).any(|v| !v.is_finite()) {
+            return Err(GpuError::Input(
+                "a position, velocity or spin is not finite".into(),
+            ));
+        }
         if n > 1 << 24 {
             return Err(GpuError::Input(format!("{n} beads: at most 2^24")));
         }
@@ -565,7 +583,7 @@ impl Compute {
         let zeros = vec![[0f32; 4]; n];
         let entries = n * ROW as usize;
         // The list starts stale: the first build runs with the first forces.
-        let flags = [1u32, 0, 0, 0];
+        let flags = [1u32, 0, 0, NONE, NONE, NONE, 0, 0];
         // In the order of their bindings.
         let buffers: [wgpu::Buffer; BINDINGS] = [
             init(
@@ -631,6 +649,7 @@ impl Compute {
         first.extend(forces);
         let s = Stepper {
             compute: self,
+            walls: walls.to_vec(),
             n,
             cell: c.cell,
             step,
@@ -649,6 +668,8 @@ pub struct Stepper<'c> {
     compute: &'c Compute,
     n: usize,
     cell: f64,
+    /// The walls, to name one in a message.
+    walls: Vec<Wall>,
     /// A step's kernels, in order, with their workgroups.
     step: Vec<(&'c wgpu::ComputePipeline, (u32, u32))>,
     /// The buffers of `shaders/contact.wgsl`, indexed by binding.
@@ -701,17 +722,31 @@ impl Stepper<'_> {
         self.check()
     }
 
-    /// The list's flags: an error if a row overflowed.
+    /// The flags: an error if a row overflowed, a bead's state is not finite or a bead's
+    /// centre went into a wall (the lowest such bead named, by its index in the input).
     fn check(&self) -> Result<(), GpuError> {
-        match self.flags()?[1] {
+        let f = self.flags()?;
+        if f[3] != NONE {
+            return Err(GpuError::NonFinite { bead: f[3] });
+        }
+        if f[4] != NONE {
+            return Err(GpuError::InWall {
+                bead: f[4],
+                wall: self
+                    .walls
+                    .get(f[5] as usize)
+                    .map_or_else(|| format!("wall {}", f[5]), |w| w.describe()),
+            });
+        }
+        match f[1] {
             0 => Ok(()),
             found => Err(GpuError::Crowded(found)),
         }
     }
 
-    fn flags(&self) -> Result<[u32; 4], GpuError> {
-        let f: Vec<u32> = self.read_raw(&self.buffers[FLAGS], 4)?;
-        Ok([f[0], f[1], f[2], f[3]])
+    fn flags(&self) -> Result<[u32; 8], GpuError> {
+        let f: Vec<u32> = self.read_raw(&self.buffers[FLAGS], 8)?;
+        Ok(std::array::from_fn(|k| f[k]))
     }
 
     /// What the walls and gravity did since the last call (or since the start, the walls'

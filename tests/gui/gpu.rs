@@ -1384,3 +1384,88 @@ fn a_column_of_beads_sinks_through_its_films_as_on_the_cpu() {
         on_gpu[0]
     );
 }
+
+/// Two beads at `x` moving at `v`, of radius a and 10⁻⁵ kg, with a contact of stiffness `kn`
+/// and nothing else.
+fn two<'a>(x: &'a [DVec3; 2], v: &'a [DVec3; 2], kn: f64) -> Input<'a> {
+    const RADII: [f64; 2] = [A; 2];
+    const MASSES: [f64; 2] = [1e-5; 2];
+    const NO_INERTIA: [f64; 2] = [0.0; 2];
+    const STILL: [DVec3; 2] = [DVec3::ZERO; 2];
+    Input {
+        x,
+        v,
+        w: &STILL,
+        radius: &RADII,
+        mass: &MASSES,
+        inv_inertia: &NO_INERTIA,
+        kn,
+        gn: 0.0,
+        dt: DT,
+        cell: CELL,
+        skin: SKIN,
+        gravity: DVec3::ZERO,
+        friction: None,
+        walls: None,
+        films: None,
+    }
+}
+
+/// The guards: a bead whose centre goes through a wall (thrown at 20 m/s at a plane whose
+/// contact is far too soft) stops the device's steps with an error that names the bead and the
+/// wall; a contact far too stiff for the step (k_n = 10³⁸ N/m) makes the velocities overflow,
+/// which stops them with an error that names the bead; a state that is not finite is refused
+/// before anything is put on the device.
+#[test]
+fn the_device_stops_at_a_bead_in_a_wall_or_a_state_that_is_not_finite() {
+    if !crate::adapter_or_skip("the_device_stops_at_a_bead_in_a_wall_or_a_state_that_is_not_finite")
+    {
+        return;
+    }
+    use beadmill::dem::walls::{Rotation, Wall};
+    use beadmill::gpu::{GpuError, Walls};
+    let gpu = Compute::new().unwrap();
+    let floor = DVec3::new(0.1, -0.05, 0.07);
+    let walls = vec![Wall::plane(floor, DVec3::Z)];
+    let soft = beadmill::dem::contact::PairCoeffs {
+        kn: 1.0,
+        kt: 0.0,
+        gn: 0.0,
+        gt: 0.0,
+        mu: 0.0,
+    };
+    let x = [
+        floor + DVec3::Z * 1.5 * A,
+        floor + DVec3::new(4.0 * D, 0.0, 1.5 * A),
+    ];
+    let v = [DVec3::ZERO, DVec3::Z * -20.0];
+    let mut thrown = two(&x, &v, KN);
+    thrown.walls = Some(Walls {
+        walls: &walls,
+        law: soft,
+        rotation: Rotation::default(),
+    });
+    match gpu.stepper(&thrown).unwrap().steps(400) {
+        Err(GpuError::InWall { bead, wall }) => {
+            assert_eq!(bead, 1);
+            assert!(wall.contains("plane"), "{wall}");
+        }
+        other => panic!("expected the bead in the wall, got {other:?}"),
+    }
+    // Two beads overlapping by a tenth of d, with a contact of 10³⁸ N/m.
+    let pressed = [floor, floor + DVec3::X * 0.9 * D];
+    let still = [DVec3::ZERO; 2];
+    match gpu.stepper(&two(&pressed, &still, 1e38)).unwrap().steps(10) {
+        Err(GpuError::NonFinite { bead }) => assert_eq!(bead, 0),
+        other => panic!("expected a state that is not finite, got {other:?}"),
+    }
+    let nan = [DVec3::ZERO, DVec3::X * f64::NAN];
+    let e = gpu
+        .stepper(&two(&pressed, &nan, KN))
+        .err()
+        .map(|e| e.to_string());
+    assert!(
+        e.as_deref().is_some_and(|e| e.contains("not finite")),
+        "{e:?}"
+    );
+}
