@@ -130,9 +130,11 @@ struct Turning {
 @group(0) @binding(21) var<storage, read_write> wall_history: array<vec4<f32>>;
 // per bead: the walls within reach at the last build, a bit each
 @group(0) @binding(22) var<storage, read_write> wall_mask: array<u32>;
-// per bead, summed over the steps since the host last cleared it: the torque about x of its
-// contacts on the turning walls, the same on the fixed ones (as the chamber feels it), the
-// work the walls' motion did on it (J), and gravity's torque about x on it
+// per bead, summed over the steps since the host last cleared it, at 2i: the torque about x of
+// its contacts on the turning walls, the same on the fixed ones (as the chamber feels it), the
+// work the walls' motion did on it (J), and gravity's torque about x on it; at 2i + 1: what its
+// contacts' normal dashpots, their friction and its films dissipated (J; a pair's half to each
+// bead), and the energy its springs hold now
 @group(0) @binding(23) var<storage, read_write> sums: array<vec4<f32>>;
 @group(0) @binding(24) var<storage, read_write> turning: Turning;
 // per bead: its position within its cell as a 64-bit fraction of the cell on each axis, the
@@ -156,6 +158,11 @@ struct Touch {
     stretch: vec3<f32>,
     // the normal force's magnitude
     normal: f32,
+    // what the step dissipated in the normal dashpot (and the clip) and in the tangential
+    // slip and dashpot, and the energy the springs hold after it, J (`dem::contact::ContactOut`)
+    dissipated_normal: f32,
+    dissipated_tangential: f32,
+    elastic: f32,
 }
 
 // The spring–dashpot contact of `dem::contact::contact` for overlap `delta` along the unit
@@ -184,12 +191,21 @@ fn touch(
         onset = delta / approach + 0.5;
     }
     let fnorm = max(normal.x * delta - normal.y * vn * onset, 0.0);
-    var out = Touch(n * fnorm, vec3<f32>(0.0), vec3<f32>(0.0), fnorm);
+    var out = Touch(
+        n * fnorm,
+        vec3<f32>(0.0),
+        vec3<f32>(0.0),
+        fnorm,
+        params.dt * vn * (normal.x * delta - fnorm),
+        0.0,
+        0.5 * normal.x * delta * delta
+    );
     if (tangential.w > 0.0) {
         let vt = slip(v, arm, n);
         // The stretch turned into the tangent plane, its length kept.
         var u = u_old;
         let u2_old = dot(u, u);
+        let slip_half = slip(v_half, arm_half, n);
         if (u2_old > 0.0) {
             u = u - n * dot(u, n);
             let u2 = dot(u, u);
@@ -197,7 +213,8 @@ fn touch(
                 u = u * sqrt(u2_old / u2);
             }
         }
-        u = u + slip(v_half, arm_half, n) * params.dt;
+        let u_turned = u;
+        u = u + slip_half * params.dt;
         var ft = -(u * tangential.x) - vt * tangential.y;
         let cap = tangential.z * fnorm;
         let ft2 = dot(ft, ft);
@@ -209,6 +226,12 @@ fn touch(
         out.stretch = u * s;
         out.force = out.force + ft;
         out.torque = cross(-n * a, ft);
+        // The dashpot's s γ_t |v_t|² Δt, and the work of the scaled spring over the slip less
+        // what it kept.
+        let spring_work = s * tangential.x * dot(u, slip_half) * params.dt;
+        let kept = 0.5 * tangential.x * (dot(out.stretch, out.stretch) - dot(u_turned, u_turned));
+        out.dissipated_tangential = s * tangential.y * dot(vt, vt) * params.dt + (spring_work - kept);
+        out.elastic = out.elastic + 0.5 * tangential.x * dot(out.stretch, out.stretch);
     }
     return out;
 }
@@ -283,6 +306,8 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
     let friction = params.tangential.w > 0.0;
     var f = vec3<f32>(0.0);
     var t = vec3<f32>(0.0);
+    // Each pair is evaluated at both its beads: each takes half of its energies.
+    var energy = vec4<f32>(0.0);
     let first = i * params.stride;
     for (var p = first; p < first + lengths[i].x; p = p + 1u) {
         let j = partners[p];
@@ -305,30 +330,45 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
             );
             f = f + c.force;
             t = t + c.torque;
+            energy = energy
+                + 0.5 * vec4<f32>(c.dissipated_normal, c.dissipated_tangential, 0.0, c.elastic);
             if (friction) {
                 history[p] = vec4<f32>(c.stretch, 0.0);
             }
         } else if (friction && any(history[p].xyz != vec3<f32>(0.0))) {
-            // The pair has parted: its spring lets go (written only when it held a stretch).
+            // The pair has parted: its spring lets go (written only when it held a stretch),
+            // and the energy it held is lost.
+            let u = history[p].xyz;
+            energy.y = energy.y + 0.25 * params.tangential.x * dot(u, u);
             history[p] = vec4<f32>(0.0);
         }
         let aij = oi.w + oj.w;
         if (params.film.x > 0.0 && -delta < params.film.z * aij && r > 0.0) {
             // Evaluated with the lower index as the film's first bead, so that the two beads
             // of a pair see exactly opposite forces.
+            var m: Film;
+            var power = 0.0;
             if (i < j) {
-                let m = pair_film(-delta, aij, d / r, vi, v_end[j].xyz, wi, w_end[j].xyz);
+                m = pair_film(-delta, aij, d / r, vi, v_end[j].xyz, wi, w_end[j].xyz);
                 f = f + m.force;
                 t = t + m.torque_i;
+                power = -(dot(m.force, vi - v_end[j].xyz) + dot(m.torque_i, wi)
+                    + dot(m.torque_j, w_end[j].xyz));
             } else {
-                let m = pair_film(-delta, aij, -d / r, v_end[j].xyz, vi, w_end[j].xyz, wi);
+                m = pair_film(-delta, aij, -d / r, v_end[j].xyz, vi, w_end[j].xyz, wi);
                 f = f - m.force;
                 t = t + m.torque_j;
+                power = -(dot(m.force, v_end[j].xyz - vi) + dot(m.torque_i, w_end[j].xyz)
+                    + dot(m.torque_j, wi));
             }
+            energy.z = energy.z + 0.5 * power * params.dt;
         }
     }
     forces[i] = vec4<f32>(f, 0.0);
     torques[i] = vec4<f32>(t, 0.0);
+    // The dissipation summed over the steps, the springs' energy as it is now.
+    let e = sums[2u * i + 1u];
+    sums[2u * i + 1u] = vec4<f32>(e.xyz + energy.xyz, energy.w);
 }
 
 // What a wall looks like from a bead centre (`dem::walls::WallPoint`): the signed distance to
@@ -475,7 +515,8 @@ fn wall_contacts(@builtin(global_invocation_id) id: vec3<u32>) {
     let friction = params.tangential.w > 0.0;
     var f = vec3<f32>(0.0);
     var t = vec3<f32>(0.0);
-    var tally = sums[i];
+    var tally = sums[2u * i];
+    var energy = sums[2u * i + 1u];
     while (mask != 0u) {
         let k = firstTrailingBit(mask);
         mask = mask & (mask - 1u);
@@ -507,6 +548,7 @@ fn wall_contacts(@builtin(global_invocation_id) id: vec3<u32>) {
             }
             f = f + c.force;
             t = t + c.torque;
+            energy = energy + vec4<f32>(c.dissipated_normal, c.dissipated_tangential, 0.0, c.elastic);
             let torque_x = q.arm.x * c.force.z - q.arm.y * c.force.y;
             if (w.rotating != 0u) {
                 tally.x = tally.x + torque_x;
@@ -515,12 +557,16 @@ fn wall_contacts(@builtin(global_invocation_id) id: vec3<u32>) {
             }
             tally.z = tally.z + dot(c.force, q.velocity) * params.dt;
         } else if (friction && any(wall_history[slot].xyz != vec3<f32>(0.0))) {
+            let u = wall_history[slot].xyz;
+            energy.y = energy.y + 0.5 * params.wall_tangential.x * dot(u, u);
             wall_history[slot] = vec4<f32>(0.0);
         }
         if (params.film.w > 0.0 && h < params.film.z * 2.0 * oi.w) {
-            let m = wall_film(h, q.normal, v_end[i].xyz - q.velocity, w_end[i].xyz);
+            let u = v_end[i].xyz - q.velocity;
+            let m = wall_film(h, q.normal, u, w_end[i].xyz);
             f = f + m[0];
             t = t + m[1];
+            energy.z = energy.z - (dot(m[0], u) + dot(m[1], w_end[i].xyz)) * params.dt;
             let torque_x = q.arm.x * m[0].z - q.arm.y * m[0].y;
             if (w.rotating != 0u) {
                 tally.x = tally.x + torque_x;
@@ -532,7 +578,8 @@ fn wall_contacts(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     forces[i] = forces[i] + vec4<f32>(f, 0.0);
     torques[i] = torques[i] + vec4<f32>(t, 0.0);
-    sums[i] = tally;
+    sums[2u * i] = tally;
+    sums[2u * i + 1u] = energy;
 }
 
 // The first half kick and the drift: the velocity to mid-step, the position by a whole step
@@ -594,7 +641,7 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
     let g = params.gravity.xyz;
     if (any(g != vec3<f32>(0.0))) {
         let yz = vec2<f32>(cells[i].yz) * params.cell + offsets[i].yz;
-        sums[i].w = sums[i].w + (yz.x * g.z - yz.y * g.y) / vw.w;
+        sums[2u * i].w = sums[2u * i].w + (yz.x * g.z - yz.y * g.y) / vw.w;
     }
     let dv = (forces[i].xyz * vw.w + params.gravity.xyz) * (0.5 * params.dt);
     velocities[i] = vec4<f32>(vw.xyz + dv, vw.w);

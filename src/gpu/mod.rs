@@ -266,6 +266,15 @@ pub struct Sums {
     /// Gravity's torque about x on the beads, N m, summed over steps (at each second half
     /// kick).
     pub gravity_torque: f64,
+    /// Dissipated by the contacts' normal dashpots (and the clip), J.
+    pub dissipated_contact: f64,
+    /// Dissipated by friction (the tangential slip and dashpot, and the springs of contacts
+    /// that parted), J.
+    pub dissipated_friction: f64,
+    /// Dissipated by the films, J.
+    pub dissipated_films: f64,
+    /// The energy the contacts' springs hold after the last step, J (not a sum over steps).
+    pub elastic: f64,
 }
 
 #[repr(C)]
@@ -617,7 +626,7 @@ impl Compute {
             init("walls", bytemuck::cast_slice(&gpu_walls), rw),
             zeroed("wall history", 16 * n * walls.len().max(1)),
             zeroed("wall masks", 4 * n),
-            zeroed("sums", 16 * n),
+            zeroed("sums", 32 * n),
             init("turning", bytemuck::bytes_of(&turning), rw),
             init("fractions", bytemuck::cast_slice(&fractions), rw),
         ];
@@ -749,20 +758,25 @@ impl Stepper<'_> {
         Ok(std::array::from_fn(|k| f[k]))
     }
 
-    /// What the walls and gravity did since the last call (or since the start, the walls'
-    /// first forces included), summed in f64 over the beads; the device's sums start again
-    /// from zero (each bead's in f32: take them every few hundred steps).
+    /// What the walls and gravity did and what was dissipated since the last call (or since
+    /// the start, the first forces included), summed in f64 over the beads, with the springs'
+    /// energy now; the device's sums start again from zero (each bead's in f32: take them every
+    /// few hundred steps).
     pub fn take_sums(&mut self) -> Result<Sums, GpuError> {
-        let per_bead: Vec<[f32; 4]> = self.read_raw(&self.buffers[SUMS], self.n)?;
+        let per_bead: Vec<[f32; 4]> = self.read_raw(&self.buffers[SUMS], 2 * self.n)?;
         let c = self.compute;
         let mut enc = c.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&self.buffers[SUMS], 0, None);
         c.queue.submit([enc.finish()]);
-        Ok(per_bead.iter().fold(Sums::default(), |s, b| Sums {
-            stirrer_torque: s.stirrer_torque + b[0] as f64,
-            chamber_torque: s.chamber_torque + b[1] as f64,
-            work: s.work + b[2] as f64,
-            gravity_torque: s.gravity_torque + b[3] as f64,
+        Ok(per_bead.chunks(2).fold(Sums::default(), |s, b| Sums {
+            stirrer_torque: s.stirrer_torque + b[0][0] as f64,
+            chamber_torque: s.chamber_torque + b[0][1] as f64,
+            work: s.work + b[0][2] as f64,
+            gravity_torque: s.gravity_torque + b[0][3] as f64,
+            dissipated_contact: s.dissipated_contact + b[1][0] as f64,
+            dissipated_friction: s.dissipated_friction + b[1][1] as f64,
+            dissipated_films: s.dissipated_films + b[1][2] as f64,
+            elastic: s.elastic + b[1][3] as f64,
         }))
     }
 

@@ -824,7 +824,10 @@ fn axial_momentum(x: &[DVec3], v: &[DVec3], w: &[DVec3], mass: &[f64], inv_inert
 /// bead's sums are taken every 256 steps (256 × 2⁻²⁴ of each, summed in f64), and the kicks'
 /// rounding of the velocities, 2⁻²⁴ of each a step, is unbiased; the bound allows 10⁻³ more.
 /// Measured: 7 × 10⁻⁵. Gravity's torque with its sign turned is off by 3 × 10⁻³ and fails; the
-/// stirrer's, by far more.
+/// stirrer's, by far more. And the energy: the walls' work equals the change of the bed's
+/// mechanical energy and its springs' plus what the dashpots, friction and films dissipated,
+/// within the 2% tests/physics/mill.rs allows the CPU's ledger (measured 8 × 10⁻⁴; a pair's
+/// energies counted in full at both its beads instead of half at each is off by 24%).
 #[test]
 fn on_the_device_the_stirrer_torque_balances_the_chamber_gravity_and_the_beds_angular_momentum() {
     if !crate::adapter_or_skip(
@@ -860,14 +863,33 @@ fn on_the_device_the_stirrer_torque_balances_the_chamber_gravity_and_the_beds_an
             .map(|i| mass[i] * (x[i].y * g.z - x[i].z * g.y))
             .sum::<f64>()
     };
+    // The bed's mechanical energy: kinetic (translation and spin) and gravity's potential.
+    let energy = |s: &beadmill::gpu::Stepper| {
+        let (x, v, w) = (
+            s.positions().unwrap(),
+            s.velocities().unwrap(),
+            s.spins().unwrap(),
+        );
+        (0..x.len())
+            .map(|i| {
+                0.5 * mass[i] * v[i].length_squared() + 0.5 * w[i].length_squared() / inv_inertia[i]
+                    - mass[i] * g.dot(x[i])
+            })
+            .sum::<f64>()
+    };
     let first = s.take_sums().unwrap();
-    let (l0, g0) = (momentum(&s), gravity_now(&s));
+    let (l0, g0, e0) = (momentum(&s), gravity_now(&s), energy(&s));
     let steps = (2.0 * 60.0 / 2500.0 / dt).ceil() as usize;
     let mut total = beadmill::gpu::Sums::default();
     let add = |t: &mut beadmill::gpu::Sums, u: beadmill::gpu::Sums| {
         t.stirrer_torque += u.stirrer_torque;
         t.chamber_torque += u.chamber_torque;
         t.gravity_torque += u.gravity_torque;
+        t.work += u.work;
+        t.dissipated_contact += u.dissipated_contact;
+        t.dissipated_friction += u.dissipated_friction;
+        t.dissipated_films += u.dissipated_films;
+        t.elastic = u.elastic;
     };
     let mut done = 0;
     while done < steps - 1 {
@@ -906,6 +928,19 @@ fn on_the_device_the_stirrer_torque_balances_the_chamber_gravity_and_the_beds_an
         s.builds().unwrap() > 10,
         "the list was rebuilt as the bed moved"
     );
+    // The energy balance, as `summary.json`'s: the walls' work against the change of the bed's
+    // mechanical and elastic energy and what was dissipated, within the 2% that
+    // tests/physics/mill.rs allows the CPU's ledger over ten revolutions.
+    let gained = energy(&s) - e0 + total.elastic - first.elastic;
+    let dissipated = total.dissipated_contact + total.dissipated_friction + total.dissipated_films;
+    let err = (gained + dissipated - total.work).abs() / (dissipated + total.work.abs());
+    eprintln!(
+        "work {:.4e} J, gained {gained:.4e} J, dissipated {dissipated:.4e} J (normal {:.3e}, \
+         friction {:.3e}): balance error {err:.2e}",
+        total.work, total.dissipated_contact, total.dissipated_friction
+    );
+    assert!(total.work > 0.0, "the stirrer works on the bed");
+    assert!(err <= 0.02, "energy balance error {err}");
 }
 
 /// The mean and its standard error of `blocks`.
