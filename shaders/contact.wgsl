@@ -16,7 +16,7 @@
 // The neighbour list: each bead's row holds, in increasing order, every bead within the pair's
 // reach (a_i + a_j + skin) at the last build, in a fixed stride. The drift marks the list
 // stale once a bead has moved half the skin since then; the build's kernels (clear, count,
-// scan, place, rows, commit, built) run every step and do nothing unless it is: the beads are
+// scan_blocks, scan_totals, scan_add, place, rows, commit, built) run every step and do nothing unless it is: the beads are
 // counted into the buckets of a spatial hash of their cells, the buckets' starts scanned,
 // the beads placed, and each bead's row gathered from the 27 cells around its own (a cell is
 // at least the largest reach). Integer atomics only place beads within a bucket; the rows are
@@ -140,6 +140,8 @@ struct Turning {
 // per bead: its position within its cell as a 64-bit fraction of the cell on each axis, the
 // high words at 2i and the low at 2i + 1 (`offsets` is this rounded to f32)
 @group(0) @binding(25) var<storage, read_write> fractions: array<vec4<u32>>;
+// the scan's totals of each block of 256 buckets, then their offsets
+@group(0) @binding(26) var<storage, read_write> block_sums: array<u32>;
 
 // The slip of the contact points for unit normal n (`RelativeMotion::slip`).
 fn slip(v: vec3<f32>, w_arm: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
@@ -693,26 +695,17 @@ const SCAN: u32 = 256u;
 var<workgroup> scan_sums: array<u32, SCAN>;
 var<workgroup> scan_stale: u32;
 
-// The buckets' starts from their counts (an exclusive prefix sum), the counts cleared for
-// `place`: one workgroup, each invocation a contiguous run of buckets.
-@compute @workgroup_size(256)
-fn scan(@builtin(local_invocation_index) t: u32) {
+// Whether the list is stale, read once by a workgroup (uniformly, so that it may return
+// before its barriers).
+fn workgroup_stale(t: u32) -> bool {
     if (t == 0u) {
         scan_stale = atomicLoad(&flags[0]);
     }
-    if (workgroupUniformLoad(&scan_stale) == 0u) {
-        return;
-    }
-    let run = (params.buckets + SCAN - 1u) / SCAN;
-    let lo = min(t * run, params.buckets);
-    let hi = min(lo + run, params.buckets);
-    var sum = 0u;
-    for (var h = lo; h < hi; h = h + 1u) {
-        sum = sum + atomicLoad(&bucket_fill[h]);
-    }
-    scan_sums[t] = sum;
-    workgroupBarrier();
-    // Hillis–Steele over the runs' sums (inclusive).
+    return workgroupUniformLoad(&scan_stale) != 0u;
+}
+
+// An inclusive Hillis–Steele scan of `scan_sums` across the workgroup.
+fn scan_workgroup(t: u32) {
     for (var d = 1u; d < SCAN; d = d * 2u) {
         var add = 0u;
         if (t >= d) {
@@ -722,16 +715,80 @@ fn scan(@builtin(local_invocation_index) t: u32) {
         scan_sums[t] = scan_sums[t] + add;
         workgroupBarrier();
     }
+}
+
+// The buckets' starts from their counts (an exclusive prefix sum) in three passes: each block
+// of 256 buckets scanned by its workgroup, then the blocks' totals by one workgroup, then each
+// block's offset added (and the counts cleared for `place`).
+@compute @workgroup_size(256)
+fn scan_blocks(
+    @builtin(local_invocation_index) t: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    if (!workgroup_stale(t)) {
+        return;
+    }
+    let block = wid.x + wid.y * groups.x;
+    // A dispatch in two dimensions may run past the last block.
+    if (block >= params.buckets / SCAN) {
+        return;
+    }
+    let h = block * SCAN + t;
+    let c = atomicLoad(&bucket_fill[h]);
+    scan_sums[t] = c;
+    workgroupBarrier();
+    scan_workgroup(t);
+    atomicStore(&bucket_start[h], scan_sums[t] - c);
+    if (t == SCAN - 1u) {
+        block_sums[block] = scan_sums[t];
+    }
+}
+
+@compute @workgroup_size(256)
+fn scan_totals(@builtin(local_invocation_index) t: u32) {
+    if (!workgroup_stale(t)) {
+        return;
+    }
+    let blocks = params.buckets / SCAN;
+    let run = (blocks + SCAN - 1u) / SCAN;
+    let lo = min(t * run, blocks);
+    let hi = min(lo + run, blocks);
+    var sum = 0u;
+    for (var b = lo; b < hi; b = b + 1u) {
+        sum = sum + block_sums[b];
+    }
+    scan_sums[t] = sum;
+    workgroupBarrier();
+    scan_workgroup(t);
     var at = scan_sums[t] - sum;
-    for (var h = lo; h < hi; h = h + 1u) {
-        let c = atomicLoad(&bucket_fill[h]);
-        atomicStore(&bucket_start[h], at);
-        atomicStore(&bucket_fill[h], 0u);
+    for (var b = lo; b < hi; b = b + 1u) {
+        let c = block_sums[b];
+        block_sums[b] = at;
         at = at + c;
     }
     if (t == SCAN - 1u) {
         atomicStore(&bucket_start[params.buckets], scan_sums[t]);
     }
+}
+
+@compute @workgroup_size(256)
+fn scan_add(
+    @builtin(local_invocation_index) t: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    if (!workgroup_stale(t)) {
+        return;
+    }
+    let block = wid.x + wid.y * groups.x;
+    // A dispatch in two dimensions may run past the last block.
+    if (block >= params.buckets / SCAN) {
+        return;
+    }
+    let h = block * SCAN + t;
+    atomicAdd(&bucket_start[h], block_sums[block]);
+    atomicStore(&bucket_fill[h], 0u);
 }
 
 @compute @workgroup_size(64)

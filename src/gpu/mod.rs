@@ -302,6 +302,9 @@ struct Params {
 
 const WORKGROUP: u32 = 64;
 
+/// The buckets a workgroup of the scan takes (the shader's SCAN).
+const SCAN_BLOCK: u32 = 256;
+
 /// The entries of a bead's row of the neighbour list (at most the shader's MAX_STRIDE): a
 /// bead in a dense pack has about 12 to 18 beads within a tenth of a diameter.
 pub const ROW: u32 = 32;
@@ -311,12 +314,14 @@ pub const ROW: u32 = 32;
 enum Over {
     Beads,
     Buckets,
+    /// A workgroup for each block of the scan's 256 buckets.
+    Blocks,
     /// One workgroup.
     Once,
 }
 
 /// The number of buffers `shaders/contact.wgsl` binds, the first a uniform, the rest storage.
-const BINDINGS: usize = 26;
+const BINDINGS: usize = 27;
 
 impl Compute {
     /// The first adapter wgpu offers (honouring `WGPU_BACKEND`), with the kernels compiled.
@@ -386,7 +391,9 @@ impl Compute {
             build: [
                 ("clear", Over::Buckets),
                 ("count", Over::Beads),
-                ("scan", Over::Once),
+                ("scan_blocks", Over::Blocks),
+                ("scan_totals", Over::Once),
+                ("scan_add", Over::Blocks),
                 ("place", Over::Beads),
                 ("rows", Over::Beads),
                 ("commit", Over::Beads),
@@ -477,8 +484,9 @@ impl Compute {
                 .zip(c.mass)
                 .map(|(v, m)| [v.x as f32, v.y as f32, v.z as f32, (1.0 / m) as f32])
                 .collect();
-        // The spatial hash: at least two buckets a bead.
-        let buckets = (2 * n).next_power_of_two().max(64) as u32;
+        // The spatial hash: at least two buckets a bead, and whole blocks of the scan's 256.
+        let buckets = (2 * n).next_power_of_two().max(SCAN_BLOCK as usize) as u32;
+        let blocks = buckets / SCAN_BLOCK;
         // Dispatches in two dimensions past 65,535 workgroups, one row's width for all.
         let row = (n as u32).max(buckets + 1).div_ceil(WORKGROUP).min(65_535) * WORKGROUP;
         let grid = |count: u32| (row / WORKGROUP, count.div_ceil(row));
@@ -629,6 +637,7 @@ impl Compute {
             zeroed("sums", 32 * n),
             init("turning", bytemuck::bytes_of(&turning), rw),
             init("fractions", bytemuck::cast_slice(&fractions), rw),
+            zeroed("scan blocks", 4 * blocks as usize),
         ];
         let entries: Vec<wgpu::BindGroupEntry> = buffers
             .iter()
@@ -647,6 +656,7 @@ impl Compute {
         let over = |o: Over| match o {
             Over::Beads => beads,
             Over::Buckets => grid(buckets),
+            Over::Blocks => (blocks.min(65_535), blocks.div_ceil(65_535)),
             Over::Once => (1, 1),
         };
         let forces = [(&self.contact, beads), (&self.wall_contacts, beads)];
