@@ -300,6 +300,78 @@ struct Params {
     wall_factors: [[f32; 4]; 2],
 }
 
+impl Params {
+    /// The uniforms of `c`'s beads, with the dispatch's row and the hash's buckets.
+    fn of(c: &Input, row: u32, buckets: u32) -> Self {
+        let mut params = Params {
+            kn: c.kn as f32,
+            gn: c.gn as f32,
+            dt: c.dt as f32,
+            cell: c.cell as f32,
+            n: c.x.len() as u32,
+            row,
+            stride: ROW,
+            buckets,
+            gravity: [
+                c.gravity.x as f32,
+                c.gravity.y as f32,
+                c.gravity.z as f32,
+                0.0,
+            ],
+            tangential: match c.friction {
+                Some((kt, gt, mu)) => [kt as f32, gt as f32, mu as f32, 1.0],
+                None => [0.0; 4],
+            },
+            list: [
+                c.skin as f32,
+                c.films.map_or(0.0, |l| l.outer_cutoff) as f32,
+                0.0,
+                0.0,
+            ],
+            walls: c.walls.as_ref().map_or(0, |w| w.walls.len()) as u32,
+            _pad: [0; 3],
+            wall_normal: match &c.walls {
+                Some(w) => [
+                    w.law.kn as f32,
+                    w.law.gn as f32,
+                    w.rotation.omega as f32,
+                    0.0,
+                ],
+                None => [0.0; 4],
+            },
+            wall_tangential: match &c.walls {
+                Some(w) => [w.law.kt as f32, w.law.gt as f32, w.law.mu as f32, 0.0],
+                None => [0.0; 4],
+            },
+            film: match c.films {
+                Some(l) => [
+                    l.viscosity as f32,
+                    l.inner_cutoff as f32,
+                    l.outer_cutoff as f32,
+                    (l.walls as u32) as f32,
+                ],
+                None => [0.0; 4],
+            },
+            pair_factors: [[0.0; 4]; 2],
+            wall_factors: [[0.0; 4]; 2],
+        };
+        if let Some(l) = c.films {
+            let a = c.radius[0];
+            let p = PairFactors::new(a, a).with_log_weight(l.log_weight());
+            let w = WallFactors::new(a).with_log_weight(l.log_weight());
+            params.pair_factors = [
+                [p.xa_sing, p.xa_log, p.ya, p.yb11].map(|v| v as f32),
+                [p.yb21, p.yc11, p.yc12, p.yc22].map(|v| v as f32),
+            ];
+            params.wall_factors = [
+                [w.xa_sing, w.xa_log, w.ya, w.yb].map(|v| v as f32),
+                [w.yc, a, 0.0, 0.0].map(|v| v as f32),
+            ];
+        }
+        params
+    }
+}
+
 const WORKGROUP: u32 = 64;
 
 /// The buckets a workgroup of the scan takes (the shader's SCAN).
@@ -490,67 +562,7 @@ impl Compute {
         // Dispatches in two dimensions past 65,535 workgroups, one row's width for all.
         let row = (n as u32).max(buckets + 1).div_ceil(WORKGROUP).min(65_535) * WORKGROUP;
         let grid = |count: u32| (row / WORKGROUP, count.div_ceil(row));
-        let params = Params {
-            kn: c.kn as f32,
-            gn: c.gn as f32,
-            dt: c.dt as f32,
-            cell: c.cell as f32,
-            n: n as u32,
-            row,
-            stride: ROW,
-            buckets,
-            gravity: [
-                c.gravity.x as f32,
-                c.gravity.y as f32,
-                c.gravity.z as f32,
-                0.0,
-            ],
-            tangential: match c.friction {
-                Some((kt, gt, mu)) => [kt as f32, gt as f32, mu as f32, 1.0],
-                None => [0.0; 4],
-            },
-            list: [c.skin as f32, outer as f32, 0.0, 0.0],
-            walls: walls.len() as u32,
-            _pad: [0; 3],
-            wall_normal: match &c.walls {
-                Some(w) => [
-                    w.law.kn as f32,
-                    w.law.gn as f32,
-                    w.rotation.omega as f32,
-                    0.0,
-                ],
-                None => [0.0; 4],
-            },
-            wall_tangential: match &c.walls {
-                Some(w) => [w.law.kt as f32, w.law.gt as f32, w.law.mu as f32, 0.0],
-                None => [0.0; 4],
-            },
-            film: match c.films {
-                Some(l) => [
-                    l.viscosity as f32,
-                    l.inner_cutoff as f32,
-                    l.outer_cutoff as f32,
-                    (l.walls as u32) as f32,
-                ],
-                None => [0.0; 4],
-            },
-            pair_factors: [[0.0; 4]; 2],
-            wall_factors: [[0.0; 4]; 2],
-        };
-        let mut params = params;
-        if let Some(l) = c.films {
-            let a = c.radius[0];
-            let p = PairFactors::new(a, a).with_log_weight(l.log_weight());
-            let w = WallFactors::new(a).with_log_weight(l.log_weight());
-            params.pair_factors = [
-                [p.xa_sing, p.xa_log, p.ya, p.yb11].map(|v| v as f32),
-                [p.yb21, p.yc11, p.yc12, p.yc22].map(|v| v as f32),
-            ];
-            params.wall_factors = [
-                [w.xa_sing, w.xa_log, w.ya, w.yb].map(|v| v as f32),
-                [w.yc, a, 0.0, 0.0].map(|v| v as f32),
-            ];
-        }
+        let params = Params::of(c, row, buckets);
         let rotation = c.walls.as_ref().map_or(Rotation::default(), |w| w.rotation);
         let (at, by) = (
             turns(rotation.angle / std::f64::consts::TAU),
