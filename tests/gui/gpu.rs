@@ -18,6 +18,28 @@ const DT: f64 = 6.27e-6;
 const SKIN: f64 = 0.05 * D;
 const CELL: f64 = 1.1 * D;
 
+/// `b`'s beads with the normal contact of the lattice test, frictionless, in cells of `CELL`
+/// with a skin of `SKIN`, nothing else: the tests override what they need.
+fn beads_of(b: &Beads) -> Input<'_> {
+    Input {
+        x: &b.x,
+        v: &b.v,
+        w: &b.w,
+        radius: &b.radius,
+        mass: &b.mass,
+        inv_inertia: &b.inv_inertia,
+        kn: KN,
+        gn: GN,
+        dt: DT,
+        cell: CELL,
+        skin: SKIN,
+        gravity: DVec3::ZERO,
+        friction: None,
+        walls: None,
+        films: None,
+    }
+}
+
 /// A 10 × 10 × 10 lattice at 0.99 d (each bead overlaps its six neighbours by about 1% of d,
 /// jittered by up to 0.5%), its corner at (0.1, −0.05, 0.07) m, velocities up to 1 m/s.
 fn lattice() -> (Vec<DVec3>, Vec<DVec3>, Vec<f64>) {
@@ -303,21 +325,12 @@ fn rebuilding_the_list_changes_nothing() {
     let run = |skin: f64| {
         let mut s = gpu
             .stepper(&Input {
-                x: &beads.x,
-                v: &beads.v,
-                w: &beads.w,
-                radius: &beads.radius,
-                mass: &beads.mass,
-                inv_inertia: &beads.inv_inertia,
                 kn: co.kn,
                 gn: co.gn,
-                dt: DT,
                 cell,
                 skin,
-                gravity: DVec3::ZERO,
                 friction: Some((co.kt, co.gt, co.mu)),
-                walls: None,
-                films: None,
+                ..beads_of(&beads)
             })
             .unwrap();
         s.steps(1500).unwrap();
@@ -389,21 +402,11 @@ fn collide_on_both(start: [(DVec3, DVec3, DVec3); 2], mu: f64) -> (World, [Vec<D
     let gpu = Compute::new().unwrap();
     let mut s = gpu
         .stepper(&Input {
-            x: &input.x,
-            v: &input.v,
-            w: &input.w,
-            radius: &input.radius,
-            mass: &input.mass,
-            inv_inertia: &input.inv_inertia,
             kn: co.kn,
             gn: co.gn,
             dt: cpu.dt,
-            cell: CELL,
-            skin: SKIN,
-            gravity: DVec3::ZERO,
             friction: (mu > 0.0).then_some((co.kt, co.gt, co.mu)),
-            walls: None,
-            films: None,
+            ..beads_of(&input)
         })
         .unwrap();
     s.steps(COLLISION_STEPS).unwrap();
@@ -499,21 +502,9 @@ fn a_falling_bead_follows_the_cpu() {
     let gpu = Compute::new().unwrap();
     let mut s = gpu
         .stepper(&Input {
-            x: &input.x,
-            v: &input.v,
-            w: &input.w,
-            radius: &input.radius,
-            mass: &input.mass,
-            inv_inertia: &input.inv_inertia,
-            kn: KN,
-            gn: GN,
             dt,
-            cell: CELL,
-            skin: SKIN,
             gravity: g,
-            friction: None,
-            walls: None,
-            films: None,
+            ..beads_of(&input)
         })
         .unwrap();
     s.steps(steps).unwrap();
@@ -644,25 +635,15 @@ fn the_walls_push_the_beads_as_on_the_cpu() {
     // No bead–bead contact: these beads are placed without regard to each other.
     let mut s = gpu
         .stepper(&Input {
-            x: &beads.x,
-            v: &beads.v,
-            w: &beads.w,
-            radius: &beads.radius,
-            mass: &beads.mass,
-            inv_inertia: &beads.inv_inertia,
             kn: 0.0,
             gn: 0.0,
-            dt: DT,
-            cell: CELL,
-            skin: SKIN,
-            gravity: DVec3::ZERO,
             friction: Some((0.0, 0.0, 0.0)),
             walls: Some(Walls {
                 walls: &walls,
                 law,
                 rotation: rot,
             }),
-            films: None,
+            ..beads_of(&beads)
         })
         .unwrap();
     let f_gpu = s.forces().unwrap();
@@ -771,25 +752,14 @@ fn an_oblique_wall_impact_with_friction_rebounds_as_on_the_cpu() {
     let gpu = Compute::new().unwrap();
     let mut s = gpu
         .stepper(&Input {
-            x: &input.x,
-            v: &input.v,
-            w: &input.w,
-            radius: &input.radius,
-            mass: &input.mass,
-            inv_inertia: &input.inv_inertia,
-            kn: KN,
-            gn: GN,
             dt: cpu.dt,
-            cell: CELL,
-            skin: SKIN,
-            gravity: DVec3::ZERO,
             friction: Some((law.kt, law.gt, law.mu)),
             walls: Some(Walls {
                 walls: &walls,
                 law,
                 rotation: Rotation::default(),
             }),
-            films: None,
+            ..beads_of(&input)
         })
         .unwrap();
     s.steps(COLLISION_STEPS).unwrap();
@@ -1099,25 +1069,16 @@ fn the_gpu_films_agree_with_the_cpu_law() {
     let gpu = Compute::new().unwrap();
     let s = gpu
         .stepper(&Input {
-            x: &beads.x,
-            v: &beads.v,
-            w: &beads.w,
-            radius: &beads.radius,
-            mass: &beads.mass,
-            inv_inertia: &beads.inv_inertia,
             kn: 0.0,
             gn: 0.0,
-            dt: DT,
             cell,
-            skin: SKIN,
-            gravity: DVec3::ZERO,
-            friction: None,
             walls: Some(Walls {
                 walls: &walls,
                 law: none,
                 rotation: Rotation::default(),
             }),
             films: Some(film),
+            ..beads_of(&beads)
         })
         .unwrap();
     let (f_gpu, t_gpu) = (s.forces().unwrap(), s.torques().unwrap());
@@ -1250,21 +1211,11 @@ fn a_squeeze_film_stops_two_beads_at_the_cpus_gap() {
     let gpu = Compute::new().unwrap();
     let mut s = gpu
         .stepper(&Input {
-            x: &input.x,
-            v: &input.v,
-            w: &input.w,
-            radius: &input.radius,
-            mass: &input.mass,
-            inv_inertia: &input.inv_inertia,
             kn: 0.0,
             gn: 0.0,
             dt,
-            cell: CELL,
-            skin: SKIN,
-            gravity: DVec3::ZERO,
-            friction: None,
-            walls: None,
             films: Some(film),
+            ..beads_of(&input)
         })
         .unwrap();
     s.steps(steps).unwrap();
@@ -1348,25 +1299,17 @@ fn a_column_of_beads_sinks_through_its_films_as_on_the_cpu() {
     let gpu = Compute::new().unwrap();
     let mut s = gpu
         .stepper(&Input {
-            x: &input.x,
-            v: &input.v,
-            w: &input.w,
-            radius: &input.radius,
-            mass: &input.mass,
-            inv_inertia: &input.inv_inertia,
             kn: 0.0,
             gn: 0.0,
             dt: cpu.dt,
-            cell: CELL,
-            skin: SKIN,
             gravity: g,
-            friction: None,
             walls: Some(Walls {
                 walls: &walls,
                 law: none,
                 rotation: Rotation::default(),
             }),
             films: Some(film),
+            ..beads_of(&input)
         })
         .unwrap();
     s.steps(steps).unwrap();
