@@ -37,4 +37,14 @@ if ! command -v cargo >/dev/null 2>&1; then
   echo "cargo not found: install Rust 1.85 or newer (https://rustup.rs), then rerun" >&2
   exit 1
 fi
+# The test command ends with the lint: clippy comes with rustup's default profile; a minimal
+# one lacks it.
+if ! cargo clippy --version >/dev/null 2>&1; then
+  if command -v rustup >/dev/null 2>&1; then
+    rustup component add clippy
+  else
+    echo "cargo clippy not found: install it with your Rust (rustup component add clippy)" >&2
+    exit 1
+  fi
+fi
 echo "ready: $(cargo --version)"
