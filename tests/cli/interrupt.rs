@@ -200,3 +200,72 @@ fn a_killed_analysis_run_resumes_from_its_last_periodic_save() {
         "the checkpoints and the stale temporaries are removed: {left:?}"
     );
 }
+
+/// A run interrupted on its way to 0.02 s and resumed with `run.duration=0.04` goes on to
+/// 0.04 s, and its outputs are those of a run of 0.04 s from the start, byte for byte: a resumed
+/// run steps to the duration it is given (how a long mill run is lengthened).
+#[test]
+fn a_resumed_run_can_be_lengthened() {
+    let whole = tempdir("long");
+    let o = Command::new(bin()).args(ARGS).arg(&whole).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let cut = tempdir("lengthened");
+    let child = Command::new(bin())
+        .args(ARGS)
+        .arg(&cut)
+        .args(["--set", "run.duration=0.02"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    while !names(&cut).iter().any(|n| n.starts_with(".timeseries.csv")) {
+        assert!(
+            t.elapsed() < Duration::from_secs(60),
+            "the run never started stepping"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let ok = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        !out.status.success(),
+        "the run finished before the interrupt; make it longer"
+    );
+    // The interrupted run was on its way to 0.02 s: half the steps of the whole one.
+    let err = String::from_utf8_lossy(&out.stderr);
+    let of: u64 = err
+        .split(" of ")
+        .nth(1)
+        .and_then(|r| r.split(')').next())
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no step count in {err}"));
+    let summary = |dir: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+    };
+    let steps = summary(&whole)["steps"].as_u64().unwrap();
+    assert!(
+        of * 2 >= steps - 1 && of * 2 <= steps + 1,
+        "{of} steps of {steps}"
+    );
+    let o = Command::new(bin())
+        .args(ARGS)
+        .arg(&cut)
+        .arg("--resume")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["beads.csv", "timeseries.csv"] {
+        let (a, b) = (
+            std::fs::read(whole.join(f)).unwrap(),
+            std::fs::read(cut.join(f)).unwrap(),
+        );
+        assert!(a == b, "{f} differs from the run of 0.04 s");
+    }
+    assert_eq!(summary(&cut)["steps"], summary(&whole)["steps"]);
+}
