@@ -37,8 +37,9 @@ pub struct ContactMaterial {
     pub friction: f64,
 }
 
-/// Coefficients of one contact: stiffnesses (N/m) and dashpots (kg/s).
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Coefficients of one contact: stiffnesses (N/m) and dashpots (kg/s); the default, all
+/// zero, is no contact.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PairCoeffs {
     pub kn: f64,
     pub kt: f64,

@@ -119,13 +119,7 @@ impl<'a> Input<'a> {
             ));
         }
         let (a, m) = (b.radius[0], b.mass[0]);
-        let none = PairCoeffs {
-            kn: 0.0,
-            kt: 0.0,
-            gn: 0.0,
-            gt: 0.0,
-            mu: 0.0,
-        };
+        let none = PairCoeffs::default();
         let (pair, wall) = match &e.contact {
             Some(cm) => (cm.pair(a, a, m, m), cm.wall(a, m)),
             None => (none, none),

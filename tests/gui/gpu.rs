@@ -1058,13 +1058,7 @@ fn the_gpu_films_agree_with_the_cpu_law() {
         beads.push(x, v, w, D, DENSITY);
     }
     let walls = vec![Wall::plane(floor, DVec3::Z)];
-    let none = beadmill::dem::contact::PairCoeffs {
-        kn: 0.0,
-        kt: 0.0,
-        gn: 0.0,
-        gt: 0.0,
-        mu: 0.0,
-    };
+    let none = beadmill::dem::contact::PairCoeffs::default();
     let cell = CELL * 1.05;
     let gpu = Compute::new().unwrap();
     let s = gpu
@@ -1289,13 +1283,7 @@ fn a_column_of_beads_sinks_through_its_films_as_on_the_cpu() {
     for _ in 0..steps {
         cpu.step().unwrap();
     }
-    let none = beadmill::dem::contact::PairCoeffs {
-        kn: 0.0,
-        kt: 0.0,
-        gn: 0.0,
-        gt: 0.0,
-        mu: 0.0,
-    };
+    let none = beadmill::dem::contact::PairCoeffs::default();
     let gpu = Compute::new().unwrap();
     let mut s = gpu
         .stepper(&Input {
@@ -1407,10 +1395,7 @@ fn the_device_stops_at_a_bead_in_a_wall_or_a_state_that_is_not_finite() {
     let walls = vec![Wall::plane(floor, DVec3::Z)];
     let soft = beadmill::dem::contact::PairCoeffs {
         kn: 1.0,
-        kt: 0.0,
-        gn: 0.0,
-        gt: 0.0,
-        mu: 0.0,
+        ..Default::default()
     };
     let x = [
         floor + DVec3::Z * 1.5 * A,
