@@ -95,9 +95,9 @@ pub struct Input<'a> {
 
 impl<'a> Input<'a> {
     /// A world as the device steps it: its beads and walls, its contact and friction, its
-    /// gravity and skin, the stirrer at its angle turning at its present speed. Refused: what
-    /// the device does not step yet (films) and what it takes as uniform (the contact's
-    /// coefficients, so beads of one size).
+    /// films, gravity and skin, the stirrer at its angle turning at its present speed.
+    /// Refused: what the device does not step yet (implicit films) and what it takes as
+    /// uniform (the contact's and films' coefficients, so beads of one size).
     pub fn of_world(w: &'a crate::dem::World) -> Result<Self, GpuError> {
         let e = &w.effects;
         if e.lubrication.is_some() && w.lubrication_implicit() {
@@ -190,10 +190,10 @@ struct Turning {
     dir: [f32; 4],
 }
 
-/// A fraction of a turn as 64-bit fixed point, wrapped into [0, 1).
+/// Turns as a 64-bit fixed-point fraction of a turn, wrapped into [0, 1) (a negative step is
+/// its two's complement, so adding it turns backwards): rounded once, to 2⁻⁶⁴ of a turn.
 fn turns(x: f64) -> u64 {
-    let f = x.rem_euclid(1.0);
-    ((f * 2f64.powi(64)) as u128 % (1u128 << 64)) as u64
+    ((x * 2f64.powi(64)).round() as i128).rem_euclid(1 << 64) as u64
 }
 
 /// A fraction of a cell in [0, 1) as the high and low words of a 64-bit fraction.
@@ -554,7 +554,7 @@ impl Compute {
         let buckets = (2 * n).next_power_of_two().max(SCAN_BLOCK as usize) as u32;
         let blocks = buckets / SCAN_BLOCK;
         // Dispatches in two dimensions past 65,535 workgroups, one row's width for all.
-        let row = (n as u32).max(buckets + 1).div_ceil(WORKGROUP).min(65_535) * WORKGROUP;
+        let row = (n as u32).max(buckets).div_ceil(WORKGROUP).min(65_535) * WORKGROUP;
         let grid = |count: u32| (row / WORKGROUP, count.div_ceil(row));
         let params = Params::of(c, row, buckets);
         let rotation = c.walls.as_ref().map_or(Rotation::default(), |w| w.rotation);
