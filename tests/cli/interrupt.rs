@@ -30,6 +30,39 @@ fn names(dir: &Path) -> Vec<String> {
     v
 }
 
+/// Starts `beadmill` with `ARGS`, the folder `dir` and `extra`, interrupts it (SIGINT) `after`
+/// it has begun stepping, and returns what it left: the run must not have finished first.
+fn interrupted(dir: &Path, extra: &[&str], after: Duration) -> std::process::Output {
+    let child = Command::new(bin())
+        .args(ARGS)
+        .arg(dir)
+        .args(extra)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until stepping has begun (the time series is being written), then interrupt.
+    let t = Instant::now();
+    while !names(dir).iter().any(|n| n.starts_with(".timeseries.csv")) {
+        assert!(
+            t.elapsed() < Duration::from_secs(60),
+            "the run never started stepping"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(after);
+    let ok = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        !out.status.success(),
+        "the run finished before the interrupt; make it longer"
+    );
+    out
+}
+
 #[test]
 fn ctrl_c_then_resume_equals_an_uninterrupted_run() {
     let whole = tempdir("whole");
@@ -37,33 +70,8 @@ fn ctrl_c_then_resume_equals_an_uninterrupted_run() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
     let cut = tempdir("cut");
-    let child = Command::new(bin())
-        .args(ARGS)
-        .arg(&cut)
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Wait until stepping has begun (the time series is being written), then interrupt.
-    let t = Instant::now();
-    while !names(&cut).iter().any(|n| n.starts_with(".timeseries.csv")) {
-        assert!(
-            t.elapsed() < Duration::from_secs(60),
-            "the run never started stepping"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    std::thread::sleep(Duration::from_millis(500));
-    let ok = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(ok.success());
-    let out = child.wait_with_output().unwrap();
+    let out = interrupted(&cut, &[], Duration::from_millis(500));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !out.status.success(),
-        "the run finished before the interrupt; make it longer"
-    );
     assert!(
         err.contains("interrupted at t =") && err.contains("--resume"),
         "{err}"
@@ -211,31 +219,10 @@ fn a_resumed_run_can_be_lengthened() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
     let cut = tempdir("lengthened");
-    let child = Command::new(bin())
-        .args(ARGS)
-        .arg(&cut)
-        .args(["--set", "run.duration=0.02"])
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let t = Instant::now();
-    while !names(&cut).iter().any(|n| n.starts_with(".timeseries.csv")) {
-        assert!(
-            t.elapsed() < Duration::from_secs(60),
-            "the run never started stepping"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    std::thread::sleep(Duration::from_millis(300));
-    let ok = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(ok.success());
-    let out = child.wait_with_output().unwrap();
-    assert!(
-        !out.status.success(),
-        "the run finished before the interrupt; make it longer"
+    let out = interrupted(
+        &cut,
+        &["--set", "run.duration=0.02"],
+        Duration::from_millis(300),
     );
     // The interrupted run was on its way to 0.02 s: half the steps of the whole one.
     let err = String::from_utf8_lossy(&out.stderr);

@@ -176,3 +176,16 @@ pub fn ls1_small_from_settled(set: &[&str]) -> Result<World, String> {
         .map_err(|e| e.to_string())?;
     Ok(world)
 }
+
+/// The beads' angular momentum about the mill's axis (x through the origin): orbital and spin.
+pub fn axial_momentum(
+    x: &[DVec3],
+    v: &[DVec3],
+    w: &[DVec3],
+    mass: &[f64],
+    inv_inertia: &[f64],
+) -> f64 {
+    (0..x.len())
+        .map(|i| mass[i] * x[i].cross(v[i]).x + w[i].x / inv_inertia[i])
+        .sum()
+}

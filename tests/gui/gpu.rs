@@ -778,13 +778,6 @@ fn an_oblique_wall_impact_with_friction_rebounds_as_on_the_cpu() {
     );
 }
 
-/// The beads' angular momentum about the mill's axis (x), N m s.
-fn axial_momentum(x: &[DVec3], v: &[DVec3], w: &[DVec3], mass: &[f64], inv_inertia: &[f64]) -> f64 {
-    (0..x.len())
-        .map(|i| mass[i] * (x[i].y * v[i].z - x[i].z * v[i].y) + w[i].x / inv_inertia[i])
-        .sum()
-}
-
 /// `ls1-small`, dry (4,000 beads, friction, gravity), settled on the CPU and stepped on the
 /// device with the stirrer started at once at 2500 rpm, for two revolutions: the bed is thrown
 /// into motion and stirred. As on the CPU (tests/physics/mill.rs), velocity Verlet changes the
@@ -819,7 +812,7 @@ fn on_the_device_the_stirrer_torque_balances_the_chamber_gravity_and_the_beds_an
     let dt = world.dt;
     let momentum = |s: &beadmill::gpu::Stepper| {
         let x = s.positions().unwrap();
-        axial_momentum(
+        crate::common::axial_momentum(
             &x,
             &s.velocities().unwrap(),
             &s.spins().unwrap(),
@@ -925,7 +918,7 @@ fn mean_and_error(blocks: &[f64]) -> (f64, f64) {
 /// stepped for two revolutions on the CPU (f64) and on the device (f32): the two diverge bead
 /// by bead within milliseconds (the bed is chaotic), so what must agree is the statistics. The
 /// stirrer's mean power over the second revolution, from its 8 blocks of 1/8 revolution,
-/// agrees within three standard errors of the difference. Measured: 3.70 ± 0.10 W on lavapipe
+/// agrees within three standard errors of the difference. Measured: 3.65 ± 0.06 W on lavapipe
 /// against 3.60 ± 0.11 W on the CPU; without friction at the walls the device draws
 /// 0.55 ± 0.06 W and fails.
 #[test]
@@ -1243,9 +1236,11 @@ fn a_squeeze_film_stops_two_beads_at_the_cpus_gap() {
 /// gap of a few µm to 10⁻⁹ m, 2 × 10⁻⁴ of the smallest, and the positions are summed exactly
 /// (a cell and a 64-bit fraction of it) over the 55,700 steps; the bound leaves a factor of
 /// ten. Measured: 1.1 × 10⁻⁵ at most; with f32 offsets summed step by step the smallest gap
-/// was off by 0.9%. The bottom gap also stays within 2% of the quasi-static closed form
-/// ∫_{h}^{h₀} η XA dh = 4 m g t (measured 1.4% off, on both engines alike: the column's motion
-/// from rest, not f32).
+/// was off by 0.9%. The bottom gap also follows the quasi-static closed form
+/// ∫_{h}^{h₀} η XA dh = W t (W = 4 m g) but for the column's start from rest: it reaches its
+/// sinking speed W/c₀ (c₀ = η XA(h₀)) over the time τ = 4m/c₀, which leaves the gap behind by
+/// at most W τ / c₀ (the lag only shrinks as the film stiffens), 1.1 µm here. Measured: 0.40 µm
+/// behind, on both engines alike.
 #[test]
 fn a_column_of_beads_sinks_through_its_films_as_on_the_cpu() {
     if !crate::adapter_or_skip("a_column_of_beads_sinks_through_its_films_as_on_the_cpu") {
@@ -1344,9 +1339,12 @@ fn a_column_of_beads_sinks_through_its_films_as_on_the_cpu() {
             on_cpu[k]
         );
     }
+    let c0 = film.viscosity * wf.xa(h0);
+    let lag = load * (4.0 * m / c0) / c0;
     assert!(
-        (on_gpu[0] - quasi_static).abs() <= 0.02 * quasi_static,
-        "the bottom gap: device {:e} m against the closed form {quasi_static:e} m",
+        on_gpu[0] >= quasi_static && on_gpu[0] - quasi_static <= lag,
+        "the bottom gap: device {:e} m against the closed form {quasi_static:e} m, allowed \
+         {lag:e} m behind it",
         on_gpu[0]
     );
 }

@@ -202,9 +202,7 @@ fn ls1_small_reports_its_power_with_an_uncertainty_and_a_closed_balance() {
 
 /// The beads' angular momentum about the mill's axis (x through the origin): orbital and spin.
 fn axial_momentum(b: &Beads) -> f64 {
-    (0..b.len())
-        .map(|i| b.mass[i] * b.x[i].cross(b.v[i]).x + b.w[i].x / b.inv_inertia[i])
-        .sum()
+    crate::common::axial_momentum(&b.x, &b.v, &b.w, &b.mass, &b.inv_inertia)
 }
 
 /// Gravity's torque on the beads about the axis.
