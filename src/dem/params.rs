@@ -35,11 +35,12 @@ pub struct Numerics {
     /// build, so that the beads a bead meets lie near it in memory. Buys speed only: the
     /// physics is the same but for the order of floating-point sums (positions agree to
     /// rounding, tests/physics/spatial_order.rs); outputs name beads by id either way. Default
-    /// `None`: from [`super::world::REORDER_MIN_BEADS`] beads, once mixing has scrambled the
-    /// numbering ([`super::world::SCRAMBLED_RATIO`]): the stirred `ls1` mill's dry step is then
-    /// 1.6–1.8× faster, while a fill's lattice order, which a slow drum keeps, is left alone
-    /// (on a 100,000-bead drum the cells' order is 12% slower than that lattice;
-    /// docs/performance.md).
+    /// `None`: from [`super::world::REORDER_MIN_BEADS`] beads, once the list is rebuilt every
+    /// few steps ([`super::world::FREQUENT_BUILDS`]: a stirred mill from its first
+    /// revolution) or mixing has scrambled the numbering ([`super::world::SCRAMBLED_RATIO`]):
+    /// the stirred `ls1` mill's dry step is then 1.4–1.8× faster, while a fill's lattice
+    /// order, which a slow drum keeps, is left alone (on a 100,000-bead drum the cells' order
+    /// is 12% slower than that lattice; docs/performance.md).
     pub spatial_order: Option<bool>,
 }
 

@@ -305,3 +305,35 @@ fn spatial_order_begins_once_the_numbering_is_scrambled() {
         .fold(0.0, f64::max);
     assert!(worst < 1e-9, "largest difference {worst:e} m");
 }
+
+/// A list rebuilt every few steps is built over beads in spatial order whatever their
+/// numbering (`FREQUENT_BUILDS`): the same lattice bed as above, with a skin its fastest bead
+/// crosses in far fewer steps than that, is renumbered from its first rebuild, and the bed with
+/// the default skin, whose fastest bead needs more, is not.
+#[test]
+fn frequent_rebuilds_keep_the_beads_in_spatial_order() {
+    use beadmill::dem::world::FREQUENT_BUILDS;
+    let n = 6000;
+    let probe = wet_bed(n, None, None, Numerics::default().skin, false);
+    let v_max = probe
+        .beads
+        .v
+        .iter()
+        .map(|v| v.length())
+        .fold(0.0, f64::max);
+    // The skin (× d) that the fastest bead's half crossing takes this many steps to cover.
+    let skin_for = |steps: f64| 2.0 * v_max * probe.dt * steps / D;
+    assert!(
+        Numerics::default().skin > skin_for(FREQUENT_BUILDS),
+        "the default skin is crossed in fewer than {FREQUENT_BUILDS} steps: pick another bed"
+    );
+    let mut thin = wet_bed(n, None, None, skin_for(0.25 * FREQUENT_BUILDS), false);
+    let mut plain = wet_bed(n, None, None, Numerics::default().skin, false);
+    for _ in 0..40 {
+        thin.step().unwrap();
+        plain.step().unwrap();
+    }
+    assert!(thin.neighbour_builds() > 2, "{} builds", thin.neighbour_builds());
+    assert!(thin.reorders(), "a list rebuilt every few steps kept the fill's numbering");
+    assert!(!plain.reorders(), "a list rebuilt rarely was renumbered");
+}

@@ -129,6 +129,14 @@ pub const REORDER_MIN_BEADS: usize = 4096;
 /// (read once, docs/performance.md).
 pub const SCRAMBLED_RATIO: f64 = 2.0;
 
+/// The list is rebuilt often when its fastest bead would cross half the skin in fewer steps
+/// than this; then the beads are kept in spatial order whatever their numbering, because a
+/// build over beads in cell order costs less than half of one over any other order (24 against
+/// 58 ms for the 128,000-bead `ls1` on 2 threads), and that saving, spread over the steps between
+/// builds, outweighs the most that order was seen to cost the pair stage (12% on the drum, about
+/// 1 ms a step for 100,000 beads) below about 20 steps (docs/performance.md).
+pub const FREQUENT_BUILDS: f64 = 16.0;
+
 impl World {
     /// Builds a world and evaluates the forces at t = 0.
     pub fn new(
@@ -197,15 +205,29 @@ impl World {
         self.reorder
     }
 
-    /// With `spatial_order` left to the engine: starts renumbering when the numbering has lost
-    /// its spatial order (see [`SCRAMBLED_RATIO`]), judged on the pairs of the list about to be
-    /// replaced, numbered as they are and as the cells' order would number them.
+    /// With `spatial_order` left to the engine: starts renumbering when the list is rebuilt
+    /// often (see [`FREQUENT_BUILDS`]) or when the numbering has lost its spatial order (see
+    /// [`SCRAMBLED_RATIO`]), judged on the pairs of the list about to be replaced, numbered as
+    /// they are and as the cells' order would number them.
     fn decide_reorder(&mut self) {
         if self.reorder
             || self.numerics.spatial_order.is_some()
             || self.beads.len() < REORDER_MIN_BEADS
             || self.neighbours.pairs() == 0
         {
+            return;
+        }
+        // Judged from the state alone (the fastest bead now), so that a run resumed from a
+        // checkpoint decides as the uninterrupted one does.
+        let v_max = self
+            .beads
+            .v
+            .par_iter()
+            .map(|v| v.length_squared())
+            .reduce(|| 0.0, f64::max)
+            .sqrt();
+        if v_max * self.dt * FREQUENT_BUILDS > 0.5 * self.neighbours.skin {
+            self.reorder = true;
             return;
         }
         let order = self
