@@ -171,10 +171,11 @@ pub fn save_png(path: &Path, rgba: &[u8], width: u32, height: u32) -> Result<()>
 #[derive(Clone, Debug)]
 pub struct Done {
     pub frames: usize,
-    pub steps: u64,
-    pub wall_s: f64,
     pub render_s: f64,
     pub adapter: String,
+    /// The run the frames show: steps, wall time, power, energy balance (also in
+    /// `summary.json` beside the frames).
+    pub summary: crate::output::Summary,
 }
 
 /// The camera of a job for a domain.
@@ -188,116 +189,136 @@ pub fn camera_for(job: &Job, domain: (DVec3, DVec3)) -> Camera {
     cam
 }
 
-/// Renders `job.frames` frames of `world` (already settled).
-pub fn render(
-    job: &Job,
-    world: &mut World,
-    domain: (DVec3, DVec3),
+/// Draws a frame at each sample of a run ([`crate::run::Observer`]): PNG files, the video's
+/// frames and the recording's samples (with the frames as images when asked).
+pub struct Frames {
+    job: Job,
+    off: Offscreen,
+    camera: Camera,
     regions: Option<Regions>,
-    name: &str,
-) -> Result<Done> {
-    if job.video.is_some() {
-        require_ffmpeg()?;
-        if job.width % 2 == 1 || job.height % 2 == 1 {
-            bail!(
-                "--video needs an even width and height (H.264 in yuv420p), got {}×{}",
-                job.width,
-                job.height
-            );
+    recorder: Option<Recorder>,
+    video: Option<Video>,
+    snap: Snapshot,
+    /// The upper end of the automatic colour range, as the last frame left it.
+    auto_hi: f32,
+    /// The last coarse-grained fields, for the mean drawn on the cut plane.
+    fields: std::collections::VecDeque<crate::analysis::coarse::Field>,
+    written: usize,
+    render_s: f64,
+}
+
+impl Frames {
+    /// Opens what the job writes into (its folder, the video, the recording) for `world`.
+    pub fn new(
+        job: &Job,
+        world: &World,
+        domain: (DVec3, DVec3),
+        regions: Option<Regions>,
+        name: &str,
+    ) -> Result<Self> {
+        if job.video.is_some() {
+            require_ffmpeg()?;
+            if job.width % 2 == 1 || job.height % 2 == 1 {
+                bail!(
+                    "--video needs an even width and height (H.264 in yuv420p), got {}×{}",
+                    job.width,
+                    job.height
+                );
+            }
         }
+        std::fs::create_dir_all(&job.out)
+            .with_context(|| format!("cannot create {}", job.out.display()))?;
+        let off = Offscreen::new(job.width, job.height, &world.walls, domain)?;
+        let recorder = match &job.record {
+            Some(sink) => {
+                let r = Recorder::new(sink, name, job.record_subsample, job.colour_by, regions)?;
+                r.log_geometry(world, domain)?;
+                Some(r)
+            }
+            None => None,
+        };
+        let video = match &job.video {
+            Some(p) => Some(Video::start(p, job.width, job.height, job.fps)?),
+            None => None,
+        };
+        Ok(Self {
+            job: job.clone(),
+            off,
+            camera: camera_for(job, domain),
+            regions,
+            recorder,
+            video,
+            snap: Snapshot::default(),
+            auto_hi: 0.0,
+            fields: Default::default(),
+            written: 0,
+            render_s: 0.0,
+        })
     }
-    std::fs::create_dir_all(&job.out)
-        .with_context(|| format!("cannot create {}", job.out.display()))?;
-    let mut off = Offscreen::new(job.width, job.height, &world.walls, domain)?;
-    let mut recorder = match &job.record {
-        Some(sink) => {
-            let r = Recorder::new(sink, name, job.record_subsample, job.colour_by, regions)?;
-            r.log_geometry(world, domain)?;
-            Some(r)
-        }
-        None => None,
-    };
-    let mut vtk = match &job.vtk {
-        Some(dir) => Some(crate::vtk::VtkSeries::create(dir)?),
-        None => None,
-    };
-    let mut video = match &job.video {
-        Some(p) => Some(Video::start(p, job.width, job.height, job.fps)?),
-        None => None,
-    };
-    let camera = camera_for(job, domain);
-    let mut snap = Snapshot::default();
-    let frame_dt = job.speed / job.fps;
-    let t0 = world.time;
-    let bar = job.progress.then(|| {
-        let b = indicatif::ProgressBar::new(job.frames as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{spinner} {elapsed_precise} [{bar:40}] frame {pos}/{len} ETA {eta} {msg}",
-            )
-            .expect("template")
-            .progress_chars("=> "),
-        );
-        b
-    });
-    let start = Instant::now();
-    let steps0 = world.steps;
-    let mut render_s = 0.0;
-    let range = job.range;
-    let mut auto_hi = 0.0f32;
-    let mut fields = std::collections::VecDeque::new();
-    crate::run::install_interrupt_handler();
-    for k in 0..job.frames {
-        if crate::run::STOP.load(std::sync::atomic::Ordering::Relaxed) {
-            // Frames written so far are whole files; the unfinished video is removed.
-            anyhow::bail!(
-                "interrupted after {k} frames; the frames written are complete, no video was kept"
-            );
-        }
-        let target = t0 + k as f64 * frame_dt;
-        while world.time + 0.5 * world.dt < target {
-            world.step().map_err(|e| anyhow::anyhow!("{e}"))?;
-        }
-        snap.fill(world, job.colour_by, regions.as_ref());
-        let r = match (range, job.colour_by) {
+
+    /// The adapter that draws.
+    pub fn adapter(&self) -> &str {
+        &self.off.adapter
+    }
+
+    /// Seconds spent drawing so far.
+    pub fn render_s(&self) -> f64 {
+        self.render_s
+    }
+
+    /// Frames written so far.
+    pub fn written(&self) -> usize {
+        self.written
+    }
+
+    fn draw(&mut self, world: &World) -> Result<()> {
+        let job = &self.job;
+        let k = self.written;
+        self.snap.fill(world, job.colour_by, self.regions.as_ref());
+        let r = match (job.range, job.colour_by) {
             (Some(r), _) => r,
             (None, ColourBy::Region) => (0.0, 8.0),
             (None, _) => {
                 // Follows the 98th percentile up at once and down slowly, so the colours
                 // neither saturate when the stirrer starts nor flicker from frame to frame.
-                let hi = snap.percentile(0.98).max(0.95 * auto_hi).max(1e-6);
-                auto_hi = hi;
+                let hi = self
+                    .snap
+                    .percentile(0.98)
+                    .max(0.95 * self.auto_hi)
+                    .max(1e-6);
+                self.auto_hi = hi;
                 (0.0, hi)
             }
         };
         let frame = FrameParams {
-            camera,
+            camera: self.camera,
             width: job.width,
             height: job.height,
             cut: job.cut,
             range: r,
-            stirrer_angle: snap.stirrer_angle as f32,
+            stirrer_angle: self.snap.stirrer_angle as f32,
             background: [0.06, 0.07, 0.09],
             show_walls: true,
             viewport: None,
         };
         if let Some((slab, density)) = &job.field {
             use crate::analysis::coarse;
-            fields.push_back(coarse::snapshot(slab, &world.beads));
-            if fields.len() > FIELD_FRAMES {
-                fields.pop_front();
+            self.fields.push_back(coarse::snapshot(slab, &world.beads));
+            if self.fields.len() > FIELD_FRAMES {
+                self.fields.pop_front();
             }
-            let all: Vec<&coarse::Field> = fields.iter().collect();
+            let all: Vec<&coarse::Field> = self.fields.iter().collect();
             if let Some(mean) = coarse::mean(&all) {
                 let spin = job.colour_by == ColourBy::Spin;
                 let image = crate::render::FieldImage::on_slab(slab, &mean, *density, spin);
-                off.renderer
-                    .set_field(&off.device, &off.queue, Some(&image));
+                self.off
+                    .renderer
+                    .set_field(&self.off.device, &self.off.queue, Some(&image));
             }
         }
         let t = Instant::now();
-        let pixels = off.render(&frame, &snap.beads)?;
-        render_s += t.elapsed().as_secs_f64();
+        let pixels = self.off.render(&frame, &self.snap.beads)?;
+        self.render_s += t.elapsed().as_secs_f64();
         if job.png {
             save_png(
                 &job.out.join(format!("frame_{k:05}.png")),
@@ -306,43 +327,95 @@ pub fn render(
                 job.height,
             )?;
         }
-        if let Some(v) = &mut video {
+        if let Some(v) = &mut self.video {
             v.frame(pixels)?;
         }
-        if let Some(rec) = &mut recorder {
+        if let Some(rec) = &mut self.recorder {
             rec.log_sample(world, Some(r.1))?;
             if job.record_frames {
                 rec.log_frame(png_bytes(pixels, job.width, job.height)?)?;
             }
         }
-        if let Some(v) = &mut vtk {
-            v.write(world)?;
+        self.written += 1;
+        Ok(())
+    }
+}
+
+impl crate::run::Observer for Frames {
+    fn sample(&mut self, world: &World) -> Result<()> {
+        // The run's last step is a sample too; a frame more than asked is not drawn.
+        if self.written < self.job.frames {
+            self.draw(world)?;
         }
-        if let Some(b) = &bar {
-            let el = start.elapsed().as_secs_f64().max(1e-9);
-            b.set_position(k as u64 + 1);
-            b.set_message(format!(
-                "{:.1} frames/s, {:.2e} particle-steps/s, t = {:.4} s",
-                (k + 1) as f64 / el,
-                world.beads.len() as f64 * (world.steps - steps0) as f64 / el,
-                world.time
-            ));
+        Ok(())
+    }
+
+    /// Completes the video (renamed into place) and the recording.
+    fn finish(&mut self, _world: &World, _summary: &crate::output::Summary) -> Result<()> {
+        if let Some(v) = self.video.take() {
+            v.finish()?;
         }
+        if let Some(r) = &self.recorder {
+            r.finish()?;
+        }
+        Ok(())
     }
-    if let Some(b) = bar {
-        b.finish_and_clear();
+}
+
+/// Renders `job.frames` frames of a built scene: a run whose samples are the frames (one
+/// every `speed / fps` simulated seconds, the first at t = 0), so that the frames come with
+/// the run's `timeseries.csv`, `summary.json` and `beads.csv` in the same folder, and with its
+/// guards. Starts as [`crate::run::run`] does: from a checkpoint, or settling the scene's beads.
+#[allow(clippy::too_many_arguments)]
+pub fn render(
+    job: &Job,
+    scene: &crate::scene::Scene,
+    origin: &str,
+    built: crate::scene::Built,
+    start: crate::run::Start,
+    domain: (DVec3, DVec3),
+    regions: Option<Regions>,
+) -> Result<Done> {
+    let mut frames = Frames::new(job, &built.world, domain, regions, &scene.name)?;
+    let mut vtk = match &job.vtk {
+        Some(dir) => Some(crate::vtk::VtkSeries::create(dir)?),
+        None => None,
+    };
+    let frame_dt = job.speed / job.fps;
+    let mut timed = scene.clone();
+    timed.run.sample_every = frame_dt;
+    timed.run.duration = (job.frames - 1) as f64 * frame_dt;
+    let options = crate::run::Options {
+        progress: job.progress,
+        log_progress: false,
+        checkpoint_every: None,
+        resumable: false,
+    };
+    crate::run::install_interrupt_handler();
+    let mut observers: Vec<&mut dyn crate::run::Observer> = vec![&mut frames];
+    if let Some(v) = &mut vtk {
+        observers.push(v);
     }
-    if let Some(v) = video {
-        v.finish()?;
-    }
-    if let Some(r) = &recorder {
-        r.finish()?;
+    let summary = crate::run::run(
+        &timed,
+        origin,
+        built,
+        start,
+        &job.out,
+        options,
+        &mut observers,
+    )?;
+    if frames.written() != job.frames {
+        bail!(
+            "{} frames drawn of the {} asked: the run's samples did not fall on the frames",
+            frames.written(),
+            job.frames
+        );
     }
     Ok(Done {
-        frames: job.frames,
-        steps: world.steps - steps0,
-        wall_s: start.elapsed().as_secs_f64(),
-        render_s,
-        adapter: off.adapter.clone(),
+        frames: frames.written(),
+        render_s: frames.render_s(),
+        adapter: frames.adapter().to_string(),
+        summary,
     })
 }

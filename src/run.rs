@@ -285,6 +285,9 @@ pub struct Options {
     /// Also save what `--resume` needs every this much wall time (at the next sample), so
     /// that a run killed outright loses at most about that much; None: only when interrupted.
     pub checkpoint_every: Option<Duration>,
+    /// An interrupted run saves what `--resume` needs; otherwise (`render`) it stops at once
+    /// and keeps only the files already complete.
+    pub resumable: bool,
 }
 
 /// Runs a built scene to its duration and writes its outputs into `out` (created if needed).
@@ -299,7 +302,7 @@ pub fn run(
     start: Start,
     out: &Path,
     options: Options,
-    observers: &mut [Box<dyn Observer>],
+    observers: &mut [&mut dyn Observer],
 ) -> anyhow::Result<Summary> {
     let Built {
         mut world,
@@ -475,9 +478,10 @@ impl<'o> Driver<'o> {
             steps0: world.steps.saturating_sub(done),
             duration: scene.run.duration,
             every: scene.run.sample_every,
+            // Samples fall every `sample_every` from the run's start (a checkpoint's time).
             next_sample: resume
                 .as_ref()
-                .map_or(scene.run.sample_every, |r| r.next_sample),
+                .map_or(world.time + scene.run.sample_every, |r| r.next_sample),
             world,
             out,
             settled,
@@ -533,7 +537,7 @@ impl<'o> Driver<'o> {
     /// once the state is saved for `--resume`.
     fn steps(
         &mut self,
-        observers: &mut [Box<dyn Observer>],
+        observers: &mut [&mut dyn Observer],
     ) -> anyhow::Result<Option<(StepError, String)>> {
         let steps = (self.duration / self.world.dt).ceil() as u64;
         let bar = self.options.progress.then(|| {
@@ -550,6 +554,13 @@ impl<'o> Driver<'o> {
             if stopped() {
                 if let Some(b) = &bar {
                     b.abandon();
+                }
+                if !self.options.resumable {
+                    anyhow::bail!(
+                        "interrupted at t = {:.6e} s (step {k} of {steps}); only the files \
+                         already complete were kept",
+                        self.world.time
+                    );
                 }
                 let wall = self.wall_before + t_wall.elapsed().as_secs_f64();
                 return Err(match self.save_for_resume(k, wall) {
@@ -618,7 +629,7 @@ impl<'o> Driver<'o> {
     }
 
     /// A sample: a row of `timeseries.csv`, the guards, the state kept, the observers.
-    fn sample(&mut self, observers: &mut [Box<dyn Observer>]) -> anyhow::Result<()> {
+    fn sample(&mut self, observers: &mut [&mut dyn Observer]) -> anyhow::Result<()> {
         let w = &self.world;
         let s = Sample::of(w);
         self.ts.write_all(s.csv_row().as_bytes())?;
@@ -640,7 +651,7 @@ impl<'o> Driver<'o> {
         self,
         meta: RunMeta,
         failure: Option<(StepError, String)>,
-        observers: &mut [Box<dyn Observer>],
+        observers: &mut [&mut dyn Observer],
     ) -> anyhow::Result<Summary> {
         let Self {
             world,

@@ -240,11 +240,10 @@ pub fn render(a: RenderArgs) -> Result<()> {
     };
     let progress = a.progress.shown();
     let domain = sc.domain().unwrap_or_else(|| built.world.beads.bounds());
-    let mut world = built.world;
-    match &a.from {
-        Some(p) => beadmill::checkpoint::load(&mut world, p)?,
-        None => beadmill::run::settle(&mut world, built.settle, progress)?,
-    }
+    let start = match &a.from {
+        Some(p) => beadmill::run::Start::Checkpoint(p),
+        None => beadmill::run::Start::Scene,
+    };
     let job = beadmill::headless::Job {
         out: a.out.clone(),
         width: a.width,
@@ -266,17 +265,24 @@ pub fn render(a: RenderArgs) -> Result<()> {
         progress,
         field,
     };
-    let done = beadmill::headless::render(&job, &mut world, domain, regions, &sc.name)?;
+    let done =
+        beadmill::headless::render(&job, &sc, &source.origin, built, start, domain, regions)?;
+    let s = &done.summary;
     println!(
-        "{}: {} frames of {}×{} ({} steps, {:.1} s wall, {:.1} ms per frame to render) on {}",
+        "{}: {} frames of {}×{} ({} steps, {:.1} s wall, {:.1} ms per frame to render) on {}, energy balance error {:.2e}",
         sc.name,
         done.frames,
         a.width,
         a.height,
-        done.steps,
-        done.wall_s,
+        s.steps,
+        s.wall_time_s,
         1e3 * done.render_s / done.frames as f64,
-        done.adapter
+        done.adapter,
+        s.energy_balance_error
+    );
+    println!(
+        "wrote {}/{{summary.json,timeseries.csv,beads.csv}}",
+        a.out.display()
     );
     if job.png {
         println!(

@@ -136,7 +136,12 @@ pub fn run(a: RunArgs) -> Result<()> {
         log_progress: !a.progress.quiet,
         checkpoint_every: (a.checkpoint_every > 0.0)
             .then(|| std::time::Duration::from_secs_f64(60.0 * a.checkpoint_every)),
+        resumable: true,
     };
+    let mut observers: Vec<&mut dyn Observer> = observers
+        .iter_mut()
+        .map(|o| o.as_mut() as &mut dyn Observer)
+        .collect();
     let s = beadmill::run::run(
         &sc,
         &source.origin,

@@ -122,6 +122,23 @@ fn render_writes_exactly_the_frames_asked_and_the_same_seed_gives_the_same_pixel
             "frame_00003.png"
         ]
     );
+    // The frames are the samples of a run: its time series has a row per frame, at
+    // k × speed / fps (the default 0.02 / 30) to within a step, and its summary is complete.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["completed"], true);
+    let dt = summary["dt"].as_f64().unwrap();
+    let ts = std::fs::read_to_string(a.join("timeseries.csv")).unwrap();
+    let times: Vec<f64> = ts
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(times.len(), names.len(), "{times:?}");
+    for (k, t) in times.iter().enumerate() {
+        let want = k as f64 * 0.02 / 30.0;
+        assert!((t - want).abs() <= dt, "frame {k} at t = {t}, not {want}");
+    }
     for n in &names {
         let (ia, ib) = (png(&a.join(n)), png(&b.join(n)));
         assert_eq!(ia.dimensions(), (320, 200));

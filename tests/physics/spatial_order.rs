@@ -315,12 +315,7 @@ fn frequent_rebuilds_keep_the_beads_in_spatial_order() {
     use beadmill::dem::world::FREQUENT_BUILDS;
     let n = 6000;
     let probe = wet_bed(n, None, None, Numerics::default().skin, false);
-    let v_max = probe
-        .beads
-        .v
-        .iter()
-        .map(|v| v.length())
-        .fold(0.0, f64::max);
+    let v_max = probe.beads.v.iter().map(|v| v.length()).fold(0.0, f64::max);
     // The skin (× d) that the fastest bead's half crossing takes this many steps to cover.
     let skin_for = |steps: f64| 2.0 * v_max * probe.dt * steps / D;
     assert!(
@@ -333,7 +328,14 @@ fn frequent_rebuilds_keep_the_beads_in_spatial_order() {
         thin.step().unwrap();
         plain.step().unwrap();
     }
-    assert!(thin.neighbour_builds() > 2, "{} builds", thin.neighbour_builds());
-    assert!(thin.reorders(), "a list rebuilt every few steps kept the fill's numbering");
+    assert!(
+        thin.neighbour_builds() > 2,
+        "{} builds",
+        thin.neighbour_builds()
+    );
+    assert!(
+        thin.reorders(),
+        "a list rebuilt every few steps kept the fill's numbering"
+    );
     assert!(!plain.reorders(), "a list rebuilt rarely was renumbered");
 }
