@@ -121,9 +121,13 @@ pub fn check_report(sc: &Scene, source: &SceneSource, built: &Built) -> String {
                 "beads kept in id order ({n} beads, under {} for spatial order)",
                 crate::dem::world::REORDER_MIN_BEADS
             ),
-            None =>
-                "beads renumbered into the neighbour cells' order once mixing has scrambled them"
-                    .to_string(),
+            None => format!(
+                "beads renumbered into the neighbour cells' order once a bead moves faster than \
+                 {:.3} m/s (half the skin in {} steps: the list rebuilt often) or mixing has \
+                 scrambled them",
+                0.5 * w.skin() / (crate::dem::world::FREQUENT_BUILDS * w.dt),
+                crate::dem::world::FREQUENT_BUILDS
+            ),
         }
     );
     let per_bead = 6 * 24 + 4 * 8;
