@@ -376,12 +376,22 @@ pub fn render(
     domain: (DVec3, DVec3),
     regions: Option<Regions>,
 ) -> Result<Done> {
+    let frame_dt = job.speed / job.fps;
+    let dt = built.world.dt;
+    if frame_dt < dt {
+        bail!(
+            "--speed {} at --fps {} puts {frame_dt:.3e} s between frames, less than the time step \
+             ({dt:.3e} s): frames would repeat a state; use --speed {:.3e} or more",
+            job.speed,
+            job.fps,
+            dt * job.fps
+        );
+    }
     let mut frames = Frames::new(job, &built.world, domain, regions, &scene.name)?;
     let mut vtk = match &job.vtk {
         Some(dir) => Some(crate::vtk::VtkSeries::create(dir)?),
         None => None,
     };
-    let frame_dt = job.speed / job.fps;
     let mut timed = scene.clone();
     timed.run.sample_every = frame_dt;
     timed.run.duration = (job.frames - 1) as f64 * frame_dt;

@@ -309,3 +309,35 @@ diameter = 1.8e-3
     let rows = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
     assert!(rows.lines().count() > 5);
 }
+
+/// `render` with frames closer in simulated time than a step (they would repeat a state) is
+/// refused before it settles or writes anything, with the smallest `--speed` that works.
+#[cfg(feature = "gui")]
+#[test]
+fn render_frames_closer_than_a_step() {
+    let dir = tempdir();
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, GOOD).unwrap();
+    let out = dir.join("frames");
+    // The box's step is microseconds; 1e-7 s of simulated time per second of video at 30 fps
+    // puts 3.3e-9 s between frames.
+    let o = Command::new(bin())
+        .args([
+            "render",
+            path.to_str().unwrap(),
+            "--speed",
+            "1e-7",
+            "-q",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "render ran: {err}");
+    assert!(
+        err.contains("less than the time step") && err.contains("use --speed"),
+        "{err}"
+    );
+    assert!(!out.exists(), "{} was created", out.display());
+}
