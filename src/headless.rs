@@ -208,13 +208,15 @@ pub struct Frames {
 }
 
 impl Frames {
-    /// Opens what the job writes into (its folder, the video, the recording) for `world`.
+    /// Opens what the job writes into (its folder, the video, the recording) for `world`; the
+    /// first frame drawn is frame `first` (a render resumed after that many).
     pub fn new(
         job: &Job,
         world: &World,
         domain: (DVec3, DVec3),
         regions: Option<Regions>,
         name: &str,
+        first: usize,
     ) -> Result<Self> {
         if job.video.is_some() {
             require_ffmpeg()?;
@@ -251,7 +253,7 @@ impl Frames {
             snap: Snapshot::default(),
             auto_hi: 0.0,
             fields: Default::default(),
-            written: 0,
+            written: first,
             render_s: 0.0,
         })
     }
@@ -365,7 +367,9 @@ impl crate::run::Observer for Frames {
 /// Renders `job.frames` frames of a built scene: a run whose samples are the frames (one
 /// every `speed / fps` simulated seconds, the first at t = 0), so that the frames come with
 /// the run's `timeseries.csv`, `summary.json` and `beads.csv` in the same folder, and with its
-/// guards. Starts as [`crate::run::run`] does: from a checkpoint, or settling the scene's beads.
+/// guards. Starts as [`crate::run::run`] does: from a checkpoint, settling the scene's beads,
+/// or where an interrupted render into the same folder stopped (PNG frames only). `done.frames`
+/// counts the frames this call drew.
 #[allow(clippy::too_many_arguments)]
 pub fn render(
     job: &Job,
@@ -387,7 +391,21 @@ pub fn render(
             dt * job.fps
         );
     }
-    let mut frames = Frames::new(job, &built.world, domain, regions, &scene.name)?;
+    // Only PNG frames can be continued: a video or a recording would restart.
+    let resumable = job.video.is_none() && job.record.is_none();
+    let first = match start {
+        crate::run::Start::Resume => {
+            if !resumable {
+                bail!(
+                    "--resume continues PNG frames only: a video or a recording cannot be \
+                     continued; render again without --resume"
+                );
+            }
+            crate::run::resumed_samples(&job.out)?
+        }
+        _ => 0,
+    };
+    let mut frames = Frames::new(job, &built.world, domain, regions, &scene.name, first)?;
     let mut vtk = match &job.vtk {
         Some(dir) => Some(crate::vtk::VtkSeries::create(dir)?),
         None => None,
@@ -399,7 +417,7 @@ pub fn render(
         progress: job.progress,
         log_progress: false,
         checkpoint_every: None,
-        resumable: false,
+        resumable,
     };
     crate::run::install_interrupt_handler();
     let mut observers: Vec<&mut dyn crate::run::Observer> = vec![&mut frames];
@@ -423,7 +441,7 @@ pub fn render(
         );
     }
     Ok(Done {
-        frames: frames.written(),
+        frames: frames.written() - first,
         render_s: frames.render_s(),
         adapter: frames.adapter().to_string(),
         summary,

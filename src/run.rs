@@ -828,6 +828,21 @@ pub fn settle(world: &mut World, seconds: f64, progress: bool) -> Result<(), Ste
     Ok(())
 }
 
+/// How many samples the interrupted run in `out` had taken (the rows of `timeseries.csv` it
+/// will keep): where a resumed run's observers that number their outputs go on from.
+pub fn resumed_samples(out: &Path) -> anyhow::Result<usize> {
+    let path = out.join("resume.json");
+    let text = std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "nothing to resume in {}: no resume.json (was it interrupted?)",
+            out.display()
+        )
+    })?;
+    let r: Resume =
+        serde_json::from_str(&text).with_context(|| format!("{} is damaged", path.display()))?;
+    Ok(r.rows.len())
+}
+
 /// Removes what a run killed outright left half-written in `out` (its `.NAME.PID.tmp` files).
 fn remove_stale_temporaries(out: &Path) {
     let Ok(dir) = std::fs::read_dir(out) else {

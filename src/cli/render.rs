@@ -69,6 +69,11 @@ pub struct RenderArgs {
     /// Start from a checkpoint written by `beadmill fill` instead of filling and settling.
     #[arg(long, value_name = "STATE")]
     from: Option<PathBuf>,
+    /// Continue a render into the same --out folder that was interrupted (Ctrl-C or SIGTERM)
+    /// from the checkpoint it saved there: the frames written are kept and the next ones
+    /// follow. PNG frames only (a video or a recording cannot be continued).
+    #[arg(long, conflicts_with = "from")]
+    resume: bool,
     #[command(flatten)]
     progress: Progress,
 }
@@ -240,9 +245,10 @@ pub fn render(a: RenderArgs) -> Result<()> {
     };
     let progress = a.progress.shown();
     let domain = sc.domain().unwrap_or_else(|| built.world.beads.bounds());
-    let start = match &a.from {
-        Some(p) => beadmill::run::Start::Checkpoint(p),
-        None => beadmill::run::Start::Scene,
+    let start = match (&a.from, a.resume) {
+        (Some(p), _) => beadmill::run::Start::Checkpoint(p),
+        (None, true) => beadmill::run::Start::Resume,
+        (None, false) => beadmill::run::Start::Scene,
     };
     let job = beadmill::headless::Job {
         out: a.out.clone(),

@@ -155,6 +155,103 @@ fn render_writes_exactly_the_frames_asked_and_the_same_seed_gives_the_same_pixel
     }
 }
 
+/// Ctrl-C during `render` leaves the frames drawn and a checkpoint; `--resume` draws the rest,
+/// and the frames, time series and beads equal an uninterrupted render's (to the byte: the
+/// same state drawn by the same renderer). A video cannot be continued and is refused.
+#[test]
+fn an_interrupted_render_resumes_into_the_same_frames() {
+    if !crate::adapter_or_skip("an_interrupted_render_resumes_into_the_same_frames") {
+        return;
+    }
+    let args = |out: &Path| -> Vec<String> {
+        let mut v: Vec<String> = ["render"].iter().map(|s| s.to_string()).collect();
+        v.extend(SCENE.iter().map(|s| s.to_string()));
+        for a in [
+            "--frames",
+            "24",
+            "--width",
+            "160",
+            "--height",
+            "100",
+            "--cut-plane",
+            "y=0",
+            "--range",
+            "0:3",
+            "-q",
+            "--out",
+        ] {
+            v.push(a.into());
+        }
+        v.push(out.to_str().unwrap().into());
+        v
+    };
+    let whole = tempdir("render-whole");
+    let a = args(&whole);
+    beadmill(&a.iter().map(String::as_str).collect::<Vec<_>>());
+
+    let cut = tempdir("render-cut");
+    let child = Command::new(bin())
+        .args(args(&cut))
+        .env("XDG_RUNTIME_DIR", tempdir("xdg"))
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t = std::time::Instant::now();
+    while !cut.join("frame_00003.png").exists() {
+        assert!(t.elapsed().as_secs() < 60, "the render drew no frames");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let ok = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("--resume"),
+        "the render was not interrupted: {err}"
+    );
+    assert!(cut.join("resume.json").exists() && !cut.join("summary.json").exists());
+    let drawn = std::fs::read_dir(&cut)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .ends_with(".png")
+        })
+        .count();
+    assert!(drawn < 24, "all {drawn} frames drawn before the interrupt");
+
+    let mut video = args(&cut);
+    video.extend(["--resume", "--video", "x.mp4"].map(String::from));
+    let o = Command::new(bin()).args(&video).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("PNG frames only"), "{e}");
+
+    let mut resume = args(&cut);
+    resume.push("--resume".into());
+    beadmill(&resume.iter().map(String::as_str).collect::<Vec<_>>());
+    for k in 0..24 {
+        let n = format!("frame_{k:05}.png");
+        assert_eq!(
+            std::fs::read(whole.join(&n)).unwrap(),
+            std::fs::read(cut.join(&n)).unwrap(),
+            "{n} differs from the uninterrupted render's"
+        );
+    }
+    for f in ["timeseries.csv", "beads.csv"] {
+        assert_eq!(
+            std::fs::read(whole.join(f)).unwrap(),
+            std::fs::read(cut.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    assert!(!cut.join("resume.json").exists());
+}
+
 #[test]
 fn video_is_h264_of_the_requested_size_and_frame_count() {
     if !crate::adapter_or_skip("video_is_h264_of_the_requested_size_and_frame_count") {
