@@ -665,10 +665,15 @@ impl Compute {
             Over::Blocks => (blocks.min(65_535), blocks.div_ceil(65_535)),
             Over::Once => (1, 1),
         };
-        let forces = [(&self.contact, beads), (&self.wall_contacts, beads)];
-        let mut step = vec![(&self.drift, beads), (&self.turn, (1, 1))];
+        // Without walls neither the stirrer's turning nor the wall contacts are dispatched.
+        let mut forces = vec![(&self.contact, beads)];
+        let mut step = vec![(&self.drift, beads)];
+        if !walls.is_empty() {
+            forces.push((&self.wall_contacts, beads));
+            step.push((&self.turn, (1, 1)));
+        }
         step.extend(self.build.iter().map(|(k, o)| (k, over(*o))));
-        step.extend(forces);
+        step.extend(forces.iter().copied());
         step.push((&self.kick, beads));
         let mut first: Vec<_> = self.build.iter().map(|(k, o)| (k, over(*o))).collect();
         first.extend(forces);
