@@ -285,8 +285,9 @@ pub struct Options {
     /// Also save what `--resume` needs every this much wall time (at the next sample), so
     /// that a run killed outright loses at most about that much; None: only when interrupted.
     pub checkpoint_every: Option<Duration>,
-    /// An interrupted run saves what `--resume` needs; otherwise (`render`) it stops at once
-    /// and keeps only the files already complete.
+    /// An interrupted run saves what `--resume` needs; otherwise (a render into a video or a
+    /// recording, which cannot be continued) it stops at once and keeps only the files already
+    /// complete.
     pub resumable: bool,
 }
 
@@ -349,15 +350,8 @@ fn begin(
 ) -> anyhow::Result<(Option<Resume>, f64)> {
     let resume = match start {
         Start::Resume => {
+            let r = read_resume(out)?;
             let path = out.join("resume.json");
-            let text = std::fs::read_to_string(&path).with_context(|| {
-                format!(
-                    "nothing to resume in {}: no resume.json (was the run interrupted?)",
-                    out.display()
-                )
-            })?;
-            let r: Resume = serde_json::from_str(&text)
-                .with_context(|| format!("{} is damaged", path.display()))?;
             if !STATE_FILES.contains(&r.state.as_str()) {
                 anyhow::bail!("{} is damaged: no state file `{}`", path.display(), r.state);
             }
@@ -831,16 +825,19 @@ pub fn settle(world: &mut World, seconds: f64, progress: bool) -> Result<(), Ste
 /// How many samples the interrupted run in `out` had taken (the rows of `timeseries.csv` it
 /// will keep): where a resumed run's observers that number their outputs go on from.
 pub fn resumed_samples(out: &Path) -> anyhow::Result<usize> {
+    Ok(read_resume(out)?.rows.len())
+}
+
+/// The progress an interrupted run saved in `out`.
+fn read_resume(out: &Path) -> anyhow::Result<Resume> {
     let path = out.join("resume.json");
     let text = std::fs::read_to_string(&path).with_context(|| {
         format!(
-            "nothing to resume in {}: no resume.json (was it interrupted?)",
+            "nothing to resume in {}: no resume.json (was the run interrupted?)",
             out.display()
         )
     })?;
-    let r: Resume =
-        serde_json::from_str(&text).with_context(|| format!("{} is damaged", path.display()))?;
-    Ok(r.rows.len())
+    serde_json::from_str(&text).with_context(|| format!("{} is damaged", path.display()))
 }
 
 /// Removes what a run killed outright left half-written in `out` (its `.NAME.PID.tmp` files).
