@@ -71,7 +71,9 @@ pub struct RenderArgs {
     from: Option<PathBuf>,
     /// Continue a render into the same --out folder that was interrupted (Ctrl-C or SIGTERM)
     /// from the checkpoint it saved there: the frames written are kept and the next ones
-    /// follow. PNG frames only (a video or a recording cannot be continued).
+    /// follow. PNG frames only (a video or a recording cannot be continued). The automatic
+    /// colour range and the --field mean start afresh: with a fixed --range and no --field the
+    /// frames are those of an uninterrupted render.
     #[arg(long, conflicts_with = "from")]
     resume: bool,
     #[command(flatten)]

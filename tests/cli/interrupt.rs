@@ -50,12 +50,7 @@ fn interrupted(dir: &Path, extra: &[&str], after: Duration) -> std::process::Out
         std::thread::sleep(Duration::from_millis(20));
     }
     std::thread::sleep(after);
-    let ok = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(ok.success());
-    let out = child.wait_with_output().unwrap();
+    let out = crate::common::interrupt(child);
     assert!(
         !out.status.success(),
         "the run finished before the interrupt; make it longer"

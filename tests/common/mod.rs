@@ -70,6 +70,16 @@ pub fn bin() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_BIN_EXE_beadmill"))
 }
 
+/// Interrupts `child` as Ctrl-C does (SIGINT) and returns what it printed and how it ended.
+pub fn interrupt(child: std::process::Child) -> std::process::Output {
+    let ok = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success(), "kill -INT failed");
+    child.wait_with_output().unwrap()
+}
+
 /// Runs the program: (whether it succeeded, its standard output, its standard error).
 pub fn beadmill(args: &[&str]) -> (bool, String, String) {
     let o = std::process::Command::new(bin())

@@ -157,7 +157,8 @@ fn render_writes_exactly_the_frames_asked_and_the_same_seed_gives_the_same_pixel
 
 /// Ctrl-C during `render` leaves the frames drawn and a checkpoint; `--resume` draws the rest,
 /// and the frames, time series and beads equal an uninterrupted render's (to the byte: the
-/// same state drawn by the same renderer). A video cannot be continued and is refused.
+/// same state drawn by the same renderer, in a fixed colour range, since the automatic one
+/// starts afresh on resuming). A video cannot be continued and is refused.
 #[test]
 fn an_interrupted_render_resumes_into_the_same_frames() {
     if !crate::adapter_or_skip("an_interrupted_render_resumes_into_the_same_frames") {
@@ -201,12 +202,7 @@ fn an_interrupted_render_resumes_into_the_same_frames() {
         assert!(t.elapsed().as_secs() < 60, "the render drew no frames");
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
-    let ok = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(ok.success());
-    let out = child.wait_with_output().unwrap();
+    let out = crate::common::interrupt(child);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         !out.status.success() && err.contains("--resume"),
