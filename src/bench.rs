@@ -6,6 +6,7 @@
 
 use anyhow::Result;
 use beadmill::dem::{self, Beads, LubricationModel, Stage, World};
+use beadmill::run::{Driver, Stepped};
 use beadmill::scene::{self, SceneSource};
 use serde::Serialize;
 use std::path::Path;
@@ -56,13 +57,18 @@ fn cpu_model() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
-fn measure(name: &str, mut world: World, steps: u64) -> Result<Case> {
-    world.reset_counters();
+/// Times `steps` bare steps of the world on the run's driver (no sample, no observer).
+fn measure(name: &str, world: World, steps: u64) -> Result<Case> {
+    let mut driver = Driver::new(world, f64::INFINITY);
+    driver.world.reset_counters();
     let t = Instant::now();
     for _ in 0..steps {
-        world.step()?;
+        if let Stepped::Failed(e) = driver.step(&mut [])? {
+            return Err(e.into());
+        }
     }
     let wall = t.elapsed().as_secs_f64();
+    let world = &driver.world;
     let total = world.timers.total_seconds().max(1e-300);
     Ok(Case {
         case: name.to_string(),

@@ -407,12 +407,15 @@ struct Grid {
 
 impl Grid {
     fn new(x: &[DVec3], cell: f64) -> Self {
+        // Over the finite positions only: a bead flung to infinity (or NaN) is clamped into an
+        // edge cell, and the step that follows reports it as non-finite; its infinite extent
+        // would leave no cell size that fits.
         let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-        for p in x {
+        for p in x.iter().filter(|p| p.is_finite()) {
             lo = lo.min(*p);
             hi = hi.max(*p);
         }
-        if x.is_empty() {
+        if !lo.cmple(hi).all() {
             lo = DVec3::ZERO;
             hi = DVec3::ZERO;
         }

@@ -469,7 +469,8 @@ pub fn readouts_panel(ui: &mut egui::Ui, s: &Status, fps: f64, by: ColourBy, ran
     ui.colored_label(
         guard,
         format!(
-            "{} beads outside the walls, deepest overlap {:.1}% of d",
+            "since the last change: {} beads outside the walls at most, deepest overlap \
+             {:.1}% of d",
             s.escaped,
             100.0 * s.max_overlap
         ),

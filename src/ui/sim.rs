@@ -5,8 +5,9 @@
 
 use crate::analysis::regions::Regions;
 use crate::dem::drive::RAD_PER_S_PER_RPM;
-use crate::dem::{Drive, DynamicState, Effects, LubricationModel, Stage, StepError, World};
+use crate::dem::{Drive, DynamicState, Effects, LubricationModel, Stage, StepError};
 use crate::render::{ColourBy, Snapshot};
+use crate::run::{Driver, Stepped};
 use crate::scene::{self, Scene, SceneSource};
 use glam::DVec3;
 use std::collections::VecDeque;
@@ -122,8 +123,9 @@ pub struct Status {
     pub error: Option<String>,
     /// Something the simulation changed by itself, to show.
     pub note: Option<String>,
-    /// Guards: beads outside the walls and the deepest overlap (fraction of a diameter), over
-    /// the last half second.
+    /// Guards as a run's summary reports them, from the samples since the start, the last
+    /// live change or Reset: the most beads outside the walls and the deepest overlap
+    /// (fraction of a diameter).
     pub escaped: usize,
     pub max_overlap: f64,
     /// Live analysis of the contacts now (over the last half second): share of the collision
@@ -220,9 +222,10 @@ impl Drop for SimHandle {
 /// Wall time between the snapshots the thread publishes while the beads settle.
 const SETTLING_FRAME: Duration = Duration::from_millis(40);
 
-/// The simulation thread's state.
+/// The simulation thread's state: the world on the run's [`Driver`], sampled (its guards
+/// looked at, its state kept to go back to) every half second of wall time.
 pub struct Sim {
-    pub world: World,
+    pub driver: Driver,
     pub scene: Scene,
     start: Option<DynamicState>,
     settle: f64,
@@ -295,7 +298,7 @@ impl Sim {
             ..Default::default()
         };
         Ok(Sim {
-            world,
+            driver: Driver::new(world, f64::INFINITY),
             scene: sc,
             start: None,
             settle: built.settle,
@@ -320,7 +323,7 @@ impl Sim {
         };
         use crate::analysis::coarse;
         self.field_snapshots
-            .push_back(coarse::snapshot(slab, &self.world.beads));
+            .push_back(coarse::snapshot(slab, &self.driver.world.beads));
         while self.field_snapshots.len() > FIELD_SNAPSHOTS {
             self.field_snapshots.pop_front();
         }
@@ -355,7 +358,7 @@ impl Sim {
     pub fn apply(&mut self, c: &Cmd) {
         if c.changes_effects() {
             self.undo = Some(Undo {
-                state: self.world.dynamic_state(),
+                state: self.driver.world.dynamic_state(),
                 settings: self.settings(),
                 change: c.clone(),
             });
@@ -365,10 +368,10 @@ impl Sim {
 
     /// Applies one command to the world, without keeping the way back.
     fn set(&mut self, c: &Cmd) {
-        let mut effects: Effects = self.world.effects.clone();
+        let mut effects: Effects = self.driver.world.effects.clone();
         match *c {
             Cmd::SetRpm(rpm) => {
-                self.world.drive = Drive::constant(rpm * RAD_PER_S_PER_RPM);
+                self.driver.world.drive = Drive::constant(rpm * RAD_PER_S_PER_RPM);
                 self.status.rpm = rpm;
             }
             Cmd::SetViscosity(eta) => {
@@ -410,17 +413,17 @@ impl Sim {
                 self.sample_field();
             }
             Cmd::StepsPerContact(n) => {
-                self.world.numerics.steps_per_contact = n.max(1.0);
-                self.status.steps_per_contact = self.world.numerics.steps_per_contact;
+                self.driver.world.numerics.steps_per_contact = n.max(1.0);
+                self.status.steps_per_contact = self.driver.world.numerics.steps_per_contact;
             }
             Cmd::Integrator(i) => {
-                self.world.numerics.lubrication = i;
-                let e = self.world.effects.clone();
-                self.world.set_effects(e);
+                self.driver.world.numerics.lubrication = i;
+                let e = self.driver.world.effects.clone();
+                self.driver.world.set_effects(e);
             }
             Cmd::Skin(s) => {
                 let s = s.clamp(0.01, 2.0);
-                self.world.set_skin(s);
+                self.driver.world.set_skin(s);
                 self.status.skin = s;
             }
             Cmd::OuterCutoff(c) => {
@@ -435,10 +438,12 @@ impl Sim {
             Cmd::Reset => {
                 if let Some(s) = &self.start {
                     self.status.error = self
+                        .driver
                         .world
                         .restore(s.clone())
                         .err()
                         .map(|e| format!("cannot go back to the start: {e}"));
+                    self.driver.watch_afresh();
                     self.status.history.clear();
                     self.field_snapshots.clear();
                 }
@@ -446,20 +451,21 @@ impl Sim {
             Cmd::Step | Cmd::Load(_) | Cmd::Quit => {}
         }
         if c.changes_effects() {
-            self.world.set_effects(effects);
+            self.driver.world.set_effects(effects);
+            self.driver.watch_afresh();
         }
         // Live changes never break the stability bound: dt follows it.
-        let (dt, why) = self.world.auto_dt();
-        self.world.dt = dt;
+        let (dt, why) = self.driver.world.auto_dt();
+        self.driver.world.dt = dt;
         self.status.dt = dt;
         self.status.dt_reason = why;
-        self.status.implicit = self.world.lubrication_implicit();
+        self.status.implicit = self.driver.world.lubrication_implicit();
     }
 
     fn publish(&mut self, shared: &Mutex<Shared>) {
         self.back
-            .fill(&self.world, self.colour_by, self.status.regions.as_ref());
-        let w = &self.world;
+            .fill(&self.driver.world, self.colour_by, self.status.regions.as_ref());
+        let w = &self.driver.world;
         self.status.time = w.time;
         self.status.steps = w.steps;
         self.status.history.push_back((
@@ -479,30 +485,42 @@ impl Sim {
 
     /// Steps `n` times; stops on the first error, which it reports. When a bead has entered
     /// a wall after a live change, the change is refused: the state and settings from just
-    /// before it come back, and the message names the change and the fix.
+    /// before it come back, and the message names the change and the fix. Any other failure
+    /// takes the world back to its last sample, paused.
     fn advance(&mut self, n: u32) -> bool {
         for _ in 0..n {
-            if let Err(e) = self.world.step() {
-                self.status.paused = true;
-                match (&e, self.undo.take()) {
-                    (StepError::InWall { .. }, Some(u)) => {
-                        if let Err(r) = self.world.restore(u.state) {
-                            self.status.error =
-                                Some(format!("{e}; the state before could not be restored: {r}"));
-                            return false;
-                        }
-                        for c in &u.settings {
-                            self.set(c);
-                        }
-                        self.status.error = Some(format!(
-                            "{} refused, settings and state restored: {e}",
-                            describe(&u.change)
-                        ));
-                    }
-                    _ => self.status.error = Some(format!("{e} — press Reset")),
+            let e = match self.driver.step(&mut []) {
+                Ok(Stepped::Failed(e)) => e,
+                Ok(_) => continue,
+                Err(e) => {
+                    self.status.error = Some(format!("{e:#}"));
+                    return false;
                 }
-                return false;
+            };
+            self.status.paused = true;
+            match (&e, self.undo.take()) {
+                (StepError::InWall { .. }, Some(u)) => {
+                    if let Err(r) = self.driver.world.restore(u.state) {
+                        self.status.error =
+                            Some(format!("{e}; the state before could not be restored: {r}"));
+                        return false;
+                    }
+                    for c in &u.settings {
+                        self.set(c);
+                    }
+                    self.status.error = Some(format!(
+                        "{} refused, settings and state restored: {e}",
+                        describe(&u.change)
+                    ));
+                }
+                _ => {
+                    self.status.error = Some(match self.driver.back_to_sample() {
+                        Ok(t) => format!("{e} — back at t = {t:.6} s, the last state sampled"),
+                        Err(r) => format!("{e}; the last state sampled could not be restored: {r}"),
+                    })
+                }
             }
+            return false;
         }
         true
     }
@@ -519,7 +537,7 @@ impl Sim {
         // Settle first (rotating parts still), publishing as it goes so the window shows it.
         let mut pending = Vec::new();
         if self.settle > 0.0 {
-            let settling = crate::run::Settling::start(&mut self.world, self.settle);
+            let settling = crate::run::Settling::start(&mut self.driver.world, self.settle);
             let steps = settling.steps;
             let mut done = 0;
             while done < steps {
@@ -552,18 +570,19 @@ impl Sim {
                     break;
                 }
             }
-            settling.finish(&mut self.world);
+            settling.finish(&mut self.driver.world);
         }
         self.status.settling = false;
         self.status.history.clear();
-        self.start = Some(self.world.dynamic_state());
+        self.start = Some(self.driver.world.dynamic_state());
+        self.driver.watch_afresh();
         for c in pending.iter().filter(|c| **c != Cmd::Step) {
             self.apply(c);
         }
         self.publish(&shared);
-        let mut window = (Instant::now(), self.world.steps, [0.0f64; Stage::COUNT]);
+        let mut window = (Instant::now(), self.driver.world.steps, [0.0f64; Stage::COUNT]);
         let wall0 = Instant::now();
-        let sim0 = self.world.time;
+        let sim0 = self.driver.world.time;
         loop {
             let mut step_once = false;
             loop {
@@ -597,7 +616,7 @@ impl Sim {
             }
             if let Some(r) = self.real_time {
                 // Hold back when the simulation runs ahead of the wall clock × factor.
-                let ahead = (self.world.time - sim0) - r * wall0.elapsed().as_secs_f64();
+                let ahead = (self.driver.world.time - sim0) - r * wall0.elapsed().as_secs_f64();
                 if ahead > 0.0 {
                     std::thread::sleep(Duration::from_secs_f64((ahead / r).min(0.05)));
                     continue;
@@ -611,12 +630,12 @@ impl Sim {
             self.advance(n);
             let el = window.0.elapsed().as_secs_f64();
             if el > 0.5 {
-                let steps = (self.world.steps - window.1) as f64;
+                let steps = (self.driver.world.steps - window.1) as f64;
                 self.status.steps_per_s = steps / el;
-                self.status.particle_steps_per_s = steps * self.world.beads.len() as f64 / el;
-                self.status.sim_rate = steps * self.world.dt / el;
+                self.status.particle_steps_per_s = steps * self.driver.world.beads.len() as f64 / el;
+                self.status.sim_rate = steps * self.driver.world.dt / el;
                 let now: [f64; Stage::COUNT] =
-                    std::array::from_fn(|k| self.world.timers.seconds(Stage::ALL[k]));
+                    std::array::from_fn(|k| self.driver.world.timers.seconds(Stage::ALL[k]));
                 let d: Vec<f64> = (0..Stage::COUNT).map(|k| now[k] - window.2[k]).collect();
                 let total = d.iter().sum::<f64>().max(1e-12);
                 self.status.stages = Stage::ALL
@@ -624,9 +643,14 @@ impl Sim {
                     .zip(&d)
                     .map(|(s, x)| (s.name(), x / total))
                     .collect();
-                self.status.escaped = self.world.escaped();
-                self.status.max_overlap = self.world.max_overlap();
-                let c = crate::analysis::sample_contacts(&self.world, self.status.regions.as_ref());
+                // A sample: the guards look and the state is kept to go back to.
+                if let Err(e) = self.driver.sample(&mut []) {
+                    self.status.error = Some(format!("{e:#}"));
+                }
+                let guards = self.driver.guards();
+                self.status.escaped = guards.escaped_beads_max;
+                self.status.max_overlap = guards.max_overlap;
+                let c = crate::analysis::sample_contacts(&self.driver.world, self.status.regions.as_ref());
                 let energy: [f64; 4] =
                     std::array::from_fn(|m| c.regions.iter().map(|r| r.energy[m]).sum());
                 let total: f64 = energy.iter().sum();
@@ -641,7 +665,7 @@ impl Sim {
                         })
                     });
                 self.sample_field();
-                window = (Instant::now(), self.world.steps, now);
+                window = (Instant::now(), self.driver.world.steps, now);
             }
             self.publish(&shared);
         }
@@ -658,36 +682,36 @@ mod tests {
     fn speed_and_viscosity_commands_change_the_world() {
         let mut sim = Sim::load("ls1-small", &[], None).unwrap();
         sim.apply(&Cmd::SetRpm(3000.0));
-        assert!((sim.world.drive.omega_at(1.0) - 3000.0 * RAD_PER_S_PER_RPM).abs() < 1e-9);
-        assert!(sim.world.effects.lubrication.is_none());
+        assert!((sim.driver.world.drive.omega_at(1.0) - 3000.0 * RAD_PER_S_PER_RPM).abs() < 1e-9);
+        assert!(sim.driver.world.effects.lubrication.is_none());
         sim.apply(&Cmd::Lubrication(true));
         sim.apply(&Cmd::SetViscosity(50.0));
-        let l = sim.world.effects.lubrication.expect("lubricated");
+        let l = sim.driver.world.effects.lubrication.expect("lubricated");
         assert_eq!(l.viscosity, 50.0);
         let bounds = crate::dem::stability_bounds(
-            &sim.world.beads,
+            &sim.driver.world.beads,
             true,
-            &sim.world.effects,
-            &sim.world.numerics,
+            &sim.driver.world.effects,
+            &sim.driver.world.numerics,
         );
         let b = crate::dem::tightest(&bounds).unwrap();
-        assert!(sim.world.dt <= b.dt() * (1.0 + 1e-12));
+        assert!(sim.driver.world.dt <= b.dt() * (1.0 + 1e-12));
         // 50 Pa s: the films go implicit, the contact keeps setting dt, and the walls stay as
         // the scene has them (never wetted behind the user's back).
-        assert!(sim.world.lubrication_implicit());
+        assert!(sim.driver.world.lubrication_implicit());
         assert!(
             sim.status.dt_reason.starts_with("contact"),
             "{}",
             sim.status.dt_reason
         );
         assert!(!l.walls && sim.status.note.is_none());
-        assert!(sim.world.interaction_range_factor() > 0.0);
+        assert!(sim.driver.world.interaction_range_factor() > 0.0);
         sim.apply(&Cmd::SetViscosity(0.0));
-        assert!(sim.world.effects.lubrication.is_none());
+        assert!(sim.driver.world.effects.lubrication.is_none());
         sim.apply(&Cmd::Gravity(false));
-        assert!(sim.world.effects.gravity.is_none());
+        assert!(sim.driver.world.effects.gravity.is_none());
         for _ in 0..3 {
-            sim.world.step().unwrap();
+            sim.driver.world.step().unwrap();
         }
     }
 
@@ -697,13 +721,13 @@ mod tests {
     fn a_change_the_walls_cannot_hold_is_refused_and_taken_back() {
         let mut sim = Sim::load("ls1-small", &["beads.settle=0".into()], None).unwrap();
         for _ in 0..3 {
-            sim.world.step().unwrap();
+            sim.driver.world.step().unwrap();
         }
-        let (before, time) = (sim.world.beads.x.clone(), sim.world.time);
+        let (before, time) = (sim.driver.world.beads.x.clone(), sim.driver.world.time);
         sim.apply(&Cmd::SetRpm(3000.0));
         sim.apply(&Cmd::SetViscosity(1.0));
         // A bead driven into the shaft (on the axis, inside its material).
-        sim.world.beads.x[0] = DVec3::new(before[0].x, 0.0, 0.0);
+        sim.driver.world.beads.x[0] = DVec3::new(before[0].x, 0.0, 0.0);
         assert!(!sim.advance(1));
         let message = sim.status.error.clone().unwrap();
         assert!(
@@ -711,13 +735,35 @@ mod tests {
             "{message}"
         );
         assert!(message.contains("walls.material.kn"), "{message}");
-        assert_eq!(sim.world.beads.x, before);
-        assert_eq!(sim.world.time, time);
+        assert_eq!(sim.driver.world.beads.x, before);
+        assert_eq!(sim.driver.world.time, time);
         // The speed set before the refused change stays; the viscosity goes back to dry.
         assert_eq!(sim.status.rpm, 3000.0);
-        assert!(sim.world.effects.lubrication.is_none());
+        assert!(sim.driver.world.effects.lubrication.is_none());
         assert!(sim.status.paused);
-        sim.world.step().unwrap();
+        sim.driver.world.step().unwrap();
+    }
+
+    /// Any other failure (here a non-finite velocity) pauses the viewer with the world back at
+    /// its last sample, finite, and says so.
+    #[test]
+    fn a_failed_step_pauses_at_the_last_sample() {
+        let mut sim = Sim::load("ls1-small", &["beads.settle=0".into()], None).unwrap();
+        for _ in 0..3 {
+            sim.driver.world.step().unwrap();
+        }
+        sim.driver.sample(&mut []).unwrap();
+        let (x, time) = (sim.driver.world.beads.x.clone(), sim.driver.world.time);
+        assert!(sim.advance(2));
+        sim.driver.world.beads.v[7].y = f64::INFINITY;
+        assert!(!sim.advance(5));
+        let message = sim.status.error.clone().unwrap();
+        assert!(message.contains("non-finite"), "{message}");
+        assert!(message.contains("back at t ="), "{message}");
+        assert!(sim.status.paused);
+        assert_eq!(sim.driver.world.time, time);
+        assert_eq!(sim.driver.world.beads.x, x);
+        assert!(sim.advance(1));
     }
 
     /// The speed and accuracy knobs beside their cost reach the world: the skin re-lists the
@@ -726,19 +772,19 @@ mod tests {
     #[test]
     fn the_skin_and_cut_off_knobs_change_the_world() {
         let mut sim = Sim::load("ls1-small", &["beads.settle=0".into()], None).unwrap();
-        let pairs = sim.world.neighbour_pairs();
+        let pairs = sim.driver.world.neighbour_pairs();
         sim.apply(&Cmd::Skin(0.5));
-        assert_eq!(sim.world.numerics.skin, 0.5);
-        assert!((sim.world.skin() - 0.5 * 1.8e-3).abs() < 1e-12);
-        assert!(sim.world.neighbour_pairs() > pairs);
+        assert_eq!(sim.driver.world.numerics.skin, 0.5);
+        assert!((sim.driver.world.skin() - 0.5 * 1.8e-3).abs() < 1e-12);
+        assert!(sim.driver.world.neighbour_pairs() > pairs);
         sim.apply(&Cmd::SetViscosity(0.1));
         sim.apply(&Cmd::OuterCutoff(0.1));
-        assert_eq!(sim.world.effects.lubrication.unwrap().outer_cutoff, 0.1);
-        assert_eq!(sim.world.interaction_range_factor(), 0.1);
+        assert_eq!(sim.driver.world.effects.lubrication.unwrap().outer_cutoff, 0.1);
+        assert_eq!(sim.driver.world.interaction_range_factor(), 0.1);
         sim.apply(&Cmd::OuterCutoff(3.0));
         assert_eq!(sim.status.outer_cutoff, 0.45);
         for _ in 0..3 {
-            sim.world.step().unwrap();
+            sim.driver.world.step().unwrap();
         }
     }
 
@@ -749,7 +795,7 @@ mod tests {
     fn the_field_command_grids_the_beads_on_the_plane() {
         let mut sim = Sim::load("ls1-small", &["beads.settle=0".into()], None).unwrap();
         for _ in 0..200 {
-            sim.world.step().unwrap();
+            sim.driver.world.step().unwrap();
         }
         sim.apply(&Cmd::Field(Some((0, 0.03, 0.0))));
         let f = sim.status.field.clone().expect("a field");

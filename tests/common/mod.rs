@@ -135,31 +135,32 @@ pub fn build(scene: &str, set: &[&str]) -> Result<beadmill::scene::Built, String
     sc.build(&source).map_err(|e| e.to_string())
 }
 
-/// Steps `world` for `duration`, looking at it every `every` seconds.
-pub fn stir(mut world: World, duration: f64, every: f64) -> Outcome {
+/// Steps `world` for `duration` on the run's driver, sampling it (the guards looking) every
+/// `every` seconds and at the end.
+pub fn stir(world: World, duration: f64, every: f64) -> Outcome {
     use beadmill::output::Sample;
-    use beadmill::run::energy_balance_error;
+    use beadmill::run::{energy_balance_error, Driver, Stepped};
     let first = Sample::of(&world);
-    let (mut escaped, mut overlap) = (world.escaped(), world.max_overlap());
     let steps = (duration / world.dt).ceil() as u64;
-    let per = ((every / world.dt).round() as u64).max(1);
+    let mut driver = Driver::new(world, every);
     let mut error = None;
     for k in 1..=steps {
-        if let Err(e) = world.step() {
-            error = Some(e);
-            break;
-        }
-        if k % per == 0 || k == steps {
-            escaped = escaped.max(world.escaped());
-            overlap = overlap.max(world.max_overlap());
+        match driver.step(&mut []).expect("no observer to fail") {
+            Stepped::Failed(e) => {
+                error = Some(e);
+                break;
+            }
+            Stepped::Step if k == steps => driver.sample(&mut []).unwrap(),
+            _ => {}
         }
     }
-    let balance = energy_balance_error(&first, &Sample::of(&world));
+    let guards = driver.guards();
+    let world = driver.world;
     Outcome {
         error,
-        escaped_max: escaped,
-        max_overlap: overlap,
-        balance,
+        escaped_max: guards.escaped_beads_max,
+        max_overlap: guards.max_overlap,
+        balance: energy_balance_error(&first, &Sample::of(&world)),
         world,
     }
 }

@@ -10,5 +10,6 @@ mod initial_overlap;
 mod matrix;
 mod pinched_bead;
 mod rpm_jump;
+mod runaway_bead;
 mod squeeze_implicit;
 mod viscosity_jump;

@@ -1,14 +1,19 @@
 //! The batch driver: steps a built scene for its duration, samples it, and writes
-//! `timeseries.csv`, `beads.csv` and `summary.json` (scene.md) atomically.
+//! `timeseries.csv`, `beads.csv` and `summary.json` (scene.md) atomically, on the one
+//! [`Driver`] that the viewer's thread and `bench` step with too.
+
+mod driver;
 
 use crate::analysis::{steady, Analysis};
 use crate::dem::drive::RAD_PER_S_PER_RPM;
-use crate::dem::{Drive, DynamicState, Stage, StepError, World};
+use crate::dem::{Drive, Stage, StepError, World};
+use driver::Watch;
 use crate::output::{
-    write_atomic, AtomicFile, Guards, Sample, StageTime, Summary, TIMESERIES_HEADER,
+    write_atomic, AtomicFile, Sample, StageTime, Summary, TIMESERIES_HEADER,
 };
 use crate::scene::{Built, Scene};
 use anyhow::Context;
+pub use driver::{Driver, Observer, Stepped, OVERLAP_WARNING};
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
@@ -55,72 +60,6 @@ pub fn energy_balance_error(a: &Sample, b: &Sample) -> f64 {
         0.0
     } else {
         (de + d - w).abs() / scale
-    }
-}
-
-/// An overlap deeper than this fraction of a diameter is counted as a warning.
-pub const OVERLAP_WARNING: f64 = 0.1;
-
-/// The guards of summary.json: the world's own counts over the run and what `watch` saw at
-/// the samples.
-fn guards(world: &World, watch: &Watch) -> Guards {
-    let films = world.film_stats();
-    let implicit = world.lubrication_implicit();
-    Guards {
-        coincident_centres: world.guards.coincident_centres,
-        beads_in_walls: world.guards.beads_in_walls,
-        escaped_beads_max: watch.escaped,
-        max_overlap: watch.max_overlap,
-        deep_overlap_samples: watch.deep,
-        max_speed: watch.max_speed,
-        fast_samples: watch.fast,
-        speed_cap: watch.cap,
-        lubrication_integrator: world
-            .effects
-            .lubrication
-            .map(|_| if implicit { "implicit" } else { "explicit" }.to_string()),
-        film_solves: implicit.then_some(films.solves),
-        film_iterations_mean: implicit
-            .then(|| films.iterations as f64 / films.solves.max(1) as f64),
-        film_iterations_max: implicit.then_some(films.max_iterations),
-        film_solves_unconverged: implicit.then_some(films.unconverged),
-    }
-}
-
-/// Watches the guard quantities at every sample.
-#[derive(Clone, Debug, Serialize, serde::Deserialize)]
-struct Watch {
-    escaped: usize,
-    max_overlap: f64,
-    deep: usize,
-    max_speed: f64,
-    fast: usize,
-    cap: f64,
-}
-
-impl Watch {
-    fn new(world: &World) -> Self {
-        let surface = world.drive.max_omega() * world.rotating_reach();
-        let mut w = Watch {
-            escaped: 0,
-            max_overlap: 0.0,
-            deep: 0,
-            max_speed: 0.0,
-            fast: 0,
-            cap: (10.0 * surface.max(world.max_speed())).max(10.0),
-        };
-        w.look(world);
-        w
-    }
-
-    fn look(&mut self, world: &World) {
-        self.escaped = self.escaped.max(world.escaped());
-        let o = world.max_overlap();
-        self.max_overlap = self.max_overlap.max(o);
-        self.deep += usize::from(o > OVERLAP_WARNING);
-        let v = world.max_speed();
-        self.max_speed = self.max_speed.max(v);
-        self.fast += usize::from(v > self.cap);
     }
 }
 
@@ -186,15 +125,6 @@ pub fn beads_csv(world: &World) -> String {
         ));
     }
     s
-}
-
-/// Something that watches a run: called with the world at t = 0 and at every sample, then
-/// once at the end with the summary (recorders, VTK writers).
-pub trait Observer {
-    fn sample(&mut self, world: &World) -> anyhow::Result<()>;
-    fn finish(&mut self, _world: &World, _summary: &Summary) -> anyhow::Result<()> {
-        Ok(())
-    }
 }
 
 /// Saves the run's final state as a checkpoint (`run --save-state`), for `run --from` or
@@ -295,7 +225,7 @@ pub struct Options {
 /// Nothing is written under a final name unless the run completes.
 ///
 /// In three phases: [`begin`] (resume, checkpoint or settling), the steps with their samples
-/// ([`Driver::steps`]), then the summary ([`Driver::finish`]).
+/// ([`Batch::steps`], on the one [`Driver`]), then the summary ([`Batch::finish`]).
 pub fn run(
     scene: &Scene,
     origin: &str,
@@ -313,20 +243,20 @@ pub fn run(
         ..
     } = built;
     let (resume, settled) = begin(scene, &mut world, settle, start, out, options.progress)?;
-    let mut driver = Driver::new(scene, world, resume, settled, out, options)?;
-    if !driver.resumed {
+    let mut batch = Batch::new(scene, world, resume, settled, out, options)?;
+    if !batch.resumed {
         for o in observers.iter_mut() {
-            o.sample(&driver.world)?;
+            o.sample(&batch.driver.world)?;
         }
     }
-    let failure = driver.steps(observers)?;
+    let failure = batch.steps(observers)?;
     let meta = RunMeta {
         scene: scene.name.clone(),
         origin: origin.to_string(),
         dt_auto,
         dt_bound: dt_bound.map(|b| b.describe()),
     };
-    driver.finish(meta, failure, observers)
+    batch.finish(meta, failure, observers)
 }
 
 /// What a summary says of a run besides the world's own figures.
@@ -381,21 +311,46 @@ fn begin(
     Ok((resume, settled))
 }
 
-/// A run under way: the world, its samples and `timeseries.csv` being written, the analysis
-/// and the guards watching it.
-struct Driver<'o> {
-    world: World,
+/// `timeseries.csv` being written: a row per sample.
+struct Series {
+    file: AtomicFile,
+    samples: Vec<Sample>,
+}
+
+impl Observer for Series {
+    fn sample(&mut self, world: &World) -> anyhow::Result<()> {
+        let s = Sample::of(world);
+        self.file.write_all(s.csv_row().as_bytes())?;
+        self.samples.push(s);
+        Ok(())
+    }
+}
+
+/// The observers of a step: the run's own (the time series, the analysis), then the caller's.
+fn everyone<'a>(
+    series: &'a mut Series,
+    analysis: &'a mut Option<Analysis>,
+    rest: &'a mut [&mut dyn Observer],
+) -> Vec<&'a mut dyn Observer> {
+    let mut all: Vec<&'a mut dyn Observer> = Vec::with_capacity(2 + rest.len());
+    all.push(series);
+    if let Some(a) = analysis {
+        all.push(a);
+    }
+    all.extend(rest.iter_mut().map(|o| &mut **o as &mut dyn Observer));
+    all
+}
+
+/// A run under way: the driven world with `timeseries.csv` being written, the analysis, and
+/// what a run adds around the driver (the duration, the progress bar, the saves for
+/// `--resume`).
+struct Batch<'o> {
+    driver: Driver,
     out: &'o Path,
     duration: f64,
-    every: f64,
     settled: f64,
-    ts: AtomicFile,
-    samples: Vec<Sample>,
+    series: Series,
     analysis: Option<Analysis>,
-    watch: Watch,
-    /// The state at the last sample, kept for a step that fails.
-    last_good: DynamicState,
-    next_sample: f64,
     /// Steps and wall seconds done before this process (a resumed run).
     done: u64,
     wall_before: f64,
@@ -410,7 +365,7 @@ struct Driver<'o> {
     state_file: Option<String>,
 }
 
-impl<'o> Driver<'o> {
+impl<'o> Batch<'o> {
     /// Opens `timeseries.csv` with the first sample (or the resumed run's rows) and starts the
     /// analysis and the guards.
     fn new(
@@ -421,28 +376,27 @@ impl<'o> Driver<'o> {
         out: &'o Path,
         options: Options,
     ) -> anyhow::Result<Self> {
-        let mut ts = AtomicFile::create(&out.join("timeseries.csv"))
+        let mut file = AtomicFile::create(&out.join("timeseries.csv"))
             .with_context(|| format!("cannot write into {}", out.display()))?;
-        writeln!(ts, "{TIMESERIES_HEADER}")?;
-        let mut samples = Vec::new();
+        writeln!(file, "{TIMESERIES_HEADER}")?;
+        let mut series = Series {
+            file,
+            samples: Vec::new(),
+        };
         match &resume {
             Some(r) => {
                 for row in &r.rows {
-                    samples.push(
+                    series.samples.push(
                         Sample::parse(row)
                             .with_context(|| format!("resume.json: bad row `{row}`"))?,
                     );
-                    ts.write_all(row.as_bytes())?;
+                    series.file.write_all(row.as_bytes())?;
                 }
-                if samples.is_empty() {
+                if series.samples.is_empty() {
                     anyhow::bail!("resume.json has no rows");
                 }
             }
-            None => {
-                let first = Sample::of(&world);
-                ts.write_all(first.csv_row().as_bytes())?;
-                samples.push(first);
-            }
+            None => series.sample(&world)?,
         }
         let analysis = match (scene.analysis_config(), &resume) {
             (None, _) => None,
@@ -462,27 +416,22 @@ impl<'o> Driver<'o> {
                 )?)
             }
         };
-        let watch = match &resume {
-            Some(r) => r.watch.clone(),
-            None => Watch::new(&world),
-        };
         let (done, wall_before) = resume.as_ref().map_or((0, 0.0), |r| (r.done, r.wall_s));
+        let steps0 = world.steps.saturating_sub(done);
+        let every = scene.run.sample_every;
+        // Samples fall every `sample_every` from the run's start (a checkpoint's time).
+        let driver = match &resume {
+            Some(r) => Driver::resumed(world, every, r.next_sample, r.watch.clone()),
+            None => Driver::new(world, every),
+        };
         Ok(Self {
-            last_good: world.dynamic_state(),
-            steps0: world.steps.saturating_sub(done),
+            driver,
+            steps0,
             duration: scene.run.duration,
-            every: scene.run.sample_every,
-            // Samples fall every `sample_every` from the run's start (a checkpoint's time).
-            next_sample: resume
-                .as_ref()
-                .map_or(world.time + scene.run.sample_every, |r| r.next_sample),
-            world,
             out,
             settled,
-            ts,
-            samples,
+            series,
             analysis,
-            watch,
             done,
             wall_before,
             wall: wall_before,
@@ -502,18 +451,18 @@ impl<'o> Driver<'o> {
         };
         let r = Resume {
             done,
-            next_sample: self.next_sample,
+            next_sample: self.driver.next_sample,
             wall_s,
             settled: self.settled,
-            watch: self.watch.clone(),
+            watch: self.driver.watch.clone(),
             // Rows print f64 in their shortest round-trip form: re-printing the parsed
             // samples gives the rows back to the byte.
-            rows: self.samples.iter().map(Sample::csv_row).collect(),
+            rows: self.series.samples.iter().map(Sample::csv_row).collect(),
             analysis: self.analysis.as_ref().map(Analysis::progress),
             state: name.into(),
         };
         let path = self.out.join(name);
-        crate::checkpoint::save(&self.world, &path)?;
+        crate::checkpoint::save(&self.driver.world, &path)?;
         write_atomic(
             &self.out.join("resume.json"),
             serde_json::to_string(&r)?.as_bytes(),
@@ -533,14 +482,14 @@ impl<'o> Driver<'o> {
         &mut self,
         observers: &mut [&mut dyn Observer],
     ) -> anyhow::Result<Option<(StepError, String)>> {
-        let steps = (self.duration / self.world.dt).ceil() as u64;
+        let steps = (self.duration / self.driver.world.dt).ceil() as u64;
         let bar = self.options.progress.then(|| {
             progress_bar(
                 steps,
                 "{spinner} {elapsed_precise} [{bar:40}] {percent:>3}% t={msg} ETA {eta}",
             )
         });
-        self.world.reset_counters();
+        self.driver.world.reset_counters();
         let t_wall = Instant::now();
         let mut saved_at = t_wall;
         let mut failure = None;
@@ -553,7 +502,7 @@ impl<'o> Driver<'o> {
                     anyhow::bail!(
                         "interrupted at t = {:.6e} s (step {k} of {steps}); only the files \
                          already complete were kept",
-                        self.world.time
+                        self.driver.world.time
                     );
                 }
                 let wall = self.wall_before + t_wall.elapsed().as_secs_f64();
@@ -562,25 +511,30 @@ impl<'o> Driver<'o> {
                     Ok(path) => anyhow::anyhow!(
                         "interrupted at t = {:.6e} s (step {k} of {steps}); the state is saved in \
                          {}: continue with the same command and --resume",
-                        self.world.time,
+                        self.driver.world.time,
                         path.display()
                     ),
                 });
             }
-            if let Err(e) = self.world.step() {
-                if let Some(b) = &bar {
-                    b.abandon();
+            let mut all = everyone(&mut self.series, &mut self.analysis, observers);
+            let sampled = match self.driver.step(&mut all)? {
+                Stepped::Failed(e) => {
+                    if let Some(b) = &bar {
+                        b.abandon();
+                    }
+                    let note = keep_last_good(&mut self.driver, self.out);
+                    failure = Some((e, note));
+                    break;
                 }
-                let note = keep_last_good(&mut self.world, &self.last_good, self.out);
-                failure = Some((e, note));
-                break;
-            }
-            if let Some(a) = &mut self.analysis {
-                a.observe(&self.world);
-            }
-            let w = &self.world;
-            if w.time + 1e-9 * w.dt >= self.next_sample || k + 1 == steps {
-                self.sample(observers)?;
+                Stepped::Sampled => true,
+                Stepped::Step if k + 1 == steps => {
+                    self.driver.sample(&mut all)?;
+                    true
+                }
+                Stepped::Step => false,
+            };
+            drop(all);
+            if sampled {
                 if self
                     .options
                     .checkpoint_every
@@ -598,7 +552,7 @@ impl<'o> Driver<'o> {
                         eprintln!(
                             "t = {:.6} s: step {} of {steps} ({:.1}%) after {:.1} min of wall time, \
                              about {:.0} min to go; checkpoint saved in {}",
-                            self.world.time,
+                            self.driver.world.time,
                             k + 1,
                             100.0 * (k + 1) as f64 / steps as f64,
                             wall / 60.0,
@@ -611,7 +565,7 @@ impl<'o> Driver<'o> {
             if let Some(b) = &bar {
                 if k % 64 == 0 {
                     b.set_position(k);
-                    b.set_message(format!("{:.4e} s", self.world.time));
+                    b.set_message(format!("{:.4e} s", self.driver.world.time));
                 }
             }
         }
@@ -622,23 +576,6 @@ impl<'o> Driver<'o> {
         Ok(failure)
     }
 
-    /// A sample: a row of `timeseries.csv`, the guards, the state kept, the observers.
-    fn sample(&mut self, observers: &mut [&mut dyn Observer]) -> anyhow::Result<()> {
-        let w = &self.world;
-        let s = Sample::of(w);
-        self.ts.write_all(s.csv_row().as_bytes())?;
-        self.samples.push(s);
-        self.watch.look(w);
-        self.last_good = w.dynamic_state();
-        for o in observers.iter_mut() {
-            o.sample(w)?;
-        }
-        while self.next_sample <= w.time + 1e-9 * w.dt {
-            self.next_sample += self.every;
-        }
-        Ok(())
-    }
-
     /// Commits `timeseries.csv` and, when the run completed, `beads.csv` and the analysis'
     /// files; writes `summary.json` (also for a failed run, with `completed: false`).
     fn finish(
@@ -647,19 +584,18 @@ impl<'o> Driver<'o> {
         failure: Option<(StepError, String)>,
         observers: &mut [&mut dyn Observer],
     ) -> anyhow::Result<Summary> {
+        let guards = self.driver.guards();
         let Self {
-            world,
+            driver: Driver { world, .. },
             out,
-            ts,
-            samples,
+            series: Series { file, samples },
             analysis,
-            watch,
             settled,
             steps0,
             wall,
             ..
         } = self;
-        ts.commit()?;
+        file.commit()?;
         if failure.is_none() {
             write_atomic(&out.join("beads.csv"), beads_csv(&world).as_bytes())?;
         }
@@ -729,7 +665,7 @@ impl<'o> Driver<'o> {
             work_walls_J: world.energy.work_walls,
             neighbour_pairs: world.neighbour_pairs(),
             neighbour_builds: world.neighbour_builds(),
-            guards: guards(&world, &watch),
+            guards,
             stages: stage_times(&world, analysis.as_ref()),
             analysis: analysis_results,
             analysis_files,
@@ -856,18 +792,14 @@ fn remove_stale_temporaries(out: &Path) {
 /// After a failed step: puts the world back to the last sampled state and saves it, complete
 /// and loadable, as `out/last-good.state` for a look or a restart; the note that says so
 /// (empty when it could not be saved).
-fn keep_last_good(world: &mut World, last_good: &DynamicState, out: &Path) -> String {
+fn keep_last_good(driver: &mut Driver, out: &Path) -> String {
     let path = out.join("last-good.state");
-    let saved =
-        world.restore(last_good.clone()).is_ok() && crate::checkpoint::save(world, &path).is_ok();
-    if saved {
-        format!(
-            "\nthe last good state (t = {:.6e} s) is saved in {} (`beadmill run ... --from` it)",
-            last_good.time,
+    match driver.back_to_sample() {
+        Ok(t) if crate::checkpoint::save(&driver.world, &path).is_ok() => format!(
+            "\nthe last good state (t = {t:.6e} s) is saved in {} (`beadmill run ... --from` it)",
             path.display()
-        )
-    } else {
-        String::new()
+        ),
+        _ => String::new(),
     }
 }
 
