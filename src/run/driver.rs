@@ -192,7 +192,6 @@ impl Watch {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -231,7 +230,10 @@ mod tests {
         let mut d = Driver::new(w, 5.0 * dt);
         let mut c = Count::default();
         for _ in 0..23 {
-            assert!(!matches!(d.step(&mut [&mut c]).unwrap(), Stepped::Failed(_)));
+            assert!(!matches!(
+                d.step(&mut [&mut c]).unwrap(),
+                Stepped::Failed(_)
+            ));
         }
         assert_eq!(c.steps, 23);
         let at: Vec<u64> = c.samples.iter().map(|s| s - s0).collect();
@@ -261,7 +263,10 @@ mod tests {
         d.world.beads.v[1].x = f64::NAN;
         let mut c = Count::default();
         let failed = d.step(&mut [&mut c]).unwrap();
-        assert!(matches!(failed, Stepped::Failed(StepError::NonFinite { .. })), "{failed:?}");
+        assert!(
+            matches!(failed, Stepped::Failed(StepError::NonFinite { .. })),
+            "{failed:?}"
+        );
         assert!(c.samples.is_empty() && c.steps == 0);
         assert_eq!(d.back_to_sample().unwrap(), t);
         assert_eq!(d.world.beads.x, x);

@@ -7,12 +7,10 @@ mod driver;
 use crate::analysis::{steady, Analysis};
 use crate::dem::drive::RAD_PER_S_PER_RPM;
 use crate::dem::{Drive, Stage, StepError, World};
-use driver::Watch;
-use crate::output::{
-    write_atomic, AtomicFile, Sample, StageTime, Summary, TIMESERIES_HEADER,
-};
+use crate::output::{write_atomic, AtomicFile, Sample, StageTime, Summary, TIMESERIES_HEADER};
 use crate::scene::{Built, Scene};
 use anyhow::Context;
+use driver::Watch;
 pub use driver::{Driver, Observer, Stepped, OVERLAP_WARNING};
 use serde::Serialize;
 use std::io::Write;

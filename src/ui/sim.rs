@@ -463,8 +463,11 @@ impl Sim {
     }
 
     fn publish(&mut self, shared: &Mutex<Shared>) {
-        self.back
-            .fill(&self.driver.world, self.colour_by, self.status.regions.as_ref());
+        self.back.fill(
+            &self.driver.world,
+            self.colour_by,
+            self.status.regions.as_ref(),
+        );
         let w = &self.driver.world;
         self.status.time = w.time;
         self.status.steps = w.steps;
@@ -580,7 +583,11 @@ impl Sim {
             self.apply(c);
         }
         self.publish(&shared);
-        let mut window = (Instant::now(), self.driver.world.steps, [0.0f64; Stage::COUNT]);
+        let mut window = (
+            Instant::now(),
+            self.driver.world.steps,
+            [0.0f64; Stage::COUNT],
+        );
         let wall0 = Instant::now();
         let sim0 = self.driver.world.time;
         loop {
@@ -632,7 +639,8 @@ impl Sim {
             if el > 0.5 {
                 let steps = (self.driver.world.steps - window.1) as f64;
                 self.status.steps_per_s = steps / el;
-                self.status.particle_steps_per_s = steps * self.driver.world.beads.len() as f64 / el;
+                self.status.particle_steps_per_s =
+                    steps * self.driver.world.beads.len() as f64 / el;
                 self.status.sim_rate = steps * self.driver.world.dt / el;
                 let now: [f64; Stage::COUNT] =
                     std::array::from_fn(|k| self.driver.world.timers.seconds(Stage::ALL[k]));
@@ -650,7 +658,10 @@ impl Sim {
                 let guards = self.driver.guards();
                 self.status.escaped = guards.escaped_beads_max;
                 self.status.max_overlap = guards.max_overlap;
-                let c = crate::analysis::sample_contacts(&self.driver.world, self.status.regions.as_ref());
+                let c = crate::analysis::sample_contacts(
+                    &self.driver.world,
+                    self.status.regions.as_ref(),
+                );
                 let energy: [f64; 4] =
                     std::array::from_fn(|m| c.regions.iter().map(|r| r.energy[m]).sum());
                 let total: f64 = energy.iter().sum();
@@ -779,7 +790,10 @@ mod tests {
         assert!(sim.driver.world.neighbour_pairs() > pairs);
         sim.apply(&Cmd::SetViscosity(0.1));
         sim.apply(&Cmd::OuterCutoff(0.1));
-        assert_eq!(sim.driver.world.effects.lubrication.unwrap().outer_cutoff, 0.1);
+        assert_eq!(
+            sim.driver.world.effects.lubrication.unwrap().outer_cutoff,
+            0.1
+        );
         assert_eq!(sim.driver.world.interaction_range_factor(), 0.1);
         sim.apply(&Cmd::OuterCutoff(3.0));
         assert_eq!(sim.status.outer_cutoff, 0.45);
