@@ -269,10 +269,11 @@ pub fn run(quick: bool, json: bool, from: Option<&Path>, backend: Backend) -> Re
     Ok(())
 }
 
-/// The dry cases on the GPU stepper.
+/// The cases on the GPU stepper: dry, and at 1 Pa s with explicit films (the device has no
+/// implicit films yet).
 #[cfg(feature = "gui")]
 mod gpu {
-    use super::{dense_box, mill_state};
+    use super::{dense_box, dry_and_wet, mill_state};
     use anyhow::Result;
     use beadmill::dem::World;
     use beadmill::gpu::{Compute, Input};
@@ -293,6 +294,9 @@ mod gpu {
         neighbour_pairs: usize,
         /// Builds of the list per 100 steps.
         builds_per_100_steps: f64,
+        /// The device's seconds per step by stage, from timestamp queries over 20 steps after
+        /// the timed ones (each kernel in a pass of its own); None where the device has none.
+        stage_seconds_per_step: Option<Vec<(String, f64)>>,
     }
 
     #[derive(Serialize)]
@@ -312,6 +316,11 @@ mod gpu {
         let wall = t.elapsed().as_secs_f64();
         let builds = s.builds()? - builds0;
         let n = world.beads.len();
+        let stages = s.profile(20)?.map(|v| {
+            v.into_iter()
+                .map(|(stage, secs)| (stage.to_string(), secs))
+                .collect()
+        });
         Ok(Case {
             case: name.into(),
             beads: n,
@@ -322,6 +331,7 @@ mod gpu {
             sim_seconds_per_wall_s: world.dt * steps as f64 / wall,
             neighbour_pairs: s.neighbours()?.iter().map(Vec::len).sum::<usize>() / 2,
             builds_per_100_steps: 100.0 * builds as f64 / steps as f64,
+            stage_seconds_per_step: stages,
         })
     }
 
@@ -332,18 +342,29 @@ mod gpu {
         }
         let world = dense_box(quick, json)?;
         let steps = if quick { 300 } else { 3000 };
-        let mut cases = vec![measure(
-            &gpu,
-            "box-settle dense, dry (contact + friction)",
-            &world,
-            steps,
-        )?];
+        let (dry, explicit, _) = dry_and_wet(&world);
+        let mut cases = vec![
+            measure(
+                &gpu,
+                "box-settle dense, dry (contact + friction)",
+                &dry,
+                steps,
+            )?,
+            measure(&gpu, "box-settle dense, 1 Pa s, explicit", &explicit, steps)?,
+        ];
         if !quick {
             let (mill, when) = mill_state(json, from)?;
+            let (dry, explicit, _) = dry_and_wet(&mill);
             cases.push(measure(
                 &gpu,
                 &format!("ls1 128k beads, 2500 rpm, dry, {when}"),
-                &mill,
+                &dry,
+                300,
+            )?);
+            cases.push(measure(
+                &gpu,
+                &format!("ls1 128k beads, 2500 rpm, 1 Pa s, explicit, {when}"),
+                &explicit,
                 300,
             )?);
         }
@@ -361,8 +382,18 @@ mod gpu {
                 "{:<48} {:>6} beads {:>6} steps of {:.3e} s  {:>10.3e} particle-steps/s  {:.3e} simulated s per s  ({} pairs listed, {:.1} builds per 100 steps)",
                 c.case, c.beads, c.steps, c.dt, c.particle_steps_per_s, c.sim_seconds_per_wall_s, c.neighbour_pairs, c.builds_per_100_steps
             );
+            match &c.stage_seconds_per_step {
+                Some(stages) => {
+                    let total: f64 = stages.iter().map(|(_, s)| s).sum::<f64>().max(1e-300);
+                    let parts: Vec<String> = stages
+                        .iter()
+                        .map(|(n, s)| format!("{n} {:.3} ms ({:.0}%)", 1e3 * s, 100.0 * s / total))
+                        .collect();
+                    println!("    device time per step: {}", parts.join(", "));
+                }
+                None => println!("    (no stage breakdown: the device has no timestamp queries)"),
+            }
         }
-        println!("    (no stage breakdown on the GPU yet: it needs timestamp queries)");
         Ok(())
     }
 }

@@ -60,6 +60,8 @@ pub struct Compute {
     build: Vec<(wgpu::ComputePipeline, Over)>,
     /// "Vulkan llvmpipe (Cpu)" and the like.
     pub adapter: String,
+    /// Whether the device times passes (timestamp queries), for [`Stepper::profile`].
+    pub timestamps: bool,
 }
 
 /// Beads, with the contact's uniform coefficients and the neighbour list's skin.
@@ -403,8 +405,10 @@ impl Compute {
         .map_err(|_| GpuError::NoAdapter)?;
         let info = adapter.get_info();
         let name = format!("{:?} {} ({:?})", info.backend, info.name, info.device_type);
+        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("beadmill compute"),
+            required_features: adapter.features() & wgpu::Features::TIMESTAMP_QUERY,
             required_limits: adapter.limits(),
             ..Default::default()
         }))
@@ -472,6 +476,7 @@ impl Compute {
             queue,
             layout,
             adapter: name,
+            timestamps,
         })
     }
 
@@ -668,13 +673,21 @@ impl Compute {
         // Without walls neither the stirrer's turning nor the wall contacts are dispatched.
         let mut forces = vec![(&self.contact, beads)];
         let mut step = vec![(&self.drift, beads)];
+        let mut stages = vec!["drift"];
         if !walls.is_empty() {
             forces.push((&self.wall_contacts, beads));
             step.push((&self.turn, (1, 1)));
+            stages.push("walls");
         }
         step.extend(self.build.iter().map(|(k, o)| (k, over(*o))));
+        stages.extend(self.build.iter().map(|_| "neighbours"));
         step.extend(forces.iter().copied());
+        stages.push("pairs");
+        if !walls.is_empty() {
+            stages.push("walls");
+        }
         step.push((&self.kick, beads));
+        stages.push("kick");
         let mut first: Vec<_> = self.build.iter().map(|(k, o)| (k, over(*o))).collect();
         first.extend(forces);
         let s = Stepper {
@@ -683,6 +696,7 @@ impl Compute {
             n,
             cell: c.cell,
             step,
+            stages,
             buffers,
             bind,
         };
@@ -702,6 +716,8 @@ pub struct Stepper<'c> {
     walls: Vec<Wall>,
     /// A step's kernels, in order, with their workgroups.
     step: Vec<(&'c wgpu::ComputePipeline, (u32, u32))>,
+    /// The stage of the step each kernel belongs to, for [`Stepper::profile`].
+    stages: Vec<&'static str>,
     /// The buffers of `shaders/contact.wgsl`, indexed by binding.
     buffers: [wgpu::Buffer; BINDINGS],
     bind: wgpu::BindGroup,
@@ -750,6 +766,65 @@ impl Stepper<'_> {
             left -= m;
         }
         self.check()
+    }
+
+    /// `k` steps as [`Stepper::steps`] takes them, each kernel in a pass of its own timed on the
+    /// device (timestamp queries at the pass's start and end): the device's seconds per step
+    /// in each stage — drift, walls (the stirrer's turn and the wall contacts), neighbours (the
+    /// list's nine kernels, which do nothing unless it is stale: a build's cost is spread over
+    /// the steps between builds), pairs (contact and films) and kick — in the order of the
+    /// step. None where the device has no timestamp queries.
+    pub fn profile(&mut self, k: usize) -> Result<Option<Vec<(&'static str, f64)>>, GpuError> {
+        let c = self.compute;
+        if !c.timestamps || k == 0 {
+            return Ok(None);
+        }
+        let m = self.step.len();
+        let queries = c.device.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("stages"),
+            ty: wgpu::QueryType::Timestamp,
+            count: 2 * m as u32,
+        });
+        let resolved = c.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("stage times"),
+            size: 16 * m as u64,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let tick = c.queue.get_timestamp_period() as f64 * 1e-9;
+        let mut seconds = vec![0.0; m];
+        for _ in 0..k {
+            let mut enc = c.device.create_command_encoder(&Default::default());
+            for (i, (kernel, (gx, gy))) in self.step.iter().enumerate() {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: None,
+                    timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
+                        query_set: &queries,
+                        beginning_of_pass_write_index: Some(2 * i as u32),
+                        end_of_pass_write_index: Some(2 * i as u32 + 1),
+                    }),
+                });
+                pass.set_bind_group(0, &self.bind, &[]);
+                pass.set_pipeline(kernel);
+                pass.dispatch_workgroups(*gx, *gy, 1);
+            }
+            enc.resolve_query_set(&queries, 0..2 * m as u32, &resolved, 0);
+            c.queue.submit([enc.finish()]);
+            let t: Vec<u64> = self.read_raw(&resolved, 2 * m)?;
+            for (i, s) in seconds.iter_mut().enumerate() {
+                *s += t[2 * i + 1].saturating_sub(t[2 * i]) as f64 * tick;
+            }
+        }
+        self.check()?;
+        let mut by_stage: Vec<(&'static str, f64)> = Vec::new();
+        for (stage, s) in self.stages.iter().zip(&seconds) {
+            let per_step = s / k as f64;
+            match by_stage.iter_mut().find(|(n, _)| n == stage) {
+                Some(e) => e.1 += per_step,
+                None => by_stage.push((stage, per_step)),
+            }
+        }
+        Ok(Some(by_stage))
     }
 
     /// The flags: an error if a row overflowed, a bead's state is not finite or a bead's

@@ -963,8 +963,57 @@ fn the_device_draws_the_cpus_power_from_ls1_small() {
     );
 }
 
-/// `bench --backend gpu --quick` times the dense box on the device and reports the adapter and
-/// well-formed numbers (no timing asserted).
+/// Profiling times each kernel in a pass of its own and changes nothing: the pressed lattice
+/// flying apart (its list rebuilt every few steps) stepped 40 times ends in the same bits
+/// whether its last 20 steps were profiled or not. The stages come in the order of the step
+/// (no walls here: no walls stage), each a time of its own, and together they fit in the wall
+/// time the profiled steps took (a tick read in the wrong unit, or passes counted twice, would
+/// not). Skipped where the device has no timestamp queries.
+#[test]
+fn profiling_the_steps_changes_nothing_and_fits_in_their_time() {
+    if !crate::adapter_or_skip("profiling_the_steps_changes_nothing_and_fits_in_their_time") {
+        return;
+    }
+    let gpu = Compute::new().unwrap();
+    if !gpu.timestamps {
+        eprintln!("skipped: {} has no timestamp queries", gpu.adapter);
+        return;
+    }
+    let (x, v, a) = lattice();
+    let mut beads = Beads::default();
+    for i in 0..x.len() {
+        beads.push(x[i], v[i], DVec3::ZERO, 2.0 * a[i], DENSITY);
+    }
+    let mut plain = gpu.stepper(&beads_of(&beads)).unwrap();
+    plain.steps(40).unwrap();
+    let mut profiled = gpu.stepper(&beads_of(&beads)).unwrap();
+    profiled.steps(20).unwrap();
+    let builds = profiled.builds().unwrap();
+    let t = std::time::Instant::now();
+    let stages = profiled.profile(20).unwrap().expect("timestamp queries");
+    let wall = t.elapsed().as_secs_f64();
+    assert!(
+        profiled.builds().unwrap() > builds,
+        "the list was rebuilt while profiled"
+    );
+    assert!(profiled.positions().unwrap() == plain.positions().unwrap());
+    assert!(profiled.velocities().unwrap() == plain.velocities().unwrap());
+    let names: Vec<&str> = stages.iter().map(|(n, _)| *n).collect();
+    assert_eq!(names, ["drift", "neighbours", "pairs", "kick"]);
+    assert!(
+        stages.iter().all(|(_, s)| s.is_finite() && *s > 0.0),
+        "{stages:?}"
+    );
+    let device: f64 = stages.iter().map(|(_, s)| s).sum::<f64>() * 20.0;
+    assert!(
+        device <= wall,
+        "{device:e} s on the device in {wall:e} s of wall time"
+    );
+}
+
+/// `bench --backend gpu --quick` times the dense box on the device, dry and at 1 Pa s with
+/// explicit films, and reports the adapter, well-formed numbers and, where the device has
+/// timestamp queries, the stages of the step (no timing asserted).
 #[test]
 fn bench_on_the_gpu_reports_its_adapter_and_well_formed_numbers() {
     if !crate::adapter_or_skip("bench_on_the_gpu_reports_its_adapter_and_well_formed_numbers") {
@@ -982,19 +1031,26 @@ fn bench_on_the_gpu_reports_its_adapter_and_well_formed_numbers() {
     let r: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert!(!r["adapter"].as_str().unwrap().is_empty());
     let cases = r["cases"].as_array().unwrap();
-    assert_eq!(cases.len(), 1);
-    let c = &cases[0];
-    for k in [
-        "particle_steps_per_s",
-        "wall_s",
-        "dt",
-        "sim_seconds_per_wall_s",
-    ] {
-        let v = c[k].as_f64().unwrap();
-        assert!(v.is_finite() && v > 0.0, "{k} = {v}");
+    assert_eq!(cases.len(), 2);
+    for c in cases {
+        for k in [
+            "particle_steps_per_s",
+            "wall_s",
+            "dt",
+            "sim_seconds_per_wall_s",
+        ] {
+            let v = c[k].as_f64().unwrap();
+            assert!(v.is_finite() && v > 0.0, "{k} = {v}");
+        }
+        // A settled dense box: each bead touches several others.
+        assert!(c["neighbour_pairs"].as_u64().unwrap() > 2 * c["beads"].as_u64().unwrap());
+        if let Some(stages) = c["stage_seconds_per_step"].as_array() {
+            let names: Vec<&str> = stages.iter().map(|s| s[0].as_str().unwrap()).collect();
+            assert_eq!(names, ["drift", "walls", "neighbours", "pairs", "kick"]);
+        }
     }
-    // A settled dense box: each bead touches several others.
-    assert!(c["neighbour_pairs"].as_u64().unwrap() > 2 * c["beads"].as_u64().unwrap());
+    // The films' explicit bound sets a smaller step than the contact's.
+    assert!(cases[1]["dt"].as_f64().unwrap() < cases[0]["dt"].as_f64().unwrap());
 }
 
 /// Isolated pairs of beads at gaps from overlapping to beyond the films' reach (−2% to 5.5% of
