@@ -123,7 +123,9 @@ struct Turning {
 @group(0) @binding(18) var<storage, read_write> ref_offsets: array<vec4<f32>>;
 // 0: the list is stale; 1: the longest row found beyond the stride (0 if none); 2: builds;
 // the guards: 3: the first bead (lowest index) whose state is not finite, 4: the first bead
-// whose centre is inside a wall and 5 that wall (0xffffffff where none)
+// whose centre is inside a wall and 5 that wall (0xffffffff where none); 6: the deepest
+// overlap since the host last read it, a fraction of the smaller diameter (a positive f32's
+// bits, which order as the u32s do)
 @group(0) @binding(19) var<storage, read_write> flags: array<atomic<u32>, 8>;
 @group(0) @binding(20) var<storage, read_write> walls: array<Wall>;
 // per bead and wall (bead i's at i * walls + k): the tangential stretch of its contact
@@ -295,6 +297,14 @@ fn wall_film(h: f32, n: vec3<f32>, u: vec3<f32>, w: vec3<f32>) -> array<vec3<f32
     );
 }
 
+// Keeps `o` in flags[6] if it is the deepest overlap yet (read first: most beads never are, and
+// skip the atomic).
+fn note_overlap(o: f32) {
+    if (o > bitcast<f32>(atomicLoad(&flags[6]))) {
+        atomicMax(&flags[6], bitcast<u32>(o));
+    }
+}
+
 @compute @workgroup_size(64)
 fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = bead(id);
@@ -310,6 +320,7 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
     var t = vec3<f32>(0.0);
     // Each pair is evaluated at both its beads: each takes half of its energies.
     var energy = vec4<f32>(0.0);
+    var deepest = 0.0;
     let first = i * params.stride;
     for (var p = first; p < first + lengths[i].x; p = p + 1u) {
         let j = partners[p];
@@ -318,6 +329,7 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
         let r = length(d);
         let delta = oi.w + oj.w - r;
         if (delta > 0.0 && r > 0.0) {
+            deepest = max(deepest, delta / (2.0 * min(oi.w, oj.w)));
             let c = touch(
                 vec2<f32>(params.kn, params.gn),
                 params.tangential,
@@ -365,6 +377,9 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
             }
             energy.z = energy.z + 0.5 * power * params.dt;
         }
+    }
+    if (deepest > 0.0) {
+        note_overlap(deepest);
     }
     forces[i] = vec4<f32>(f, 0.0);
     torques[i] = vec4<f32>(t, 0.0);
@@ -533,6 +548,7 @@ fn wall_contacts(@builtin(global_invocation_id) id: vec3<u32>) {
             }
         }
         if (h < 0.0) {
+            note_overlap(-h / (2.0 * oi.w));
             let c = touch(
                 params.wall_normal.xy,
                 vec4<f32>(params.wall_tangential.xyz, params.tangential.w),

@@ -849,6 +849,17 @@ impl Stepper<'_> {
         }
     }
 
+    /// The deepest overlap between two beads or a bead and a wall, as a fraction of the
+    /// smaller diameter, at any step since the last call (or since the start, the first forces
+    /// included), as `summary.json`'s `max_overlap` counts it; it starts again from zero.
+    pub fn take_deepest_overlap(&mut self) -> Result<f64, GpuError> {
+        let f = self.flags()?;
+        self.compute
+            .queue
+            .write_buffer(&self.buffers[FLAGS], 6 * 4, bytemuck::bytes_of(&0u32));
+        Ok(f32::from_bits(f[6]) as f64)
+    }
+
     fn flags(&self) -> Result<[u32; 8], GpuError> {
         let f: Vec<u32> = self.read_raw(&self.buffers[FLAGS], 8)?;
         Ok(std::array::from_fn(|k| f[k]))

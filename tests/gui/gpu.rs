@@ -714,7 +714,8 @@ fn the_walls_push_the_beads_as_on_the_cpu() {
 
 /// A bead thrown obliquely at a plane 0.1 m from the origin with friction (μ = 0.3) and spin,
 /// stepped through its impact on the CPU (f64) and on the device (f32): the same velocity and
-/// spin after it, within the f32 bound of the bead–bead collisions (60 × 2^-20 of the speed).
+/// spin after it, within the f32 bound of the bead–bead collisions (60 × 2^-20 of the speed),
+/// and the same deepest overlap on the way.
 #[test]
 fn an_oblique_wall_impact_with_friction_rebounds_as_on_the_cpu() {
     if !crate::adapter_or_skip("an_oblique_wall_impact_with_friction_rebounds_as_on_the_cpu") {
@@ -746,8 +747,11 @@ fn an_oblique_wall_impact_with_friction_rebounds_as_on_the_cpu() {
         },
         None,
     );
+    // The deepest overlap the CPU's guard would see, looking at every step.
+    let mut deepest = 0.0f64;
     for _ in 0..COLLISION_STEPS {
         cpu.step().unwrap();
+        deepest = deepest.max(cpu.max_overlap());
     }
     let gpu = Compute::new().unwrap();
     let mut s = gpu
@@ -775,6 +779,18 @@ fn an_oblique_wall_impact_with_friction_rebounds_as_on_the_cpu() {
     assert!(
         (w - wc).length() * A <= tol,
         "GPU ω {w:?} against CPU {wc:?}"
+    );
+    // The device's deepest-overlap guard over the impact, as a fraction of the diameter: the
+    // CPU's within the paths' agreement (the depth is the approach speed's integral, agreeing
+    // as the speeds do: `tol` of the speed, a part in 10⁴ of the depth) and f32's offsets.
+    let on_device = s.take_deepest_overlap().unwrap();
+    assert!(
+        deepest > 0.001,
+        "the bead pressed into the plane: {deepest}"
+    );
+    assert!(
+        (on_device - deepest).abs() <= 1e-4 * deepest + 1e-6,
+        "deepest overlap: device {on_device:e} against CPU {deepest:e} of a diameter"
     );
 }
 
@@ -1008,6 +1024,56 @@ fn profiling_the_steps_changes_nothing_and_fits_in_their_time() {
     assert!(
         device <= wall,
         "{device:e} s on the device in {wall:e} s of wall time"
+    );
+}
+
+/// The deepest-overlap guard between beads: the pressed lattice's deepest pair overlap, a
+/// fraction of the smaller diameter as `summary.json`'s `max_overlap`, kept by the device from
+/// the first forces within what f32's gap allows (measured with the diameter in place of the
+/// smaller one's: off by the radii's 1% spread); taken, it starts again from zero, and over 30
+/// steps of the lattice flying apart it is at least the deepest of the last step.
+#[test]
+fn the_device_keeps_the_deepest_overlap_between_beads() {
+    if !crate::adapter_or_skip("the_device_keeps_the_deepest_overlap_between_beads") {
+        return;
+    }
+    let (x, v, a) = lattice();
+    let mut beads = Beads::default();
+    for i in 0..x.len() {
+        beads.push(x[i], v[i], DVec3::ZERO, 2.0 * a[i], DENSITY);
+    }
+    let deepest = |b: &Beads| {
+        let mut o = 0.0f64;
+        for i in 0..b.len() {
+            for j in i + 1..b.len() {
+                let sum = b.radius[i] + b.radius[j];
+                let d = b.x[i].distance(b.x[j]);
+                o = o.max((sum - d) / (2.0 * b.radius[i].min(b.radius[j])));
+            }
+        }
+        o
+    };
+    // f32's offsets in a cell and the distance from them: a few parts in 10⁷ of the diameter.
+    let allow = 1e-5;
+    let gpu = Compute::new().unwrap();
+    let mut s = gpu.stepper(&beads_of(&beads)).unwrap();
+    let (device, cpu) = (s.take_deepest_overlap().unwrap(), deepest(&beads));
+    assert!(cpu > 0.01, "the lattice is pressed: {cpu}");
+    assert!(
+        (device - cpu).abs() <= allow,
+        "device {device:e} against CPU {cpu:e} of a diameter"
+    );
+    assert_eq!(s.take_deepest_overlap().unwrap(), 0.0);
+    // Over 30 steps it keeps the deepest the steps saw: at least that of the last step's
+    // forces, at the positions the steps end in.
+    s.steps(30).unwrap();
+    let mut end = beads.clone();
+    end.x = s.positions().unwrap();
+    let (over_steps, last) = (s.take_deepest_overlap().unwrap(), deepest(&end));
+    assert!(last > 0.0, "still pressed: {last}");
+    assert!(
+        over_steps >= last - allow,
+        "deepest over the steps {over_steps:e}, at the last {last:e}"
     );
 }
 
