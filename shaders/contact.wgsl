@@ -123,9 +123,7 @@ struct Turning {
 @group(0) @binding(18) var<storage, read_write> ref_offsets: array<vec4<f32>>;
 // 0: the list is stale; 1: the longest row found beyond the stride (0 if none); 2: builds;
 // the guards: 3: the first bead (lowest index) whose state is not finite, 4: the first bead
-// whose centre is inside a wall and 5 that wall (0xffffffff where none); 6: the deepest
-// overlap since the host last read it, a fraction of the smaller diameter (a positive f32's
-// bits, which order as the u32s do)
+// whose centre is inside a wall and 5 that wall (0xffffffff where none)
 @group(0) @binding(19) var<storage, read_write> flags: array<atomic<u32>, 8>;
 @group(0) @binding(20) var<storage, read_write> walls: array<Wall>;
 // per bead and wall (bead i's at i * walls + k): the tangential stretch of its contact
@@ -144,6 +142,9 @@ struct Turning {
 @group(0) @binding(25) var<storage, read_write> fractions: array<vec4<u32>>;
 // the scan's totals of each block of 256 buckets, then their offsets
 @group(0) @binding(26) var<storage, read_write> block_sums: array<u32>;
+// per bead: its deepest overlap with a bead or a wall since the host last read them, a
+// fraction of the smaller diameter (written by the bead's own invocation: no atomics)
+@group(0) @binding(27) var<storage, read_write> overlaps: array<f32>;
 
 // The slip of the contact points for unit normal n (`RelativeMotion::slip`).
 fn slip(v: vec3<f32>, w_arm: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
@@ -297,11 +298,10 @@ fn wall_film(h: f32, n: vec3<f32>, u: vec3<f32>, w: vec3<f32>) -> array<vec3<f32
     );
 }
 
-// Keeps `o` in flags[6] if it is the deepest overlap yet (read first: most beads never are, and
-// skip the atomic).
-fn note_overlap(o: f32) {
-    if (o > bitcast<f32>(atomicLoad(&flags[6]))) {
-        atomicMax(&flags[6], bitcast<u32>(o));
+// Keeps `o` as bead i's deepest overlap if it is deeper than any before.
+fn note_overlap(i: u32, o: f32) {
+    if (o > overlaps[i]) {
+        overlaps[i] = o;
     }
 }
 
@@ -378,9 +378,7 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
             energy.z = energy.z + 0.5 * power * params.dt;
         }
     }
-    if (deepest > 0.0) {
-        note_overlap(deepest);
-    }
+    note_overlap(i, deepest);
     forces[i] = vec4<f32>(f, 0.0);
     torques[i] = vec4<f32>(t, 0.0);
     // The dissipation summed over the steps, the springs' energy as it is now.
@@ -548,7 +546,7 @@ fn wall_contacts(@builtin(global_invocation_id) id: vec3<u32>) {
             }
         }
         if (h < 0.0) {
-            note_overlap(-h / (2.0 * oi.w));
+            note_overlap(i, -h / (2.0 * oi.w));
             let c = touch(
                 params.wall_normal.xy,
                 vec4<f32>(params.wall_tangential.xyz, params.tangential.w),

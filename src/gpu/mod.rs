@@ -389,7 +389,7 @@ enum Over {
 }
 
 /// The number of buffers `shaders/contact.wgsl` binds, the first a uniform, the rest storage.
-const BINDINGS: usize = 27;
+const BINDINGS: usize = 28;
 
 impl Compute {
     /// The first adapter wgpu offers (honouring `WGPU_BACKEND`), with the kernels compiled.
@@ -649,6 +649,7 @@ impl Compute {
             init("turning", bytemuck::bytes_of(&turning), rw),
             init("fractions", bytemuck::cast_slice(&fractions), rw),
             zeroed("scan blocks", 4 * blocks as usize),
+            zeroed("deepest overlaps", 4 * n),
         ];
         let entries: Vec<wgpu::BindGroupEntry> = buffers
             .iter()
@@ -734,6 +735,7 @@ const TORQUES: usize = 10;
 const FLAGS: usize = 19;
 const SUMS: usize = 23;
 const FRACTIONS: usize = 25;
+const OVERLAPS: usize = 27;
 
 impl Stepper<'_> {
     /// Dispatches `kernels` in order, `times` over, and submits them.
@@ -853,11 +855,12 @@ impl Stepper<'_> {
     /// smaller diameter, at any step since the last call (or since the start, the first forces
     /// included), as `summary.json`'s `max_overlap` counts it; it starts again from zero.
     pub fn take_deepest_overlap(&mut self) -> Result<f64, GpuError> {
-        let f = self.flags()?;
-        self.compute
-            .queue
-            .write_buffer(&self.buffers[FLAGS], 6 * 4, bytemuck::bytes_of(&0u32));
-        Ok(f32::from_bits(f[6]) as f64)
+        let per_bead: Vec<f32> = self.read_raw(&self.buffers[OVERLAPS], self.n)?;
+        let c = self.compute;
+        let mut enc = c.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(&self.buffers[OVERLAPS], 0, None);
+        c.queue.submit([enc.finish()]);
+        Ok(per_bead.iter().fold(0.0f32, |a, &b| a.max(b)) as f64)
     }
 
     fn flags(&self) -> Result<[u32; 8], GpuError> {
