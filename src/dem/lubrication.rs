@@ -31,8 +31,23 @@ pub struct LubricationModel {
 pub const DEFAULT_INNER_CUTOFF: f64 = 0.001;
 /// The outer cut-off a scene gets by default, as a fraction of a_i + a_j.
 pub const DEFAULT_OUTER_CUTOFF: f64 = 0.05;
+/// The outer cut-off stays below this fraction of a_i + a_j, where the near-contact forms lose
+/// meaning (the scene refuses more, the viewer holds its control below it).
+pub const OUTER_CUTOFF_BELOW: f64 = 0.5;
 
 impl LubricationModel {
+    /// Whether an outer cut-off is one the films can take: above the inner one and below
+    /// [`OUTER_CUTOFF_BELOW`].
+    pub fn outer_cutoff_fits(&self, outer: f64) -> bool {
+        outer > self.inner_cutoff && outer < OUTER_CUTOFF_BELOW
+    }
+
+    /// The nearest outer cut-off to `outer` that fits, with a margin on each side: at least
+    /// twice the inner one, at most 0.9 of [`OUTER_CUTOFF_BELOW`] (the viewer's live control).
+    pub fn fitting_outer_cutoff(&self, outer: f64) -> f64 {
+        outer.clamp(2.0 * self.inner_cutoff, 0.9 * OUTER_CUTOFF_BELOW)
+    }
+
     /// Bead–bead films of viscosity `eta` (Pa s) with the scene's defaults: the default
     /// cut-offs, dry walls, the logarithmic terms kept.
     pub fn with_viscosity(eta: f64) -> Self {

@@ -264,6 +264,19 @@ pub const MAX_BEADS: f64 = 2e7;
 /// reach; faster scenes are refused.
 pub const MAX_IMPACT_OVERLAP: f64 = 0.25;
 
+impl LubricationSpec {
+    /// The films the spec declares.
+    pub fn model(&self) -> LubricationModel {
+        LubricationModel {
+            viscosity: self.viscosity,
+            inner_cutoff: self.inner_cutoff,
+            outer_cutoff: self.outer_cutoff,
+            walls: self.walls,
+            log_terms: self.log_terms,
+        }
+    }
+}
+
 /// A scene turned into a world, with what was decided on the way.
 pub struct Built {
     pub world: World,
@@ -305,13 +318,11 @@ impl Scene {
             .effects
             .contact
             .then(|| ContactModel::with_walls(self.material_law(), self.wall_law(), uniform));
-        let mut lubrication = self.effects.lubrication.as_ref().map(|l| LubricationModel {
-            viscosity: l.viscosity,
-            inner_cutoff: l.inner_cutoff,
-            outer_cutoff: l.outer_cutoff,
-            walls: l.walls,
-            log_terms: l.log_terms,
-        });
+        let mut lubrication = self
+            .effects
+            .lubrication
+            .as_ref()
+            .map(LubricationSpec::model);
         if lubrication.is_some_and(|l| l.viscosity == 0.0) {
             lubrication = None;
             notes.push("lubrication dropped: viscosity is 0 (a dry run)".to_string());

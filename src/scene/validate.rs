@@ -157,13 +157,15 @@ impl Scene {
                 );
             }
             ck.positive("effects.lubrication.inner_cutoff", l.inner_cutoff);
-            if !(l.outer_cutoff > l.inner_cutoff && l.outer_cutoff < 0.5) {
+            if !l.model().outer_cutoff_fits(l.outer_cutoff) {
                 ck.fail(
                     "effects.lubrication.outer_cutoff",
                     format!(
-                        "must lie between inner_cutoff ({}) and 0.5 (where the near-contact forms \
+                        "must lie between inner_cutoff ({}) and {} (where the near-contact forms \
                          lose meaning), got {}",
-                        l.inner_cutoff, l.outer_cutoff
+                        l.inner_cutoff,
+                        dem::lubrication::OUTER_CUTOFF_BELOW,
+                        l.outer_cutoff
                     ),
                 );
             }

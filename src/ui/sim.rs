@@ -427,8 +427,7 @@ impl Sim {
                 self.status.skin = s;
             }
             Cmd::OuterCutoff(c) => {
-                // The scene's rule: below half the pair's radii sum, above the inner cut-off.
-                let c = c.clamp(2.0 * self.lubrication_model.inner_cutoff, 0.45);
+                let c = self.lubrication_model.fitting_outer_cutoff(c);
                 self.lubrication_model.outer_cutoff = c;
                 self.status.outer_cutoff = c;
                 if let Some(l) = effects.lubrication.as_mut() {

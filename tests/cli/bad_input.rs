@@ -341,3 +341,36 @@ fn render_frames_closer_than_a_step() {
     );
     assert!(!out.exists(), "{} was created", out.display());
 }
+
+/// The films' outer cut-off must lie above the inner one and below half the radii sum (where
+/// the near-contact forms lose meaning): beyond either end it is refused naming the key; inside
+/// it runs.
+#[test]
+fn an_outer_cut_off_beyond_its_range_is_refused() {
+    let wet = format!("{GOOD}[effects.lubrication]\nviscosity = 0.01\nouter_cutoff = 0.05\n");
+    for outer in ["0.5", "0.0005"] {
+        let err = refused(
+            &wet,
+            &[
+                "--set",
+                &format!("effects.lubrication.outer_cutoff={outer}"),
+            ],
+            "effects.lubrication.outer_cutoff",
+            None,
+        );
+        assert!(
+            err.contains("must lie between inner_cutoff (0.001) and 0.5"),
+            "{err}"
+        );
+    }
+    let dir = tempdir();
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, &wet).unwrap();
+    let o = Command::new(bin())
+        .args(["check"])
+        .arg(&path)
+        .args(["--set", "effects.lubrication.outer_cutoff=0.49"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
