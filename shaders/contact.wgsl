@@ -86,7 +86,10 @@ struct Turning {
     step_hi: u32,
     step_lo: u32,
     dir: vec2<f32>,
-    _pad: vec2<f32>,
+    // the turning walls' angular velocity about x now, rad/s
+    omega: f32,
+    // the steps of `speeds` taken
+    taken: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -145,6 +148,10 @@ struct Turning {
 // per bead: its deepest overlap with a bead or a wall since the host last read them, a
 // fraction of the smaller diameter (written by the bead's own invocation: no atomics)
 @group(0) @binding(27) var<storage, read_write> overlaps: array<f32>;
+// while the stirrer's speed changes (a ramp, a schedule), per step to come: the step's
+// increment of the angle (hi, lo as in `Turning`), its angular velocity's bits, and 1 (a scene
+// at one speed binds a single entry of zeros)
+@group(0) @binding(28) var<storage, read_write> speeds: array<vec4<u32>>;
 
 // The slip of the contact points for unit normal n (`RelativeMotion::slip`).
 fn slip(v: vec3<f32>, w_arm: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
@@ -487,7 +494,7 @@ fn query(w: Wall, rel: vec3<f32>, yz: vec2<f32>, dir: vec2<f32>, envelope: bool)
     let arm = yz - n.yz * d;
     var velocity = vec3<f32>(0.0);
     if (w.rotating != 0u) {
-        let omega = params.wall_normal.z;
+        let omega = turning.omega;
         velocity = vec3<f32>(0.0, -omega * arm.y, omega * arm.x);
     }
     return WallPoint(d, n, velocity, arm);
@@ -501,6 +508,14 @@ fn relative(w: Wall, c: vec4<i32>, o: vec3<f32>) -> vec3<f32> {
 // The stirrer turns by a step (after the drift, before the forces, as on the CPU).
 @compute @workgroup_size(1)
 fn turn() {
+    // While the speed changes, each step's increment and speed from the table; then the last.
+    let k = turning.taken;
+    if (k < arrayLength(&speeds) && speeds[k].w != 0u) {
+        turning.step_hi = speeds[k].x;
+        turning.step_lo = speeds[k].y;
+        turning.omega = bitcast<f32>(speeds[k].z);
+        turning.taken = k + 1u;
+    }
     let lo = turning.lo + turning.step_lo;
     var carry = 0u;
     if (lo < turning.lo) {

@@ -93,6 +93,33 @@ pub struct Input<'a> {
     /// Lubrication films, integrated explicitly (beads all alike), at the walls too where the
     /// model says so.
     pub films: Option<LubricationModel>,
+    /// While the turning walls' speed changes (a ramp, a schedule): their angular velocity at
+    /// each step to come, rad/s, the first for the first step; after the last they keep it.
+    /// Empty: they turn at `walls.rotation.omega` throughout.
+    pub speeds: Vec<f64>,
+}
+
+/// The most steps of a changing stirrer speed the device takes as a table (64 MiB of it).
+pub const MAX_SPEED_STEPS: usize = 1 << 22;
+
+/// The turning walls' angular velocity at each step from `time` on, while `drive` changes it:
+/// as `dem::World::step` takes it, the speed at the end of each step.
+pub fn speeds(drive: &crate::dem::Drive, time: f64, dt: f64) -> Result<Vec<f64>, GpuError> {
+    let end = drive.last_change();
+    let mut out = Vec::new();
+    let mut t = time;
+    while t < end {
+        t += dt;
+        out.push(drive.omega_at(t));
+        if out.len() > MAX_SPEED_STEPS {
+            return Err(GpuError::Input(format!(
+                "the stirrer's speed changes for {:.3e} s, more than the {MAX_SPEED_STEPS} \
+                 steps the device takes as a table: start the device after the last change",
+                end - time
+            )));
+        }
+    }
+    Ok(out)
 }
 
 impl<'a> Input<'a> {
@@ -148,6 +175,11 @@ impl<'a> Input<'a> {
                 rotation: w.rotation,
             }),
             films: e.lubrication,
+            speeds: if w.walls.iter().any(|w| w.rotating) {
+                speeds(&w.drive, w.time, w.dt)?
+            } else {
+                Vec::new()
+            },
         })
     }
 }
@@ -189,7 +221,9 @@ struct Turning {
     lo: u32,
     step_hi: u32,
     step_lo: u32,
-    dir: [f32; 4],
+    dir: [f32; 2],
+    omega: f32,
+    taken: u32,
 }
 
 /// Turns as a 64-bit fixed-point fraction of a turn, wrapped into [0, 1) (a negative step is
@@ -327,12 +361,8 @@ impl Params {
             walls: c.walls.as_ref().map_or(0, |w| w.walls.len()) as u32,
             _pad: [0; 3],
             wall_normal: match &c.walls {
-                Some(w) => [
-                    w.law.kn as f32,
-                    w.law.gn as f32,
-                    w.rotation.omega as f32,
-                    0.0,
-                ],
+                // (the turning walls' speed is `Turning::omega`, changing with the stirrer's)
+                Some(w) => [w.law.kn as f32, w.law.gn as f32, 0.0, 0.0],
                 None => [0.0; 4],
             },
             wall_tangential: match &c.walls {
@@ -389,7 +419,7 @@ enum Over {
 }
 
 /// The number of buffers `shaders/contact.wgsl` binds, the first a uniform, the rest storage.
-const BINDINGS: usize = 28;
+const BINDINGS: usize = 29;
 
 impl Compute {
     /// The first adapter wgpu offers (honouring `WGPU_BACKEND`), with the kernels compiled.
@@ -563,22 +593,31 @@ impl Compute {
         let grid = |count: u32| (row / WORKGROUP, count.div_ceil(row));
         let params = Params::of(c, row, buckets);
         let rotation = c.walls.as_ref().map_or(Rotation::default(), |w| w.rotation);
+        let step = |omega: f64| turns(omega * c.dt / std::f64::consts::TAU);
         let (at, by) = (
             turns(rotation.angle / std::f64::consts::TAU),
-            turns(rotation.omega * c.dt / std::f64::consts::TAU),
+            step(rotation.omega),
         );
         let turning = Turning {
             hi: (at >> 32) as u32,
             lo: at as u32,
             step_hi: (by >> 32) as u32,
             step_lo: by as u32,
-            dir: [
-                rotation.angle.cos() as f32,
-                rotation.angle.sin() as f32,
-                0.0,
-                0.0,
-            ],
+            dir: [rotation.angle.cos() as f32, rotation.angle.sin() as f32],
+            omega: rotation.omega as f32,
+            taken: 0,
         };
+        let mut speeds: Vec<[u32; 4]> = c
+            .speeds
+            .iter()
+            .map(|&omega| {
+                let by = step(omega);
+                [(by >> 32) as u32, by as u32, (omega as f32).to_bits(), 1]
+            })
+            .collect();
+        if speeds.is_empty() {
+            speeds.push([0; 4]);
+        }
         let mut gpu_walls: Vec<GpuWall> = walls.iter().map(|w| gpu_wall(w, c.cell)).collect();
         if gpu_walls.is_empty() {
             // A scene without walls still binds a buffer of one.
@@ -650,6 +689,7 @@ impl Compute {
             init("fractions", bytemuck::cast_slice(&fractions), rw),
             zeroed("scan blocks", 4 * blocks as usize),
             zeroed("deepest overlaps", 4 * n),
+            init("speeds", bytemuck::cast_slice(&speeds), rw),
         ];
         let entries: Vec<wgpu::BindGroupEntry> = buffers
             .iter()
@@ -735,6 +775,7 @@ const TORQUES: usize = 10;
 const FLAGS: usize = 19;
 const SUMS: usize = 23;
 const FRACTIONS: usize = 25;
+const TURNING: usize = 24;
 const OVERLAPS: usize = 27;
 
 impl Stepper<'_> {
@@ -849,6 +890,14 @@ impl Stepper<'_> {
             0 => Ok(()),
             found => Err(GpuError::Crowded(found)),
         }
+    }
+
+    /// The turning walls' angle, rad in [0, 2π) (from its 64-bit fraction of a turn), and their
+    /// angular velocity about x now, rad/s.
+    pub fn stirrer(&self) -> Result<(f64, f64), GpuError> {
+        let t: Vec<Turning> = self.read_raw(&self.buffers[TURNING], 1)?;
+        let turns = (((t[0].hi as u64) << 32) | t[0].lo as u64) as f64 * 2f64.powi(-64);
+        Ok((turns * std::f64::consts::TAU, t[0].omega as f64))
     }
 
     /// The deepest overlap between two beads or a bead and a wall, as a fraction of the

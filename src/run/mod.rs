@@ -532,32 +532,31 @@ impl<'o> Batch<'o> {
                 Stepped::Step => false,
             };
             drop(all);
-            if sampled {
-                if self
+            if sampled
+                && self
                     .options
                     .checkpoint_every
                     .is_some_and(|every| saved_at.elapsed() >= every && k + 1 < steps)
-                {
-                    let wall = self.wall_before + t_wall.elapsed().as_secs_f64();
-                    let path = self
-                        .save_for_resume(k + 1, wall)
-                        .context("cannot save the checkpoint for --resume")?;
-                    saved_at = Instant::now();
-                    if self.options.log_progress && !self.options.progress {
-                        let done = (k + 1 - self.done) as f64;
-                        let left = (steps - k - 1) as f64;
-                        let eta = t_wall.elapsed().as_secs_f64() * left / done.max(1.0);
-                        eprintln!(
-                            "t = {:.6} s: step {} of {steps} ({:.1}%) after {:.1} min of wall time, \
+            {
+                let wall = self.wall_before + t_wall.elapsed().as_secs_f64();
+                let path = self
+                    .save_for_resume(k + 1, wall)
+                    .context("cannot save the checkpoint for --resume")?;
+                saved_at = Instant::now();
+                if self.options.log_progress && !self.options.progress {
+                    let done = (k + 1 - self.done) as f64;
+                    let left = (steps - k - 1) as f64;
+                    let eta = t_wall.elapsed().as_secs_f64() * left / done.max(1.0);
+                    eprintln!(
+                        "t = {:.6} s: step {} of {steps} ({:.1}%) after {:.1} min of wall time, \
                              about {:.0} min to go; checkpoint saved in {}",
-                            self.driver.world.time,
-                            k + 1,
-                            100.0 * (k + 1) as f64 / steps as f64,
-                            wall / 60.0,
-                            eta / 60.0,
-                            path.display()
-                        );
-                    }
+                        self.driver.world.time,
+                        k + 1,
+                        100.0 * (k + 1) as f64 / steps as f64,
+                        wall / 60.0,
+                        eta / 60.0,
+                        path.display()
+                    );
                 }
             }
             if let Some(b) = &bar {

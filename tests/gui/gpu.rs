@@ -37,6 +37,7 @@ fn beads_of(b: &Beads) -> Input<'_> {
         friction: None,
         walls: None,
         films: None,
+        speeds: Vec::new(),
     }
 }
 
@@ -118,6 +119,7 @@ fn the_gpu_normal_contact_agrees_with_the_cpu_law() {
             friction: None,
             walls: None,
             films: None,
+            speeds: Vec::new(),
         })
         .unwrap();
     let c = PairCoeffs {
@@ -200,6 +202,7 @@ fn at_rest<'a>(
         friction: None,
         walls: None,
         films: None,
+        speeds: Vec::new(),
     }
 }
 
@@ -1494,6 +1497,7 @@ fn two<'a>(x: &'a [DVec3; 2], v: &'a [DVec3; 2], kn: f64) -> Input<'a> {
         friction: None,
         walls: None,
         films: None,
+        speeds: Vec::new(),
     }
 }
 
@@ -1551,4 +1555,60 @@ fn the_device_stops_at_a_bead_in_a_wall_or_a_state_that_is_not_finite() {
         e.as_deref().is_some_and(|e| e.contains("not finite")),
         "{e:?}"
     );
+}
+
+/// The stirrer's speed changing on the device as on the CPU: `ls1-small` started mid-ramp (100
+/// steps into a 1 ms ramp to 2500 rpm, 160 steps), and under a schedule stepping from 1000 to
+/// 2500 rpm at 1 ms; 300 steps later the device's stirrer stands at the CPU's angle, each step's
+/// increment rounded once to 2⁻⁶⁴ of a turn against the CPU's f64 sum of ω Δt (within 10⁻⁹
+/// rad; measured on the ramp: a table one step late is off by 2.0 × 10⁻³ rad, the speed at the
+/// start kept throughout by 0.17 rad), turning at its speed.
+#[test]
+fn the_stirrer_speeds_up_on_the_device_as_on_the_cpu() {
+    if !crate::adapter_or_skip("the_stirrer_speeds_up_on_the_device_as_on_the_cpu") {
+        return;
+    }
+    let gpu = Compute::new().unwrap();
+    use beadmill::dem::drive::RAD_PER_S_PER_RPM;
+    use beadmill::dem::walls::Rotation;
+    use beadmill::dem::Drive;
+    let schedule = Drive::schedule(vec![
+        (0.0, 1000.0 * RAD_PER_S_PER_RPM),
+        (0.001, 2500.0 * RAD_PER_S_PER_RPM),
+    ]);
+    for (set, drive) in [("a ramp", None), ("a schedule", Some(schedule))] {
+        let mut cpu = crate::common::build("ls1-small", &["beads.settle=0", "stirrer.ramp=0.001"])
+            .unwrap()
+            .world;
+        if let Some(d) = drive {
+            cpu.rotation = Rotation::new(cpu.rotation.angle, d.omega_at(0.0));
+            cpu.drive = d;
+        }
+        for _ in 0..100 {
+            cpu.step().unwrap();
+        }
+        let input = Input::of_world(&cpu).unwrap();
+        assert!(!input.speeds.is_empty(), "{set}: the speed still changes");
+        let mut s = gpu.stepper(&input).unwrap();
+        let (at_start, _) = s.stirrer().unwrap();
+        assert!((at_start - cpu.rotation.angle).abs() < 1e-9, "{set}");
+        s.steps(300).unwrap();
+        for _ in 0..300 {
+            cpu.step().unwrap();
+        }
+        let (angle, omega) = s.stirrer().unwrap();
+        let tau = std::f64::consts::TAU;
+        let off =
+            (angle - cpu.rotation.angle.rem_euclid(tau) + 0.5 * tau).rem_euclid(tau) - 0.5 * tau;
+        assert!(
+            off.abs() < 1e-9,
+            "{set}: device at {angle} rad, CPU at {} rad",
+            cpu.rotation.angle
+        );
+        assert!(
+            (omega - cpu.rotation.omega).abs() <= 1e-6 * cpu.rotation.omega,
+            "{set}: device {omega} rad/s against CPU {}",
+            cpu.rotation.omega
+        );
+    }
 }
