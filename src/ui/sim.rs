@@ -342,6 +342,14 @@ impl Sim {
         }));
     }
 
+    /// A sample of the world as it is now, with the guards started afresh: after the settling,
+    /// a live change or Reset, what a failed step goes back to and what the guards count from.
+    fn sample_afresh(&mut self) {
+        self.driver.watch_afresh();
+        // Without observers a sample cannot fail.
+        let _ = self.driver.sample(&mut []);
+    }
+
     /// The commands that set the speed and the liquid as they are now.
     fn settings(&self) -> Vec<Cmd> {
         vec![
@@ -442,7 +450,7 @@ impl Sim {
                         .restore(s.clone())
                         .err()
                         .map(|e| format!("cannot go back to the start: {e}"));
-                    self.driver.watch_afresh();
+                    self.sample_afresh();
                     self.status.history.clear();
                     self.field_snapshots.clear();
                 }
@@ -451,7 +459,7 @@ impl Sim {
         }
         if c.changes_effects() {
             self.driver.world.set_effects(effects);
-            self.driver.watch_afresh();
+            self.sample_afresh();
         }
         // Live changes never break the stability bound: dt follows it.
         let (dt, why) = self.driver.world.auto_dt();
@@ -577,7 +585,7 @@ impl Sim {
         self.status.settling = false;
         self.status.history.clear();
         self.start = Some(self.driver.world.dynamic_state());
-        self.driver.watch_afresh();
+        self.sample_afresh();
         for c in pending.iter().filter(|c| **c != Cmd::Step) {
             self.apply(c);
         }

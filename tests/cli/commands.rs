@@ -237,15 +237,7 @@ fn bench_quick_reports_well_formed_numbers() {
     let cases = r["cases"].as_array().unwrap();
     assert_eq!(cases.len(), 3);
     for c in cases {
-        for k in [
-            "particle_steps_per_s",
-            "wall_s",
-            "dt",
-            "sim_seconds_per_wall_s",
-        ] {
-            let v = c[k].as_f64().unwrap();
-            assert!(v.is_finite() && v > 0.0, "{k} = {v}");
-        }
+        crate::common::assert_positive(c, &crate::common::BENCH_FIGURES);
         let share: f64 = c["stages"]
             .as_array()
             .unwrap()

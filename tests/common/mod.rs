@@ -200,3 +200,19 @@ pub fn axial_momentum(
         .map(|i| mass[i] * x[i].cross(v[i]).x + w[i].x / inv_inertia[i])
         .sum()
 }
+
+/// Asserts that each of `keys` in a bench report's case is a finite, positive number.
+pub fn assert_positive(case: &serde_json::Value, keys: &[&str]) {
+    for k in keys {
+        let v = case[k].as_f64().unwrap_or(f64::NAN);
+        assert!(v.is_finite() && v > 0.0, "{k} = {v}");
+    }
+}
+
+/// The figures every case of `bench --json` reports, CPU or GPU.
+pub const BENCH_FIGURES: [&str; 4] = [
+    "particle_steps_per_s",
+    "wall_s",
+    "dt",
+    "sim_seconds_per_wall_s",
+];

@@ -1102,15 +1102,7 @@ fn bench_on_the_gpu_reports_its_adapter_and_well_formed_numbers() {
     let cases = r["cases"].as_array().unwrap();
     assert_eq!(cases.len(), 2);
     for c in cases {
-        for k in [
-            "particle_steps_per_s",
-            "wall_s",
-            "dt",
-            "sim_seconds_per_wall_s",
-        ] {
-            let v = c[k].as_f64().unwrap();
-            assert!(v.is_finite() && v > 0.0, "{k} = {v}");
-        }
+        crate::common::assert_positive(c, &crate::common::BENCH_FIGURES);
         // A settled dense box: each bead touches several others.
         assert!(c["neighbour_pairs"].as_u64().unwrap() > 2 * c["beads"].as_u64().unwrap());
         if let Some(stages) = c["stage_seconds_per_step"].as_array() {
