@@ -145,9 +145,10 @@ struct Turning {
 @group(0) @binding(25) var<storage, read_write> fractions: array<vec4<u32>>;
 // the scan's totals of each block of 256 buckets, then their offsets
 @group(0) @binding(26) var<storage, read_write> block_sums: array<u32>;
-// per bead: its deepest overlap with a bead or a wall since the host last read them, a
-// fraction of the smaller diameter (written by the bead's own invocation: no atomics)
-@group(0) @binding(27) var<storage, read_write> overlaps: array<f32>;
+// per bead, since the host last read them (each written by the bead's own invocation: no
+// atomics): x its deepest overlap with a bead or a wall, a fraction of the smaller diameter;
+// y its highest speed at the end of a step, m/s
+@group(0) @binding(27) var<storage, read_write> seen: array<vec2<f32>>;
 // while the stirrer's speed changes (a ramp, a schedule), per step to come: the step's
 // increment of the angle (hi, lo as in `Turning`), its angular velocity's bits, and 1 (a scene
 // at one speed binds a single entry of zeros)
@@ -307,8 +308,8 @@ fn wall_film(h: f32, n: vec3<f32>, u: vec3<f32>, w: vec3<f32>) -> array<vec3<f32
 
 // Keeps `o` as bead i's deepest overlap if it is deeper than any before.
 fn note_overlap(i: u32, o: f32) {
-    if (o > overlaps[i]) {
-        overlaps[i] = o;
+    if (o > seen[i].x) {
+        seen[i].x = o;
     }
 }
 
@@ -676,6 +677,10 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     let dv = (forces[i].xyz * vw.w + params.gravity.xyz) * (0.5 * params.dt);
     velocities[i] = vec4<f32>(vw.xyz + dv, vw.w);
+    let speed = length(vw.xyz + dv);
+    if (speed > seen[i].y) {
+        seen[i].y = speed;
+    }
     let sw = spins[i];
     let w = sw.xyz + torques[i].xyz * (0.5 * params.dt * sw.w);
     spins[i] = vec4<f32>(w, sw.w);

@@ -213,6 +213,16 @@ struct GpuWall {
     size: [f32; 4],
 }
 
+/// What the device's guards saw over the steps ([`Stepper::take_guards`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Guards {
+    /// The deepest overlap between two beads or a bead and a wall, as a fraction of the
+    /// smaller diameter (`summary.json`'s `max_overlap`).
+    pub deepest_overlap: f64,
+    /// The highest bead speed at the end of a step, m/s (`max_speed`).
+    pub fastest: f64,
+}
+
 /// The stirrer's angle as a 64-bit fraction of a turn and its exact increment a step.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
@@ -688,7 +698,7 @@ impl Compute {
             init("turning", bytemuck::bytes_of(&turning), rw),
             init("fractions", bytemuck::cast_slice(&fractions), rw),
             zeroed("scan blocks", 4 * blocks as usize),
-            zeroed("deepest overlaps", 4 * n),
+            zeroed("guards seen", 8 * n),
             init("speeds", bytemuck::cast_slice(&speeds), rw),
         ];
         let entries: Vec<wgpu::BindGroupEntry> = buffers
@@ -776,7 +786,7 @@ const FLAGS: usize = 19;
 const SUMS: usize = 23;
 const FRACTIONS: usize = 25;
 const TURNING: usize = 24;
-const OVERLAPS: usize = 27;
+const SEEN: usize = 27;
 
 impl Stepper<'_> {
     /// Dispatches `kernels` in order, `times` over, and submits them.
@@ -900,16 +910,18 @@ impl Stepper<'_> {
         Ok((turns * std::f64::consts::TAU, t[0].omega as f64))
     }
 
-    /// The deepest overlap between two beads or a bead and a wall, as a fraction of the
-    /// smaller diameter, at any step since the last call (or since the start, the first forces
-    /// included), as `summary.json`'s `max_overlap` counts it; it starts again from zero.
-    pub fn take_deepest_overlap(&mut self) -> Result<f64, GpuError> {
-        let per_bead: Vec<f32> = self.read_raw(&self.buffers[OVERLAPS], self.n)?;
+    /// The guards of `summary.json` the device keeps per bead, over every step since the last
+    /// call (or since the start, the first forces included); they start again from zero.
+    pub fn take_guards(&mut self) -> Result<Guards, GpuError> {
+        let per_bead: Vec<[f32; 2]> = self.read_raw(&self.buffers[SEEN], self.n)?;
         let c = self.compute;
         let mut enc = c.device.create_command_encoder(&Default::default());
-        enc.clear_buffer(&self.buffers[OVERLAPS], 0, None);
+        enc.clear_buffer(&self.buffers[SEEN], 0, None);
         c.queue.submit([enc.finish()]);
-        Ok(per_bead.iter().fold(0.0f32, |a, &b| a.max(b)) as f64)
+        Ok(per_bead.iter().fold(Guards::default(), |g, b| Guards {
+            deepest_overlap: g.deepest_overlap.max(b[0] as f64),
+            fastest: g.fastest.max(b[1] as f64),
+        }))
     }
 
     fn flags(&self) -> Result<[u32; 8], GpuError> {

@@ -526,6 +526,13 @@ fn a_falling_bead_follows_the_cpu() {
         "{v:?} against {:?}: {dv:e} m/s",
         cpu.beads.v[0]
     );
+    // The speed guard: the falling bead is fastest at the end, at the CPU's speed.
+    let fastest = s.take_guards().unwrap().fastest;
+    assert!(
+        (fastest - cpu.beads.v[0].length()).abs() <= dv_bound,
+        "fastest {fastest} m/s against the CPU's {} m/s",
+        cpu.beads.v[0].length()
+    );
     assert!(
         dx <= dx_bound,
         "{x:?} against {:?}: {dx:e} m",
@@ -786,7 +793,7 @@ fn an_oblique_wall_impact_with_friction_rebounds_as_on_the_cpu() {
     // The device's deepest-overlap guard over the impact, as a fraction of the diameter: the
     // CPU's within the paths' agreement (the depth is the approach speed's integral, agreeing
     // as the speeds do: `tol` of the speed, a part in 10⁴ of the depth) and f32's offsets.
-    let on_device = s.take_deepest_overlap().unwrap();
+    let on_device = s.take_guards().unwrap().deepest_overlap;
     assert!(
         deepest > 0.001,
         "the bead pressed into the plane: {deepest}"
@@ -1060,19 +1067,19 @@ fn the_device_keeps_the_deepest_overlap_between_beads() {
     let allow = 1e-5;
     let gpu = Compute::new().unwrap();
     let mut s = gpu.stepper(&beads_of(&beads)).unwrap();
-    let (device, cpu) = (s.take_deepest_overlap().unwrap(), deepest(&beads));
+    let (device, cpu) = (s.take_guards().unwrap().deepest_overlap, deepest(&beads));
     assert!(cpu > 0.01, "the lattice is pressed: {cpu}");
     assert!(
         (device - cpu).abs() <= allow,
         "device {device:e} against CPU {cpu:e} of a diameter"
     );
-    assert_eq!(s.take_deepest_overlap().unwrap(), 0.0);
+    assert_eq!(s.take_guards().unwrap().deepest_overlap, 0.0);
     // Over 30 steps it keeps the deepest the steps saw: at least that of the last step's
     // forces, at the positions the steps end in.
     s.steps(30).unwrap();
     let mut end = beads.clone();
     end.x = s.positions().unwrap();
-    let (over_steps, last) = (s.take_deepest_overlap().unwrap(), deepest(&end));
+    let (over_steps, last) = (s.take_guards().unwrap().deepest_overlap, deepest(&end));
     assert!(last > 0.0, "still pressed: {last}");
     assert!(
         over_steps >= last - allow,
