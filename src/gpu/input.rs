@@ -1,0 +1,133 @@
+//! What the device is given: the beads with their uniform coefficients, the walls, and the
+//! stirrer's speed while it changes.
+
+use super::*;
+
+/// Beads, with the contact's uniform coefficients and the neighbour list's skin.
+pub struct Input<'a> {
+    pub x: &'a [DVec3],
+    pub v: &'a [DVec3],
+    /// Spins, rad/s.
+    pub w: &'a [DVec3],
+    pub radius: &'a [f64],
+    pub mass: &'a [f64],
+    pub inv_inertia: &'a [f64],
+    /// Normal stiffness, N/m, and damping, kg/s.
+    pub kn: f64,
+    pub gn: f64,
+    pub dt: f64,
+    /// Edge of the cells the positions are split by and the neighbours found in, m: at least
+    /// the largest reach (two radii and the skin).
+    pub cell: f64,
+    /// A pair is listed within a_i + a_j + skin, m; the list is rebuilt once a bead has moved
+    /// half of it.
+    pub skin: f64,
+    /// The acceleration of gravity, m/s² (zero without it).
+    pub gravity: DVec3,
+    /// Coulomb friction with a tangential spring and dashpot: (k_t N/m, γ_t kg/s, μ); None:
+    /// frictionless (at the walls too).
+    pub friction: Option<(f64, f64, f64)>,
+    /// The walls, if any.
+    pub walls: Option<Walls<'a>>,
+    /// Lubrication films, integrated explicitly (beads all alike), at the walls too where the
+    /// model says so.
+    pub films: Option<LubricationModel>,
+    /// While the turning walls' speed changes (a ramp, a schedule): their angular velocity at
+    /// each step to come, rad/s, the first for the first step; after the last they keep it.
+    /// Empty: they turn at `walls.rotation.omega` throughout.
+    pub speeds: Vec<f64>,
+}
+
+/// The most steps of a changing stirrer speed the device takes as a table (64 MiB of it).
+pub const MAX_SPEED_STEPS: usize = 1 << 22;
+
+/// The turning walls' angular velocity at each step from `time` on, while `drive` changes it:
+/// as `dem::World::step` takes it, the speed at the end of each step.
+pub fn speeds(drive: &crate::dem::Drive, time: f64, dt: f64) -> Result<Vec<f64>, GpuError> {
+    let end = drive.last_change();
+    let mut out = Vec::new();
+    let mut t = time;
+    while t < end {
+        t += dt;
+        out.push(drive.omega_at(t));
+        if out.len() > MAX_SPEED_STEPS {
+            return Err(GpuError::Input(format!(
+                "the stirrer's speed changes for {:.3e} s, more than the {MAX_SPEED_STEPS} \
+                 steps the device takes as a table: start the device after the last change",
+                end - time
+            )));
+        }
+    }
+    Ok(out)
+}
+
+impl<'a> Input<'a> {
+    /// A world as the device steps it: its beads and walls, its contact and friction, its
+    /// films, gravity and skin, the stirrer at its angle turning at its present speed.
+    /// Refused: what the device does not step yet (implicit films) and what it takes as
+    /// uniform (the contact's and films' coefficients, so beads of one size).
+    pub fn of_world(w: &'a crate::dem::World) -> Result<Self, GpuError> {
+        let e = &w.effects;
+        if e.lubrication.is_some() && w.lubrication_implicit() {
+            return Err(GpuError::Input(
+                "the GPU engine integrates the films explicitly only: set \
+                 numerics.lubrication = \"explicit\" (at its smaller time step) or run on the CPU"
+                    .into(),
+            ));
+        }
+        let b = &w.beads;
+        if b.is_empty() {
+            return Err(GpuError::Input("no beads".into()));
+        }
+        if (e.contact.is_some() || e.lubrication.is_some()) && !b.monodisperse() {
+            return Err(GpuError::Input(
+                "the GPU engine takes one set of contact coefficients: beads of one size and \
+                 density only"
+                    .into(),
+            ));
+        }
+        let (a, m) = (b.radius[0], b.mass[0]);
+        let none = PairCoeffs::default();
+        let (pair, wall) = match &e.contact {
+            Some(cm) => (cm.pair(a, a, m, m), cm.wall(a, m)),
+            None => (none, none),
+        };
+        let skin = w.skin();
+        let outer = e.lubrication.map_or(0.0, |l| l.outer_cutoff);
+        Ok(Input {
+            x: &b.x,
+            v: &b.v,
+            w: &b.w,
+            radius: &b.radius,
+            mass: &b.mass,
+            inv_inertia: &b.inv_inertia,
+            kn: pair.kn,
+            gn: pair.gn,
+            dt: w.dt,
+            cell: 2.0 * b.max_radius() * (1.0 + outer) + skin,
+            skin,
+            gravity: e.gravity.unwrap_or(DVec3::ZERO),
+            friction: e.frictional().then_some((pair.kt, pair.gt, pair.mu)),
+            walls: (!w.walls.is_empty()).then_some(Walls {
+                walls: &w.walls,
+                law: wall,
+                rotation: w.rotation,
+            }),
+            films: e.lubrication,
+            speeds: if w.walls.iter().any(|w| w.rotating) {
+                speeds(&w.drive, w.time, w.dt)?
+            } else {
+                Vec::new()
+            },
+        })
+    }
+}
+
+/// The analytic walls of a scene, at most [`MAX_WALLS`].
+pub struct Walls<'a> {
+    pub walls: &'a [Wall],
+    /// The bead–wall contact's coefficients (`ContactModel::wall`; all beads alike).
+    pub law: PairCoeffs,
+    /// The turning walls' angle at the start and their angular velocity about x.
+    pub rotation: Rotation,
+}

@@ -1,0 +1,527 @@
+//! Beads being stepped on the device: the buffers made from an [`Input`], the step's kernels
+//! in order, and what the host reads back (states, sums, guards, the stage profile).
+
+use super::*;
+
+impl Compute {
+    /// Each bead's total contact force, summed over its partners on the device (the dashpots
+    /// see the velocities `v`; with friction the tangential springs start unstretched).
+    pub fn contact_forces(&self, input: &Input) -> Result<Vec<DVec3>, GpuError> {
+        let s = self.stepper(input)?;
+        s.read(&s.buffers[FORCES])
+    }
+
+    /// The beads on the device, their neighbour list built and their forces computed once.
+    pub fn stepper(&self, c: &Input) -> Result<Stepper<'_>, GpuError> {
+        let n = c.x.len();
+        let lens = [
+            c.v.len(),
+            c.w.len(),
+            c.radius.len(),
+            c.mass.len(),
+            c.inv_inertia.len(),
+        ];
+        if lens.iter().any(|&l| l != n) {
+            return Err(GpuError::Input(format!(
+                "{n} positions; velocities, spins, radii, masses, inverse inertias {lens:?}: \
+                 expected n of each"
+            )));
+        }
+        if n == 0 {
+            return Err(GpuError::Input("no beads".into()));
+        }
+        if c.x.iter().chain(c.v).chain(c.w).any(|v| !v.is_finite()) {
+            return Err(GpuError::Input(
+                "a position, velocity or spin is not finite".into(),
+            ));
+        }
+        if n > 1 << 24 {
+            return Err(GpuError::Input(format!("{n} beads: at most 2^24")));
+        }
+        let walls = c.walls.as_ref().map_or(&[][..], |w| w.walls);
+        if walls.len() > MAX_WALLS {
+            return Err(GpuError::Input(format!(
+                "{} walls: at most {MAX_WALLS}",
+                walls.len()
+            )));
+        }
+        let a_max = c.radius.iter().fold(0.0f64, |m, &a| m.max(a));
+        if c.films.is_some() && c.radius.iter().any(|&a| a != c.radius[0]) {
+            return Err(GpuError::Input(
+                "the GPU films take one set of resistance factors: beads of one size only".into(),
+            ));
+        }
+        let outer = c.films.map_or(0.0, |l| l.outer_cutoff);
+        let reach = 2.0 * a_max * (1.0 + outer) + c.skin;
+        if !(c.skin >= 0.0 && c.cell >= reach) {
+            return Err(GpuError::Input(format!(
+                "cells of {:e} m with a skin of {:e} m: a cell must hold the largest reach, \
+                 two radii (and the films' reach beyond them) and the skin, {reach:e} m",
+                c.cell, c.skin
+            )));
+        }
+        // The position of each bead as its cell and its offset within it.
+        let mut cells = Vec::with_capacity(n);
+        let mut offsets = Vec::with_capacity(n);
+        let mut fractions = Vec::with_capacity(2 * n);
+        for (x, a) in c.x.iter().zip(c.radius) {
+            let (k, o) = split(*x, c.cell);
+            cells.push(k);
+            offsets.push([o.x as f32, o.y as f32, o.z as f32, *a as f32]);
+            let f = (o / c.cell)
+                .to_array()
+                .map(|f| fraction(f.clamp(0.0, 1.0 - f64::EPSILON)));
+            fractions.push([f[0].0, f[1].0, f[2].0, 0]);
+            fractions.push([f[0].1, f[1].1, f[2].1, 0]);
+        }
+        let velocities: Vec<[f32; 4]> =
+            c.v.iter()
+                .zip(c.mass)
+                .map(|(v, m)| [v.x as f32, v.y as f32, v.z as f32, (1.0 / m) as f32])
+                .collect();
+        // The spatial hash: at least two buckets a bead, and whole blocks of the scan's 256.
+        let buckets = (2 * n).next_power_of_two().max(SCAN_BLOCK as usize) as u32;
+        let blocks = buckets / SCAN_BLOCK;
+        // Dispatches in two dimensions past 65,535 workgroups, one row's width for all.
+        let row = (n as u32).max(buckets).div_ceil(WORKGROUP).min(65_535) * WORKGROUP;
+        let grid = |count: u32| (row / WORKGROUP, count.div_ceil(row));
+        let params = Params::of(c, row, buckets);
+        let rotation = c.walls.as_ref().map_or(Rotation::default(), |w| w.rotation);
+        let step = |omega: f64| turns(omega * c.dt / std::f64::consts::TAU);
+        let (at, by) = (
+            turns(rotation.angle / std::f64::consts::TAU),
+            step(rotation.omega),
+        );
+        let turning = Turning {
+            hi: (at >> 32) as u32,
+            lo: at as u32,
+            step_hi: (by >> 32) as u32,
+            step_lo: by as u32,
+            dir: [rotation.angle.cos() as f32, rotation.angle.sin() as f32],
+            omega: rotation.omega as f32,
+            taken: 0,
+        };
+        let mut speeds: Vec<[u32; 4]> = c
+            .speeds
+            .iter()
+            .map(|&omega| {
+                let by = step(omega);
+                [(by >> 32) as u32, by as u32, (omega as f32).to_bits(), 1]
+            })
+            .collect();
+        if speeds.is_empty() {
+            speeds.push([0; 4]);
+        }
+        let mut gpu_walls: Vec<GpuWall> = walls.iter().map(|w| gpu_wall(w, c.cell)).collect();
+        if gpu_walls.is_empty() {
+            // A scene without walls still binds a buffer of one.
+            gpu_walls.push(GpuWall::zeroed());
+        }
+        let spins: Vec<[f32; 4]> =
+            c.w.iter()
+                .zip(c.inv_inertia)
+                .map(|(w, ii)| [w.x as f32, w.y as f32, w.z as f32, *ii as f32])
+                .collect();
+        let d = &self.device;
+        let init = |label, contents: &[u8], usage| {
+            d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage,
+            })
+        };
+        let rw = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
+        let zeroed = |label, size: usize| {
+            d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: size as u64,
+                usage: rw,
+                mapped_at_creation: false,
+            })
+        };
+        let zeros = vec![[0f32; 4]; n];
+        let entries = n * ROW as usize;
+        // The list starts stale: the first build runs with the first forces.
+        let flags = [1u32, 0, 0, NONE, NONE, NONE, 0, 0];
+        // In the order of their bindings.
+        let buffers: [wgpu::Buffer; BINDINGS] = [
+            init(
+                "params",
+                bytemuck::bytes_of(&params),
+                wgpu::BufferUsages::UNIFORM,
+            ),
+            init("cells", bytemuck::cast_slice(&cells), rw),
+            init("offsets", bytemuck::cast_slice(&offsets), rw),
+            init("velocities", bytemuck::cast_slice(&velocities), rw),
+            init(
+                "end-of-step velocities",
+                bytemuck::cast_slice(&velocities),
+                rw,
+            ),
+            zeroed("row lengths", 8 * n),
+            zeroed("partners", 4 * entries),
+            init("forces", bytemuck::cast_slice(&zeros), rw),
+            init("spins", bytemuck::cast_slice(&spins), rw),
+            init("end-of-step spins", bytemuck::cast_slice(&spins), rw),
+            init("torques", bytemuck::cast_slice(&zeros), rw),
+            zeroed("history", 16 * entries),
+            zeroed("new partners", 4 * entries),
+            zeroed("new history", 16 * entries),
+            zeroed("bucket starts", 4 * (buckets as usize + 1)),
+            zeroed("bucket counts", 4 * buckets as usize),
+            zeroed("beads by bucket", 4 * n),
+            init("cells at the build", bytemuck::cast_slice(&cells), rw),
+            init("offsets at the build", bytemuck::cast_slice(&offsets), rw),
+            init("list flags", bytemuck::cast_slice(&flags), rw),
+            init("walls", bytemuck::cast_slice(&gpu_walls), rw),
+            zeroed("wall history", 16 * n * walls.len().max(1)),
+            zeroed("wall masks", 4 * n),
+            zeroed("sums", 32 * n),
+            init("turning", bytemuck::bytes_of(&turning), rw),
+            init("fractions", bytemuck::cast_slice(&fractions), rw),
+            zeroed("scan blocks", 4 * blocks as usize),
+            zeroed("guards seen", 8 * n),
+            init("speeds", bytemuck::cast_slice(&speeds), rw),
+        ];
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(k, b)| wgpu::BindGroupEntry {
+                binding: k as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("beads"),
+            layout: &self.layout,
+            entries: &entries,
+        });
+        let beads = grid(n as u32);
+        let over = |o: Over| match o {
+            Over::Beads => beads,
+            Over::Buckets => grid(buckets),
+            Over::Blocks => (blocks.min(65_535), blocks.div_ceil(65_535)),
+            Over::Once => (1, 1),
+        };
+        // Without walls neither the stirrer's turning nor the wall contacts are dispatched.
+        let mut forces = vec![(&self.contact, beads)];
+        let mut step = vec![(&self.drift, beads)];
+        let mut stages = vec!["drift"];
+        if !walls.is_empty() {
+            forces.push((&self.wall_contacts, beads));
+            step.push((&self.turn, (1, 1)));
+            stages.push("walls");
+        }
+        step.extend(self.build.iter().map(|(k, o)| (k, over(*o))));
+        stages.extend(self.build.iter().map(|_| "neighbours"));
+        step.extend(forces.iter().copied());
+        stages.push("pairs");
+        if !walls.is_empty() {
+            stages.push("walls");
+        }
+        step.push((&self.kick, beads));
+        stages.push("kick");
+        let mut first: Vec<_> = self.build.iter().map(|(k, o)| (k, over(*o))).collect();
+        first.extend(forces);
+        let s = Stepper {
+            compute: self,
+            walls: walls.to_vec(),
+            n,
+            cell: c.cell,
+            step,
+            stages,
+            buffers,
+            bind,
+        };
+        s.run(&first, 1);
+        s.check()?;
+        Ok(s)
+    }
+}
+
+/// Beads being stepped on the device: velocity Verlet with the contact, the neighbour list
+/// rebuilt on the device when it goes stale.
+pub struct Stepper<'c> {
+    compute: &'c Compute,
+    n: usize,
+    cell: f64,
+    /// The walls, to name one in a message.
+    walls: Vec<Wall>,
+    /// A step's kernels, in order, with their workgroups.
+    step: Vec<(&'c wgpu::ComputePipeline, (u32, u32))>,
+    /// The stage of the step each kernel belongs to, for [`Stepper::profile`].
+    stages: Vec<&'static str>,
+    /// The buffers of `shaders/contact.wgsl`, indexed by binding.
+    buffers: [wgpu::Buffer; BINDINGS],
+    bind: wgpu::BindGroup,
+}
+
+/// The bindings read back.
+const CELLS: usize = 1;
+const VELOCITIES: usize = 3;
+const LENGTHS: usize = 5;
+const PARTNERS: usize = 6;
+const FORCES: usize = 7;
+const SPINS: usize = 8;
+const TORQUES: usize = 10;
+const FLAGS: usize = 19;
+const SUMS: usize = 23;
+const FRACTIONS: usize = 25;
+const TURNING: usize = 24;
+const SEEN: usize = 27;
+
+impl Stepper<'_> {
+    /// Dispatches `kernels` in order, `times` over, and submits them.
+    fn run(&self, kernels: &[(&wgpu::ComputePipeline, (u32, u32))], times: usize) {
+        let c = self.compute;
+        let mut enc = c.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            pass.set_bind_group(0, &self.bind, &[]);
+            for _ in 0..times {
+                for (k, (gx, gy)) in kernels {
+                    pass.set_pipeline(k);
+                    pass.dispatch_workgroups(*gx, *gy, 1);
+                }
+            }
+        }
+        c.queue.submit([enc.finish()]);
+    }
+
+    /// `k` steps: each the first half kick and drift, the neighbour list rebuilt if a bead
+    /// has moved half the skin since its last build, the forces at the new positions, the
+    /// second half kick, as `dem::World::step` orders them. Fails if a row of the list
+    /// overflowed on the way.
+    pub fn steps(&mut self, k: usize) -> Result<(), GpuError> {
+        const PER_SUBMIT: usize = 256;
+        let mut left = k;
+        while left > 0 {
+            let m = left.min(PER_SUBMIT);
+            self.run(&self.step, m);
+            left -= m;
+        }
+        self.check()
+    }
+
+    /// `k` steps as [`Stepper::steps`] takes them, each kernel in a pass of its own timed on the
+    /// device (timestamp queries at the pass's start and end): the device's seconds per step
+    /// in each stage — drift, walls (the stirrer's turn and the wall contacts), neighbours (the
+    /// list's nine kernels, which do nothing unless it is stale: a build's cost is spread over
+    /// the steps between builds), pairs (contact and films) and kick — in the order of the
+    /// step. None where the device has no timestamp queries.
+    pub fn profile(&mut self, k: usize) -> Result<Option<Vec<(&'static str, f64)>>, GpuError> {
+        let c = self.compute;
+        if !c.timestamps || k == 0 {
+            return Ok(None);
+        }
+        let m = self.step.len();
+        let queries = c.device.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("stages"),
+            ty: wgpu::QueryType::Timestamp,
+            count: 2 * m as u32,
+        });
+        let resolved = c.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("stage times"),
+            size: 16 * m as u64,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let tick = c.queue.get_timestamp_period() as f64 * 1e-9;
+        let mut seconds = vec![0.0; m];
+        for _ in 0..k {
+            let mut enc = c.device.create_command_encoder(&Default::default());
+            for (i, (kernel, (gx, gy))) in self.step.iter().enumerate() {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: None,
+                    timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
+                        query_set: &queries,
+                        beginning_of_pass_write_index: Some(2 * i as u32),
+                        end_of_pass_write_index: Some(2 * i as u32 + 1),
+                    }),
+                });
+                pass.set_bind_group(0, &self.bind, &[]);
+                pass.set_pipeline(kernel);
+                pass.dispatch_workgroups(*gx, *gy, 1);
+            }
+            enc.resolve_query_set(&queries, 0..2 * m as u32, &resolved, 0);
+            c.queue.submit([enc.finish()]);
+            let t: Vec<u64> = self.read_raw(&resolved, 2 * m)?;
+            for (i, s) in seconds.iter_mut().enumerate() {
+                *s += t[2 * i + 1].saturating_sub(t[2 * i]) as f64 * tick;
+            }
+        }
+        self.check()?;
+        let mut by_stage: Vec<(&'static str, f64)> = Vec::new();
+        for (stage, s) in self.stages.iter().zip(&seconds) {
+            let per_step = s / k as f64;
+            match by_stage.iter_mut().find(|(n, _)| n == stage) {
+                Some(e) => e.1 += per_step,
+                None => by_stage.push((stage, per_step)),
+            }
+        }
+        Ok(Some(by_stage))
+    }
+
+    /// The flags: an error if a row overflowed, a bead's state is not finite or a bead's
+    /// centre went into a wall (the lowest such bead named, by its index in the input).
+    fn check(&self) -> Result<(), GpuError> {
+        let f = self.flags()?;
+        if f[3] != NONE {
+            return Err(GpuError::NonFinite { bead: f[3] });
+        }
+        if f[4] != NONE {
+            return Err(GpuError::InWall {
+                bead: f[4],
+                wall: self
+                    .walls
+                    .get(f[5] as usize)
+                    .map_or_else(|| format!("wall {}", f[5]), |w| w.describe()),
+            });
+        }
+        match f[1] {
+            0 => Ok(()),
+            found => Err(GpuError::Crowded(found)),
+        }
+    }
+
+    /// The turning walls' angle, rad in [0, 2π) (from its 64-bit fraction of a turn), and their
+    /// angular velocity about x now, rad/s.
+    pub fn stirrer(&self) -> Result<(f64, f64), GpuError> {
+        let t: Vec<Turning> = self.read_raw(&self.buffers[TURNING], 1)?;
+        let turns = (((t[0].hi as u64) << 32) | t[0].lo as u64) as f64 * 2f64.powi(-64);
+        Ok((turns * std::f64::consts::TAU, t[0].omega as f64))
+    }
+
+    /// The guards of `summary.json` the device keeps per bead, over every step since the last
+    /// call (or since the start, the first forces included); they start again from zero.
+    pub fn take_guards(&mut self) -> Result<Guards, GpuError> {
+        let per_bead: Vec<[f32; 2]> = self.read_raw(&self.buffers[SEEN], self.n)?;
+        let c = self.compute;
+        let mut enc = c.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(&self.buffers[SEEN], 0, None);
+        c.queue.submit([enc.finish()]);
+        Ok(per_bead.iter().fold(Guards::default(), |g, b| Guards {
+            deepest_overlap: g.deepest_overlap.max(b[0] as f64),
+            fastest: g.fastest.max(b[1] as f64),
+        }))
+    }
+
+    fn flags(&self) -> Result<[u32; 8], GpuError> {
+        let f: Vec<u32> = self.read_raw(&self.buffers[FLAGS], 8)?;
+        Ok(std::array::from_fn(|k| f[k]))
+    }
+
+    /// What the walls and gravity did and what was dissipated since the last call (or since
+    /// the start, the first forces included), summed in f64 over the beads, with the springs'
+    /// energy now; the device's sums start again from zero (each bead's in f32: take them every
+    /// few hundred steps).
+    pub fn take_sums(&mut self) -> Result<Sums, GpuError> {
+        let per_bead: Vec<[f32; 4]> = self.read_raw(&self.buffers[SUMS], 2 * self.n)?;
+        let c = self.compute;
+        let mut enc = c.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(&self.buffers[SUMS], 0, None);
+        c.queue.submit([enc.finish()]);
+        Ok(per_bead.chunks(2).fold(Sums::default(), |s, b| Sums {
+            stirrer_torque: s.stirrer_torque + b[0][0] as f64,
+            chamber_torque: s.chamber_torque + b[0][1] as f64,
+            work: s.work + b[0][2] as f64,
+            gravity_torque: s.gravity_torque + b[0][3] as f64,
+            dissipated_contact: s.dissipated_contact + b[1][0] as f64,
+            dissipated_friction: s.dissipated_friction + b[1][1] as f64,
+            dissipated_films: s.dissipated_films + b[1][2] as f64,
+            elastic: s.elastic + b[1][3] as f64,
+        }))
+    }
+
+    /// How many times the neighbour list has been built (the first build included).
+    pub fn builds(&self) -> Result<u32, GpuError> {
+        Ok(self.flags()?[2])
+    }
+
+    /// Each bead's row of the neighbour list, in increasing order.
+    pub fn neighbours(&self) -> Result<Vec<Vec<u32>>, GpuError> {
+        let lengths: Vec<[u32; 2]> = self.read_raw(&self.buffers[LENGTHS], self.n)?;
+        let partners: Vec<u32> = self.read_raw(&self.buffers[PARTNERS], self.n * ROW as usize)?;
+        Ok(lengths
+            .iter()
+            .zip(partners.chunks(ROW as usize))
+            .map(|(l, row)| row[..l[0] as usize].to_vec())
+            .collect())
+    }
+
+    /// The positions (each from its cell and its 64-bit fraction of it, in f64).
+    pub fn positions(&self) -> Result<Vec<DVec3>, GpuError> {
+        let cells: Vec<[i32; 4]> = self.read_raw(&self.buffers[CELLS], self.n)?;
+        let fractions: Vec<[u32; 4]> = self.read_raw(&self.buffers[FRACTIONS], 2 * self.n)?;
+        Ok(cells
+            .iter()
+            .zip(fractions.chunks(2))
+            .map(|(k, f)| {
+                let at = |a: usize| {
+                    (k[a] as f64
+                        + (f[0][a] as f64 + f[1][a] as f64 * 2f64.powi(-32)) * 2f64.powi(-32))
+                        * self.cell
+                };
+                DVec3::new(at(0), at(1), at(2))
+            })
+            .collect())
+    }
+
+    /// The velocities (after the last step's second half kick).
+    pub fn velocities(&self) -> Result<Vec<DVec3>, GpuError> {
+        self.read(&self.buffers[VELOCITIES])
+    }
+
+    /// Each bead's force at the last step (contacts and walls, without gravity).
+    pub fn forces(&self) -> Result<Vec<DVec3>, GpuError> {
+        self.read(&self.buffers[FORCES])
+    }
+
+    /// Each bead's torque at the last step.
+    pub fn torques(&self) -> Result<Vec<DVec3>, GpuError> {
+        self.read(&self.buffers[TORQUES])
+    }
+
+    /// The spins (after the last step's second half kick).
+    pub fn spins(&self) -> Result<Vec<DVec3>, GpuError> {
+        self.read(&self.buffers[SPINS])
+    }
+
+    fn read(&self, b: &wgpu::Buffer) -> Result<Vec<DVec3>, GpuError> {
+        let raw: Vec<[f32; 4]> = self.read_raw(b, self.n)?;
+        Ok(raw
+            .iter()
+            .map(|f| DVec3::new(f[0] as f64, f[1] as f64, f[2] as f64))
+            .collect())
+    }
+
+    /// The first `count` elements of a buffer, copied back.
+    fn read_raw<T: Pod>(&self, b: &wgpu::Buffer, count: usize) -> Result<Vec<T>, GpuError> {
+        let c = self.compute;
+        let size = (std::mem::size_of::<T>() * count) as u64;
+        let readback = c.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("read-back"),
+            size,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        let mut enc = c.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(b, 0, &readback, 0, size);
+        c.queue.submit([enc.finish()]);
+        let slice = readback.slice(..);
+        slice.map_async(wgpu::MapMode::Read, |_| {});
+        c.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::ReadBack(format!("{e:?}")))?;
+        let out = {
+            let view = slice
+                .get_mapped_range()
+                .map_err(|e| GpuError::ReadBack(format!("{e:?}")))?;
+            bytemuck::cast_slice::<u8, T>(&view).to_vec()
+        };
+        readback.unmap();
+        Ok(out)
+    }
+}
