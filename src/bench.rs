@@ -109,30 +109,36 @@ fn beads_by_id(world: &World) -> Beads {
     beads
 }
 
-/// Copies of a world's current state: dry (its own effects and time step), and with
-/// lubrication at 1 Pa s integrated explicitly (at its own bound) and implicitly (at the
-/// contact's step). The drive and the rotation go along.
-fn dry_and_wet(world: &World) -> (World, World, World) {
-    let wet = |l| {
-        let mut effects = world.effects.clone();
-        effects.lubrication = Some(LubricationModel::with_viscosity(1.0));
-        let numerics = dem::Numerics {
-            lubrication: l,
-            ..world.numerics
-        };
-        let mut w = copy(world, world.beads.clone(), effects, numerics);
-        w.dt = w.auto_dt().0;
-        w
+/// A copy of a world's current state with its own effects and time step.
+fn dry(world: &World) -> World {
+    copy(
+        world,
+        world.beads.clone(),
+        world.effects.clone(),
+        world.numerics,
+    )
+}
+
+/// A copy of a world's current state with lubrication at 1 Pa s integrated by `l`, at that
+/// integrator's own step (explicit: the films' bound; implicit: the contact's).
+fn wet(world: &World, l: dem::LubricationIntegrator) -> World {
+    let mut effects = world.effects.clone();
+    effects.lubrication = Some(LubricationModel::with_viscosity(1.0));
+    let numerics = dem::Numerics {
+        lubrication: l,
+        ..world.numerics
     };
+    let mut w = copy(world, world.beads.clone(), effects, numerics);
+    w.dt = w.auto_dt().0;
+    w
+}
+
+/// Copies of a world's current state: dry, and at 1 Pa s explicit and implicit ([`wet`]).
+fn dry_and_wet(world: &World) -> (World, World, World) {
     (
-        copy(
-            world,
-            world.beads.clone(),
-            world.effects.clone(),
-            world.numerics,
-        ),
-        wet(dem::LubricationIntegrator::Explicit),
-        wet(dem::LubricationIntegrator::Implicit),
+        dry(world),
+        wet(world, dem::LubricationIntegrator::Explicit),
+        wet(world, dem::LubricationIntegrator::Implicit),
     )
 }
 
@@ -273,8 +279,9 @@ pub fn run(quick: bool, json: bool, from: Option<&Path>, backend: Backend) -> Re
 /// implicit films yet).
 #[cfg(feature = "gui")]
 mod gpu {
-    use super::{dense_box, dry_and_wet, mill_state};
+    use super::{dense_box, mill_state, wet};
     use anyhow::Result;
+    use beadmill::dem::LubricationIntegrator::Explicit;
     use beadmill::dem::World;
     use beadmill::gpu::{Compute, Input};
     use serde::Serialize;
@@ -342,29 +349,33 @@ mod gpu {
         }
         let world = dense_box(quick, json)?;
         let steps = if quick { 300 } else { 3000 };
-        let (dry, explicit, _) = dry_and_wet(&world);
+        // The device takes a world as it is: the dry cases step the world itself.
         let mut cases = vec![
             measure(
                 &gpu,
                 "box-settle dense, dry (contact + friction)",
-                &dry,
+                &world,
                 steps,
             )?,
-            measure(&gpu, "box-settle dense, 1 Pa s, explicit", &explicit, steps)?,
+            measure(
+                &gpu,
+                "box-settle dense, 1 Pa s, explicit",
+                &wet(&world, Explicit),
+                steps,
+            )?,
         ];
         if !quick {
             let (mill, when) = mill_state(json, from)?;
-            let (dry, explicit, _) = dry_and_wet(&mill);
             cases.push(measure(
                 &gpu,
                 &format!("ls1 128k beads, 2500 rpm, dry, {when}"),
-                &dry,
+                &mill,
                 300,
             )?);
             cases.push(measure(
                 &gpu,
                 &format!("ls1 128k beads, 2500 rpm, 1 Pa s, explicit, {when}"),
-                &explicit,
+                &wet(&mill, Explicit),
                 300,
             )?);
         }

@@ -268,8 +268,8 @@ const SPINS: usize = 8;
 const TORQUES: usize = 10;
 const FLAGS: usize = 19;
 const SUMS: usize = 23;
-const FRACTIONS: usize = 25;
 const TURNING: usize = 24;
+const FRACTIONS: usize = 25;
 const SEEN: usize = 27;
 
 impl Stepper<'_> {

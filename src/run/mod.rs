@@ -491,8 +491,11 @@ impl<'o> Batch<'o> {
         let t_wall = Instant::now();
         let mut saved_at = t_wall;
         let mut failure = None;
+        // The observers of every step, let go only while the state is saved for `--resume`.
+        let mut all = everyone(&mut self.series, &mut self.analysis, observers);
         for k in self.done..steps {
             if stopped() {
+                drop(all);
                 if let Some(b) = &bar {
                     b.abandon();
                 }
@@ -514,7 +517,6 @@ impl<'o> Batch<'o> {
                     ),
                 });
             }
-            let mut all = everyone(&mut self.series, &mut self.analysis, observers);
             let sampled = match self.driver.step(&mut all)? {
                 Stepped::Failed(e) => {
                     if let Some(b) = &bar {
@@ -531,7 +533,6 @@ impl<'o> Batch<'o> {
                 }
                 Stepped::Step => false,
             };
-            drop(all);
             if sampled
                 && self
                     .options
@@ -539,9 +540,11 @@ impl<'o> Batch<'o> {
                     .is_some_and(|every| saved_at.elapsed() >= every && k + 1 < steps)
             {
                 let wall = self.wall_before + t_wall.elapsed().as_secs_f64();
+                drop(all);
                 let path = self
                     .save_for_resume(k + 1, wall)
                     .context("cannot save the checkpoint for --resume")?;
+                all = everyone(&mut self.series, &mut self.analysis, observers);
                 saved_at = Instant::now();
                 if self.options.log_progress && !self.options.progress {
                     let done = (k + 1 - self.done) as f64;

@@ -125,7 +125,7 @@ pub fn check_report(sc: &Scene, source: &SceneSource, built: &Built) -> String {
                 "beads renumbered into the neighbour cells' order once a bead moves faster than \
                  {:.3} m/s (half the skin in {} steps: the list rebuilt often) or mixing has \
                  scrambled them",
-                0.5 * w.skin() / (crate::dem::world::FREQUENT_BUILDS * w.dt),
+                w.frequent_build_speed(),
                 crate::dem::world::FREQUENT_BUILDS
             ),
         }

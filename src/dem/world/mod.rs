@@ -219,14 +219,7 @@ impl World {
         }
         // Judged from the state alone (the fastest bead now), so that a run resumed from a
         // checkpoint decides as the uninterrupted one does.
-        let v_max = self
-            .beads
-            .v
-            .par_iter()
-            .map(|v| v.length_squared())
-            .reduce(|| 0.0, f64::max)
-            .sqrt();
-        if v_max * self.dt * FREQUENT_BUILDS > 0.5 * self.neighbours.skin {
+        if self.max_speed() > self.frequent_build_speed() {
             self.reorder = true;
             return;
         }
@@ -240,6 +233,12 @@ impl World {
         let now = self.neighbours.mean_index_gap(None);
         let cells = self.neighbours.mean_index_gap(Some(&new_slot));
         self.reorder = now > SCRAMBLED_RATIO * cells;
+    }
+
+    /// The bead speed at which the list counts as rebuilt often: half the skin crossed in
+    /// [`FREQUENT_BUILDS`] steps, m/s.
+    pub fn frequent_build_speed(&self) -> f64 {
+        0.5 * self.neighbours.skin / (FREQUENT_BUILDS * self.dt)
     }
 
     /// The slot in the arrays of [`World::beads`] of the bead with this id.
