@@ -4,6 +4,7 @@
 //! mill is timed twice, with its beads in spatial order (the default) and in id order.
 //! `--backend gpu` times the same dry cases on the GPU stepper instead (`beadmill::gpu`).
 
+use crate::cli::args::Backend;
 use anyhow::Result;
 use beadmill::dem::{self, Beads, LubricationModel, Stage, World};
 use beadmill::run::{Driver, Stepped};
@@ -37,13 +38,6 @@ struct Report {
     cpu: String,
     threads: usize,
     cases: Vec<Case>,
-}
-
-/// The engine `bench` times.
-#[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
-pub enum Backend {
-    Cpu,
-    Gpu,
 }
 
 fn cpu_model() -> String {

@@ -418,6 +418,13 @@ pub fn render(
         log_progress: false,
         checkpoint_every: None,
         resumable,
+        engine: match scene.numerics.backend() {
+            crate::scene::Backend::Cpu => None,
+            crate::scene::Backend::Gpu => {
+                crate::gpu::refuse_unsupported(&built.world)?;
+                Some(crate::gpu::engine as crate::run::EngineMaker)
+            }
+        },
     };
     crate::run::install_interrupt_handler();
     let mut observers: Vec<&mut dyn crate::run::Observer> = vec![&mut frames];

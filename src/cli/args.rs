@@ -14,6 +14,39 @@ pub struct Overrides {
     /// a misspelt key is an error.
     #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
     pub set: Vec<String>,
+    /// What steps the beads: `cpu` (the reference engine) or `gpu` (the wgpu compute stepper
+    /// on the first adapter, `WGPU_BACKEND` honoured; `run` and `render`: films explicitly, no
+    /// analysis; docs/gpu.md). The same as --set numerics.backend="gpu"; it comes after every
+    /// --set.
+    #[arg(long, value_enum, value_name = "ENGINE")]
+    pub backend: Option<Backend>,
+}
+
+impl Overrides {
+    /// The `--set` overrides with `--backend` as the last of them.
+    pub fn sets(&self) -> Vec<String> {
+        let mut all = self.set.clone();
+        if let Some(b) = self.backend {
+            all.push(format!("numerics.backend=\"{}\"", b.name()));
+        }
+        all
+    }
+}
+
+/// An engine that steps the beads.
+#[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
+pub enum Backend {
+    Cpu,
+    Gpu,
+}
+
+impl Backend {
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Cpu => "cpu",
+            Backend::Gpu => "gpu",
+        }
+    }
 }
 
 /// The scene's size.

@@ -2,7 +2,7 @@
 //! lives in the library (`beadmill::run`, `beadmill::headless`, `beadmill::ui`) and in the
 //! studies beside this module (`sweep`, `calibrate`, `tradeoff`, `bench`, `report`).
 
-mod args;
+pub mod args;
 #[cfg(feature = "gui")]
 mod render;
 mod run;

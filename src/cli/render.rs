@@ -141,7 +141,7 @@ pub fn view(a: ViewArgs) -> Result<()> {
     }
     beadmill::ui::run(beadmill::ui::ViewOptions {
         scene: a.scene,
-        set: a.overrides.set,
+        set: a.overrides.sets(),
         beads: a.scale.beads,
         frames: a.frames,
         screenshot: a.screenshot,
@@ -155,7 +155,7 @@ pub fn view(a: ViewArgs) -> Result<()> {
 pub fn render(a: RenderArgs) -> Result<()> {
     use beadmill::render::{ColourBy, CutPlane, View};
     let source = SceneSource::resolve(&a.scene)?;
-    let sc = scene::load_scaled(&source, &a.overrides.set, a.scale.beads)?;
+    let sc = scene::load_scaled(&source, &a.overrides.sets(), a.scale.beads)?;
     let built = sc.build(&source)?;
     for n in &built.notes {
         eprintln!("note: {n}");

@@ -84,14 +84,21 @@ pub fn run(a: RunArgs) -> Result<()> {
         PathBuf::from("runs").join(stem)
     });
     let source = SceneSource::resolve(&a.scene)?;
-    let mut sc = scene::load_scaled(&source, &a.overrides.set, a.scale.beads)?;
+    let mut sc = scene::load_scaled(&source, &a.overrides.sets(), a.scale.beads)?;
     if a.analysis {
+        if sc.numerics.backend() == scene::Backend::Gpu {
+            anyhow::bail!(
+                "--analysis follows every step on the CPU engine, and the GPU brings the beads \
+                 back only at samples: run the analysis with --backend cpu"
+            );
+        }
         sc.ask_every_analysis();
     }
     let built = sc.build(&source)?;
     for n in &built.notes {
         eprintln!("note: {n}");
     }
+    let engine = engine_for(&sc, &built.world)?;
     let start = match (&a.from, a.resume) {
         (Some(p), _) => Start::Checkpoint(p),
         (None, true) => Start::Resume,
@@ -137,6 +144,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         checkpoint_every: (a.checkpoint_every > 0.0)
             .then(|| std::time::Duration::from_secs_f64(60.0 * a.checkpoint_every)),
         resumable: true,
+        engine,
     };
     let mut observers: Vec<&mut dyn Observer> = observers
         .iter_mut()
@@ -162,6 +170,27 @@ pub fn run(a: RunArgs) -> Result<()> {
     files.extend(s.analysis_files.iter().map(String::as_str));
     println!("wrote {}/{{{}}}", out.display(), files.join(","));
     Ok(())
+}
+
+/// The engine a scene's beads are stepped by: None for the CPU's own; for the GPU, what the
+/// device does not step is refused here, before anything settles or is written.
+pub fn engine_for(
+    sc: &scene::Scene,
+    world: &beadmill::dem::World,
+) -> Result<Option<beadmill::run::EngineMaker>> {
+    if sc.numerics.backend() == scene::Backend::Cpu {
+        return Ok(None);
+    }
+    #[cfg(feature = "gui")]
+    {
+        beadmill::gpu::refuse_unsupported(world)?;
+        Ok(Some(beadmill::gpu::engine))
+    }
+    #[cfg(not(feature = "gui"))]
+    {
+        let _ = world;
+        anyhow::bail!("this beadmill was built without the `gui` feature: no GPU engine")
+    }
 }
 
 /// The analysis in three lines: the window and counts, the onset-energy shares, the
@@ -195,7 +224,7 @@ fn print_analysis(a: &beadmill::analysis::Results) {
 
 pub fn fill(a: FillArgs) -> Result<()> {
     let source = SceneSource::resolve(&a.scene)?;
-    let sc = scene::load_scaled(&source, &a.overrides.set, a.scale.beads)?;
+    let sc = scene::load_scaled(&source, &a.overrides.sets(), a.scale.beads)?;
     let built = sc.build(&source)?;
     let mut world = built.world;
     let t = std::time::Instant::now();
@@ -215,7 +244,7 @@ pub fn fill(a: FillArgs) -> Result<()> {
 
 pub fn check(a: CheckArgs) -> Result<()> {
     let source = SceneSource::resolve(&a.scene)?;
-    let sc = scene::load_scaled(&source, &a.overrides.set, a.scale.beads)?;
+    let sc = scene::load_scaled(&source, &a.overrides.sets(), a.scale.beads)?;
     let built = sc.build(&source)?;
     print!("{}", scene::check_report(&sc, &source, &built));
     Ok(())

@@ -107,7 +107,7 @@ pub struct BenchArgs {
     /// compute stepper on the first adapter, `WGPU_BACKEND` honoured: the dry cases, as far as
     /// it steps them)
     #[arg(long, value_enum, default_value = "cpu")]
-    backend: bench::Backend,
+    backend: super::args::Backend,
 }
 
 pub fn sweep(a: SweepArgs) -> Result<()> {
@@ -121,7 +121,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         out: a.out,
         jobs: a.jobs,
         shard: sweep::parse_shard(&a.shard)?,
-        set: a.overrides.set,
+        set: a.overrides.sets(),
         quiet: a.progress.quiet,
     })
 }
@@ -138,7 +138,7 @@ pub fn calibrate(a: CalibrateArgs) -> Result<()> {
         viscosity: sweep::parse_list(&a.viscosity, "--viscosity")?,
         at: a.at,
         jobs: a.jobs,
-        set: a.overrides.set,
+        set: a.overrides.sets(),
         quiet: a.progress.quiet,
     })
 }
@@ -151,7 +151,7 @@ pub fn tradeoff(a: TradeoffArgs) -> Result<()> {
         reference: a.reference,
         out: a.out,
         analysis: a.analysis,
-        set: a.overrides.set,
+        set: a.overrides.sets(),
         quiet: a.progress.quiet,
         from: a.from,
     })?;

@@ -15,9 +15,11 @@ use bytemuck::{Pod, Zeroable};
 use glam::DVec3;
 use wgpu::util::DeviceExt;
 
+mod engine;
 mod input;
 mod stepper;
 
+pub use engine::{engine, refuse_unsupported};
 pub use input::{speeds, Input, Walls, MAX_SPEED_STEPS};
 pub use stepper::Stepper;
 

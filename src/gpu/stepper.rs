@@ -12,7 +12,7 @@ impl Compute {
     }
 
     /// The beads on the device, their neighbour list built and their forces computed once.
-    pub fn stepper(&self, c: &Input) -> Result<Stepper<'_>, GpuError> {
+    pub fn stepper(&self, c: &Input) -> Result<Stepper, GpuError> {
         let n = c.x.len();
         let lens = [
             c.v.len(),
@@ -206,27 +206,33 @@ impl Compute {
             Over::Once => (1, 1),
         };
         // Without walls neither the stirrer's turning nor the wall contacts are dispatched.
-        let mut forces = vec![(&self.contact, beads)];
-        let mut step = vec![(&self.drift, beads)];
+        let mut forces = vec![(self.contact.clone(), beads)];
+        let mut step = vec![(self.drift.clone(), beads)];
         let mut stages = vec!["drift"];
         if !walls.is_empty() {
-            forces.push((&self.wall_contacts, beads));
-            step.push((&self.turn, (1, 1)));
+            forces.push((self.wall_contacts.clone(), beads));
+            step.push((self.turn.clone(), (1, 1)));
             stages.push("walls");
         }
-        step.extend(self.build.iter().map(|(k, o)| (k, over(*o))));
+        step.extend(self.build.iter().map(|(k, o)| (k.clone(), over(*o))));
         stages.extend(self.build.iter().map(|_| "neighbours"));
-        step.extend(forces.iter().copied());
+        step.extend(forces.iter().cloned());
         stages.push("pairs");
         if !walls.is_empty() {
             stages.push("walls");
         }
-        step.push((&self.kick, beads));
+        step.push((self.kick.clone(), beads));
         stages.push("kick");
-        let mut first: Vec<_> = self.build.iter().map(|(k, o)| (k, over(*o))).collect();
+        let mut first: Vec<_> = self
+            .build
+            .iter()
+            .map(|(k, o)| (k.clone(), over(*o)))
+            .collect();
         first.extend(forces);
         let s = Stepper {
-            compute: self,
+            device: self.device.clone(),
+            queue: self.queue.clone(),
+            timestamps: self.timestamps,
             walls: walls.to_vec(),
             n,
             cell: c.cell,
@@ -243,14 +249,17 @@ impl Compute {
 
 /// Beads being stepped on the device: velocity Verlet with the contact, the neighbour list
 /// rebuilt on the device when it goes stale.
-pub struct Stepper<'c> {
-    compute: &'c Compute,
+pub struct Stepper {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    /// Whether the device times passes, for [`Stepper::profile`].
+    timestamps: bool,
     n: usize,
     cell: f64,
     /// The walls, to name one in a message.
     walls: Vec<Wall>,
     /// A step's kernels, in order, with their workgroups.
-    step: Vec<(&'c wgpu::ComputePipeline, (u32, u32))>,
+    step: Vec<Kernel>,
     /// The stage of the step each kernel belongs to, for [`Stepper::profile`].
     stages: Vec<&'static str>,
     /// The buffers of `shaders/contact.wgsl`, indexed by binding.
@@ -272,10 +281,13 @@ const TURNING: usize = 24;
 const FRACTIONS: usize = 25;
 const SEEN: usize = 27;
 
-impl Stepper<'_> {
+/// A kernel and its workgroups.
+type Kernel = (wgpu::ComputePipeline, (u32, u32));
+
+impl Stepper {
     /// Dispatches `kernels` in order, `times` over, and submits them.
-    fn run(&self, kernels: &[(&wgpu::ComputePipeline, (u32, u32))], times: usize) {
-        let c = self.compute;
+    fn run(&self, kernels: &[Kernel], times: usize) {
+        let c = self;
         let mut enc = c.device.create_command_encoder(&Default::default());
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
@@ -295,6 +307,13 @@ impl Stepper<'_> {
     /// second half kick, as `dem::World::step` orders them. Fails if a row of the list
     /// overflowed on the way.
     pub fn steps(&mut self, k: usize) -> Result<(), GpuError> {
+        self.submit(k);
+        self.check()
+    }
+
+    /// `k` steps submitted as [`Stepper::steps`] takes them, without waiting for them or
+    /// looking at the flags: [`Stepper::check`] says later whether they went well.
+    pub fn submit(&mut self, k: usize) {
         const PER_SUBMIT: usize = 256;
         let mut left = k;
         while left > 0 {
@@ -302,7 +321,6 @@ impl Stepper<'_> {
             self.run(&self.step, m);
             left -= m;
         }
-        self.check()
     }
 
     /// `k` steps as [`Stepper::steps`] takes them, each kernel in a pass of its own timed on the
@@ -312,7 +330,7 @@ impl Stepper<'_> {
     /// the steps between builds), pairs (contact and films) and kick — in the order of the
     /// step. None where the device has no timestamp queries.
     pub fn profile(&mut self, k: usize) -> Result<Option<Vec<(&'static str, f64)>>, GpuError> {
-        let c = self.compute;
+        let c = &*self;
         if !c.timestamps || k == 0 {
             return Ok(None);
         }
@@ -364,9 +382,10 @@ impl Stepper<'_> {
         Ok(Some(by_stage))
     }
 
-    /// The flags: an error if a row overflowed, a bead's state is not finite or a bead's
-    /// centre went into a wall (the lowest such bead named, by its index in the input).
-    fn check(&self) -> Result<(), GpuError> {
+    /// The flags, once the steps submitted are done: an error if a row overflowed, a bead's
+    /// state is not finite or a bead's centre went into a wall (the lowest such bead named, by
+    /// its index in the input).
+    pub fn check(&self) -> Result<(), GpuError> {
         let f = self.flags()?;
         if f[3] != NONE {
             return Err(GpuError::NonFinite { bead: f[3] });
@@ -398,7 +417,7 @@ impl Stepper<'_> {
     /// call (or since the start, the first forces included); they start again from zero.
     pub fn take_guards(&mut self) -> Result<Guards, GpuError> {
         let per_bead: Vec<[f32; 2]> = self.read_raw(&self.buffers[SEEN], self.n)?;
-        let c = self.compute;
+        let c = &*self;
         let mut enc = c.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&self.buffers[SEEN], 0, None);
         c.queue.submit([enc.finish()]);
@@ -419,7 +438,7 @@ impl Stepper<'_> {
     /// few hundred steps).
     pub fn take_sums(&mut self) -> Result<Sums, GpuError> {
         let per_bead: Vec<[f32; 4]> = self.read_raw(&self.buffers[SUMS], 2 * self.n)?;
-        let c = self.compute;
+        let c = &*self;
         let mut enc = c.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&self.buffers[SUMS], 0, None);
         c.queue.submit([enc.finish()]);
@@ -438,6 +457,12 @@ impl Stepper<'_> {
     /// How many times the neighbour list has been built (the first build included).
     pub fn builds(&self) -> Result<u32, GpuError> {
         Ok(self.flags()?[2])
+    }
+
+    /// The entries of the neighbour list now (each pair at both of its beads).
+    pub fn entries(&self) -> Result<usize, GpuError> {
+        let lengths: Vec<[u32; 2]> = self.read_raw(&self.buffers[LENGTHS], self.n)?;
+        Ok(lengths.iter().map(|l| l[0] as usize).sum())
     }
 
     /// Each bead's row of the neighbour list, in increasing order.
@@ -499,7 +524,7 @@ impl Stepper<'_> {
 
     /// The first `count` elements of a buffer, copied back.
     fn read_raw<T: Pod>(&self, b: &wgpu::Buffer, count: usize) -> Result<Vec<T>, GpuError> {
-        let c = self.compute;
+        let c = self;
         let size = (std::mem::size_of::<T>() * count) as u64;
         let readback = c.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("read-back"),

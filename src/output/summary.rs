@@ -31,6 +31,9 @@ pub struct Summary {
     pub wall_time_s: f64,
     pub particle_steps_per_s: f64,
     pub threads: usize,
+    /// What stepped the beads: "cpu", or "gpu: " and the device (`numerics.backend`).
+    #[serde(default = "cpu")]
+    pub backend: String,
     pub effects: Vec<String>,
     /// Final speed of the rotating walls, rpm (0 without any).
     pub rpm: f64,
@@ -107,6 +110,10 @@ pub struct Guards {
     pub film_iterations_max: Option<u64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub film_solves_unconverged: Option<u64>,
+}
+
+fn cpu() -> String {
+    "cpu".into()
 }
 
 impl Summary {

@@ -7,7 +7,7 @@
 //! state of the last sample to go back to when a step fails.
 
 use crate::analysis::Analysis;
-use crate::dem::{DynamicState, RestoreError, StepError, World};
+use crate::dem::{DynamicState, StepError, World};
 use crate::output::{Guards, Summary};
 use serde::Serialize;
 
@@ -33,6 +33,27 @@ impl Observer for Analysis {
     }
 }
 
+/// An engine other than the world's own that steps its beads (the GPU stepper). The world
+/// keeps the clock, one [`World::advance_clock`] a step; its beads, ledger and last tallies
+/// are brought up to date from the engine at each sample ([`Engine::sync`]), the only times
+/// the observers look at them.
+pub trait Engine: Send {
+    /// What steps the beads, for `summary.json` (e.g. "gpu: Vulkan NVIDIA H100 (DiscreteGpu)").
+    fn name(&self) -> String;
+    /// One step of the beads (it may only be queued); the world's clock advances.
+    fn step(&mut self, world: &mut World);
+    /// Waits for the steps queued and brings the world's beads, ledger and last tallies up to
+    /// date; an error if a step failed on the way.
+    fn sync(&mut self, world: &mut World) -> Result<(), StepError>;
+    /// Starts again from the world as it is (after it was put back to a sample).
+    fn reload(&mut self, world: &World) -> anyhow::Result<()>;
+    /// The deepest overlap (a fraction of the smaller diameter) and the highest speed (m/s)
+    /// since the last call, seen at every step.
+    fn guards(&mut self, world: &World) -> Result<(f64, f64), StepError>;
+    /// The neighbour list's pairs now and how often it was built.
+    fn list(&self) -> anyhow::Result<(usize, u64)>;
+}
+
 /// What a step of the driver did.
 #[derive(Debug)]
 pub enum Stepped {
@@ -55,6 +76,8 @@ pub struct Driver {
     pub(super) watch: Watch,
     /// The state at the last sample, kept for a step that fails.
     last_good: DynamicState,
+    /// The engine that steps the beads, when not the world itself.
+    engine: Option<Box<dyn Engine>>,
 }
 
 impl Driver {
@@ -74,30 +97,87 @@ impl Driver {
             every,
             watch,
             world,
+            engine: None,
+        }
+    }
+
+    /// The beads stepped by `engine` from now on, the world keeping the clock.
+    pub fn with_engine(mut self, engine: Box<dyn Engine>) -> Self {
+        self.engine = Some(engine);
+        self
+    }
+
+    /// What steps the beads: "cpu", or the engine's name.
+    pub fn backend(&self) -> String {
+        self.engine.as_ref().map_or("cpu".into(), |e| e.name())
+    }
+
+    /// The neighbour list's pairs and builds, from the engine that steps the beads.
+    pub fn list(&self) -> anyhow::Result<(usize, u64)> {
+        match &self.engine {
+            Some(e) => e.list(),
+            None => Ok((self.world.neighbour_pairs(), self.world.neighbour_builds())),
+        }
+    }
+
+    /// Brings the world up to date with the engine that steps its beads (nothing to do when
+    /// the world steps itself): before it is saved or looked at between samples.
+    pub fn sync(&mut self) -> Result<(), StepError> {
+        match &mut self.engine {
+            Some(e) => e.sync(&mut self.world),
+            None => Ok(()),
         }
     }
 
     /// One step, told to the observers, then a sample when one is due.
     pub fn step(&mut self, observers: &mut [&mut dyn Observer]) -> anyhow::Result<Stepped> {
-        if let Err(e) = self.world.step() {
-            return Ok(Stepped::Failed(e));
+        match &mut self.engine {
+            Some(e) => e.step(&mut self.world),
+            None => {
+                if let Err(e) = self.world.step() {
+                    return Ok(Stepped::Failed(e));
+                }
+            }
         }
         for o in observers.iter_mut() {
             o.step(&self.world);
         }
         let w = &self.world;
         if w.time + 1e-9 * w.dt >= self.next_sample {
-            self.sample(observers)?;
-            return Ok(Stepped::Sampled);
+            return Ok(match self.sample_or_fail(observers)? {
+                None => Stepped::Sampled,
+                Some(e) => Stepped::Failed(e),
+            });
         }
         Ok(Stepped::Step)
     }
 
     /// A sample now: the guards look, the state is kept as the last good one, the observers see
     /// it, and the next sample falls `every` later.
+    /// With an engine of its own the world is brought up to date first; a step that failed on
+    /// the way comes back as the error.
     pub fn sample(&mut self, observers: &mut [&mut dyn Observer]) -> anyhow::Result<()> {
+        self.sample_or_fail(observers)?
+            .map_or(Ok(()), |e| Err(anyhow::Error::new(e)))
+    }
+
+    /// A sample, or the step error that the engine's steps since the last one ended in.
+    pub fn sample_or_fail(
+        &mut self,
+        observers: &mut [&mut dyn Observer],
+    ) -> anyhow::Result<Option<StepError>> {
+        let seen = match &mut self.engine {
+            Some(e) => {
+                let synced = e.sync(&mut self.world).and_then(|()| e.guards(&self.world));
+                match synced {
+                    Ok(seen) => Some(seen),
+                    Err(err) => return Ok(Some(err)),
+                }
+            }
+            None => None,
+        };
         let w = &self.world;
-        self.watch.look(w);
+        self.watch.look(w, seen);
         self.last_good = w.dynamic_state();
         for o in observers.iter_mut() {
             o.sample(w)?;
@@ -105,12 +185,15 @@ impl Driver {
         while self.next_sample <= w.time + 1e-9 * w.dt {
             self.next_sample += self.every;
         }
-        Ok(())
+        Ok(None)
     }
 
     /// After a failed step: the world as it was at the last sample. Returns that time.
-    pub fn back_to_sample(&mut self) -> Result<f64, RestoreError> {
+    pub fn back_to_sample(&mut self) -> anyhow::Result<f64> {
         self.world.restore(self.last_good.clone())?;
+        if let Some(e) = &mut self.engine {
+            e.reload(&self.world)?;
+        }
         Ok(self.world.time)
     }
 
@@ -177,16 +260,17 @@ impl Watch {
             fast: 0,
             cap: (10.0 * surface.max(world.max_speed())).max(10.0),
         };
-        w.look(world);
+        w.look(world, None);
         w
     }
 
-    fn look(&mut self, world: &World) {
+    /// Looks at the world, or takes the deepest overlap and highest speed `seen` by the
+    /// engine that steps it.
+    fn look(&mut self, world: &World, seen: Option<(f64, f64)>) {
         self.escaped = self.escaped.max(world.escaped());
-        let o = world.max_overlap();
+        let (o, v) = seen.unwrap_or_else(|| (world.max_overlap(), world.max_speed()));
         self.max_overlap = self.max_overlap.max(o);
         self.deep += usize::from(o > OVERLAP_WARNING);
-        let v = world.max_speed();
         self.max_speed = self.max_speed.max(v);
         self.fast += usize::from(v > self.cap);
     }

@@ -11,7 +11,7 @@ use crate::output::{write_atomic, AtomicFile, Sample, StageTime, Summary, TIMESE
 use crate::scene::{Built, Scene};
 use anyhow::Context;
 use driver::Watch;
-pub use driver::{Driver, Observer, Stepped, OVERLAP_WARNING};
+pub use driver::{Driver, Engine, Observer, Stepped, OVERLAP_WARNING};
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
@@ -217,7 +217,13 @@ pub struct Options {
     /// recording, which cannot be continued) it stops at once and keeps only the files already
     /// complete.
     pub resumable: bool,
+    /// Makes the engine that steps the beads, from the world at t = 0 (settled); None: the
+    /// world steps itself on the CPU.
+    pub engine: Option<EngineMaker>,
 }
+
+/// Opens an [`Engine`] for a world (the GPU stepper's is `gpu::engine`).
+pub type EngineMaker = fn(&World) -> anyhow::Result<Box<dyn Engine>>;
 
 /// Runs a built scene to its duration and writes its outputs into `out` (created if needed).
 /// Nothing is written under a final name unless the run completes.
@@ -418,10 +424,14 @@ impl<'o> Batch<'o> {
         let steps0 = world.steps.saturating_sub(done);
         let every = scene.run.sample_every;
         // Samples fall every `sample_every` from the run's start (a checkpoint's time).
-        let driver = match &resume {
+        let mut driver = match &resume {
             Some(r) => Driver::resumed(world, every, r.next_sample, r.watch.clone()),
             None => Driver::new(world, every),
         };
+        if let Some(make) = options.engine {
+            let engine = make(&driver.world)?;
+            driver = driver.with_engine(engine);
+        }
         Ok(Self {
             driver,
             steps0,
@@ -507,7 +517,12 @@ impl<'o> Batch<'o> {
                     );
                 }
                 let wall = self.wall_before + t_wall.elapsed().as_secs_f64();
-                return Err(match self.save_for_resume(k, wall) {
+                let saved = self
+                    .driver
+                    .sync()
+                    .map_err(anyhow::Error::new)
+                    .and_then(|()| self.save_for_resume(k, wall));
+                return Err(match saved {
                     Err(e) => e.context("interrupted, and the state could not be saved"),
                     Ok(path) => anyhow::anyhow!(
                         "interrupted at t = {:.6e} s (step {k} of {steps}); the state is saved in \
@@ -517,7 +532,15 @@ impl<'o> Batch<'o> {
                     ),
                 });
             }
-            let sampled = match self.driver.step(&mut all)? {
+            let stepped = match self.driver.step(&mut all)? {
+                // The last step is always sampled.
+                Stepped::Step if k + 1 == steps => self
+                    .driver
+                    .sample_or_fail(&mut all)?
+                    .map_or(Stepped::Sampled, Stepped::Failed),
+                stepped => stepped,
+            };
+            let sampled = match stepped {
                 Stepped::Failed(e) => {
                     if let Some(b) = &bar {
                         b.abandon();
@@ -527,10 +550,6 @@ impl<'o> Batch<'o> {
                     break;
                 }
                 Stepped::Sampled => true,
-                Stepped::Step if k + 1 == steps => {
-                    self.driver.sample(&mut all)?;
-                    true
-                }
                 Stepped::Step => false,
             };
             if sampled
@@ -585,6 +604,9 @@ impl<'o> Batch<'o> {
         observers: &mut [&mut dyn Observer],
     ) -> anyhow::Result<Summary> {
         let guards = self.driver.guards();
+        let backend = self.driver.backend();
+        let (neighbour_pairs, neighbour_builds) = self.driver.list()?;
+        let on_cpu = backend == "cpu";
         let Self {
             driver: Driver { world, .. },
             out,
@@ -663,10 +685,16 @@ impl<'o> Batch<'o> {
             dissipated_friction_J: world.energy.dissipated_friction,
             dissipated_lubrication_J: world.energy.dissipated_lubrication,
             work_walls_J: world.energy.work_walls,
-            neighbour_pairs: world.neighbour_pairs(),
-            neighbour_builds: world.neighbour_builds(),
+            neighbour_pairs,
+            neighbour_builds,
             guards,
-            stages: stage_times(&world, analysis.as_ref()),
+            // The stages are timed on the CPU; a device steps them all in one.
+            stages: if on_cpu {
+                stage_times(&world, analysis.as_ref())
+            } else {
+                Vec::new()
+            },
+            backend,
             analysis: analysis_results,
             analysis_files,
         };

@@ -286,9 +286,31 @@ pub struct NumericsSpec {
     pub film_max_iterations: Option<u64>,
     /// Keep the beads in spatial order (default: from 4096 beads on).
     pub spatial_order: Option<bool>,
+    /// "cpu" (default: the reference engine) or "gpu" (the wgpu compute stepper, `run` and
+    /// `render`): what steps the beads.
+    pub backend: Option<String>,
+}
+
+/// What steps a scene's beads (`numerics.backend`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Backend {
+    /// The CPU engine, the reference.
+    Cpu,
+    /// The wgpu compute stepper (docs/gpu.md): explicit films only.
+    Gpu,
 }
 
 impl NumericsSpec {
+    /// The engine asked for (the scene must have been validated).
+    pub fn backend(&self) -> Backend {
+        match self.backend.as_deref() {
+            Some("gpu") => Backend::Gpu,
+            _ => Backend::Cpu,
+        }
+    }
+
+    /// The numerics; on the GPU, which integrates the films explicitly only, "auto" films are
+    /// explicit.
     pub fn resolve(&self) -> Numerics {
         let d = Numerics::default();
         Numerics {
@@ -298,9 +320,11 @@ impl NumericsSpec {
                 .lubrication_coordination
                 .unwrap_or(d.lubrication_coordination),
             max_initial_overlap: self.max_initial_overlap.unwrap_or(d.max_initial_overlap),
-            lubrication: match self.lubrication.as_deref() {
-                Some("explicit") => crate::dem::LubricationIntegrator::Explicit,
-                Some("implicit") => crate::dem::LubricationIntegrator::Implicit,
+            lubrication: match (self.lubrication.as_deref(), self.backend()) {
+                (Some("explicit"), _) | (_, Backend::Gpu) => {
+                    crate::dem::LubricationIntegrator::Explicit
+                }
+                (Some("implicit"), _) => crate::dem::LubricationIntegrator::Implicit,
                 _ => crate::dem::LubricationIntegrator::Auto,
             },
             film_tolerance: self.film_tolerance.unwrap_or(d.film_tolerance),

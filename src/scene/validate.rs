@@ -277,6 +277,31 @@ impl Scene {
                 );
             }
         }
+        match n.backend.as_deref() {
+            None | Some("cpu") => {}
+            Some("gpu") => {
+                if n.lubrication.as_deref() == Some("implicit") {
+                    ck.fail(
+                        "numerics.lubrication",
+                        "\"implicit\" films are integrated on the CPU only: with \
+                         numerics.backend = \"gpu\" set \"explicit\" (or leave it out), or \
+                         run on the CPU",
+                    );
+                }
+                if self.analysis.is_some() {
+                    ck.fail(
+                        "analysis",
+                        "the analysis follows every step on the CPU engine, and \
+                         numerics.backend = \"gpu\" brings the beads back only at samples: run \
+                         the analysis on the CPU",
+                    );
+                }
+            }
+            Some(b) => ck.fail(
+                "numerics.backend",
+                format!("expected \"cpu\" or \"gpu\", got \"{b}\""),
+            ),
+        }
     }
 
     /// Keys that belong to another kind of geometry, and the stirrer's speeds.

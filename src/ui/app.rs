@@ -495,6 +495,8 @@ impl ApplicationHandler for App {
 
 /// Opens the window and runs until it is closed (or `frames` have been drawn).
 pub fn run(opts: ViewOptions) -> Result<()> {
+    // The scene first: what is wrong with it is said before anything needs a display.
+    let sim = SimHandle::start(&opts.scene, &opts.set, opts.beads)?;
     let event_loop = EventLoop::new().context(
         "cannot open a window: no display (set DISPLAY, or use `beadmill render` for frames without a screen; \
          under CI, run through xvfb-run)",
@@ -503,7 +505,6 @@ pub fn run(opts: ViewOptions) -> Result<()> {
     let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(
         Box::new(event_loop.owned_display_handle()),
     ));
-    let sim = SimHandle::start(&opts.scene, &opts.set, opts.beads)?;
     let status = sim.status();
     // The panels take about 530 px of the width.
     let aspect = (opts.width as f32 - 530.0).max(200.0) / opts.height.max(1) as f32;

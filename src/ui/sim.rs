@@ -255,6 +255,12 @@ impl Sim {
     pub fn load(name: &str, set: &[String], beads: Option<usize>) -> anyhow::Result<Self> {
         let source = SceneSource::resolve(name)?;
         let sc = scene::load_scaled(&source, set, beads)?;
+        if sc.numerics.backend() == scene::Backend::Gpu {
+            anyhow::bail!(
+                "the viewer steps the beads on the CPU engine: leave numerics.backend at \"cpu\" \
+                 here, and step on the GPU with `beadmill run` or `beadmill render`"
+            );
+        }
         let built = sc.build(&source)?;
         let mut world = built.world;
         let domain = sc.domain().unwrap_or_else(|| world.beads.bounds());

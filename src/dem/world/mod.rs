@@ -64,6 +64,13 @@ pub enum StepError {
         step: u64,
         time: f64,
     },
+    /// A step of another engine that steps the beads (the GPU's) failed.
+    #[error("{message} (by step {step}, t = {time:.6e} s)")]
+    Engine {
+        message: String,
+        step: u64,
+        time: f64,
+    },
 }
 
 /// A simulated system: beads, walls, the declared effects and the integrator state.
@@ -554,9 +561,50 @@ impl World {
         }
     }
 
+    /// The clock and the stirrer one step on: what a step does besides moving the beads (an
+    /// engine that steps the beads elsewhere keeps the world's clock with it).
+    pub fn advance_clock(&mut self) {
+        self.time += self.dt;
+        self.steps += 1;
+        let omega = self.drive.omega_at(self.time);
+        self.rotation = Rotation::new(self.rotation.angle + omega * self.dt, omega);
+    }
+
+    /// The beads as another engine stepped them, slot by slot: positions, velocities, spins
+    /// and the forces and torques of the last evaluation. The contacts' tangential springs,
+    /// which that engine keeps to itself, are cleared here. The neighbour list stays as it
+    /// was built: a step here rebuilds it once a bead has moved half the skin since then.
+    pub fn take_beads_from(
+        &mut self,
+        x: Vec<DVec3>,
+        v: Vec<DVec3>,
+        w: Vec<DVec3>,
+        f: Vec<DVec3>,
+        t: Vec<DVec3>,
+    ) {
+        let n = self.beads.len();
+        assert!(
+            [x.len(), v.len(), w.len(), f.len(), t.len()] == [n; 5],
+            "a state of {n} beads"
+        );
+        self.v_end.clone_from(&v);
+        self.w_end.clone_from(&w);
+        (
+            self.beads.x,
+            self.beads.v,
+            self.beads.w,
+            self.beads.f,
+            self.beads.t,
+        ) = (x, v, w, f, t);
+        self.neighbours
+            .hist
+            .iter_mut()
+            .for_each(|h| *h = DVec3::ZERO);
+        self.wall_hist.iter_mut().for_each(|h| *h = DVec3::ZERO);
+    }
+
     /// Advances one time step.
     pub fn step(&mut self) -> Result<(), StepError> {
-        let dt = self.dt;
         let t0 = Instant::now();
         let films = self
             .effects
@@ -572,10 +620,7 @@ impl World {
                 (moved2, self.timers.add(Stage::Drift, t0))
             }
         };
-        self.time += dt;
-        self.steps += 1;
-        let omega = self.drive.omega_at(self.time);
-        self.rotation = Rotation::new(self.rotation.angle + omega * dt, omega);
+        self.advance_clock();
         // Rebuild when some bead has moved more than half the skin.
         let rebuild = moved2 > 0.25 * self.neighbours.skin * self.neighbours.skin;
         let bad = self.compute_forces::<true>(t0, rebuild);

@@ -1,0 +1,151 @@
+//! The GPU stepper as the engine of a run (`numerics.backend = "gpu"`): the beads are stepped
+//! on the device, the world keeps the clock and the stirrer's angle, and at each sample the
+//! world is brought up to date from the device — positions, velocities, spins, forces, the
+//! ledger's work and dissipation, the torques averaged over the steps since the last sample.
+
+use super::{Compute, GpuError, Input, Stepper};
+use crate::dem::ledger::Tally;
+use crate::dem::{StepError, World};
+use crate::run::Engine;
+
+/// Steps are submitted to the device in batches of this many, without waiting.
+const QUEUE: usize = 256;
+
+/// A world's beads on the device.
+pub struct DeviceEngine {
+    compute: Compute,
+    stepper: Stepper,
+    /// Steps the world's clock has taken that are not yet submitted.
+    queued: usize,
+    /// Steps since the last sync, for the torques' means.
+    since_sync: u64,
+}
+
+/// Opens the first adapter and puts the world's beads on it ([`crate::run::EngineMaker`]).
+pub fn engine(world: &World) -> anyhow::Result<Box<dyn Engine>> {
+    let compute = Compute::new()?;
+    let stepper = upload(&compute, world)?;
+    Ok(Box::new(DeviceEngine {
+        compute,
+        stepper,
+        queued: 0,
+        since_sync: 0,
+    }))
+}
+
+/// Refuses up front what the device does not step (implicit films, beads of several sizes),
+/// before a run settles or opens anything.
+pub fn refuse_unsupported(world: &World) -> anyhow::Result<()> {
+    Input::of_world(world)?;
+    Ok(())
+}
+
+/// The world's beads on the device, its first forces evaluated there. What those first
+/// forces dissipated is not the run's (the world was already there): the sums start after.
+fn upload(compute: &Compute, world: &World) -> Result<Stepper, GpuError> {
+    let mut s = compute.stepper(&Input::of_world(world)?)?;
+    s.take_sums()?;
+    Ok(s)
+}
+
+impl DeviceEngine {
+    /// A device error as the step error of the world's clock now; a bead is named by its id.
+    fn failed(world: &World, e: GpuError) -> StepError {
+        let (step, time) = (world.steps, world.time);
+        match e {
+            GpuError::NonFinite { bead } => StepError::NonFinite {
+                bead: world
+                    .beads
+                    .id
+                    .get(bead as usize)
+                    .map_or(bead as usize, |&id| id as usize),
+                what: "state on the device",
+                step,
+                time,
+            },
+            e => StepError::Engine {
+                message: e.to_string(),
+                step,
+                time,
+            },
+        }
+    }
+
+    fn flush(&mut self) {
+        self.stepper.submit(self.queued);
+        self.queued = 0;
+    }
+}
+
+impl Engine for DeviceEngine {
+    fn name(&self) -> String {
+        format!("gpu: {}", self.compute.adapter)
+    }
+
+    fn step(&mut self, world: &mut World) {
+        world.advance_clock();
+        self.queued += 1;
+        self.since_sync += 1;
+        if self.queued >= QUEUE {
+            self.flush();
+        }
+    }
+
+    fn sync(&mut self, world: &mut World) -> Result<(), StepError> {
+        self.flush();
+        let s = &mut self.stepper;
+        let read = || -> Result<_, GpuError> {
+            s.check()?;
+            Ok((
+                s.positions()?,
+                s.velocities()?,
+                s.spins()?,
+                s.forces()?,
+                s.torques()?,
+            ))
+        };
+        let (x, v, w, mut f, t) = read().map_err(|e| Self::failed(world, e))?;
+        // The device's forces are the contacts' and the walls'; the world's hold gravity too.
+        if let Some(g) = world.effects.gravity {
+            for (f, m) in f.iter_mut().zip(&world.beads.mass) {
+                *f += g * *m;
+            }
+        }
+        world.take_beads_from(x, v, w, f, t);
+        let sums = s.take_sums().map_err(|e| Self::failed(world, e))?;
+        let e = &mut world.energy;
+        e.work_walls += sums.work;
+        e.dissipated_contact += sums.dissipated_contact;
+        e.dissipated_friction += sums.dissipated_friction;
+        e.dissipated_lubrication += sums.dissipated_films;
+        let steps = self.since_sync.max(1) as f64;
+        world.last = Tally {
+            stirrer_torque: sums.stirrer_torque / steps,
+            wall_torque: sums.chamber_torque / steps,
+            elastic: sums.elastic,
+            ..Tally::default()
+        };
+        self.since_sync = 0;
+        Ok(())
+    }
+
+    fn reload(&mut self, world: &World) -> anyhow::Result<()> {
+        self.stepper = upload(&self.compute, world)?;
+        self.queued = 0;
+        self.since_sync = 0;
+        Ok(())
+    }
+
+    fn guards(&mut self, world: &World) -> Result<(f64, f64), StepError> {
+        let g = self
+            .stepper
+            .take_guards()
+            .map_err(|e| Self::failed(world, e))?;
+        Ok((g.deepest_overlap, g.fastest))
+    }
+
+    fn list(&self) -> anyhow::Result<(usize, u64)> {
+        // The full list holds each pair at both of its beads.
+        Ok((self.stepper.entries()? / 2, self.stepper.builds()? as u64))
+    }
+}
