@@ -5,6 +5,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod backend;
 mod gpu;
 mod headless;
 mod render;

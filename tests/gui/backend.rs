@@ -1,0 +1,186 @@
+//! `run --backend gpu`: the beads stepped on the device, the world brought up to date at each
+//! sample. The device's own physics is proven against the CPU's in `gpu.rs`; what is proven
+//! here is what a run makes of it: the files, the clock, the ledger, the torques and the
+//! refusals, against the CPU engine's run of the same scene.
+
+use crate::common::{beadmill, fresh_dir, SMALL_MILL};
+use beadmill::output::{read_timeseries, Summary};
+use std::path::{Path, PathBuf};
+
+/// Runs `scene` with `args` on `backend` into a fresh folder; it must succeed.
+fn run(tag: &str, scene: &str, backend: &str, args: &[&str]) -> PathBuf {
+    let out = fresh_dir("backend", &format!("{tag}-{backend}"));
+    let mut all = vec!["run", scene, "--backend", backend, "-q", "--out"];
+    all.push(out.to_str().unwrap());
+    all.extend_from_slice(args);
+    let (ok, _, err) = beadmill(&all);
+    assert!(ok, "beadmill {all:?}: {err}");
+    out
+}
+
+/// Each bead of beads.csv: position and velocity.
+fn beads(dir: &Path) -> Vec<[f64; 6]> {
+    let text = std::fs::read_to_string(dir.join("beads.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let c: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            [c[1], c[2], c[3], c[4], c[5], c[6]]
+        })
+        .collect()
+}
+
+/// The oblique wall impact (a bead, a wall, friction: 479 steps) and the two beads' squeeze
+/// film (209 steps) on both engines: the same samples at the same times, the same final
+/// state and the same ledger, within f32's reach. The device holds velocities in f32 and the
+/// impact's 2.2 m/s is kept to a few 1e-7 m/s a step: measured 1.1e-5 m/s and 1.4e-8 m apart
+/// at the end, the ledger 1e-6 of itself. Allowed 1e-4 m/s, 1e-6 m and 1e-4: a velocity not
+/// brought back leaves the start's (metres per second off), a gravity kick lost is g t = 0.03
+/// m/s, the clock one step off moves the bead by v Δt = 1.4e-5 m, a dissipation not added is
+/// all of it.
+#[test]
+fn a_gpu_run_ends_where_the_cpu_run_does() {
+    if !crate::adapter_or_skip("a_gpu_run_ends_where_the_cpu_run_does") {
+        return;
+    }
+    for scene in ["wall-impact", "two-beads"] {
+        let (g, c) = (run(scene, scene, "gpu", &[]), run(scene, scene, "cpu", &[]));
+        let (sg, sc) = (Summary::read(&g).unwrap(), Summary::read(&c).unwrap());
+        assert!(sg.backend.starts_with("gpu: "), "{}", sg.backend);
+        assert_eq!(sc.backend, "cpu");
+        assert!(
+            sg.completed && sg.steps == sc.steps,
+            "{scene}: {} steps",
+            sg.steps
+        );
+        let (tg, tc) = (
+            read_timeseries(&g.join("timeseries.csv")).unwrap(),
+            read_timeseries(&c.join("timeseries.csv")).unwrap(),
+        );
+        assert_eq!(tg.len(), tc.len(), "{scene}: samples");
+        assert!(
+            tg.iter().zip(&tc).all(|(a, b)| a.t == b.t),
+            "{scene}: sample times"
+        );
+        for (a, b) in beads(&g).iter().zip(&beads(&c)) {
+            for k in 0..3 {
+                assert!((a[k] - b[k]).abs() <= 1e-6, "{scene}: {a:?} against {b:?}");
+                assert!(
+                    (a[k + 3] - b[k + 3]).abs() <= 1e-4,
+                    "{scene}: {a:?} against {b:?}"
+                );
+            }
+        }
+        for (what, x, y) in [
+            ("contact", sg.dissipated_contact_J, sc.dissipated_contact_J),
+            (
+                "friction",
+                sg.dissipated_friction_J,
+                sc.dissipated_friction_J,
+            ),
+            (
+                "films",
+                sg.dissipated_lubrication_J,
+                sc.dissipated_lubrication_J,
+            ),
+        ] {
+            assert!(
+                (x - y).abs() <= 1e-4 * y.abs(),
+                "{scene}: dissipated by {what} {x:e} J on the device, {y:e} J on the CPU"
+            );
+        }
+        assert!(sc.dissipated_contact_J > 0.0, "{scene}: the beads collide");
+    }
+}
+
+/// A small mill stirred on the device (600 beads, 20 ms): its ledger closes within the 2% the
+/// CPU's is allowed over a mill's run (tests/physics/mill.rs), and each sample's stirrer power,
+/// the torque averaged over the steps since the last sample times the constant speed, is the
+/// rate of the stirrer's work between the two samples within 1e-3 (the device sums both in
+/// f32 a bead at a time; a torque not divided by its steps is 100 times off, the last step's
+/// torque alone several tens of percent).
+#[test]
+fn a_mill_stirred_on_the_gpu_balances_its_energy_and_its_power() {
+    if !crate::adapter_or_skip("a_mill_stirred_on_the_gpu_balances_its_energy_and_its_power") {
+        return;
+    }
+    let g = run("mill", "ls1-small", "gpu", &SMALL_MILL);
+    let s = Summary::read(&g).unwrap();
+    assert!(s.completed, "{:?}", s.stopped_by);
+    assert!(
+        s.energy_balance_error_run <= 0.02,
+        "energy balance error {}",
+        s.energy_balance_error_run
+    );
+    assert!(s.stirrer_power_W.unwrap() > 0.0);
+    assert!(s.neighbour_pairs > 0 && s.neighbour_builds > 1, "{s:?}");
+    let t = read_timeseries(&g.join("timeseries.csv")).unwrap();
+    let mut compared = 0;
+    for w in t.windows(2) {
+        let rate = (w[1].work_stirrer - w[0].work_stirrer) / (w[1].t - w[0].t);
+        if rate > 0.1 * s.stirrer_power_W.unwrap() {
+            assert!(
+                (w[1].stirrer_power - rate).abs() <= 1e-3 * rate,
+                "t = {}: power {} W, work's rate {rate} W",
+                w[1].t,
+                w[1].stirrer_power
+            );
+            compared += 1;
+        }
+    }
+    assert!(compared >= t.len() / 2, "{compared} of {} samples", t.len());
+}
+
+/// What the device does not step is refused before anything runs, each naming what to change:
+/// implicit films, the analysis, the viewer; and a backend that does not exist.
+#[test]
+fn the_gpu_backend_refuses_what_it_does_not_step() {
+    for (args, says) in [
+        (
+            &[
+                "run",
+                "two-beads",
+                "--backend",
+                "gpu",
+                "--set",
+                "numerics.lubrication=\"implicit\"",
+            ][..],
+            "numerics.lubrication",
+        ),
+        (
+            &["run", "two-beads", "--backend", "gpu", "--analysis"][..],
+            "--analysis",
+        ),
+        (
+            &[
+                "run",
+                "two-beads",
+                "--set",
+                "numerics.backend=\"gpu\"",
+                "--set",
+                "analysis.collisions=true",
+            ][..],
+            "`analysis`",
+        ),
+        (
+            &["run", "two-beads", "--set", "numerics.backend=\"tpu\""][..],
+            "expected \"cpu\" or \"gpu\"",
+        ),
+        (
+            &["view", "two-beads", "--backend", "gpu"][..],
+            "the viewer steps the beads on the CPU",
+        ),
+    ] {
+        let out = fresh_dir("backend", "refused");
+        let mut all = args.to_vec();
+        if args[0] == "run" {
+            all.extend(["-q", "--out", out.to_str().unwrap()]);
+        }
+        let (ok, _, err) = beadmill(&all);
+        assert!(!ok && err.contains(says), "{all:?}: {err}");
+        assert!(
+            !out.join("summary.json").exists(),
+            "{all:?} wrote a summary"
+        );
+    }
+}
