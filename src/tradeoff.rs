@@ -86,9 +86,13 @@ pub fn knob_override(sc: &scene::Scene, name: &str, value: &str) -> Result<Vec<S
         "precision" => match value {
             "f64" => Ok(vec![]),
             _ => bail!(
-                "--knob precision: the engine computes in f64 only (the value `{value}` is not \
-                 available); f64 is the only setting"
+                "--knob precision: the CPU engine computes in f64 only (the value `{value}` is not \
+                 available); the GPU's f32 is compared by --knob backend=cpu,gpu"
             ),
+        },
+        "backend" => match value {
+            "cpu" | "gpu" => one(format!("numerics.backend=\"{value}\"")),
+            _ => bail!("--knob backend: values are cpu and gpu"),
         },
         "lubrication" | "integrator" => match value {
             "explicit" | "implicit" => one(format!("numerics.lubrication=\"{value}\"")),
@@ -99,7 +103,8 @@ pub fn knob_override(sc: &scene::Scene, name: &str, value: &str) -> Result<Vec<S
             "unknown knob `{name}`: dt (seconds, or a factor of the automatic step like 0.5x), \
              steps_per_contact, skin, outer_cutoff, log_terms (on, off), stiffness (factor of \
              youngs_modulus), bead_scale (factor of the bead diameter at the same fill), \
-             lubrication (explicit, implicit), precision (f64), or any scene key path"
+             lubrication (explicit, implicit), backend (cpu, gpu), precision (f64), or any scene \
+             key path"
         ),
     }
 }
@@ -457,7 +462,12 @@ mod tests {
         let e = knob_override(&sc, "precision", "f32")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("f64 only"), "{e}");
+        assert!(e.contains("f64 only") && e.contains("backend=cpu,gpu"), "{e}");
+        assert_eq!(
+            knob_override(&sc, "backend", "gpu").unwrap(),
+            vec!["numerics.backend=\"gpu\""]
+        );
+        assert!(knob_override(&sc, "backend", "tpu").is_err());
         assert!(knob_override(&sc, "bead_scale", "30").is_err());
         assert!(knob_override(&sc, "log_terms", "maybe").is_err());
     }

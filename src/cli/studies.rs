@@ -67,8 +67,8 @@ pub struct TradeoffArgs {
     /// steps_per_contact, skin, outer_cutoff, log_terms (on, off: the films' logarithmic
     /// terms, i.e. all but the leading squeeze term), stiffness (× youngs_modulus),
     /// bead_scale (× bead diameter at the same fill; each setting fills its own beads),
-    /// lubrication (explicit, implicit), precision (f64 only), or any scene key path. List
-    /// the finest value first.
+    /// lubrication (explicit, implicit), backend (cpu, gpu: the GPU stepper in f32),
+    /// precision (f64 only), or any scene key path. List the finest value first.
     #[arg(long)]
     knob: String,
     /// The value the others are measured against (default: the first).
