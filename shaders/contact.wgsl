@@ -701,6 +701,21 @@ fn stale() -> bool {
     return atomicLoad(&flags[0]) != 0u;
 }
 
+// The workgroups of the build's nine kernels, for their indirect dispatches: the host writes
+// each one's full grid (x, y, 1) at 3k; `plan_build` copies them to 27 + 3k while the list is
+// stale and zero workgroups while it is fresh, so a fresh list costs no dispatch of the build.
+// (Its own bind group: a buffer read as dispatch arguments may not be bound for writing in the
+// same dispatch, and only `plan_build`'s pipeline binds it.)
+@group(1) @binding(0) var<storage, read_write> build_plan: array<u32, 54>;
+
+@compute @workgroup_size(1)
+fn plan_build() {
+    let go = stale();
+    for (var k = 0u; k < 27u; k = k + 1u) {
+        build_plan[27u + k] = select(0u, build_plan[k], go);
+    }
+}
+
 // The bucket of a cell in the spatial hash.
 fn bucket(c: vec3<i32>) -> u32 {
     let u = bitcast<vec3<u32>>(c);

@@ -59,6 +59,10 @@ pub struct Compute {
     device: wgpu::Device,
     queue: wgpu::Queue,
     layout: wgpu::BindGroupLayout,
+    /// The build plan's own group (`build_plan` in the shader).
+    plan_layout: wgpu::BindGroupLayout,
+    /// Writes the build's workgroups for its indirect dispatches.
+    plan_build: wgpu::ComputePipeline,
     contact: wgpu::ComputePipeline,
     drift: wgpu::ComputePipeline,
     kick: wgpu::ComputePipeline,
@@ -313,8 +317,12 @@ const BINDINGS: usize = 29;
 impl Compute {
     /// The first adapter wgpu offers (honouring `WGPU_BACKEND`), with the kernels compiled.
     pub fn new() -> Result<Self, GpuError> {
-        let instance =
-            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        // wgpu checks each indirect dispatch's arguments against the limits with a dispatch of
+        // its own; the build's come from `plan_build`, copies of grids the host sized within
+        // them (`Over`), so the check would only double the dispatches it saves.
+        desc.flags.remove(wgpu::InstanceFlags::VALIDATION_INDIRECT_CALL);
+        let instance = wgpu::Instance::new(desc);
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
             force_fallback_adapter: false,
@@ -361,6 +369,32 @@ impl Compute {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
+        let plan_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("build plan"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Storage { read_only: false },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            }],
+        });
+        let planning_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("build plan"),
+            bind_group_layouts: &[Some(&layout), Some(&plan_layout)],
+            immediate_size: 0,
+        });
+        let plan_build = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("plan_build"),
+            layout: Some(&planning_layout),
+            module: &module,
+            entry_point: Some("plan_build"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
         let pipeline = |entry: &str| {
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(entry),
@@ -391,9 +425,11 @@ impl Compute {
             .into_iter()
             .map(|(entry, over)| (pipeline(entry), over))
             .collect(),
+            plan_build,
             device,
             queue,
             layout,
+            plan_layout,
             adapter: name,
             timestamps,
         })

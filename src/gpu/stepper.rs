@@ -206,27 +206,59 @@ impl Compute {
             Over::Once => (1, 1),
         };
         // Without walls neither the stirrer's turning nor the wall contacts are dispatched.
-        let mut forces = vec![(self.contact.clone(), beads)];
-        let mut step = vec![(self.drift.clone(), beads)];
+        let mut forces = vec![Kernel::Direct(self.contact.clone(), beads)];
+        let mut step = vec![Kernel::Direct(self.drift.clone(), beads)];
         let mut stages = vec!["drift"];
         if !walls.is_empty() {
-            forces.push((self.wall_contacts.clone(), beads));
-            step.push((self.turn.clone(), (1, 1)));
+            forces.push(Kernel::Direct(self.wall_contacts.clone(), beads));
+            step.push(Kernel::Direct(self.turn.clone(), (1, 1)));
             stages.push("walls");
         }
-        step.extend(self.build.iter().map(|(k, o)| (k.clone(), over(*o))));
+        // The build's kernels dispatched as `plan_build` plans them: their full grids while
+        // the list is stale, nothing while it is fresh.
+        let mut plan: Vec<u32> = self
+            .build
+            .iter()
+            .flat_map(|(_, o)| {
+                let (gx, gy) = over(*o);
+                [gx, gy, 1]
+            })
+            .collect();
+        plan.resize(2 * plan.len(), 0);
+        let plan = init(
+            "build plan",
+            bytemuck::cast_slice(&plan),
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT,
+        );
+        let plan_bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("build plan"),
+            layout: &self.plan_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: plan.as_entire_binding(),
+            }],
+        });
+        step.push(Kernel::Plan(self.plan_build.clone()));
+        stages.push("neighbours");
+        let planned = 12 * self.build.len() as u64;
+        step.extend(
+            self.build
+                .iter()
+                .enumerate()
+                .map(|(k, (p, _))| Kernel::Planned(p.clone(), planned + 12 * k as u64)),
+        );
         stages.extend(self.build.iter().map(|_| "neighbours"));
         step.extend(forces.iter().cloned());
         stages.push("pairs");
         if !walls.is_empty() {
             stages.push("walls");
         }
-        step.push((self.kick.clone(), beads));
+        step.push(Kernel::Direct(self.kick.clone(), beads));
         stages.push("kick");
         let mut first: Vec<_> = self
             .build
             .iter()
-            .map(|(k, o)| (k.clone(), over(*o)))
+            .map(|(k, o)| Kernel::Direct(k.clone(), over(*o)))
             .collect();
         first.extend(forces);
         let s = Stepper {
@@ -240,6 +272,8 @@ impl Compute {
             stages,
             buffers,
             bind,
+            plan,
+            plan_bind,
         };
         s.run(&first, 1);
         s.check()?;
@@ -265,6 +299,9 @@ pub struct Stepper {
     /// The buffers of `shaders/contact.wgsl`, indexed by binding.
     buffers: [wgpu::Buffer; BINDINGS],
     bind: wgpu::BindGroup,
+    /// The build's workgroups (`build_plan` in the shader), and its bind group.
+    plan: wgpu::Buffer,
+    plan_bind: wgpu::BindGroup,
 }
 
 /// The bindings read back.
@@ -281,8 +318,16 @@ const TURNING: usize = 24;
 const FRACTIONS: usize = 25;
 const SEEN: usize = 27;
 
-/// A kernel and its workgroups.
-type Kernel = (wgpu::ComputePipeline, (u32, u32));
+/// A kernel of the step and how it is dispatched.
+#[derive(Clone)]
+enum Kernel {
+    /// Over a grid of workgroups.
+    Direct(wgpu::ComputePipeline, (u32, u32)),
+    /// `plan_build`, with the build plan bound.
+    Plan(wgpu::ComputePipeline),
+    /// A kernel of the build, its workgroups read from the build plan at this byte offset.
+    Planned(wgpu::ComputePipeline, u64),
+}
 
 impl Stepper {
     /// Dispatches `kernels` in order, `times` over, and submits them.
@@ -293,13 +338,31 @@ impl Stepper {
             let mut pass = enc.begin_compute_pass(&Default::default());
             pass.set_bind_group(0, &self.bind, &[]);
             for _ in 0..times {
-                for (k, (gx, gy)) in kernels {
-                    pass.set_pipeline(k);
-                    pass.dispatch_workgroups(*gx, *gy, 1);
+                for k in kernels {
+                    self.dispatch(&mut pass, k);
                 }
             }
         }
         c.queue.submit([enc.finish()]);
+    }
+
+    /// Records `k` into a pass whose group 0 is bound.
+    fn dispatch(&self, pass: &mut wgpu::ComputePass, k: &Kernel) {
+        match k {
+            Kernel::Direct(p, (gx, gy)) => {
+                pass.set_pipeline(p);
+                pass.dispatch_workgroups(*gx, *gy, 1);
+            }
+            Kernel::Plan(p) => {
+                pass.set_pipeline(p);
+                pass.set_bind_group(1, &self.plan_bind, &[]);
+                pass.dispatch_workgroups(1, 1, 1);
+            }
+            Kernel::Planned(p, offset) => {
+                pass.set_pipeline(p);
+                pass.dispatch_workgroups_indirect(&self.plan, *offset);
+            }
+        }
     }
 
     /// `k` steps: each the first half kick and drift, the neighbour list rebuilt if a bead
@@ -350,7 +413,7 @@ impl Stepper {
         let mut seconds = vec![0.0; m];
         for _ in 0..k {
             let mut enc = c.device.create_command_encoder(&Default::default());
-            for (i, (kernel, (gx, gy))) in self.step.iter().enumerate() {
+            for (i, kernel) in self.step.iter().enumerate() {
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: None,
                     timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
@@ -360,8 +423,7 @@ impl Stepper {
                     }),
                 });
                 pass.set_bind_group(0, &self.bind, &[]);
-                pass.set_pipeline(kernel);
-                pass.dispatch_workgroups(*gx, *gy, 1);
+                self.dispatch(&mut pass, kernel);
             }
             enc.resolve_query_set(&queries, 0..2 * m as u32, &resolved, 0);
             c.queue.submit([enc.finish()]);
