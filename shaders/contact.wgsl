@@ -145,10 +145,12 @@ struct Turning {
 @group(0) @binding(25) var<storage, read_write> fractions: array<vec4<u32>>;
 // the scan's totals of each block of 256 buckets, then their offsets
 @group(0) @binding(26) var<storage, read_write> block_sums: array<u32>;
-// per bead, since the host last read them (each written by the bead's own invocation: no
-// atomics): x its deepest overlap with a bead or a wall, a fraction of the smaller diameter;
-// y its highest speed at the end of a step, m/s
-@group(0) @binding(27) var<storage, read_write> seen: array<vec2<f32>>;
+// per bead (each written by the bead's own invocation: no atomics), since the host last read
+// them: x its deepest overlap with a bead or a wall, a fraction of the smaller diameter; y its
+// highest speed at the end of a step, m/s; and at the last step: z its contacts (half for each
+// with a bead, whose partner counts the other half; one for each with a wall), w its films
+// with beads (half each)
+@group(0) @binding(27) var<storage, read_write> seen: array<vec4<f32>>;
 // while the stirrer's speed changes (a ramp, a schedule), per step to come: the step's
 // increment of the angle (hi, lo as in `Turning`), its angular velocity's bits, and 1 (a scene
 // at one speed binds a single entry of zeros)
@@ -329,6 +331,8 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
     // Each pair is evaluated at both its beads: each takes half of its energies.
     var energy = vec4<f32>(0.0);
     var deepest = 0.0;
+    var touching = 0.0;
+    var films = 0.0;
     let first = i * params.stride;
     for (var p = first; p < first + lengths[i].x; p = p + 1u) {
         let j = partners[p];
@@ -338,6 +342,7 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
         let delta = oi.w + oj.w - r;
         if (delta > 0.0 && r > 0.0) {
             deepest = max(deepest, delta / (2.0 * min(oi.w, oj.w)));
+            touching = touching + select(0.0, 0.5, params.kn > 0.0);
             let c = touch(
                 vec2<f32>(params.kn, params.gn),
                 params.tangential,
@@ -384,9 +389,12 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
                     + dot(m.torque_j, wi));
             }
             energy.z = energy.z + 0.5 * power * params.dt;
+            films = films + 0.5;
         }
     }
     note_overlap(i, deepest);
+    seen[i].z = touching;
+    seen[i].w = films;
     forces[i] = vec4<f32>(f, 0.0);
     torques[i] = vec4<f32>(t, 0.0);
     // The dissipation summed over the steps, the springs' energy as it is now.
@@ -563,6 +571,7 @@ fn wall_contacts(@builtin(global_invocation_id) id: vec3<u32>) {
         }
         if (h < 0.0) {
             note_overlap(i, -h / (2.0 * oi.w));
+            seen[i].z = seen[i].z + select(0.0, 1.0, params.wall_normal.x > 0.0);
             let c = touch(
                 params.wall_normal.xy,
                 vec4<f32>(params.wall_tangential.xyz, params.tangential.w),

@@ -462,7 +462,10 @@ mod tests {
         let e = knob_override(&sc, "precision", "f32")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("f64 only") && e.contains("backend=cpu,gpu"), "{e}");
+        assert!(
+            e.contains("f64 only") && e.contains("backend=cpu,gpu"),
+            "{e}"
+        );
         assert_eq!(
             knob_override(&sc, "backend", "gpu").unwrap(),
             vec!["numerics.backend=\"gpu\""]

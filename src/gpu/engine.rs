@@ -113,6 +113,7 @@ impl Engine for DeviceEngine {
         }
         world.take_beads_from(x, v, w, f, t);
         let sums = s.take_sums().map_err(|e| Self::failed(world, e))?;
+        let (contacts, films) = s.counts().map_err(|e| Self::failed(world, e))?;
         let e = &mut world.energy;
         e.work_walls += sums.work;
         e.dissipated_contact += sums.dissipated_contact;
@@ -123,6 +124,8 @@ impl Engine for DeviceEngine {
             stirrer_torque: sums.stirrer_torque / steps,
             wall_torque: sums.chamber_torque / steps,
             elastic: sums.elastic,
+            contacts,
+            lubricated_pairs: films,
             ..Tally::default()
         };
         self.since_sync = 0;

@@ -321,7 +321,8 @@ impl Compute {
         // wgpu checks each indirect dispatch's arguments against the limits with a dispatch of
         // its own; the build's come from `plan_build`, copies of grids the host sized within
         // them (`Over`), so the check would only double the dispatches it saves.
-        desc.flags.remove(wgpu::InstanceFlags::VALIDATION_INDIRECT_CALL);
+        desc.flags
+            .remove(wgpu::InstanceFlags::VALIDATION_INDIRECT_CALL);
         let instance = wgpu::Instance::new(desc);
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,

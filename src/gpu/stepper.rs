@@ -182,7 +182,7 @@ impl Compute {
             init("turning", bytemuck::bytes_of(&turning), rw),
             init("fractions", bytemuck::cast_slice(&fractions), rw),
             zeroed("scan blocks", 4 * blocks as usize),
-            zeroed("guards seen", 8 * n),
+            zeroed("guards seen", 16 * n),
             init("speeds", bytemuck::cast_slice(&speeds), rw),
         ];
         let entries: Vec<wgpu::BindGroupEntry> = buffers
@@ -478,7 +478,7 @@ impl Stepper {
     /// The guards of `summary.json` the device keeps per bead, over every step since the last
     /// call (or since the start, the first forces included); they start again from zero.
     pub fn take_guards(&mut self) -> Result<Guards, GpuError> {
-        let per_bead: Vec<[f32; 2]> = self.read_raw(&self.buffers[SEEN], self.n)?;
+        let per_bead: Vec<[f32; 4]> = self.read_raw(&self.buffers[SEEN], self.n)?;
         let c = &*self;
         let mut enc = c.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&self.buffers[SEEN], 0, None);
@@ -487,6 +487,17 @@ impl Stepper {
             deepest_overlap: g.deepest_overlap.max(b[0] as f64),
             fastest: g.fastest.max(b[1] as f64),
         }))
+    }
+
+    /// The contacts (bead–bead and bead–wall) and the films between beads at the last step, as
+    /// `Tally::contacts + wall_contacts` and `Tally::lubricated_pairs` count them on the CPU.
+    pub fn counts(&self) -> Result<(u64, u64), GpuError> {
+        let per_bead: Vec<[f32; 4]> = self.read_raw(&self.buffers[SEEN], self.n)?;
+        // Half-counts: exact in f32, and in their f64 sum.
+        let (c, f) = per_bead
+            .iter()
+            .fold((0.0, 0.0), |(c, f), b| (c + b[2] as f64, f + b[3] as f64));
+        Ok((c.round() as u64, f.round() as u64))
     }
 
     fn flags(&self) -> Result<[u32; 8], GpuError> {

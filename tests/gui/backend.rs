@@ -37,7 +37,7 @@ fn beads(dir: &Path) -> Vec<[f64; 6]> {
 /// at the end, the ledger 1e-6 of itself. Allowed 1e-4 m/s, 1e-6 m and 1e-4: a velocity not
 /// brought back leaves the start's (metres per second off), a gravity kick lost is g t = 0.03
 /// m/s, the clock one step off moves the bead by v Δt = 1.4e-5 m, a dissipation not added is
-/// all of it.
+/// all of it. The contacts and films counted at each sample are the CPU's.
 #[test]
 fn a_gpu_run_ends_where_the_cpu_run_does() {
     if !crate::adapter_or_skip("a_gpu_run_ends_where_the_cpu_run_does") {
@@ -61,6 +61,22 @@ fn a_gpu_run_ends_where_the_cpu_run_does() {
         assert!(
             tg.iter().zip(&tc).all(|(a, b)| a.t == b.t),
             "{scene}: sample times"
+        );
+        // The contacts and films at each sample's step: the same, but where f32 puts a gap
+        // within its rounding of zero (or of the films' cut-off) on the other side, at one
+        // sample at most.
+        let differ = tg
+            .iter()
+            .zip(&tc)
+            .filter(|(a, b)| a.contacts != b.contacts || a.lubricated_pairs != b.lubricated_pairs)
+            .count();
+        assert!(
+            differ <= 1,
+            "{scene}: contacts or films differ at {differ} samples"
+        );
+        assert!(
+            tc.iter().any(|s| s.contacts > 0),
+            "{scene}: the samples see a contact"
         );
         for (a, b) in beads(&g).iter().zip(&beads(&c)) {
             for k in 0..3 {
