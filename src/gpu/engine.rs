@@ -92,6 +92,10 @@ impl Engine for DeviceEngine {
     }
 
     fn sync(&mut self, world: &mut World) -> Result<(), StepError> {
+        if self.since_sync == 0 {
+            // Nothing stepped since the world was last brought up to date.
+            return Ok(());
+        }
         self.flush();
         let s = &mut self.stepper;
         let read = || -> Result<_, GpuError> {
@@ -129,6 +133,12 @@ impl Engine for DeviceEngine {
             ..Tally::default()
         };
         self.since_sync = 0;
+        Ok(())
+    }
+
+    fn springs(&mut self, world: &mut World) -> anyhow::Result<()> {
+        let (pairs, walls) = self.stepper.springs()?;
+        world.set_springs(&pairs, &walls)?;
         Ok(())
     }
 

@@ -36,6 +36,22 @@ pub struct Input<'a> {
     /// each step to come, rad/s, the first for the first step; after the last they keep it.
     /// Empty: they turn at `walls.rotation.omega` throughout.
     pub speeds: Vec<f64>,
+    /// Where the beads go on from: a world's last forces and its contacts' springs (None: the
+    /// forces evaluated afresh on the device, the springs unstretched).
+    pub continued: Option<Continued<'a>>,
+}
+
+/// A world's step to go on from on the device, taken over as it is.
+pub struct Continued<'a> {
+    /// The forces of the last evaluation, gravity included as the world holds them, N, and
+    /// the torques, N m.
+    pub forces: &'a [DVec3],
+    pub torques: &'a [DVec3],
+    /// The tangential springs (with friction): each pair's that holds one, slots i < j, the
+    /// stretch as bead i sees it ([`crate::dem::World::springs`]).
+    pub pairs: Vec<(u32, u32, DVec3)>,
+    /// Each bead's with each wall, bead i's at i × walls + w.
+    pub walls: &'a [DVec3],
 }
 
 /// The most steps of a changing stirrer speed the device takes as a table (64 MiB of it).
@@ -63,7 +79,8 @@ pub fn speeds(drive: &crate::dem::Drive, time: f64, dt: f64) -> Result<Vec<f64>,
 
 impl<'a> Input<'a> {
     /// A world as the device steps it: its beads and walls, its contact and friction, its
-    /// films, gravity and skin, the stirrer at its angle turning at its present speed.
+    /// films, gravity and skin, the stirrer at its angle turning at its present speed, going on
+    /// from its last forces with its contacts' springs.
     /// Refused: what the device does not step yet (implicit films) and what it takes as
     /// uniform (the contact's and films' coefficients, so beads of one size).
     pub fn of_world(w: &'a crate::dem::World) -> Result<Self, GpuError> {
@@ -119,6 +136,15 @@ impl<'a> Input<'a> {
             } else {
                 Vec::new()
             },
+            continued: Some({
+                let (pairs, walls) = w.springs();
+                Continued {
+                    forces: &b.f,
+                    torques: &b.t,
+                    pairs,
+                    walls,
+                }
+            }),
         })
     }
 }

@@ -20,7 +20,7 @@ mod input;
 mod stepper;
 
 pub use engine::{engine, refuse_unsupported};
-pub use input::{speeds, Input, Walls, MAX_SPEED_STEPS};
+pub use input::{speeds, Continued, Input, Walls, MAX_SPEED_STEPS};
 pub use stepper::Stepper;
 
 /// What stops the GPU kernels.

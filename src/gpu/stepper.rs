@@ -255,12 +255,11 @@ impl Compute {
         }
         step.push(Kernel::Direct(self.kick.clone(), beads));
         stages.push("kick");
-        let mut first: Vec<_> = self
+        let first: Vec<_> = self
             .build
             .iter()
             .map(|(k, o)| Kernel::Direct(k.clone(), over(*o)))
             .collect();
-        first.extend(forces);
         let s = Stepper {
             device: self.device.clone(),
             queue: self.queue.clone(),
@@ -275,8 +274,42 @@ impl Compute {
             plan,
             plan_bind,
         };
+        // The list built, then the forces: evaluated here (the sums and guards of the state
+        // start from them), and, for a world's step gone on from, its springs taken over before
+        // and again after (the evaluation stretches them by a step's slip) and its own forces.
         s.run(&first, 1);
         s.check()?;
+        if let Some(g) = &c.continued {
+            s.write_springs(g)?;
+        }
+        s.run(&forces, 1);
+        s.check()?;
+        if let Some(g) = &c.continued {
+            s.write_springs(g)?;
+            if g.forces.len() != n || g.torques.len() != n {
+                return Err(GpuError::Input(format!(
+                    "{n} beads, {} forces and {} torques to go on from",
+                    g.forces.len(),
+                    g.torques.len()
+                )));
+            }
+            // The device's forces are the contacts' and the walls'; gravity is added in the kick.
+            let f: Vec<[f32; 4]> = g
+                .forces
+                .iter()
+                .zip(c.mass)
+                .map(|(f, m)| (*f - c.gravity * *m).as_vec3().extend(0.0).to_array())
+                .collect();
+            let t: Vec<[f32; 4]> = g
+                .torques
+                .iter()
+                .map(|t| t.as_vec3().extend(0.0).to_array())
+                .collect();
+            s.queue
+                .write_buffer(&s.buffers[FORCES], 0, bytemuck::cast_slice(&f));
+            s.queue
+                .write_buffer(&s.buffers[TORQUES], 0, bytemuck::cast_slice(&t));
+        }
         Ok(s)
     }
 }
@@ -317,6 +350,8 @@ const SUMS: usize = 23;
 const TURNING: usize = 24;
 const FRACTIONS: usize = 25;
 const SEEN: usize = 27;
+const HISTORY: usize = 11;
+const WALL_HISTORY: usize = 21;
 
 /// A kernel of the step and how it is dispatched.
 #[derive(Clone)]
@@ -536,6 +571,76 @@ impl Stepper {
     pub fn entries(&self) -> Result<usize, GpuError> {
         let lengths: Vec<[u32; 2]> = self.read_raw(&self.buffers[LENGTHS], self.n)?;
         Ok(lengths.iter().map(|l| l[0] as usize).sum())
+    }
+
+    /// Puts a world's springs on the list's entries (each pair's at both of its beads, the
+    /// second seeing it turned) and on the beads' walls. A spring whose pair is not listed
+    /// (the beads farther apart than a_i + a_j + skin) is an error.
+    fn write_springs(&self, g: &Continued) -> Result<(), GpuError> {
+        let rows = self.neighbours()?;
+        let stride = ROW as usize;
+        let mut history = vec![[0f32; 4]; self.n * stride];
+        for &(i, j, u) in &g.pairs {
+            let (i, j) = (i as usize, j as usize);
+            let mut put = |a: usize, b: usize, u: DVec3| match rows
+                .get(a)
+                .map(|r| r.binary_search(&(b as u32)))
+            {
+                Some(Ok(k)) => {
+                    history[a * stride + k] = u.as_vec3().extend(0.0).to_array();
+                    Ok(())
+                }
+                _ => Err(GpuError::Input(format!(
+                    "beads {a} and {b} hold a contact's spring but are not neighbours"
+                ))),
+            };
+            put(i, j, u)?;
+            put(j, i, -u)?;
+        }
+        self.queue
+            .write_buffer(&self.buffers[HISTORY], 0, bytemuck::cast_slice(&history));
+        if !self.walls.is_empty() && g.walls.len() == self.n * self.walls.len() {
+            let walls: Vec<[f32; 4]> = g
+                .walls
+                .iter()
+                .map(|u| u.as_vec3().extend(0.0).to_array())
+                .collect();
+            self.queue
+                .write_buffer(&self.buffers[WALL_HISTORY], 0, bytemuck::cast_slice(&walls));
+        }
+        Ok(())
+    }
+
+    /// The contacts' springs, as [`crate::dem::World::springs`] gives them: each listed pair's
+    /// that holds one (i < j, as bead i sees it) and each bead's with each wall (empty without
+    /// walls).
+    pub fn springs(&self) -> Result<(Vec<(u32, u32, DVec3)>, Vec<DVec3>), GpuError> {
+        let rows = self.neighbours()?;
+        let stride = ROW as usize;
+        let history: Vec<[f32; 4]> = self.read_raw(&self.buffers[HISTORY], self.n * stride)?;
+        let mut pairs = Vec::new();
+        for (i, row) in rows.iter().enumerate() {
+            for (k, &j) in row.iter().enumerate() {
+                let u = history[i * stride + k];
+                if (i as u32) < j && u[..3] != [0.0; 3] {
+                    pairs.push((
+                        i as u32,
+                        j,
+                        DVec3::new(u[0] as f64, u[1] as f64, u[2] as f64),
+                    ));
+                }
+            }
+        }
+        let walls = if self.walls.is_empty() {
+            Vec::new()
+        } else {
+            let raw: Vec<[f32; 4]> =
+                self.read_raw(&self.buffers[WALL_HISTORY], self.n * self.walls.len())?;
+            raw.iter()
+                .map(|u| DVec3::new(u[0] as f64, u[1] as f64, u[2] as f64))
+                .collect()
+        };
+        Ok((pairs, walls))
     }
 
     /// Each bead's row of the neighbour list, in increasing order.

@@ -45,6 +45,9 @@ pub trait Engine: Send {
     /// Waits for the steps queued and brings the world's beads, ledger and last tallies up to
     /// date; an error if a step failed on the way.
     fn sync(&mut self, world: &mut World) -> Result<(), StepError>;
+    /// The contacts' tangential springs into the world (which a sync leaves cleared), for a
+    /// checkpoint; after a sync.
+    fn springs(&mut self, world: &mut World) -> anyhow::Result<()>;
     /// Starts again from the world as it is (after it was put back to a sample).
     fn reload(&mut self, world: &World) -> anyhow::Result<()>;
     /// The deepest overlap (a fraction of the smaller diameter) and the highest speed (m/s)
@@ -120,11 +123,14 @@ impl Driver {
         }
     }
 
-    /// Brings the world up to date with the engine that steps its beads (nothing to do when
-    /// the world steps itself): before it is saved or looked at between samples.
-    pub fn sync(&mut self) -> Result<(), StepError> {
+    /// Brings the world up to date with the engine that steps its beads, its contacts'
+    /// springs included (nothing to do when the world steps itself): before it is saved.
+    pub fn sync(&mut self) -> anyhow::Result<()> {
         match &mut self.engine {
-            Some(e) => e.sync(&mut self.world),
+            Some(e) => {
+                e.sync(&mut self.world)?;
+                e.springs(&mut self.world)
+            }
             None => Ok(()),
         }
     }

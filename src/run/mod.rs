@@ -520,7 +520,6 @@ impl<'o> Batch<'o> {
                 let saved = self
                     .driver
                     .sync()
-                    .map_err(anyhow::Error::new)
                     .and_then(|()| self.save_for_resume(k, wall));
                 return Err(match saved {
                     Err(e) => e.context("interrupted, and the state could not be saved"),
@@ -560,6 +559,7 @@ impl<'o> Batch<'o> {
             {
                 let wall = self.wall_before + t_wall.elapsed().as_secs_f64();
                 drop(all);
+                self.driver.sync()?;
                 let path = self
                     .save_for_resume(k + 1, wall)
                     .context("cannot save the checkpoint for --resume")?;
@@ -598,11 +598,15 @@ impl<'o> Batch<'o> {
     /// Commits `timeseries.csv` and, when the run completed, `beads.csv` and the analysis'
     /// files; writes `summary.json` (also for a failed run, with `completed: false`).
     fn finish(
-        self,
+        mut self,
         meta: RunMeta,
         failure: Option<(StepError, String)>,
         observers: &mut [&mut dyn Observer],
     ) -> anyhow::Result<Summary> {
+        if failure.is_none() {
+            // The observers' end (a saved state among them) sees the springs too.
+            self.driver.sync()?;
+        }
         let guards = self.driver.guards();
         let backend = self.driver.backend();
         let (neighbour_pairs, neighbour_builds) = self.driver.list()?;

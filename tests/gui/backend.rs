@@ -109,6 +109,49 @@ fn a_gpu_run_ends_where_the_cpu_run_does() {
     }
 }
 
+/// The contacts' tangential springs go into a GPU run's checkpoint and back onto the device:
+/// the oblique wall impact saved mid-contact (t = 0.25 ms, the bead sliding on the wall with its
+/// spring stretched 4 µm) and run on from the checkpoint ends with the uninterrupted run's
+/// ledger. Measured: the same to the last digit (the state goes through f64 and back exactly
+/// enough); allowed 10⁻⁵ of each account. Springs left behind (the device starting them
+/// unstretched) put the friction's dissipation 3.2 × 10⁻⁴ of itself off.
+#[test]
+fn a_gpu_run_from_its_own_checkpoint_goes_on_as_if_never_stopped() {
+    if !crate::adapter_or_skip("a_gpu_run_from_its_own_checkpoint_goes_on_as_if_never_stopped") {
+        return;
+    }
+    let whole = run("whole", "wall-impact", "gpu", &[]);
+    let state = fresh_dir("backend", "mid").join("mid.state");
+    let mid = state.to_str().unwrap();
+    run(
+        "first",
+        "wall-impact",
+        "gpu",
+        &["--set", "run.duration=2.5e-4", "--save-state", mid],
+    );
+    let rest = run(
+        "rest",
+        "wall-impact",
+        "gpu",
+        &["--from", mid, "--set", "run.duration=2.75e-3"],
+    );
+    let (a, b) = (
+        Summary::read(&whole).unwrap(),
+        Summary::read(&rest).unwrap(),
+    );
+    assert!((a.simulated_time - b.simulated_time).abs() < 1e-9 * a.simulated_time);
+    for (what, x, y) in [
+        ("contact", a.dissipated_contact_J, b.dissipated_contact_J),
+        ("friction", a.dissipated_friction_J, b.dissipated_friction_J),
+        ("kinetic energy", a.kinetic_energy_J, b.kinetic_energy_J),
+    ] {
+        assert!(
+            (x - y).abs() <= 1e-5 * x.abs(),
+            "{what}: {x:e} J uninterrupted, {y:e} J from the checkpoint"
+        );
+    }
+}
+
 /// A small mill stirred on the device (600 beads, 20 ms): its ledger closes within the 2% the
 /// CPU's is allowed over a mill's run (tests/physics/mill.rs), and each sample's stirrer power,
 /// the torque averaged over the steps since the last sample times the constant speed, is the

@@ -38,6 +38,7 @@ fn beads_of(b: &Beads) -> Input<'_> {
         walls: None,
         films: None,
         speeds: Vec::new(),
+        continued: None,
     }
 }
 
@@ -120,6 +121,7 @@ fn the_gpu_normal_contact_agrees_with_the_cpu_law() {
             walls: None,
             films: None,
             speeds: Vec::new(),
+            continued: None,
         })
         .unwrap();
     let c = PairCoeffs {
@@ -203,6 +205,7 @@ fn at_rest<'a>(
         walls: None,
         films: None,
         speeds: Vec::new(),
+        continued: None,
     }
 }
 
@@ -1497,6 +1500,7 @@ fn two<'a>(x: &'a [DVec3; 2], v: &'a [DVec3; 2], kn: f64) -> Input<'a> {
         walls: None,
         films: None,
         speeds: Vec::new(),
+        continued: None,
     }
 }
 

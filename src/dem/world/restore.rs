@@ -48,6 +48,47 @@ pub enum RestoreError {
 }
 
 impl World {
+    /// The contacts' tangential springs: each listed pair's that holds one (slots i < j, the
+    /// stretch as bead i sees it), and each bead's with each wall (bead i's at i × walls + w;
+    /// empty without friction).
+    pub fn springs(&self) -> (Vec<(u32, u32, DVec3)>, &[DVec3]) {
+        (self.neighbours.histories(), &self.wall_hist)
+    }
+
+    /// The springs another engine kept, slots as [`World::springs`] gives them: the list is
+    /// built afresh at the positions now, the beads kept in their slots, and takes them over.
+    pub fn set_springs(
+        &mut self,
+        pairs: &[(u32, u32, DVec3)],
+        walls: &[DVec3],
+    ) -> Result<(), RestoreError> {
+        if !self.effects.frictional() {
+            return Ok(());
+        }
+        if walls.len() != self.wall_hist.len() {
+            return Err(RestoreError::Length {
+                what: "wall springs",
+                len: walls.len(),
+                beads: self.beads.len(),
+            });
+        }
+        self.wall_hist.copy_from_slice(walls);
+        let reorder = std::mem::replace(&mut self.reorder, false);
+        self.neighbours.hist.clear();
+        self.rebuild_neighbours();
+        self.reorder = reorder;
+        for &(i, j, u) in pairs {
+            if !self.neighbours.set_history(i as usize, j as usize, u) {
+                let id = |k: u32| self.beads.id[k as usize];
+                return Err(RestoreError::History { i: id(i), j: id(j) });
+            }
+        }
+        let npairs = self.neighbours.pairs();
+        self.pair_force.resize(npairs, DVec3::ZERO);
+        self.pair_torque.resize(npairs, DVec3::ZERO);
+        Ok(())
+    }
+
     /// The complete dynamic state, enough to continue bit for bit: see [`DynamicState`].
     pub fn dynamic_state(&self) -> DynamicState {
         let b = &self.beads;
