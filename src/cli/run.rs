@@ -247,6 +247,8 @@ pub fn check(a: CheckArgs) -> Result<()> {
     let sc = scene::load_scaled(&source, &a.overrides.sets(), a.scale.beads)?;
     let built = sc.build(&source)?;
     print!("{}", scene::check_report(&sc, &source, &built));
+    // What the device would refuse, said here as `run` would say it.
+    engine_for(&sc, &built.world)?;
     Ok(())
 }
 

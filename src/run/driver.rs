@@ -15,7 +15,9 @@ use serde::Serialize;
 /// collisions), called with the world at t = 0 and at every sample, then once at the end of a
 /// run with its summary (recorders, VTK writers).
 pub trait Observer {
-    /// After every step; most observers only look at the samples.
+    /// After every step; most observers only look at the samples. (With an [`Engine`] of its
+    /// own the world's beads are brought up to date only at the samples: a run with one
+    /// refuses the observers that need every step, the analysis.)
     fn step(&mut self, _world: &World) {}
     fn sample(&mut self, world: &World) -> anyhow::Result<()>;
     fn finish(&mut self, _world: &World, _summary: &Summary) -> anyhow::Result<()> {

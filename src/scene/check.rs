@@ -18,6 +18,12 @@ pub fn check_report(sc: &Scene, source: &SceneSource, built: &Built) -> String {
     }
     put!("scene      {} ({})", sc.name, source.origin);
     put!("beads      {}", w.beads.len());
+    match sc.numerics.backend() {
+        super::Backend::Cpu => put!("backend    cpu"),
+        super::Backend::Gpu => put!(
+            "backend    gpu (the wgpu compute stepper: films explicit, no analysis; docs/gpu.md)"
+        ),
+    }
     put!("walls      {}", w.walls.len());
     put!(
         "effects    {}",

@@ -191,7 +191,8 @@ fn a_mill_stirred_on_the_gpu_balances_its_energy_and_its_power() {
 }
 
 /// What the device does not step is refused before anything runs, each naming what to change:
-/// implicit films, the analysis, the viewer; and a backend that does not exist.
+/// implicit films, the analysis, the viewer, beads of two sizes; and a backend that does not
+/// exist.
 #[test]
 fn the_gpu_backend_refuses_what_it_does_not_step() {
     for (args, says) in [
@@ -229,6 +230,18 @@ fn the_gpu_backend_refuses_what_it_does_not_step() {
             &["view", "two-beads", "--backend", "gpu"][..],
             "the viewer steps the beads on the CPU",
         ),
+        (
+            &[
+                "run",
+                "two-beads",
+                "--backend",
+                "gpu",
+                "--set",
+                "beads.list=[{position=[0.0,0.0,0.0],diameter=1.8e-3},\
+                 {position=[0.0,0.0,0.003],diameter=1.2e-3}]",
+            ][..],
+            "beads of one size",
+        ),
     ] {
         let out = fresh_dir("backend", "refused");
         let mut all = args.to_vec();
@@ -242,4 +255,40 @@ fn the_gpu_backend_refuses_what_it_does_not_step() {
             "{all:?} wrote a summary"
         );
     }
+}
+
+/// `render --backend gpu` draws its frames from the beads the device stepped: the frames asked
+/// for, and a summary that names the device.
+#[test]
+fn render_draws_the_frames_of_a_gpu_run() {
+    if !crate::adapter_or_skip("render_draws_the_frames_of_a_gpu_run") {
+        return;
+    }
+    let out = fresh_dir("backend", "render");
+    let (ok, _, err) = beadmill(&[
+        "render",
+        "two-beads",
+        "--backend",
+        "gpu",
+        "--frames",
+        "3",
+        "--width",
+        "64",
+        "--height",
+        "48",
+        "-q",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    for k in 0..3 {
+        assert!(out.join(format!("frame_{k:05}.png")).exists(), "frame {k}");
+    }
+    assert!(!out.join("frame_00003.png").exists());
+    let s = Summary::read(&out).unwrap();
+    assert!(
+        s.completed && s.backend.starts_with("gpu: "),
+        "{}",
+        s.backend
+    );
 }
