@@ -26,4 +26,4 @@ pub use stability::{stability_bounds, tightest, DtBound};
 pub use state::Beads;
 pub use timing::{Stage, StageTimers};
 pub use walls::{Rotation, Shape, Wall};
-pub use world::{DynamicState, RestoreError, StepError, World};
+pub use world::{DynamicState, PairSprings, RestoreError, StepError, World};

@@ -49,7 +49,7 @@ pub struct Continued<'a> {
     pub torques: &'a [DVec3],
     /// The tangential springs (with friction): each pair's that holds one, slots i < j, the
     /// stretch as bead i sees it ([`crate::dem::World::springs`]).
-    pub pairs: Vec<(u32, u32, DVec3)>,
+    pub pairs: crate::dem::PairSprings,
     /// Each bead's with each wall, bead i's at i × walls + w.
     pub walls: &'a [DVec3],
 }

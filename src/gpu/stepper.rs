@@ -614,7 +614,7 @@ impl Stepper {
     /// The contacts' springs, as [`crate::dem::World::springs`] gives them: each listed pair's
     /// that holds one (i < j, as bead i sees it) and each bead's with each wall (empty without
     /// walls).
-    pub fn springs(&self) -> Result<(Vec<(u32, u32, DVec3)>, Vec<DVec3>), GpuError> {
+    pub fn springs(&self) -> Result<(crate::dem::PairSprings, Vec<DVec3>), GpuError> {
         let rows = self.neighbours()?;
         let stride = ROW as usize;
         let history: Vec<[f32; 4]> = self.read_raw(&self.buffers[HISTORY], self.n * stride)?;

@@ -815,7 +815,7 @@ fn an_oblique_wall_impact_with_friction_rebounds_as_on_the_cpu() {
 /// pair forces' lever arms (their overlaps against the chamber's radius). f32 adds to it: each
 /// bead's sums are taken every 256 steps (256 × 2⁻²⁴ of each, summed in f64), and the kicks'
 /// rounding of the velocities, 2⁻²⁴ of each a step, is unbiased; the bound allows 10⁻³ more.
-/// Measured: 7 × 10⁻⁵. Gravity's torque with its sign turned is off by 3 × 10⁻³ and fails; the
+/// Measured: 1.5 × 10⁻⁴. Gravity's torque with its sign turned is off by 3 × 10⁻³ and fails; the
 /// stirrer's, by far more. And the energy: the walls' work equals the change of the bed's
 /// mechanical energy and its springs' plus what the dashpots, friction and films dissipated,
 /// within the 2% tests/physics/mill.rs allows the CPU's ledger (measured 8 × 10⁻⁴; a pair's
@@ -947,7 +947,7 @@ fn mean_and_error(blocks: &[f64]) -> (f64, f64) {
 /// stepped for two revolutions on the CPU (f64) and on the device (f32): the two diverge bead
 /// by bead within milliseconds (the bed is chaotic), so what must agree is the statistics. The
 /// stirrer's mean power over the second revolution, from its 8 blocks of 1/8 revolution,
-/// agrees within three standard errors of the difference. Measured: 3.65 ± 0.06 W on lavapipe
+/// agrees within three standard errors of the difference. Measured: 3.70 ± 0.08 W on lavapipe
 /// against 3.60 ± 0.11 W on the CPU; without friction at the walls the device draws
 /// 0.55 ± 0.06 W and fails.
 #[test]

@@ -12,7 +12,7 @@
 
 mod restore;
 
-pub use restore::{DynamicState, RestoreError};
+pub use restore::{DynamicState, PairSprings, RestoreError};
 
 use super::drive::Drive;
 use super::films::{FilmMotion, FilmStats, Films};

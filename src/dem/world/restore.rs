@@ -32,6 +32,10 @@ pub struct DynamicState {
     pub wall_history: Vec<DVec3>,
 }
 
+/// The tangential springs of the listed pairs that hold one: (slot i, slot j > i, the stretch
+/// as bead i sees it).
+pub type PairSprings = Vec<(u32, u32, DVec3)>;
+
 /// A saved state that does not fit the world it is restored into.
 #[derive(Debug, thiserror::Error)]
 pub enum RestoreError {
@@ -51,7 +55,7 @@ impl World {
     /// The contacts' tangential springs: each listed pair's that holds one (slots i < j, the
     /// stretch as bead i sees it), and each bead's with each wall (bead i's at i × walls + w;
     /// empty without friction).
-    pub fn springs(&self) -> (Vec<(u32, u32, DVec3)>, &[DVec3]) {
+    pub fn springs(&self) -> (PairSprings, &[DVec3]) {
         (self.neighbours.histories(), &self.wall_hist)
     }
 
