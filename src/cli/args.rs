@@ -1,5 +1,6 @@
 //! The argument groups that several commands share.
 
+pub use beadmill::scene::Backend;
 use std::path::PathBuf;
 
 /// The scene `beadmill run` (and every command whose scene may be left out) takes when none is
@@ -30,22 +31,6 @@ impl Overrides {
             all.push(format!("numerics.backend=\"{}\"", b.name()));
         }
         all
-    }
-}
-
-/// An engine that steps the beads.
-#[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
-pub enum Backend {
-    Cpu,
-    Gpu,
-}
-
-impl Backend {
-    pub fn name(self) -> &'static str {
-        match self {
-            Backend::Cpu => "cpu",
-            Backend::Gpu => "gpu",
-        }
     }
 }
 

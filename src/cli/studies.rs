@@ -104,8 +104,8 @@ pub struct BenchArgs {
     #[arg(long, value_name = "STATE")]
     from: Option<PathBuf>,
     /// The engine to time: `cpu` (the reference, with its stage breakdown) or `gpu` (the wgpu
-    /// compute stepper on the first adapter, `WGPU_BACKEND` honoured: the dry cases, as far as
-    /// it steps them)
+    /// compute stepper on the first adapter, `WGPU_BACKEND` honoured: the box and the mill, dry
+    /// and at 1 Pa s with explicit films, with the device's stages)
     #[arg(long, value_enum, default_value = "cpu")]
     backend: super::args::Backend,
 }

@@ -291,8 +291,8 @@ pub struct NumericsSpec {
     pub backend: Option<String>,
 }
 
-/// What steps a scene's beads (`numerics.backend`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// What steps a scene's beads (`numerics.backend`, and `--backend` on the command line).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Backend {
     /// The CPU engine, the reference.
     Cpu,
@@ -300,13 +300,29 @@ pub enum Backend {
     Gpu,
 }
 
+impl Backend {
+    pub const ALL: [Backend; 2] = [Backend::Cpu, Backend::Gpu];
+
+    /// As the scene spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Cpu => "cpu",
+            Backend::Gpu => "gpu",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|b| b.name() == s)
+    }
+}
+
 impl NumericsSpec {
     /// The engine asked for (the scene must have been validated).
     pub fn backend(&self) -> Backend {
-        match self.backend.as_deref() {
-            Some("gpu") => Backend::Gpu,
-            _ => Backend::Cpu,
-        }
+        self.backend
+            .as_deref()
+            .and_then(Backend::parse)
+            .unwrap_or(Backend::Cpu)
     }
 
     /// The numerics; on the GPU, which integrates the films explicitly only, "auto" films are

@@ -277,9 +277,9 @@ impl Scene {
                 );
             }
         }
-        match n.backend.as_deref() {
-            None | Some("cpu") => {}
-            Some("gpu") => {
+        match n.backend.as_deref().map(|b| (b, super::Backend::parse(b))) {
+            None | Some((_, Some(super::Backend::Cpu))) => {}
+            Some((_, Some(super::Backend::Gpu))) => {
                 if n.lubrication.as_deref() == Some("implicit") {
                     ck.fail(
                         "numerics.lubrication",
@@ -297,7 +297,7 @@ impl Scene {
                     );
                 }
             }
-            Some(b) => ck.fail(
+            Some((b, None)) => ck.fail(
                 "numerics.backend",
                 format!("expected \"cpu\" or \"gpu\", got \"{b}\""),
             ),
