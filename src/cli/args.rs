@@ -16,8 +16,8 @@ pub struct Overrides {
     #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
     pub set: Vec<String>,
     /// What steps the beads: `cpu` (the reference engine) or `gpu` (the wgpu compute stepper
-    /// on the first adapter, `WGPU_BACKEND` honoured; `run` and `render`: films explicitly, no
-    /// analysis; docs/gpu.md). The same as --set numerics.backend="gpu"; it comes after every
+    /// on the first adapter, `WGPU_BACKEND` honoured; `run`, `render` and `view`: films
+    /// explicitly, no analysis; docs/gpu.md). The same as --set numerics.backend="gpu"; it comes after every
     /// --set.
     #[arg(long, value_enum, value_name = "ENGINE")]
     pub backend: Option<Backend>,

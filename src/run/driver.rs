@@ -112,6 +112,34 @@ impl Driver {
         self
     }
 
+    /// The beads stepped by `engine` from now on (None: by the world itself).
+    pub fn set_engine(&mut self, engine: Option<Box<dyn Engine>>) {
+        self.engine = engine;
+    }
+
+    /// Whether an engine other than the world's own steps the beads.
+    pub fn has_engine(&self) -> bool {
+        self.engine.is_some()
+    }
+
+    /// Brings the world's beads, ledger and tallies up to date with the engine that steps
+    /// them (its springs stay there), to look at them between samples (the viewer's frames).
+    pub fn refresh(&mut self) -> Result<(), StepError> {
+        match &mut self.engine {
+            Some(e) => e.sync(&mut self.world),
+            None => Ok(()),
+        }
+    }
+
+    /// The engine that steps the beads starts again from the world as it is now (after the
+    /// world was changed: a live change, a state restored).
+    pub fn reload(&mut self) -> anyhow::Result<()> {
+        match &mut self.engine {
+            Some(e) => e.reload(&self.world),
+            None => Ok(()),
+        }
+    }
+
     /// What steps the beads: "cpu", or the engine's name.
     pub fn backend(&self) -> String {
         self.engine.as_ref().map_or("cpu".into(), |e| e.name())

@@ -286,8 +286,8 @@ pub struct NumericsSpec {
     pub film_max_iterations: Option<u64>,
     /// Keep the beads in spatial order (default: from 4096 beads on).
     pub spatial_order: Option<bool>,
-    /// "cpu" (default: the reference engine) or "gpu" (the wgpu compute stepper, `run` and
-    /// `render`): what steps the beads.
+    /// "cpu" (default: the reference engine) or "gpu" (the wgpu compute stepper, `run`,
+    /// `render` and `view`): what steps the beads.
     pub backend: Option<String>,
 }
 

@@ -457,7 +457,10 @@ pub fn readouts_panel(ui: &mut egui::Ui, s: &Status, fps: f64, by: ColourBy, ran
     ui.label(format!("t = {:.5} s   ({} steps)", s.time, s.steps));
     ui.label(format!("{fps:.0} fps"));
     ui.label(format!("{:.0} steps/s", s.steps_per_s));
-    ui.label(format!("{:.3e} particle-steps/s", s.particle_steps_per_s));
+    ui.label(format!(
+        "{:.3e} particle-steps/s on {}",
+        s.particle_steps_per_s, s.backend
+    ));
     if let Some(&(_, t, p)) = s.history.back() {
         ui.label(format!("torque {:.3e} N m, power {:.3} W", t, p));
     }

@@ -80,12 +80,24 @@ impl Cmd {
                 | Cmd::SetRpm(_)
         )
     }
+
+    /// Whether the command changes the world's state or numerics (an engine stepping it
+    /// elsewhere then starts again from it).
+    fn changes_world(&self) -> bool {
+        self.changes_effects()
+            || matches!(
+                self,
+                Cmd::StepsPerContact(_) | Cmd::Integrator(_) | Cmd::Skin(_) | Cmd::Reset
+            )
+    }
 }
 
 /// Where the simulation stands, for the panels.
 #[derive(Clone, Debug, Default)]
 pub struct Status {
     pub scene: String,
+    /// What steps the beads: "cpu", or "gpu: " and the device.
+    pub backend: String,
     /// Changes whenever another scene is loaded (the renderer rebuilds its meshes).
     pub generation: u64,
     pub walls: Vec<crate::dem::Wall>,
@@ -240,6 +252,8 @@ pub struct Sim {
     /// The state and settings just before the last live change of speed or liquid, to go
     /// back to when the walls cannot hold what it brought.
     undo: Option<Undo>,
+    /// Opens the engine that steps the beads once they have settled (None: the CPU's own).
+    engine: Option<crate::run::EngineMaker>,
 }
 
 /// A live change that can be taken back: the state before it, the commands that restore the
@@ -255,13 +269,15 @@ impl Sim {
     pub fn load(name: &str, set: &[String], beads: Option<usize>) -> anyhow::Result<Self> {
         let source = SceneSource::resolve(name)?;
         let sc = scene::load_scaled(&source, set, beads)?;
-        if sc.numerics.backend() == scene::Backend::Gpu {
-            anyhow::bail!(
-                "the viewer steps the beads on the CPU engine: leave numerics.backend at \"cpu\" \
-                 here, and step on the GPU with `beadmill run` or `beadmill render`"
-            );
-        }
         let built = sc.build(&source)?;
+        // What the device does not step is refused before the window opens.
+        let engine = match sc.numerics.backend() {
+            scene::Backend::Cpu => None,
+            scene::Backend::Gpu => {
+                crate::gpu::refuse_unsupported(&built.world)?;
+                Some(crate::gpu::engine as crate::run::EngineMaker)
+            }
+        };
         let mut world = built.world;
         let domain = sc.domain().unwrap_or_else(|| world.beads.bounds());
         let regions = sc
@@ -283,6 +299,7 @@ impl Sim {
         world.dt = dt;
         let status = Status {
             scene: sc.name.clone(),
+            backend: "cpu".into(),
             walls: world.walls.clone(),
             domain,
             regions,
@@ -317,7 +334,23 @@ impl Sim {
             field_slab: None,
             field_snapshots: VecDeque::new(),
             undo: None,
+            engine,
         })
+    }
+
+    /// The beads go to the engine the scene asks for (after the settling, which the CPU does).
+    fn attach_engine(&mut self) {
+        if let Some(make) = self.engine {
+            match make(&self.driver.world) {
+                Ok(e) => {
+                    self.status.backend = e.name();
+                    self.driver.set_engine(Some(e));
+                }
+                Err(e) => {
+                    self.status.error = Some(format!("{e:#}; the beads are stepped on the CPU"));
+                }
+            }
+        }
     }
 
     /// Adds a snapshot of the coarse-grained field (when one is asked for) and publishes the
@@ -370,6 +403,14 @@ impl Sim {
 
     /// Applies one command to the world.
     pub fn apply(&mut self, c: &Cmd) {
+        // A world stepped elsewhere is brought up to date, its springs included, before it
+        // changes (and the engine starts again from it after, in `set`).
+        if self.driver.has_engine() && c.changes_world() {
+            if let Err(e) = self.driver.sync() {
+                self.status.error = Some(format!("{e:#}"));
+                return;
+            }
+        }
         if c.changes_effects() {
             self.undo = Some(Undo {
                 state: self.driver.world.dynamic_state(),
@@ -383,6 +424,16 @@ impl Sim {
     /// Applies one command to the world, without keeping the way back.
     fn set(&mut self, c: &Cmd) {
         let mut effects: Effects = self.driver.world.effects.clone();
+        if self.driver.has_engine()
+            && matches!(
+                c,
+                Cmd::Integrator(crate::dem::LubricationIntegrator::Implicit)
+            )
+        {
+            self.status.error =
+                Some("the GPU engine integrates the films explicitly only".to_string());
+            return;
+        }
         match *c {
             Cmd::SetRpm(rpm) => {
                 self.driver.world.drive = Drive::constant(rpm * RAD_PER_S_PER_RPM);
@@ -473,6 +524,11 @@ impl Sim {
         self.status.dt = dt;
         self.status.dt_reason = why;
         self.status.implicit = self.driver.world.lubrication_implicit();
+        if c.changes_world() {
+            if let Err(e) = self.driver.reload() {
+                self.status.error = Some(format!("{e:#}"));
+            }
+        }
     }
 
     fn publish(&mut self, shared: &Mutex<Shared>) {
@@ -504,13 +560,21 @@ impl Sim {
     /// before it come back, and the message names the change and the fix. Any other failure
     /// takes the world back to its last sample, paused.
     fn advance(&mut self, n: u32) -> bool {
-        for _ in 0..n {
-            let e = match self.driver.step(&mut []) {
-                Ok(Stepped::Failed(e)) => e,
-                Ok(_) => continue,
-                Err(e) => {
-                    self.status.error = Some(format!("{e:#}"));
-                    return false;
+        for k in 0..=n {
+            let e = if k == n {
+                // The frame's steps done: a world stepped elsewhere is brought up to date.
+                match self.driver.refresh() {
+                    Ok(()) => break,
+                    Err(e) => e,
+                }
+            } else {
+                match self.driver.step(&mut []) {
+                    Ok(Stepped::Failed(e)) => e,
+                    Ok(_) => continue,
+                    Err(e) => {
+                        self.status.error = Some(format!("{e:#}"));
+                        return false;
+                    }
                 }
             };
             self.status.paused = true;
@@ -591,6 +655,7 @@ impl Sim {
         self.status.settling = false;
         self.status.history.clear();
         self.start = Some(self.driver.world.dynamic_state());
+        self.attach_engine();
         self.sample_afresh();
         for c in pending.iter().filter(|c| **c != Cmd::Step) {
             self.apply(c);
@@ -664,7 +729,12 @@ impl Sim {
                     .zip(&d)
                     .map(|(s, x)| (s.name(), x / total))
                     .collect();
-                // A sample: the guards look and the state is kept to go back to.
+                // A sample: the guards look and the state is kept to go back to (a world
+                // stepped elsewhere first takes its springs and a fresh list, which the
+                // contacts' statistics below read).
+                if let Err(e) = self.driver.sync() {
+                    self.status.error = Some(format!("{e:#}"));
+                }
                 if let Err(e) = self.driver.sample(&mut []) {
                     self.status.error = Some(format!("{e:#}"));
                 }
@@ -841,6 +911,68 @@ mod tests {
         assert!(sim.status.field.as_ref().unwrap().spin);
         sim.apply(&Cmd::Field(None));
         assert!(sim.status.field.is_none());
+    }
+
+    /// With `numerics.backend = "gpu"` the viewer's frames show the beads the device stepped,
+    /// and a live change reaches the device: the oblique wall impact in frames of 10 steps on
+    /// both engines, gravity switched off mid-contact, stays on the CPU's bead within f32's
+    /// reach (1e-6 m, 1e-4 m/s; a frame left at the last sample, or gravity left on the device,
+    /// are 1.8e-3 m/s off after the five frames since). Implicit films are refused with a
+    /// message. Skipped without a graphics adapter.
+    #[test]
+    fn the_viewer_steps_on_the_gpu_as_on_the_cpu() {
+        if crate::render::adapter_name().is_none() {
+            eprintln!("skipped the_viewer_steps_on_the_gpu_as_on_the_cpu: no graphics adapter");
+            return;
+        }
+        let mut gpu = Sim::load("wall-impact", &["numerics.backend=\"gpu\"".into()], None).unwrap();
+        let mut cpu = Sim::load("wall-impact", &[], None).unwrap();
+        gpu.attach_engine();
+        assert!(
+            gpu.status.backend.starts_with("gpu: "),
+            "{}",
+            gpu.status.backend
+        );
+        let close = |gpu: &Sim, cpu: &Sim| {
+            let (g, c) = (&gpu.driver.world, &cpu.driver.world);
+            assert_eq!(g.steps, c.steps);
+            assert!(
+                g.beads.x[0].distance(c.beads.x[0]) < 1e-6,
+                "{} {}",
+                g.beads.x[0],
+                c.beads.x[0]
+            );
+            assert!(
+                g.beads.v[0].distance(c.beads.v[0]) < 1e-4,
+                "{} {}",
+                g.beads.v[0],
+                c.beads.v[0]
+            );
+        };
+        for _ in 0..3 {
+            assert!(gpu.advance(10) && cpu.advance(10));
+        }
+        close(&gpu, &cpu);
+        assert!(cpu.driver.world.last.wall_contacts > 0, "mid-contact");
+        for s in [&mut gpu, &mut cpu] {
+            s.apply(&Cmd::Gravity(false));
+        }
+        for _ in 0..5 {
+            assert!(gpu.advance(10) && cpu.advance(10));
+        }
+        close(&gpu, &cpu);
+        assert!(gpu.status.error.is_none(), "{:?}", gpu.status.error);
+        gpu.apply(&Cmd::Integrator(
+            crate::dem::LubricationIntegrator::Implicit,
+        ));
+        assert!(
+            gpu.status
+                .error
+                .as_deref()
+                .is_some_and(|e| e.contains("explicitly")),
+            "{:?}",
+            gpu.status.error
+        );
     }
 
     /// The thread takes commands while it runs and hands back fresh snapshots.

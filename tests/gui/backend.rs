@@ -191,8 +191,7 @@ fn a_mill_stirred_on_the_gpu_balances_its_energy_and_its_power() {
 }
 
 /// What the device does not step is refused before anything runs, each naming what to change:
-/// implicit films, the analysis, the viewer, beads of two sizes; and a backend that does not
-/// exist.
+/// implicit films, the analysis, beads of two sizes; and a backend that does not exist.
 #[test]
 fn the_gpu_backend_refuses_what_it_does_not_step() {
     for (args, says) in [
@@ -225,10 +224,6 @@ fn the_gpu_backend_refuses_what_it_does_not_step() {
         (
             &["run", "two-beads", "--set", "numerics.backend=\"tpu\""][..],
             "expected \"cpu\" or \"gpu\"",
-        ),
-        (
-            &["view", "two-beads", "--backend", "gpu"][..],
-            "the viewer steps the beads on the CPU",
         ),
         (
             &[
