@@ -480,6 +480,12 @@ pub fn readouts_panel(ui: &mut egui::Ui, s: &Status, fps: f64, by: ColourBy, ran
     );
     ui.separator();
     ui.label("Where the step's time goes");
+    if s.stages.is_empty() && s.backend != "cpu" {
+        ui.label(
+            RichText::new("stepped on the device: `beadmill bench --backend gpu` times its stages")
+                .small(),
+        );
+    }
     for (name, share) in &s.stages {
         ui.horizontal(|ui| {
             ui.add_sized([80.0, 14.0], egui::Label::new(RichText::new(*name).small()));

@@ -724,11 +724,16 @@ impl Sim {
                     std::array::from_fn(|k| self.driver.world.timers.seconds(Stage::ALL[k]));
                 let d: Vec<f64> = (0..Stage::COUNT).map(|k| now[k] - window.2[k]).collect();
                 let total = d.iter().sum::<f64>().max(1e-12);
-                self.status.stages = Stage::ALL
-                    .iter()
-                    .zip(&d)
-                    .map(|(s, x)| (s.name(), x / total))
-                    .collect();
+                // The stages are the CPU's; a device steps them all in one.
+                self.status.stages = if self.driver.has_engine() {
+                    Vec::new()
+                } else {
+                    Stage::ALL
+                        .iter()
+                        .zip(&d)
+                        .map(|(s, x)| (s.name(), x / total))
+                        .collect()
+                };
                 // A sample: the guards look and the state is kept to go back to (a world
                 // stepped elsewhere first takes its springs and a fresh list, which the
                 // contacts' statistics below read).
