@@ -81,10 +81,21 @@ impl World {
         self.neighbours.hist.clear();
         self.rebuild_neighbours();
         self.reorder = reorder;
-        for &(i, j, u) in pairs {
-            if !self.neighbours.set_history(i as usize, j as usize, u) {
-                let id = |k: u32| self.beads.id[k as usize];
-                return Err(RestoreError::History { i: id(i), j: id(j) });
+        self.take_pair_springs(pairs.iter().copied())
+    }
+
+    /// The list just built takes over the pairs' springs (each pair must be listed), and the
+    /// per-pair buffers follow its size.
+    fn take_pair_springs(
+        &mut self,
+        pairs: impl IntoIterator<Item = (u32, u32, DVec3)>,
+    ) -> Result<(), RestoreError> {
+        if self.effects.frictional() {
+            for (i, j, u) in pairs {
+                if !self.neighbours.set_history(i as usize, j as usize, u) {
+                    let id = |k: u32| self.beads.id[k as usize];
+                    return Err(RestoreError::History { i: id(i), j: id(j) });
+                }
             }
         }
         let npairs = self.neighbours.pairs();
@@ -201,17 +212,7 @@ impl World {
         self.beads.x = s.x;
         self.beads.f = s.f;
         self.beads.t = s.t;
-        if self.effects.frictional() {
-            for (i, j, u) in histories {
-                if !self.neighbours.set_history(i as usize, j as usize, u) {
-                    let id = |k: u32| self.beads.id[k as usize];
-                    return Err(RestoreError::History { i: id(i), j: id(j) });
-                }
-            }
-        }
-        let npairs = self.neighbours.pairs();
-        self.pair_force.resize(npairs, DVec3::ZERO);
-        self.pair_torque.resize(npairs, DVec3::ZERO);
+        self.take_pair_springs(histories)?;
         self.last = Tally {
             elastic: s.elastic,
             ..Tally::default()
