@@ -406,13 +406,7 @@ pub fn render(
         _ => 0,
     };
     // What the device does not step is refused before anything is opened or written.
-    let engine = match scene.numerics.backend() {
-        crate::scene::Backend::Cpu => None,
-        crate::scene::Backend::Gpu => {
-            crate::gpu::refuse_unsupported(&built.world)?;
-            Some(crate::gpu::engine as crate::run::EngineMaker)
-        }
-    };
+    let engine = crate::gpu::maker_for(scene, &built.world)?;
     let mut frames = Frames::new(job, &built.world, domain, regions, &scene.name, first)?;
     let mut vtk = match &job.vtk {
         Some(dir) => Some(crate::vtk::VtkSeries::create(dir)?),

@@ -172,24 +172,23 @@ pub fn run(a: RunArgs) -> Result<()> {
     Ok(())
 }
 
-/// The engine a scene's beads are stepped by: None for the CPU's own; for the GPU, what the
-/// device does not step is refused here, before anything settles or is written.
-pub fn engine_for(
+/// The engine a scene's beads are stepped by ([`beadmill::gpu::maker_for`]), in a build
+/// without the GPU engine only the CPU's.
+fn engine_for(
     sc: &scene::Scene,
     world: &beadmill::dem::World,
 ) -> Result<Option<beadmill::run::EngineMaker>> {
-    if sc.numerics.backend() == scene::Backend::Cpu {
-        return Ok(None);
-    }
     #[cfg(feature = "gui")]
-    {
-        beadmill::gpu::refuse_unsupported(world)?;
-        Ok(Some(beadmill::gpu::engine))
-    }
+    return beadmill::gpu::maker_for(sc, world);
     #[cfg(not(feature = "gui"))]
     {
         let _ = world;
-        anyhow::bail!("this beadmill was built without the `gui` feature: no GPU engine")
+        match sc.numerics.backend() {
+            scene::Backend::Cpu => Ok(None),
+            scene::Backend::Gpu => {
+                anyhow::bail!("this beadmill was built without the `gui` feature: no GPU engine")
+            }
+        }
     }
 }
 

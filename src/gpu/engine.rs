@@ -33,11 +33,20 @@ pub fn engine(world: &World) -> anyhow::Result<Box<dyn Engine>> {
     }))
 }
 
-/// Refuses up front what the device does not step (implicit films, beads of several sizes),
+/// The engine a scene asks for (`numerics.backend`): None for the CPU's own; for the GPU,
+/// what the device does not step (implicit films, beads of several sizes) is refused here,
 /// before a run settles or opens anything.
-pub fn refuse_unsupported(world: &World) -> anyhow::Result<()> {
-    Input::of_world(world)?;
-    Ok(())
+pub fn maker_for(
+    scene: &crate::scene::Scene,
+    world: &World,
+) -> anyhow::Result<Option<crate::run::EngineMaker>> {
+    match scene.numerics.backend() {
+        crate::scene::Backend::Cpu => Ok(None),
+        crate::scene::Backend::Gpu => {
+            Input::of_world(world)?;
+            Ok(Some(engine))
+        }
+    }
 }
 
 /// The world's beads on the device, its first forces evaluated there. What those first

@@ -19,7 +19,7 @@ mod engine;
 mod input;
 mod stepper;
 
-pub use engine::{engine, refuse_unsupported};
+pub use engine::{engine, maker_for};
 pub use input::{speeds, Continued, Input, Walls, MAX_SPEED_STEPS};
 pub use stepper::Stepper;
 

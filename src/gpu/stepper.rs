@@ -294,21 +294,14 @@ impl Compute {
                 )));
             }
             // The device's forces are the contacts' and the walls'; gravity is added in the kick.
-            let f: Vec<[f32; 4]> = g
-                .forces
-                .iter()
-                .zip(c.mass)
-                .map(|(f, m)| (*f - c.gravity * *m).as_vec3().extend(0.0).to_array())
-                .collect();
-            let t: Vec<[f32; 4]> = g
-                .torques
-                .iter()
-                .map(|t| t.as_vec3().extend(0.0).to_array())
-                .collect();
-            s.queue
-                .write_buffer(&s.buffers[FORCES], 0, bytemuck::cast_slice(&f));
-            s.queue
-                .write_buffer(&s.buffers[TORQUES], 0, bytemuck::cast_slice(&t));
+            s.write(
+                FORCES,
+                g.forces
+                    .iter()
+                    .zip(c.mass)
+                    .map(|(f, m)| *f - c.gravity * *m),
+            );
+            s.write(TORQUES, g.torques.iter().copied());
         }
         Ok(s)
     }
@@ -600,13 +593,7 @@ impl Stepper {
         self.queue
             .write_buffer(&self.buffers[HISTORY], 0, bytemuck::cast_slice(&history));
         if !self.walls.is_empty() && g.walls.len() == self.n * self.walls.len() {
-            let walls: Vec<[f32; 4]> = g
-                .walls
-                .iter()
-                .map(|u| u.as_vec3().extend(0.0).to_array())
-                .collect();
-            self.queue
-                .write_buffer(&self.buffers[WALL_HISTORY], 0, bytemuck::cast_slice(&walls));
+            self.write(WALL_HISTORY, g.walls.iter().copied());
         }
         Ok(())
     }
@@ -634,11 +621,7 @@ impl Stepper {
         let walls = if self.walls.is_empty() {
             Vec::new()
         } else {
-            let raw: Vec<[f32; 4]> =
-                self.read_raw(&self.buffers[WALL_HISTORY], self.n * self.walls.len())?;
-            raw.iter()
-                .map(|u| DVec3::new(u[0] as f64, u[1] as f64, u[2] as f64))
-                .collect()
+            self.read_n(&self.buffers[WALL_HISTORY], self.n * self.walls.len())?
         };
         Ok((pairs, walls))
     }
@@ -692,12 +675,25 @@ impl Stepper {
         self.read(&self.buffers[SPINS])
     }
 
+    /// A buffer of one vec4 a bead, read back as vectors.
     fn read(&self, b: &wgpu::Buffer) -> Result<Vec<DVec3>, GpuError> {
-        let raw: Vec<[f32; 4]> = self.read_raw(b, self.n)?;
+        self.read_n(b, self.n)
+    }
+
+    /// The first `count` vec4s of a buffer, read back as vectors.
+    fn read_n(&self, b: &wgpu::Buffer, count: usize) -> Result<Vec<DVec3>, GpuError> {
+        let raw: Vec<[f32; 4]> = self.read_raw(b, count)?;
         Ok(raw
             .iter()
             .map(|f| DVec3::new(f[0] as f64, f[1] as f64, f[2] as f64))
             .collect())
+    }
+
+    /// Vectors written into a buffer of vec4s from its start, rounded to f32.
+    fn write(&self, binding: usize, v: impl Iterator<Item = DVec3>) {
+        let raw: Vec<[f32; 4]> = v.map(|u| u.as_vec3().extend(0.0).to_array()).collect();
+        self.queue
+            .write_buffer(&self.buffers[binding], 0, bytemuck::cast_slice(&raw));
     }
 
     /// The first `count` elements of a buffer, copied back.

@@ -271,13 +271,7 @@ impl Sim {
         let sc = scene::load_scaled(&source, set, beads)?;
         let built = sc.build(&source)?;
         // What the device does not step is refused before the window opens.
-        let engine = match sc.numerics.backend() {
-            scene::Backend::Cpu => None,
-            scene::Backend::Gpu => {
-                crate::gpu::refuse_unsupported(&built.world)?;
-                Some(crate::gpu::engine as crate::run::EngineMaker)
-            }
-        };
+        let engine = crate::gpu::maker_for(&sc, &built.world)?;
         let mut world = built.world;
         let domain = sc.domain().unwrap_or_else(|| world.beads.bounds());
         let regions = sc
@@ -507,7 +501,6 @@ impl Sim {
                         .restore(s.clone())
                         .err()
                         .map(|e| format!("cannot go back to the start: {e}"));
-                    self.sample_afresh();
                     self.status.history.clear();
                     self.field_snapshots.clear();
                 }
@@ -516,7 +509,6 @@ impl Sim {
         }
         if c.changes_effects() {
             self.driver.world.set_effects(effects);
-            self.sample_afresh();
         }
         // Live changes never break the stability bound: dt follows it.
         let (dt, why) = self.driver.world.auto_dt();
@@ -528,6 +520,10 @@ impl Sim {
             if let Err(e) = self.driver.reload() {
                 self.status.error = Some(format!("{e:#}"));
             }
+        }
+        // The guards count from the changed world (on the device, once it has it).
+        if c.changes_effects() || (*c == Cmd::Reset && self.start.is_some()) {
+            self.sample_afresh();
         }
     }
 
@@ -921,8 +917,8 @@ mod tests {
     /// With `numerics.backend = "gpu"` the viewer's frames show the beads the device stepped,
     /// and a live change reaches the device: the oblique wall impact in frames of 10 steps on
     /// both engines, gravity switched off mid-contact, stays on the CPU's bead within f32's
-    /// reach (1e-6 m, 1e-4 m/s; a frame left at the last sample, or gravity left on the device,
-    /// are 1.8e-3 m/s off after the five frames since). Implicit films are refused with a
+    /// reach (1e-6 m, 1e-4 m/s; a frame left at the last sample is 4e-4 m off, gravity left on
+    /// the device 2e-3 m/s after the five frames since). Implicit films are refused with a
     /// message. Skipped without a graphics adapter.
     #[test]
     fn the_viewer_steps_on_the_gpu_as_on_the_cpu() {

@@ -156,8 +156,8 @@ fn a_gpu_run_from_its_own_checkpoint_goes_on_as_if_never_stopped() {
 /// CPU's is allowed over a mill's run (tests/physics/mill.rs), and each sample's stirrer power,
 /// the torque averaged over the steps since the last sample times the constant speed, is the
 /// rate of the stirrer's work between the two samples within 1e-3 (the device sums both in
-/// f32 a bead at a time; a torque not divided by its steps is 100 times off, the last step's
-/// torque alone several tens of percent).
+/// f32 a bead at a time; a torque not divided by its steps is 80 times off, the steps between
+/// two samples, and the last step's torque alone is not the rate of the work).
 #[test]
 fn a_mill_stirred_on_the_gpu_balances_its_energy_and_its_power() {
     if !crate::adapter_or_skip("a_mill_stirred_on_the_gpu_balances_its_energy_and_its_power") {
