@@ -3,7 +3,9 @@
 //! world is brought up to date from the device — positions, velocities, spins, forces, the
 //! ledger's work and dissipation, the torques averaged over the steps since the last sample.
 
+use super::paint::{Painted, Painter};
 use super::{Compute, GpuError, Input, Stepper};
+use crate::analysis::regions::Regions;
 use crate::dem::ledger::Tally;
 use crate::dem::{StepError, World};
 use crate::run::Engine;
@@ -17,20 +19,17 @@ pub struct DeviceEngine {
     stepper: Stepper,
     /// Steps the world's clock has taken that are not yet submitted.
     queued: usize,
-    /// Steps since the last sync, for the torques' means.
-    since_sync: u64,
+    /// Whether the device has stepped the beads since the world last took them.
+    stepped: bool,
+    /// Steps since the ledger and tallies were last taken, for the torques' means.
+    since_tally: u64,
+    /// The painting kernels, compiled at the first [`DeviceEngine::paint`].
+    painter: Option<Painter>,
 }
 
 /// Opens the first adapter and puts the world's beads on it ([`crate::run::EngineMaker`]).
 pub fn engine(world: &World) -> anyhow::Result<Box<dyn Engine>> {
-    let compute = Compute::new()?;
-    let stepper = upload(&compute, world)?;
-    Ok(Box::new(DeviceEngine {
-        compute,
-        stepper,
-        queued: 0,
-        since_sync: 0,
-    }))
+    Ok(Box::new(DeviceEngine::new(Compute::new()?, world)?))
 }
 
 /// The engine a scene asks for (`numerics.backend`): None for the CPU's own; for the GPU,
@@ -58,6 +57,33 @@ fn upload(compute: &Compute, world: &World) -> Result<Stepper, GpuError> {
 }
 
 impl DeviceEngine {
+    /// The world's beads on `compute`'s device.
+    pub fn new(compute: Compute, world: &World) -> Result<Self, GpuError> {
+        let stepper = upload(&compute, world)?;
+        Ok(DeviceEngine {
+            compute,
+            stepper,
+            queued: 0,
+            stepped: false,
+            since_tally: 0,
+            painter: None,
+        })
+    }
+
+    /// The beads as they stand after the steps taken, painted for the renderer on the device
+    /// (see [`Stepper::paint`]); the world is not brought up to date.
+    pub fn paint(
+        &mut self,
+        by: crate::render::ColourBy,
+        regions: Option<&Regions>,
+    ) -> Result<Painted, GpuError> {
+        self.flush();
+        let painter = self
+            .painter
+            .get_or_insert_with(|| Painter::new(&self.compute.device));
+        self.stepper.paint(painter, by, regions)
+    }
+
     /// A device error as the step error of the world's clock now; a bead is named by its id.
     fn failed(world: &World, e: GpuError) -> StepError {
         let (step, time) = (world.steps, world.time);
@@ -94,16 +120,17 @@ impl Engine for DeviceEngine {
     fn step(&mut self, world: &mut World) {
         world.advance_clock();
         self.queued += 1;
-        self.since_sync += 1;
+        self.stepped = true;
+        self.since_tally += 1;
         if self.queued >= QUEUE {
             self.flush();
         }
     }
 
     fn sync(&mut self, world: &mut World) -> Result<(), StepError> {
-        if self.since_sync == 0 {
-            // Nothing stepped since the world was last brought up to date.
-            return Ok(());
+        if !self.stepped {
+            // Nothing stepped since the world last took the beads.
+            return self.tally(world);
         }
         self.flush();
         let s = &mut self.stepper;
@@ -125,6 +152,17 @@ impl Engine for DeviceEngine {
             }
         }
         world.take_beads_from(x, v, w, f, t);
+        self.stepped = false;
+        self.tally(world)
+    }
+
+    fn tally(&mut self, world: &mut World) -> Result<(), StepError> {
+        if self.since_tally == 0 {
+            return Ok(());
+        }
+        self.flush();
+        let s = &mut self.stepper;
+        s.check().map_err(|e| Self::failed(world, e))?;
         let sums = s.take_sums().map_err(|e| Self::failed(world, e))?;
         let (contacts, films) = s.counts().map_err(|e| Self::failed(world, e))?;
         let e = &mut world.energy;
@@ -132,7 +170,7 @@ impl Engine for DeviceEngine {
         e.dissipated_contact += sums.dissipated_contact;
         e.dissipated_friction += sums.dissipated_friction;
         e.dissipated_lubrication += sums.dissipated_films;
-        let steps = self.since_sync.max(1) as f64;
+        let steps = self.since_tally as f64;
         world.last = Tally {
             stirrer_torque: sums.stirrer_torque / steps,
             wall_torque: sums.chamber_torque / steps,
@@ -141,7 +179,7 @@ impl Engine for DeviceEngine {
             lubricated_pairs: films,
             ..Tally::default()
         };
-        self.since_sync = 0;
+        self.since_tally = 0;
         Ok(())
     }
 
@@ -154,7 +192,8 @@ impl Engine for DeviceEngine {
     fn reload(&mut self, world: &World) -> anyhow::Result<()> {
         self.stepper = upload(&self.compute, world)?;
         self.queued = 0;
-        self.since_sync = 0;
+        self.stepped = false;
+        self.since_tally = 0;
         Ok(())
     }
 
@@ -169,5 +208,9 @@ impl Engine for DeviceEngine {
     fn list(&self) -> anyhow::Result<(usize, u64)> {
         // The full list holds each pair at both of its beads.
         Ok((self.stepper.entries()? / 2, self.stepper.builds()? as u64))
+    }
+
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
+        self
     }
 }

@@ -17,9 +17,11 @@ use wgpu::util::DeviceExt;
 
 mod engine;
 mod input;
+mod paint;
 mod stepper;
 
-pub use engine::{engine, maker_for};
+pub use engine::{engine, maker_for, DeviceEngine};
+pub use paint::{Painted, Painter};
 pub use input::{speeds, Continued, Input, Walls, MAX_SPEED_STEPS};
 pub use stepper::Stepper;
 
@@ -72,6 +74,7 @@ pub struct Compute {
     build: Vec<(wgpu::ComputePipeline, Over)>,
     /// "Vulkan llvmpipe (Cpu)" and the like.
     pub adapter: String,
+    info: wgpu::AdapterInfo,
     /// Whether the device times passes (timestamp queries), for [`Stepper::profile`].
     pub timestamps: bool,
 }
@@ -311,36 +314,87 @@ enum Over {
     Once,
 }
 
+/// A device and its queue, for the stepper and a renderer to share ([`Compute::on`],
+/// `render::Offscreen::on`): the window's, or one [`open`] gives.
+#[derive(Clone, Debug)]
+pub struct SharedDevice {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+}
+
+/// Opens the first adapter wgpu offers (honouring `WGPU_BACKEND`) as the stepper asks.
+pub fn open() -> Result<SharedDevice, GpuError> {
+    let instance = wgpu::Instance::new(instance_descriptor(
+        wgpu::InstanceDescriptor::new_without_display_handle_from_env(),
+    ));
+    let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        force_fallback_adapter: false,
+        compatible_surface: None,
+        ..Default::default()
+    }))
+    .map_err(|_| GpuError::NoAdapter)?;
+    let (device, queue) =
+        pollster::block_on(adapter.request_device(&device_descriptor(&adapter, "compute")))
+            .map_err(|e| GpuError::Device(e.to_string()))?;
+    Ok(SharedDevice {
+        device,
+        queue,
+        info: adapter.get_info(),
+    })
+}
+
+/// How the compute device's instance is made from `desc`: wgpu checks each indirect dispatch's
+/// arguments against the limits with a dispatch of its own; the build's come from
+/// `plan_build`, copies of grids the host sized within them (`Over`), so the check would only
+/// double the dispatches it saves.
+pub fn instance_descriptor(mut desc: wgpu::InstanceDescriptor) -> wgpu::InstanceDescriptor {
+    desc.flags
+        .remove(wgpu::InstanceFlags::VALIDATION_INDIRECT_CALL);
+    desc
+}
+
+/// What the stepper asks of a device: the adapter's limits, and its timestamps where it has
+/// them (for [`Stepper::profile`]).
+pub fn device_descriptor<'a>(adapter: &wgpu::Adapter, what: &'a str) -> wgpu::DeviceDescriptor<'a> {
+    wgpu::DeviceDescriptor {
+        label: Some(what),
+        required_features: adapter.features() & wgpu::Features::TIMESTAMP_QUERY,
+        required_limits: adapter.limits(),
+        ..Default::default()
+    }
+}
+
 /// The number of buffers `shaders/contact.wgsl` binds, the first a uniform, the rest storage.
 const BINDINGS: usize = 29;
 
 impl Compute {
     /// The first adapter wgpu offers (honouring `WGPU_BACKEND`), with the kernels compiled.
     pub fn new() -> Result<Self, GpuError> {
-        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
-        // wgpu checks each indirect dispatch's arguments against the limits with a dispatch of
-        // its own; the build's come from `plan_build`, copies of grids the host sized within
-        // them (`Over`), so the check would only double the dispatches it saves.
-        desc.flags
-            .remove(wgpu::InstanceFlags::VALIDATION_INDIRECT_CALL);
-        let instance = wgpu::Instance::new(desc);
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            force_fallback_adapter: false,
-            compatible_surface: None,
-            ..Default::default()
-        }))
-        .map_err(|_| GpuError::NoAdapter)?;
-        let info = adapter.get_info();
+        Ok(Self::on(open()?))
+    }
+
+    /// The device the kernels run on, to draw on it too.
+    pub fn shared(&self) -> SharedDevice {
+        SharedDevice {
+            device: self.device.clone(),
+            queue: self.queue.clone(),
+            info: self.info.clone(),
+        }
+    }
+
+    /// The kernels compiled on a device opened elsewhere (the window's, so that it draws the
+    /// beads from the stepper's buffers), with [`device_descriptor`]'s limits and features
+    /// and an instance from [`instance_descriptor`].
+    pub fn on(shared: SharedDevice) -> Self {
+        let SharedDevice {
+            device,
+            queue,
+            info,
+        } = shared;
         let name = format!("{:?} {} ({:?})", info.backend, info.name, info.device_type);
-        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("beadmill compute"),
-            required_features: adapter.features() & wgpu::Features::TIMESTAMP_QUERY,
-            required_limits: adapter.limits(),
-            ..Default::default()
-        }))
-        .map_err(|e| GpuError::Device(e.to_string()))?;
+        let timestamps = device.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("contact"),
             source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/contact.wgsl").into()),
@@ -406,7 +460,7 @@ impl Compute {
                 cache: None,
             })
         };
-        Ok(Self {
+        Self {
             contact: pipeline("contact"),
             drift: pipeline("drift"),
             kick: pipeline("kick"),
@@ -432,7 +486,8 @@ impl Compute {
             layout,
             plan_layout,
             adapter: name,
+            info,
             timestamps,
-        })
+        }
     }
 }

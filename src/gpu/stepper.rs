@@ -273,6 +273,7 @@ impl Compute {
             bind,
             plan,
             plan_bind,
+            canvas: None,
         };
         // The list built, then the forces: evaluated here (the sums and guards of the state
         // start from them), and, for a world's step gone on from, its springs taken over before
@@ -310,12 +311,12 @@ impl Compute {
 /// Beads being stepped on the device: velocity Verlet with the contact, the neighbour list
 /// rebuilt on the device when it goes stale.
 pub struct Stepper {
-    device: wgpu::Device,
-    queue: wgpu::Queue,
+    pub(super) device: wgpu::Device,
+    pub(super) queue: wgpu::Queue,
     /// Whether the device times passes, for [`Stepper::profile`].
     timestamps: bool,
-    n: usize,
-    cell: f64,
+    pub(super) n: usize,
+    pub(super) cell: f64,
     /// The walls, to name one in a message.
     walls: Vec<Wall>,
     /// A step's kernels, in order, with their workgroups.
@@ -323,20 +324,23 @@ pub struct Stepper {
     /// The stage of the step each kernel belongs to, for [`Stepper::profile`].
     stages: Vec<&'static str>,
     /// The buffers of `shaders/contact.wgsl`, indexed by binding.
-    buffers: [wgpu::Buffer; BINDINGS],
+    pub(super) buffers: [wgpu::Buffer; BINDINGS],
     bind: wgpu::BindGroup,
     /// The build's workgroups (`build_plan` in the shader), and its bind group.
     plan: wgpu::Buffer,
     plan_bind: wgpu::BindGroup,
+    /// Where the beads are painted for the renderer, made at the first [`Stepper::paint`].
+    pub(super) canvas: Option<super::paint::Canvas>,
 }
 
-/// The bindings read back.
-const CELLS: usize = 1;
-const VELOCITIES: usize = 3;
+/// The bindings read back (or painted from).
+pub(super) const CELLS: usize = 1;
+pub(super) const OFFSETS: usize = 2;
+pub(super) const VELOCITIES: usize = 3;
 const LENGTHS: usize = 5;
 const PARTNERS: usize = 6;
 const FORCES: usize = 7;
-const SPINS: usize = 8;
+pub(super) const SPINS: usize = 8;
 const TORQUES: usize = 10;
 const FLAGS: usize = 19;
 const SUMS: usize = 23;
@@ -697,7 +701,7 @@ impl Stepper {
     }
 
     /// The first `count` elements of a buffer, copied back.
-    fn read_raw<T: Pod>(&self, b: &wgpu::Buffer, count: usize) -> Result<Vec<T>, GpuError> {
+    pub(super) fn read_raw<T: Pod>(&self, b: &wgpu::Buffer, count: usize) -> Result<Vec<T>, GpuError> {
         let c = self;
         let size = (std::mem::size_of::<T>() * count) as u64;
         let readback = c.device.create_buffer(&wgpu::BufferDescriptor {

@@ -14,7 +14,7 @@ pub mod snapshot;
 pub use camera::{Camera, View};
 pub use field::FieldImage;
 pub use offscreen::{adapter_name, Offscreen};
-pub use snapshot::{ColourBy, Instance, Snapshot};
+pub use snapshot::{ColourBy, DeviceBeads, Instance, Snapshot, LEVELS};
 
 use glam::{DVec3, Mat4, Vec3};
 use wgpu::util::DeviceExt;
@@ -178,8 +178,28 @@ struct MeshDraw {
     translucent: bool,
 }
 
+/// The beads a frame draws.
+#[derive(Clone, Copy, Debug)]
+pub enum Beads<'a> {
+    /// Copied out on the host: uploaded into the renderer's own instance buffer.
+    Host(&'a [Instance]),
+    /// Painted by the GPU stepper into a buffer of the renderer's device: drawn from there.
+    Device(&'a DeviceBeads),
+}
+
+impl Snapshot {
+    /// The snapshot's beads, wherever they are.
+    pub fn drawn(&self) -> Beads<'_> {
+        match &self.on_device {
+            Some(d) => Beads::Device(d),
+            None => Beads::Host(&self.beads),
+        }
+    }
+}
+
 /// GPU state for drawing a mill: pipelines, the colour map, the wall meshes, and an instance
-/// buffer that grows when needed and is otherwise rewritten in place each frame.
+/// buffer that grows when needed and is otherwise rewritten in place each frame (or the
+/// stepper's, when the beads are painted on the device).
 pub struct Renderer {
     globals: wgpu::Buffer,
     globals_bind: wgpu::BindGroup,
@@ -188,6 +208,8 @@ pub struct Renderer {
     walls_translucent: wgpu::RenderPipeline,
     instances: wgpu::Buffer,
     capacity: usize,
+    /// The stepper's painted beads, drawn instead of `instances` this frame.
+    painted: Option<wgpu::Buffer>,
     count: u32,
     meshes: Vec<MeshDraw>,
     show_walls: bool,
@@ -431,6 +453,7 @@ impl Renderer {
             walls_translucent,
             instances,
             capacity,
+            painted: None,
             count: 0,
             meshes,
             show_walls: true,
@@ -502,23 +525,33 @@ impl Renderer {
         })
     }
 
-    /// Uploads the frame's uniforms and beads. The instance buffer is reallocated only when
-    /// the bead count outgrows it.
+    /// Uploads the frame's uniforms and the beads copied out on the host (beads painted on the
+    /// device are drawn where they are). The instance buffer is reallocated only when the bead
+    /// count outgrows it.
     pub fn prepare(
         &mut self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         frame: &FrameParams,
-        beads: &[Instance],
+        beads: Beads<'_>,
     ) {
-        if beads.len() > self.capacity {
-            self.capacity = beads.len().next_power_of_two();
-            self.instances = Self::instance_buffer(device, self.capacity);
+        match beads {
+            Beads::Host(beads) => {
+                if beads.len() > self.capacity {
+                    self.capacity = beads.len().next_power_of_two();
+                    self.instances = Self::instance_buffer(device, self.capacity);
+                }
+                if !beads.is_empty() {
+                    queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(beads));
+                }
+                self.painted = None;
+                self.count = beads.len() as u32;
+            }
+            Beads::Device(d) => {
+                self.painted = Some(d.buffer.clone());
+                self.count = d.count;
+            }
         }
-        if !beads.is_empty() {
-            queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(beads));
-        }
-        self.count = beads.len() as u32;
         self.show_walls = frame.show_walls;
         self.viewport = frame.viewport;
         let aspect = match frame.viewport {
@@ -584,7 +617,8 @@ impl Renderer {
         }
         if self.count > 0 {
             pass.set_pipeline(&self.spheres);
-            pass.set_vertex_buffer(0, self.instances.slice(..));
+            let beads = self.painted.as_ref().unwrap_or(&self.instances);
+            pass.set_vertex_buffer(0, beads.slice(..));
             pass.draw(0..6, 0..self.count);
         }
         for translucent in [false, true] {

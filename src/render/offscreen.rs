@@ -1,7 +1,7 @@
 //! Rendering without a window: a headless wgpu device (the CPU Vulkan driver, lavapipe, on a
 //! machine without a GPU), a colour and a depth texture, and a read-back buffer.
 
-use super::{FrameParams, Instance, Renderer, DEPTH_FORMAT};
+use super::{Beads, FrameParams, Instance, Renderer, DEPTH_FORMAT};
 use anyhow::{anyhow, Context, Result};
 use glam::DVec3;
 
@@ -136,24 +136,38 @@ impl Offscreen {
         walls: &[crate::dem::Wall],
         domain: (DVec3, DVec3),
     ) -> Result<Self> {
-        if width == 0 || height == 0 || width > 8192 || height > 8192 {
-            return Err(anyhow!(
-                "frame size {width}×{height}: width and height must be 1 … 8192"
-            ));
-        }
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = pollster::block_on(instance.request_adapter(&adapter_options())).context(
             "no graphics adapter: install a Vulkan driver (Debian: libvulkan1 mesa-vulkan-drivers, \
              which gives the CPU driver lavapipe), or run scripts/setup-debian.sh --render",
         )?;
-        let name = describe(&adapter.get_info());
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("beadmill offscreen"),
             required_limits: adapter.limits(),
             ..Default::default()
         }))
         .context("cannot open the graphics device")?;
+        Self::on(device, queue, &adapter.get_info(), width, height, walls, domain)
+    }
+
+    /// [`Offscreen::new`] on a device opened elsewhere (the GPU stepper's, so that it draws
+    /// the beads the stepper paints).
+    pub fn on(
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        info: &wgpu::AdapterInfo,
+        width: u32,
+        height: u32,
+        walls: &[crate::dem::Wall],
+        domain: (DVec3, DVec3),
+    ) -> Result<Self> {
+        if width == 0 || height == 0 || width > 8192 || height > 8192 {
+            return Err(anyhow!(
+                "frame size {width}×{height}: width and height must be 1 … 8192"
+            ));
+        }
+        let name = describe(info);
         let renderer = Renderer::new(&device, &queue, FORMAT, walls, domain);
         let size = wgpu::Extent3d {
             width,
@@ -203,6 +217,12 @@ impl Offscreen {
 
     /// Renders one frame and returns its pixels: RGBA, 8 bits sRGB, rows top to bottom, opaque.
     pub fn render(&mut self, frame: &FrameParams, beads: &[Instance]) -> Result<&[u8]> {
+        self.render_beads(frame, Beads::Host(beads))
+    }
+
+    /// [`Offscreen::render`] of beads wherever they are (painted on the device: that device
+    /// must be this one, [`Offscreen::on`]).
+    pub fn render_beads(&mut self, frame: &FrameParams, beads: Beads<'_>) -> Result<&[u8]> {
         let mut frame = *frame;
         frame.width = self.width;
         frame.height = self.height;

@@ -43,36 +43,53 @@ impl ColourBy {
     }
 }
 
+/// Bins of the colour range's histogram, from zero to the largest value.
+pub const LEVELS: usize = 256;
+
+/// Beads in a buffer of the device that draws them, as the GPU stepper paints them
+/// ([`Instance`]s, usable as a vertex buffer).
+#[derive(Clone, Debug)]
+pub struct DeviceBeads {
+    pub buffer: wgpu::Buffer,
+    pub count: u32,
+}
+
 /// A copy of the state to draw and show.
 #[derive(Clone, Debug, Default)]
 pub struct Snapshot {
+    /// The beads, copied out on the host; empty when they are `on_device`.
     pub beads: Vec<Instance>,
-    pub time: f64,
-    pub steps: u64,
+    /// The beads where the device that steps them painted them, instead of `beads`.
+    pub on_device: Option<DeviceBeads>,
+    /// Beads per bin of the coloured quantity, [`LEVELS`] bins from zero to `max_value` (the
+    /// bin of a value v is ⌊v · 255 / max⌋, the largest in the last).
+    pub levels: Vec<u32>,
+    /// The stirrer's angle, rad, for the walls drawn with the beads.
     pub stirrer_angle: f64,
-    pub stirrer_torque: f64,
-    pub stirrer_power: f64,
-    pub kinetic_energy: f64,
     /// Largest value of the coloured quantity.
     pub max_value: f32,
 }
 
 impl Snapshot {
+    /// The beads to draw, wherever they are.
+    pub fn count(&self) -> usize {
+        self.on_device
+            .as_ref()
+            .map_or(self.beads.len(), |d| d.count as usize)
+    }
+
     /// The value below which a fraction `p` of the beads lie, to within 1/256 of the largest
-    /// value (a histogram, not a sort).
+    /// value (from the histogram, not a sort).
     pub fn percentile(&self, p: f32) -> f32 {
-        if self.beads.is_empty() || self.max_value <= 0.0 {
+        let n = self.count();
+        if n == 0 || self.max_value <= 0.0 {
             return self.max_value;
         }
-        let mut bins = [0usize; 256];
-        let scale = 255.0 / self.max_value;
-        for b in &self.beads {
-            bins[((b.value * scale) as usize).min(255)] += 1;
-        }
-        let want = (p.clamp(0.0, 1.0) * self.beads.len() as f32).ceil() as usize;
+        let want = (p.clamp(0.0, 1.0) * n as f32).ceil() as usize;
+        let scale = (LEVELS - 1) as f32 / self.max_value;
         let mut seen = 0;
-        for (k, n) in bins.iter().enumerate() {
-            seen += n;
+        for (k, c) in self.levels.iter().enumerate() {
+            seen += *c as usize;
             if seen >= want {
                 return (k + 1) as f32 / scale;
             }
@@ -99,11 +116,26 @@ impl Snapshot {
             };
         }
         self.max_value = max;
-        self.time = world.time;
-        self.steps = world.steps;
+        self.levels.clear();
+        self.levels.resize(LEVELS, 0);
+        if max > 0.0 {
+            let scale = (LEVELS - 1) as f32 / max;
+            for b in &self.beads {
+                self.levels[((b.value * scale) as usize).min(LEVELS - 1)] += 1;
+            }
+        }
+        self.on_device = None;
         self.stirrer_angle = world.rotation.angle;
-        self.stirrer_torque = world.last.stirrer_torque;
-        self.stirrer_power = world.last.stirrer_torque * world.rotation.omega;
-        self.kinetic_energy = b.kinetic_energy() + b.rotational_energy();
+    }
+
+    /// Takes the beads painted on the device (`beads`, the histogram `levels` of their values
+    /// up to `max`) and the stirrer's angle from `world` (whose beads may be older).
+    pub fn painted(&mut self, world: &World, beads: DeviceBeads, levels: &[u32], max: f32) {
+        self.beads.clear();
+        self.on_device = Some(beads);
+        self.levels.clear();
+        self.levels.extend_from_slice(levels);
+        self.max_value = max;
+        self.stirrer_angle = world.rotation.angle;
     }
 }

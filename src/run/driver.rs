@@ -47,6 +47,10 @@ pub trait Engine: Send {
     /// Waits for the steps queued and brings the world's beads, ledger and last tallies up to
     /// date; an error if a step failed on the way.
     fn sync(&mut self, world: &mut World) -> Result<(), StepError>;
+    /// Waits for the steps queued and brings the world's ledger and last tallies up to date,
+    /// its beads left as the last sync left them (for a window that draws the beads from
+    /// where they are stepped); an error if a step failed on the way.
+    fn tally(&mut self, world: &mut World) -> Result<(), StepError>;
     /// The contacts' tangential springs into the world (which a sync leaves cleared), for a
     /// checkpoint; after a sync.
     fn springs(&mut self, world: &mut World) -> anyhow::Result<()>;
@@ -57,6 +61,9 @@ pub trait Engine: Send {
     fn guards(&mut self, world: &World) -> Result<(f64, f64), StepError>;
     /// The neighbour list's pairs now and how often it was built.
     fn list(&self) -> anyhow::Result<(usize, u64)>;
+    /// The engine as what it is, for a front end that knows it (the viewer painting the beads
+    /// on the GPU stepper's device).
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any;
 }
 
 /// What a step of the driver did.
@@ -129,6 +136,20 @@ impl Driver {
             Some(e) => e.sync(&mut self.world),
             None => Ok(()),
         }
+    }
+
+    /// Brings the world's ledger and tallies up to date with the engine that steps the beads,
+    /// the beads left there ([`Engine::tally`]).
+    pub fn tally(&mut self) -> Result<(), StepError> {
+        match &mut self.engine {
+            Some(e) => e.tally(&mut self.world),
+            None => Ok(()),
+        }
+    }
+
+    /// The engine that steps the beads, when not the world itself.
+    pub fn engine_mut(&mut self) -> Option<&mut (dyn Engine + 'static)> {
+        self.engine.as_deref_mut()
     }
 
     /// The engine that steps the beads starts again from the world as it is now (after the

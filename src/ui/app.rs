@@ -110,12 +110,14 @@ impl App {
             ..Default::default()
         }))
         .context("no graphics adapter for the window: install a Vulkan driver (Debian: mesa-vulkan-drivers)")?;
-        let (device, queue) =
-            pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-                label: Some("beadmill viewer"),
-                required_limits: adapter.limits(),
-                ..Default::default()
-            }))?;
+        let (device, queue) = pollster::block_on(
+            adapter.request_device(&crate::gpu::device_descriptor(&adapter, "beadmill viewer")),
+        )?;
+        self.sim.share_device(crate::gpu::SharedDevice {
+            device: device.clone(),
+            queue: queue.clone(),
+            info: adapter.get_info(),
+        });
         let caps = surface.get_capabilities(&adapter);
         let format = caps
             .formats
@@ -376,7 +378,7 @@ impl App {
             gpu.field = wanted;
         }
         gpu.renderer
-            .prepare(&gpu.device, &gpu.queue, &params, &self.snap.beads);
+            .prepare(&gpu.device, &gpu.queue, &params, self.snap.drawn());
         let prims = gpu
             .egui_state
             .egui_ctx()
@@ -502,8 +504,11 @@ pub fn run(opts: ViewOptions) -> Result<()> {
          under CI, run through xvfb-run)",
     )?;
     event_loop.set_control_flow(ControlFlow::Poll);
-    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(
-        Box::new(event_loop.owned_display_handle()),
+    // The GPU stepper shares the window's device (it paints the beads where it steps them).
+    let instance = wgpu::Instance::new(crate::gpu::instance_descriptor(
+        wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(
+            event_loop.owned_display_handle(),
+        )),
     ));
     let status = sim.status();
     // The panels take about 530 px of the width.

@@ -170,6 +170,9 @@ pub struct Shared {
     pub front: Snapshot,
     pub fresh: bool,
     pub status: Status,
+    /// The window's device, once it has one: the GPU engine steps the beads on it and paints
+    /// them there for the renderer.
+    pub device: Option<crate::gpu::SharedDevice>,
 }
 
 /// The UI's end of the simulation.
@@ -187,6 +190,7 @@ impl SimHandle {
             front: Snapshot::default(),
             fresh: false,
             status: sim.status.clone(),
+            device: None,
         }));
         let (tx, rx) = channel();
         let sh = shared.clone();
@@ -220,6 +224,11 @@ impl SimHandle {
     pub fn status(&self) -> Status {
         self.shared.lock().expect("simulation state").status.clone()
     }
+
+    /// The window's device, for the GPU engine to step and paint the beads on.
+    pub fn share_device(&self, device: crate::gpu::SharedDevice) {
+        self.shared.lock().expect("simulation state").device = Some(device);
+    }
 }
 
 impl Drop for SimHandle {
@@ -233,6 +242,18 @@ impl Drop for SimHandle {
 
 /// Wall time between the snapshots the thread publishes while the beads settle.
 const SETTLING_FRAME: Duration = Duration::from_millis(40);
+
+/// How long the GPU engine waits for the window's device before it opens one of its own (and
+/// the beads are read back for each frame).
+const WINDOW_WAIT: Duration = Duration::from_secs(30);
+
+/// What the commands that came while the thread was busy (settling, waiting for the window)
+/// ask: to go on, to quit, or another scene.
+enum Busy {
+    Go,
+    Quit,
+    Load(Box<Sim>),
+}
 
 /// The simulation thread's state: the world on the run's [`Driver`], sampled (its guards
 /// looked at, its state kept to go back to) every half second of wall time.
@@ -254,6 +275,9 @@ pub struct Sim {
     undo: Option<Undo>,
     /// Opens the engine that steps the beads once they have settled (None: the CPU's own).
     engine: Option<crate::run::EngineMaker>,
+    /// Whether the beads are painted on the device that steps them (the window's), rather than
+    /// read back for each frame.
+    painting: bool,
 }
 
 /// A live change that can be taken back: the state before it, the commands that restore the
@@ -329,22 +353,76 @@ impl Sim {
             field_snapshots: VecDeque::new(),
             undo: None,
             engine,
+            painting: false,
         })
     }
 
-    /// The beads go to the engine the scene asks for (after the settling, which the CPU does).
-    fn attach_engine(&mut self) {
-        if let Some(make) = self.engine {
-            match make(&self.driver.world) {
-                Ok(e) => {
-                    self.status.backend = e.name();
-                    self.driver.set_engine(Some(e));
-                }
-                Err(e) => {
-                    self.status.error = Some(format!("{e:#}; the beads are stepped on the CPU"));
-                }
+    /// The beads go to the engine the scene asks for (after the settling, which the CPU does):
+    /// on the GPU, on `device` when there is one (the window's: the beads are then painted
+    /// there for each frame, not read back), else on a device of its own.
+    pub fn attach_engine(&mut self, device: Option<crate::gpu::SharedDevice>) {
+        let Some(make) = self.engine else {
+            return;
+        };
+        let painting = device.is_some();
+        let engine: anyhow::Result<Box<dyn crate::run::Engine>> = match device {
+            Some(d) => crate::gpu::DeviceEngine::new(crate::gpu::Compute::on(d), &self.driver.world)
+                .map(|e| Box::new(e) as Box<dyn crate::run::Engine>)
+                .map_err(Into::into),
+            None => make(&self.driver.world),
+        };
+        match engine {
+            Ok(e) => {
+                self.status.backend = e.name();
+                self.driver.set_engine(Some(e));
+                self.painting = painting;
+            }
+            Err(e) => {
+                self.status.error = Some(format!("{e:#}; the beads are stepped on the CPU"));
             }
         }
+    }
+
+    /// The beads painted where the engine steps them, into the back snapshot; false when they
+    /// are not (stepped on the CPU, or on a device the window does not draw with).
+    fn paint(&mut self) -> bool {
+        if !self.painting {
+            return false;
+        }
+        let Some(engine) = self
+            .driver
+            .engine_mut()
+            .and_then(|e| e.as_any_mut().downcast_mut::<crate::gpu::DeviceEngine>())
+        else {
+            return false;
+        };
+        match engine.paint(self.colour_by, self.status.regions.as_ref()) {
+            Ok(p) => {
+                self.back
+                    .painted(&self.driver.world, p.beads, &p.levels, p.max);
+                true
+            }
+            Err(e) => {
+                self.status.error = Some(format!("{e}"));
+                false
+            }
+        }
+    }
+
+    /// Answers the commands that came while the thread is busy: Quit and Load at once, the
+    /// others kept in `pending` for when the beads have settled.
+    fn while_busy(&mut self, rx: &Receiver<Cmd>, set: &[String], pending: &mut Vec<Cmd>) -> Busy {
+        while let Ok(c) = rx.try_recv() {
+            match c {
+                Cmd::Quit => return Busy::Quit,
+                Cmd::Load(name) => match self.next(&name, set) {
+                    Ok(next) => return Busy::Load(Box::new(next)),
+                    Err(e) => self.status.error = Some(format!("cannot load {name}: {e:#}")),
+                },
+                c => pending.push(c),
+            }
+        }
+        Busy::Go
     }
 
     /// Adds a snapshot of the coarse-grained field (when one is asked for) and publishes the
@@ -528,11 +606,13 @@ impl Sim {
     }
 
     fn publish(&mut self, shared: &Mutex<Shared>) {
-        self.back.fill(
-            &self.driver.world,
-            self.colour_by,
-            self.status.regions.as_ref(),
-        );
+        if !self.paint() {
+            self.back.fill(
+                &self.driver.world,
+                self.colour_by,
+                self.status.regions.as_ref(),
+            );
+        }
         let w = &self.driver.world;
         self.status.time = w.time;
         self.status.steps = w.steps;
@@ -558,8 +638,14 @@ impl Sim {
     fn advance(&mut self, n: u32) -> bool {
         for k in 0..=n {
             let e = if k == n {
-                // The frame's steps done: a world stepped elsewhere is brought up to date.
-                match self.driver.refresh() {
+                // The frame's steps done: a world stepped elsewhere is brought up to date (its
+                // beads too, unless they are painted where they are).
+                let refreshed = if self.painting {
+                    self.driver.tally()
+                } else {
+                    self.driver.refresh()
+                };
+                match refreshed {
                     Ok(()) => break,
                     Err(e) => e,
                 }
@@ -617,18 +703,11 @@ impl Sim {
             let steps = settling.steps;
             let mut done = 0;
             while done < steps {
-                // Commands wait for the settled state (all but Quit).
-                while let Ok(c) = rx.try_recv() {
-                    match c {
-                        Cmd::Quit => return,
-                        Cmd::Load(name) => match self.next(&name, &set) {
-                            Ok(next) => return next.run(rx, shared, set),
-                            Err(e) => {
-                                self.status.error = Some(format!("cannot load {name}: {e:#}"))
-                            }
-                        },
-                        c => pending.push(c),
-                    }
+                // Commands wait for the settled state (all but Quit and Load).
+                match self.while_busy(&rx, &set, &mut pending) {
+                    Busy::Go => {}
+                    Busy::Quit => return,
+                    Busy::Load(next) => return next.run(rx, shared, set),
                 }
                 // As many steps as fit in a frame of wall time (at least one), so that the
                 // window shows the bed falling into place however slow the steps are.
@@ -651,7 +730,23 @@ impl Sim {
         self.status.settling = false;
         self.status.history.clear();
         self.start = Some(self.driver.world.dynamic_state());
-        self.attach_engine();
+        // On the GPU the beads are stepped on the window's device, once it has one.
+        let mut device = None;
+        if self.engine.is_some() {
+            let asked = Instant::now();
+            while device.is_none() && asked.elapsed() < WINDOW_WAIT {
+                match self.while_busy(&rx, &set, &mut pending) {
+                    Busy::Go => {}
+                    Busy::Quit => return,
+                    Busy::Load(next) => return next.run(rx, shared, set),
+                }
+                device = shared.lock().expect("simulation state").device.clone();
+                if device.is_none() {
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+            }
+        }
+        self.attach_engine(device);
         self.sample_afresh();
         for c in pending.iter().filter(|c| **c != Cmd::Step) {
             self.apply(c);
@@ -928,7 +1023,7 @@ mod tests {
         }
         let mut gpu = Sim::load("wall-impact", &["numerics.backend=\"gpu\"".into()], None).unwrap();
         let mut cpu = Sim::load("wall-impact", &[], None).unwrap();
-        gpu.attach_engine();
+        gpu.attach_engine(None);
         assert!(
             gpu.status.backend.starts_with("gpu: "),
             "{}",
@@ -974,6 +1069,136 @@ mod tests {
             "{:?}",
             gpu.status.error
         );
+    }
+
+    /// On the window's device the GPU engine paints the beads for each frame where it steps
+    /// them, and the world takes only the ledger and the tallies: ls1-small stirred for five
+    /// frames on the device that draws, and on one that reads the beads back, ends with the
+    /// same ledger and torque to the last digit (the same device kind: the same sums); the
+    /// painted instances are the read-back beads' within f32 (centres 1e-7 m, speeds 1e-5
+    /// relative, regions exact), their histogram gives the host's 98th percentile within a
+    /// bin, and the frame drawn from the device's buffer is the frame drawn from the host's
+    /// copy (all but 0.5% of the pixels within 2 levels: one pixel of 19,200 differs; the frame
+    /// without beads differs in 36%, and at least 25% must). Skipped
+    /// without a graphics adapter.
+    #[test]
+    fn the_window_draws_the_beads_where_the_device_steps_them() {
+        if crate::render::adapter_name().is_none() {
+            eprintln!(
+                "skipped the_window_draws_the_beads_where_the_device_steps_them: no graphics adapter"
+            );
+            return;
+        }
+        let set = ["numerics.backend=\"gpu\"".into(), "beads.settle=0".into()];
+        let device = crate::gpu::open().unwrap();
+        let mut painting = Sim::load("ls1-small", &set, None).unwrap();
+        let mut reading = Sim::load("ls1-small", &set, None).unwrap();
+        painting.attach_engine(Some(device.clone()));
+        reading.attach_engine(None);
+        assert!(painting.painting && !reading.painting);
+        for _ in 0..5 {
+            assert!(painting.advance(20) && reading.advance(20));
+            assert!(painting.paint());
+            assert!(!reading.paint());
+        }
+        let (p, r) = (&painting.driver.world, &reading.driver.world);
+        assert_eq!(p.steps, r.steps);
+        assert_eq!(p.energy.work_walls, r.energy.work_walls);
+        assert_eq!(p.energy.dissipated_contact, r.energy.dissipated_contact);
+        assert_eq!(p.last.stirrer_torque, r.last.stirrer_torque);
+        assert_eq!(p.last.contacts, r.last.contacts);
+        // The instances painted, read back, against the beads the other engine read back.
+        let read = |d: &crate::render::DeviceBeads| -> Vec<crate::render::Instance> {
+            let size = d.buffer.size();
+            let back = device.device.create_buffer(&wgpu::BufferDescriptor {
+                label: None,
+                size,
+                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                mapped_at_creation: false,
+            });
+            let mut enc = device.device.create_command_encoder(&Default::default());
+            enc.copy_buffer_to_buffer(&d.buffer, 0, &back, 0, size);
+            device.queue.submit([enc.finish()]);
+            back.slice(..).map_async(wgpu::MapMode::Read, |_| {});
+            device
+                .device
+                .poll(wgpu::PollType::wait_indefinitely())
+                .unwrap();
+            let v = bytemuck::cast_slice(&back.slice(..).get_mapped_range().unwrap()).to_vec();
+            v
+        };
+        let regions = reading.status.regions;
+        let mut host = Snapshot::default();
+        for by in [ColourBy::Speed, ColourBy::Region] {
+            painting.colour_by = by;
+            assert!(painting.paint());
+            host.fill(&reading.driver.world, by, regions.as_ref());
+            let painted = read(painting.back.on_device.as_ref().expect("painted"));
+            assert_eq!(painted.len(), host.beads.len());
+            for (a, b) in painted.iter().zip(&host.beads) {
+                let (ca, cb) = (a.centre_radius, b.centre_radius);
+                let d = (0..3).map(|k| (ca[k] - cb[k]).abs()).fold(0.0, f32::max);
+                assert!(d < 1e-7, "{ca:?} {cb:?}");
+                assert_eq!(ca[3], cb[3]);
+                match by {
+                    ColourBy::Region => assert_eq!(a.value, b.value),
+                    _ => assert!(
+                        (a.value - b.value).abs() <= 1e-5 * b.value.max(1e-3),
+                        "{} {}",
+                        a.value,
+                        b.value
+                    ),
+                }
+            }
+            let s = &painting.back;
+            assert_eq!(s.levels.iter().sum::<u32>() as usize, s.count());
+            let bin = host.max_value / 255.0;
+            assert!(
+                (s.percentile(0.98) - host.percentile(0.98)).abs() <= 1.01 * bin,
+                "{} {}",
+                s.percentile(0.98),
+                host.percentile(0.98)
+            );
+        }
+        // The frame drawn from the device's buffer and from the host's copy.
+        let domain = painting.status.domain;
+        let mut off = crate::render::Offscreen::on(
+            device.device.clone(),
+            device.queue.clone(),
+            &device.info,
+            160,
+            120,
+            &painting.status.walls,
+            domain,
+        )
+        .unwrap();
+        let frame = crate::render::FrameParams {
+            camera: crate::render::Camera::framing(
+                domain.0.as_vec3(),
+                domain.1.as_vec3(),
+                crate::render::View::AlongY,
+            ),
+            width: 160,
+            height: 120,
+            cut: Default::default(),
+            range: (0.0, 8.0),
+            stirrer_angle: painting.driver.world.rotation.angle as f32,
+            background: [0.0; 3],
+            show_walls: false,
+            viewport: None,
+        };
+        let from_device = off.render_beads(&frame, painting.back.drawn()).unwrap().to_vec();
+        let from_host = off.render(&frame, &host.beads).unwrap().to_vec();
+        let empty = off.render(&frame, &[]).unwrap().to_vec();
+        let differ = |a: &[u8], b: &[u8]| {
+            a.chunks(4)
+                .zip(b.chunks(4))
+                .filter(|(p, q)| p.iter().zip(*q).any(|(x, y)| x.abs_diff(*y) > 2))
+                .count()
+        };
+        let pixels = 160 * 120;
+        assert!(differ(&from_device, &from_host) * 200 <= pixels);
+        assert!(differ(&from_device, &empty) * 4 >= pixels);
     }
 
     /// The thread takes commands while it runs and hands back fresh snapshots.

@@ -1,0 +1,82 @@
+// The beads drawn straight from the stepper's buffers: each bead's instance as the sphere
+// shader reads it (centre, radius, the value it is coloured by; five f32s) written into a
+// vertex buffer, and a histogram of the values for the colour range (the largest value's bits
+// in levels[0], 256 bins of value · 255 / largest after it), the only thing the host reads.
+
+struct Paint {
+    // the stepper's cell, m
+    cell: f32,
+    n: u32,
+    // invocations in a row of a two-dimensional dispatch
+    row: u32,
+    // 0: speed |v|, 1: angular speed |ω|, 2: region index (1B … 3F)
+    by: u32,
+    // the chamber's radius and length, m, for the regions
+    radius: f32,
+    length: f32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+@group(0) @binding(0) var<uniform> paint: Paint;
+@group(0) @binding(1) var<storage, read> cells: array<vec4<i32>>;
+// xyz: the offset within the cell, w: the radius
+@group(0) @binding(2) var<storage, read> offsets: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read> velocities: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read> spins: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read_write> instances: array<f32>;
+@group(0) @binding(6) var<storage, read_write> levels: array<atomic<u32>>;
+
+fn bead(id: vec3<u32>) -> u32 {
+    return id.x + id.y * paint.row;
+}
+
+// The region of `render::snapshot` (`analysis::regions`): three rings of equal empty-chamber
+// area by three axial thirds, beyond the wall in the outer ring, beyond the ends in the end
+// thirds.
+fn region(p: vec3<f32>) -> f32 {
+    let r2 = (p.y * p.y + p.z * p.z) / (paint.radius * paint.radius);
+    var ring = 2.0;
+    if (r2 < 1.0 / 3.0) {
+        ring = 0.0;
+    } else if (r2 < 2.0 / 3.0) {
+        ring = 1.0;
+    }
+    let third = min(max(floor(p.x / paint.length * 3.0), 0.0), 2.0);
+    return 3.0 * ring + third;
+}
+
+@compute @workgroup_size(64)
+fn instances_of_beads(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = bead(id);
+    if (i >= paint.n) {
+        return;
+    }
+    let o = offsets[i];
+    let p = vec3<f32>(cells[i].xyz) * paint.cell + o.xyz;
+    var value = length(velocities[i].xyz);
+    if (paint.by == 1u) {
+        value = length(spins[i].xyz);
+    } else if (paint.by == 2u) {
+        value = region(p);
+    }
+    instances[5u * i] = p.x;
+    instances[5u * i + 1u] = p.y;
+    instances[5u * i + 2u] = p.z;
+    instances[5u * i + 3u] = o.w;
+    instances[5u * i + 4u] = value;
+    // Non-negative floats order as their bits do.
+    atomicMax(&levels[0], bitcast<u32>(value));
+}
+
+@compute @workgroup_size(64)
+fn histogram(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = bead(id);
+    let largest = bitcast<f32>(atomicLoad(&levels[0]));
+    if (i >= paint.n || largest <= 0.0) {
+        return;
+    }
+    let scale = 255.0 / largest;
+    let bin = min(u32(instances[5u * i + 4u] * scale), 255u);
+    atomicAdd(&levels[1u + bin], 1u);
+}
