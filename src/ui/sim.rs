@@ -730,7 +730,8 @@ impl Sim {
         self.status.settling = false;
         self.status.history.clear();
         self.start = Some(self.driver.world.dynamic_state());
-        // On the GPU the beads are stepped on the window's device, once it has one.
+        // On the GPU the beads are stepped on the window's device, once it has one, and
+        // painted there for each frame.
         let mut device = None;
         if self.engine.is_some() {
             let asked = Instant::now();
@@ -746,6 +747,10 @@ impl Sim {
                 }
             }
         }
+        // The CPU driver (lavapipe) runs a device's submissions one after another: there the
+        // steps and the drawing keep a device each and run side by side on the cores (ls1-small
+        // under Xvfb on 2 cores: 131 and 141 steps/s so, 69 and 93 on the one device).
+        let device = device.filter(|d| d.info.device_type != wgpu::DeviceType::Cpu);
         self.attach_engine(device);
         self.sample_afresh();
         for c in pending.iter().filter(|c| **c != Cmd::Step) {
