@@ -1,7 +1,9 @@
-// The beads drawn straight from the stepper's buffers: each bead's instance as the sphere
-// shader reads it (centre, radius, the value it is coloured by; five f32s) written into a
-// vertex buffer, and a histogram of the values for the colour range (the largest value's bits
-// in levels[0], 256 bins of value · 255 / largest after it), the only thing the host reads.
+// What a window's frame takes from the stepper without reading the beads back: each bead's
+// instance as the sphere shader reads it (centre, radius, the value it is coloured by; five
+// f32s) written into a vertex buffer, a histogram of the values for the colour range (the
+// largest value's bits in levels[0], 256 bins of value · 255 / largest after it), and the
+// beads' sums (torques, work, dissipation) and counts (contacts, films) added up by blocks
+// of 256 beads. The host reads the histogram and the blocks' sums.
 
 struct Paint {
     // the stepper's cell, m
@@ -26,6 +28,12 @@ struct Paint {
 @group(0) @binding(4) var<storage, read> spins: array<vec4<f32>>;
 @group(0) @binding(5) var<storage, read_write> instances: array<f32>;
 @group(0) @binding(6) var<storage, read_write> levels: array<atomic<u32>>;
+// the stepper's sums, two vec4 a bead, and the guards it has seen (z, w: contacts and films
+// in half-units), one a bead
+@group(0) @binding(7) var<storage, read> sums: array<vec4<f32>>;
+@group(0) @binding(8) var<storage, read> seen: array<vec4<f32>>;
+// three vec4 a block of 256 beads: its two sums, then its seen
+@group(0) @binding(9) var<storage, read_write> blocks: array<vec4<f32>>;
 
 fn bead(id: vec3<u32>) -> u32 {
     return id.x + id.y * paint.row;
@@ -79,4 +87,31 @@ fn histogram(@builtin(global_invocation_id) id: vec3<u32>) {
     let scale = 255.0 / largest;
     let bin = min(u32(instances[5u * i + 4u] * scale), 255u);
     atomicAdd(&levels[1u + bin], 1u);
+}
+
+// A block's sums in 16 runs of 16 beads, the runs then added (pairwise, so a block's f32 sum
+// errs by a few 2^-24 of its magnitude); the order is fixed, so every run gives the same bits.
+@compute @workgroup_size(64)
+fn block_sums(@builtin(global_invocation_id) id: vec3<u32>) {
+    let b = id.x;
+    let first = 256u * b;
+    if (first >= paint.n) {
+        return;
+    }
+    var total = array<vec4<f32>, 3>(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0));
+    for (var r = 0u; r < 16u; r++) {
+        var run = array<vec4<f32>, 3>(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0));
+        let start = first + 16u * r;
+        for (var i = start; i < min(start + 16u, paint.n); i++) {
+            run[0] += sums[2u * i];
+            run[1] += sums[2u * i + 1u];
+            run[2] += seen[i];
+        }
+        total[0] += run[0];
+        total[1] += run[1];
+        total[2] += run[2];
+    }
+    blocks[3u * b] = total[0];
+    blocks[3u * b + 1u] = total[1];
+    blocks[3u * b + 2u] = total[2];
 }

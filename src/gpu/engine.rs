@@ -106,6 +106,26 @@ impl DeviceEngine {
         }
     }
 
+    /// The sums since the last take into the world's ledger, the torques averaged over the
+    /// steps since then, and the contacts and films of the last step into its tallies.
+    fn take(&mut self, world: &mut World, sums: super::Sums, (contacts, films): (u64, u64)) {
+        let e = &mut world.energy;
+        e.work_walls += sums.work;
+        e.dissipated_contact += sums.dissipated_contact;
+        e.dissipated_friction += sums.dissipated_friction;
+        e.dissipated_lubrication += sums.dissipated_films;
+        let steps = self.since_tally as f64;
+        world.last = Tally {
+            stirrer_torque: sums.stirrer_torque / steps,
+            wall_torque: sums.chamber_torque / steps,
+            elastic: sums.elastic,
+            contacts,
+            lubricated_pairs: films,
+            ..Tally::default()
+        };
+        self.since_tally = 0;
+    }
+
     fn flush(&mut self) {
         self.stepper.submit(self.queued);
         self.queued = 0;
@@ -128,32 +148,39 @@ impl Engine for DeviceEngine {
     }
 
     fn sync(&mut self, world: &mut World) -> Result<(), StepError> {
-        if !self.stepped {
-            // Nothing stepped since the world last took the beads.
-            return self.tally(world);
-        }
         self.flush();
-        let s = &mut self.stepper;
-        let read = || -> Result<_, GpuError> {
-            s.check()?;
-            Ok((
-                s.positions()?,
-                s.velocities()?,
-                s.spins()?,
-                s.forces()?,
-                s.torques()?,
-            ))
-        };
-        let (x, v, w, mut f, t) = read().map_err(|e| Self::failed(world, e))?;
-        // The device's forces are the contacts' and the walls'; the world's hold gravity too.
-        if let Some(g) = world.effects.gravity {
-            for (f, m) in f.iter_mut().zip(&world.beads.mass) {
-                *f += g * *m;
+        if self.stepped {
+            let s = &mut self.stepper;
+            let read = || -> Result<_, GpuError> {
+                s.check()?;
+                Ok((
+                    s.positions()?,
+                    s.velocities()?,
+                    s.spins()?,
+                    s.forces()?,
+                    s.torques()?,
+                ))
+            };
+            let (x, v, w, mut f, t) = read().map_err(|e| Self::failed(world, e))?;
+            // The device's forces are the contacts' and the walls'; the world's hold gravity
+            // too.
+            if let Some(g) = world.effects.gravity {
+                for (f, m) in f.iter_mut().zip(&world.beads.mass) {
+                    *f += g * *m;
+                }
             }
+            world.take_beads_from(x, v, w, f, t);
+            self.stepped = false;
         }
-        world.take_beads_from(x, v, w, f, t);
-        self.stepped = false;
-        self.tally(world)
+        if self.since_tally == 0 {
+            return Ok(());
+        }
+        // Each bead's sums, added up on the host in f64.
+        let s = &mut self.stepper;
+        let taken = s.take_sums().and_then(|sums| Ok((sums, s.counts()?)));
+        let (sums, counts) = taken.map_err(|e| Self::failed(world, e))?;
+        self.take(world, sums, counts);
+        Ok(())
     }
 
     fn tally(&mut self, world: &mut World) -> Result<(), StepError> {
@@ -161,25 +188,18 @@ impl Engine for DeviceEngine {
             return Ok(());
         }
         self.flush();
-        let s = &mut self.stepper;
-        s.check().map_err(|e| Self::failed(world, e))?;
-        let sums = s.take_sums().map_err(|e| Self::failed(world, e))?;
-        let (contacts, films) = s.counts().map_err(|e| Self::failed(world, e))?;
-        let e = &mut world.energy;
-        e.work_walls += sums.work;
-        e.dissipated_contact += sums.dissipated_contact;
-        e.dissipated_friction += sums.dissipated_friction;
-        e.dissipated_lubrication += sums.dissipated_films;
-        let steps = self.since_tally as f64;
-        world.last = Tally {
-            stirrer_torque: sums.stirrer_torque / steps,
-            wall_torque: sums.chamber_torque / steps,
-            elastic: sums.elastic,
-            contacts,
-            lubricated_pairs: films,
-            ..Tally::default()
-        };
-        self.since_tally = 0;
+        self.stepper
+            .check()
+            .map_err(|e| Self::failed(world, e))?;
+        // The sums added up on the device, a few bytes a block of beads.
+        let painter = self
+            .painter
+            .get_or_insert_with(|| Painter::new(&self.compute.device));
+        let (sums, counts) = self
+            .stepper
+            .take_block_sums(painter)
+            .map_err(|e| Self::failed(world, e))?;
+        self.take(world, sums, counts);
         Ok(())
     }
 

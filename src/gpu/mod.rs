@@ -203,6 +203,23 @@ pub struct Sums {
     pub elastic: f64,
 }
 
+impl Sums {
+    /// Summed in f64 from the device's vec4 pairs, one a bead (or a block of beads): torques,
+    /// work and gravity's torque, then the three dissipations and the springs' energy.
+    fn of(pairs: &[[f32; 4]]) -> Sums {
+        pairs.chunks(2).fold(Sums::default(), |s, b| Sums {
+            stirrer_torque: s.stirrer_torque + b[0][0] as f64,
+            chamber_torque: s.chamber_torque + b[0][1] as f64,
+            work: s.work + b[0][2] as f64,
+            gravity_torque: s.gravity_torque + b[0][3] as f64,
+            dissipated_contact: s.dissipated_contact + b[1][0] as f64,
+            dissipated_friction: s.dissipated_friction + b[1][1] as f64,
+            dissipated_films: s.dissipated_films + b[1][2] as f64,
+            elastic: s.elastic + b[1][3] as f64,
+        })
+    }
+}
+
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Params {

@@ -1,10 +1,12 @@
-//! The beads drawn straight from the stepper's buffers (`shaders/paint.wgsl`): on the device
-//! that steps them, a kernel writes each bead's instance (centre, radius, the value it is
-//! coloured by) into a vertex buffer that the renderer draws, and counts the values into a
-//! histogram for the colour range; only the histogram (about a kilobyte) comes back.
+//! What a window's frame takes from the stepper without reading the beads back
+//! (`shaders/paint.wgsl`): on the device that steps them, a kernel writes each bead's instance
+//! (centre, radius, the value it is coloured by) into a vertex buffer that the renderer draws
+//! and counts the values into a histogram for the colour range, and another adds the beads'
+//! sums up by blocks of 256 beads; only the histogram (about a kilobyte) and the blocks' sums
+//! (48 bytes a block) come back.
 
-use super::stepper::{CELLS, OFFSETS, SPINS, VELOCITIES};
-use super::{GpuError, Stepper, WORKGROUP};
+use super::stepper::{CELLS, OFFSETS, SEEN, SPINS, SUMS, VELOCITIES};
+use super::{GpuError, Stepper, Sums, WORKGROUP};
 use crate::analysis::regions::Regions;
 use crate::render::{ColourBy, DeviceBeads, Instance, LEVELS};
 use bytemuck::{Pod, Zeroable};
@@ -14,7 +16,11 @@ pub struct Painter {
     layout: wgpu::BindGroupLayout,
     instances: wgpu::ComputePipeline,
     histogram: wgpu::ComputePipeline,
+    block_sums: wgpu::ComputePipeline,
 }
+
+/// Beads in a block of [`Stepper::take_block_sums`].
+const BLOCK: usize = 256;
 
 /// `Paint` in the shader.
 #[repr(C)]
@@ -35,7 +41,8 @@ pub struct Canvas {
     instances: wgpu::Buffer,
     /// The largest value's bits, then the histogram.
     levels: wgpu::Buffer,
-    readback: wgpu::Buffer,
+    /// Three vec4 a block of beads: its sums, then its counts.
+    blocks: wgpu::Buffer,
     bind: wgpu::BindGroup,
 }
 
@@ -76,6 +83,9 @@ impl Painter {
                 entry(4, read),
                 entry(5, write),
                 entry(6, write),
+                entry(7, read),
+                entry(8, read),
+                entry(9, write),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -96,6 +106,7 @@ impl Painter {
         Painter {
             instances: pipeline("instances_of_beads"),
             histogram: pipeline("histogram"),
+            block_sums: pipeline("block_sums"),
             layout,
         }
     }
@@ -112,8 +123,7 @@ impl Stepper {
         by: ColourBy,
         regions: Option<&Regions>,
     ) -> Result<Painted, GpuError> {
-        let n = self.n as u32;
-        let row = n.div_ceil(WORKGROUP).min(65_535) * WORKGROUP;
+        let (n, row) = self.paint_grid();
         let (radius, length) = regions.map_or((1.0, 1.0), |g| (g.radius, g.length));
         let params = Params {
             cell: self.cell as f32,
@@ -128,9 +138,7 @@ impl Stepper {
             length: length as f32,
             _pad: [0; 2],
         };
-        if self.canvas.is_none() {
-            self.canvas = Some(self.canvas(painter));
-        }
+        self.make_canvas(painter);
         let c = self.canvas.as_ref().expect("made above");
         self.queue
             .write_buffer(&c.params, 0, bytemuck::bytes_of(&params));
@@ -144,20 +152,8 @@ impl Stepper {
                 pass.dispatch_workgroups(row / WORKGROUP, n.div_ceil(row), 1);
             }
         }
-        enc.copy_buffer_to_buffer(&c.levels, 0, &c.readback, 0, None);
         self.queue.submit([enc.finish()]);
-        let slice = c.readback.slice(..);
-        slice.map_async(wgpu::MapMode::Read, |_| {});
-        self.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| GpuError::ReadBack(format!("{e:?}")))?;
-        let levels: Vec<u32> = {
-            let view = slice
-                .get_mapped_range()
-                .map_err(|e| GpuError::ReadBack(format!("{e:?}")))?;
-            bytemuck::cast_slice::<u8, u32>(&view).to_vec()
-        };
-        c.readback.unmap();
+        let levels: Vec<u32> = self.read_raw(&c.levels, 1 + LEVELS)?;
         Ok(Painted {
             beads: DeviceBeads {
                 buffer: c.instances.clone(),
@@ -166,6 +162,51 @@ impl Stepper {
             max: f32::from_bits(levels[0]),
             levels: levels[1..].to_vec(),
         })
+    }
+
+    /// What [`Stepper::take_sums`] and [`Stepper::counts`] give — the walls' work, the
+    /// torques and the dissipation since the last take (which start again from zero), the
+    /// contacts and films at the last step — added up on the device by blocks of 256 beads, so
+    /// that 48 bytes a block come back rather than 48 a bead. Each block's f32 sum is pairwise,
+    /// within a few 2⁻²⁴ of its magnitude (the blocks then summed in f64); the counts are exact.
+    pub fn take_block_sums(&mut self, painter: &Painter) -> Result<(Sums, (u64, u64)), GpuError> {
+        let blocks = self.n.div_ceil(BLOCK);
+        self.make_canvas(painter);
+        let c = self.canvas.as_ref().expect("made above");
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            pass.set_bind_group(0, &c.bind, &[]);
+            pass.set_pipeline(&painter.block_sums);
+            pass.dispatch_workgroups((blocks as u32).div_ceil(WORKGROUP), 1, 1);
+        }
+        enc.clear_buffer(&self.buffers[SUMS], 0, None);
+        self.queue.submit([enc.finish()]);
+        let b: Vec<[f32; 4]> = self.read_raw(&c.blocks, 3 * blocks)?;
+        let sums: Vec<[f32; 4]> = b
+            .chunks(3)
+            .flat_map(|k| [k[0], k[1]])
+            .collect();
+        let (contacts, films) = b
+            .chunks(3)
+            .fold((0.0, 0.0), |(c, f), k| (c + k[2][2] as f64, f + k[2][3] as f64));
+        Ok((
+            Sums::of(&sums),
+            (contacts.round() as u64, films.round() as u64),
+        ))
+    }
+
+    /// The beads and the rows of a two-dimensional dispatch over them.
+    fn paint_grid(&self) -> (u32, u32) {
+        let n = self.n as u32;
+        (n, n.div_ceil(WORKGROUP).min(65_535) * WORKGROUP)
+    }
+
+    /// The canvas, made at the first call (its parameters those of speed).
+    fn make_canvas(&mut self, painter: &Painter) {
+        if self.canvas.is_none() {
+            self.canvas = Some(self.canvas(painter));
+        }
     }
 
     fn canvas(&self, painter: &Painter) -> Canvas {
@@ -190,7 +231,23 @@ impl Stepper {
             U::STORAGE | U::VERTEX | U::COPY_SRC,
         );
         let levels = buffer("levels", 4 * (1 + LEVELS), U::STORAGE | U::COPY_SRC | U::COPY_DST);
-        let readback = buffer("levels read back", 4 * (1 + LEVELS), U::COPY_DST | U::MAP_READ);
+        let blocks = buffer(
+            "block sums",
+            48 * self.n.div_ceil(BLOCK),
+            U::STORAGE | U::COPY_SRC,
+        );
+        let (n, row) = self.paint_grid();
+        let first = Params {
+            cell: self.cell as f32,
+            n,
+            row,
+            by: 0,
+            radius: 1.0,
+            length: 1.0,
+            _pad: [0; 2],
+        };
+        self.queue
+            .write_buffer(&params, 0, bytemuck::bytes_of(&first));
         let bound = [
             &params,
             &self.buffers[CELLS],
@@ -199,6 +256,9 @@ impl Stepper {
             &self.buffers[SPINS],
             &instances,
             &levels,
+            &self.buffers[SUMS],
+            &self.buffers[SEEN],
+            &blocks,
         ];
         let entries: Vec<wgpu::BindGroupEntry> = bound
             .iter()
@@ -217,7 +277,7 @@ impl Stepper {
             params,
             instances,
             levels,
-            readback,
+            blocks,
             bind,
         }
     }

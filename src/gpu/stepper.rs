@@ -343,10 +343,10 @@ const FORCES: usize = 7;
 pub(super) const SPINS: usize = 8;
 const TORQUES: usize = 10;
 const FLAGS: usize = 19;
-const SUMS: usize = 23;
+pub(super) const SUMS: usize = 23;
 const TURNING: usize = 24;
 const FRACTIONS: usize = 25;
-const SEEN: usize = 27;
+pub(super) const SEEN: usize = 27;
 const HISTORY: usize = 11;
 const WALL_HISTORY: usize = 21;
 
@@ -547,16 +547,7 @@ impl Stepper {
         let mut enc = c.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&self.buffers[SUMS], 0, None);
         c.queue.submit([enc.finish()]);
-        Ok(per_bead.chunks(2).fold(Sums::default(), |s, b| Sums {
-            stirrer_torque: s.stirrer_torque + b[0][0] as f64,
-            chamber_torque: s.chamber_torque + b[0][1] as f64,
-            work: s.work + b[0][2] as f64,
-            gravity_torque: s.gravity_torque + b[0][3] as f64,
-            dissipated_contact: s.dissipated_contact + b[1][0] as f64,
-            dissipated_friction: s.dissipated_friction + b[1][1] as f64,
-            dissipated_films: s.dissipated_films + b[1][2] as f64,
-            elastic: s.elastic + b[1][3] as f64,
-        }))
+        Ok(Sums::of(&per_bead))
     }
 
     /// How many times the neighbour list has been built (the first build included).

@@ -49,7 +49,8 @@ pub trait Engine: Send {
     fn sync(&mut self, world: &mut World) -> Result<(), StepError>;
     /// Waits for the steps queued and brings the world's ledger and last tallies up to date,
     /// its beads left as the last sync left them (for a window that draws the beads from
-    /// where they are stepped); an error if a step failed on the way.
+    /// where they are stepped; the sums may be added up where they are, to a looser rounding
+    /// than a sync's); an error if a step failed on the way.
     fn tally(&mut self, world: &mut World) -> Result<(), StepError>;
     /// The contacts' tangential springs into the world (which a sync leaves cleared), for a
     /// checkpoint; after a sync.

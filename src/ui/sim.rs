@@ -1077,9 +1077,11 @@ mod tests {
     }
 
     /// On the window's device the GPU engine paints the beads for each frame where it steps
-    /// them, and the world takes only the ledger and the tallies: ls1-small stirred for five
-    /// frames on the device that draws, and on one that reads the beads back, ends with the
-    /// same ledger and torque to the last digit (the same device kind: the same sums); the
+    /// them, and the world takes only the ledger and the tallies, their sums added up on the
+    /// device: ls1-small stirred for five frames on the device that draws, and on one that
+    /// reads the beads back, ends with the same contacts, and the same work, dissipation and
+    /// torque within 1e-5 (blocks of 256 beads summed pairwise in f32 err by about 32 × 2^-24 =
+    /// 2e-6 of their magnitudes; measured 1e-9 to 6e-9; a block left out is 1/16 off); the
     /// painted instances are the read-back beads' within f32 (centres 1e-7 m, speeds 1e-5
     /// relative, regions exact), their histogram gives the host's 98th percentile within a
     /// bin, and the frame drawn from the device's buffer is the frame drawn from the host's
@@ -1098,6 +1100,13 @@ mod tests {
         let device = crate::gpu::open().unwrap();
         let mut painting = Sim::load("ls1-small", &set, None).unwrap();
         let mut reading = Sim::load("ls1-small", &set, None).unwrap();
+        // Stirred first on the CPU (the same steps: the same worlds), so that the stirrer works.
+        for sim in [&mut painting, &mut reading] {
+            for _ in 0..1000 {
+                sim.driver.world.step().unwrap();
+            }
+        }
+        let before = painting.driver.world.energy;
         painting.attach_engine(Some(device.clone()));
         reading.attach_engine(None);
         assert!(painting.painting && !reading.painting);
@@ -1108,10 +1117,24 @@ mod tests {
         }
         let (p, r) = (&painting.driver.world, &reading.driver.world);
         assert_eq!(p.steps, r.steps);
-        assert_eq!(p.energy.work_walls, r.energy.work_walls);
-        assert_eq!(p.energy.dissipated_contact, r.energy.dissipated_contact);
-        assert_eq!(p.last.stirrer_torque, r.last.stirrer_torque);
         assert_eq!(p.last.contacts, r.last.contacts);
+        // What the device added to each, and the last frame's torque.
+        let near = |what: &str, a: f64, b: f64| {
+            assert!(b != 0.0 && (a - b).abs() <= 1e-5 * b.abs(), "{what}: {a:e} {b:e}");
+        };
+        let (e, f, b) = (&p.energy, &r.energy, &before);
+        near("work", e.work_walls - b.work_walls, f.work_walls - b.work_walls);
+        near(
+            "damping",
+            e.dissipated_contact - b.dissipated_contact,
+            f.dissipated_contact - b.dissipated_contact,
+        );
+        near(
+            "friction",
+            e.dissipated_friction - b.dissipated_friction,
+            f.dissipated_friction - b.dissipated_friction,
+        );
+        near("torque", p.last.stirrer_torque, r.last.stirrer_torque);
         // The instances painted, read back, against the beads the other engine read back.
         let read = |d: &crate::render::DeviceBeads| -> Vec<crate::render::Instance> {
             let size = d.buffer.size();
