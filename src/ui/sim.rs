@@ -831,10 +831,14 @@ impl Sim {
                         .collect()
                 };
                 // A sample: the guards look and the state is kept to go back to (a world
-                // stepped elsewhere first takes its springs and a fresh list, which the
-                // contacts' statistics below read).
-                if let Err(e) = self.driver.sync() {
-                    self.status.error = Some(format!("{e:#}"));
+                // stepped elsewhere first takes its beads and a list built afresh, which the
+                // contacts' statistics below read; its springs stay on the device, and come
+                // back before a live change).
+                if self.driver.has_engine() {
+                    match self.driver.refresh() {
+                        Ok(()) => self.driver.world.relist(),
+                        Err(e) => self.status.error = Some(format!("{e:#}")),
+                    }
                 }
                 if let Err(e) = self.driver.sample(&mut []) {
                     self.status.error = Some(format!("{e:#}"));

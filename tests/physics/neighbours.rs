@@ -225,3 +225,39 @@ fn history_survives_rebuilds() {
     assert_eq!(often.beads.x, rarely.beads.x);
     assert_eq!(often.beads.w, rarely.beads.w);
 }
+
+/// A world whose beads another engine stepped takes them with its list as it was built
+/// (`World::take_beads_from`); `World::relist` builds it afresh at their positions: the
+/// contacts it then finds are those of the world that stepped them, each once. Without the
+/// relist the list of the start (beads 2% of a diameter apart, none listed) finds none of
+/// the packing's contacts, which this checks too.
+#[test]
+fn a_world_relisted_finds_the_contacts_of_the_beads_it_took() {
+    let contacts = |w: &World| {
+        let mut c = Vec::new();
+        w.for_each_contact(|i, j| c.push((i, j)));
+        c.sort_unstable();
+        c
+    };
+    // A skin of 1e-4 diameters: the list of the start, beads 2% of a diameter apart, holds no
+    // pair.
+    let mut stepped = packing(1e-4);
+    let mut taking = packing(1e-4);
+    for _ in 0..3000 {
+        stepped.step().unwrap();
+    }
+    let b = &stepped.beads;
+    taking.take_beads_from(
+        b.x.clone(),
+        b.v.clone(),
+        b.w.clone(),
+        b.f.clone(),
+        b.t.clone(),
+    );
+    let want = contacts(&stepped);
+    assert!(want.len() > 300, "{} contacts in the packing", want.len());
+    assert!(contacts(&taking).is_empty(), "the list of the start");
+    taking.relist();
+    assert_eq!(contacts(&taking), want);
+    assert_eq!(taking.beads.x, stepped.beads.x, "the beads kept in their slots");
+}

@@ -77,11 +77,21 @@ impl World {
             });
         }
         self.wall_hist.copy_from_slice(walls);
+        self.relist();
+        self.take_pair_springs(pairs.iter().copied())
+    }
+
+    /// The neighbour list built afresh at the positions now, the beads kept in their slots and
+    /// the pairs' springs cleared: the contacts of a world whose beads another engine stepped
+    /// (whose list is as it was built before), to look at.
+    pub fn relist(&mut self) {
         let reorder = std::mem::replace(&mut self.reorder, false);
         self.neighbours.hist.clear();
         self.rebuild_neighbours();
         self.reorder = reorder;
-        self.take_pair_springs(pairs.iter().copied())
+        let npairs = self.neighbours.pairs();
+        self.pair_force.resize(npairs, DVec3::ZERO);
+        self.pair_torque.resize(npairs, DVec3::ZERO);
     }
 
     /// The list just built takes over the pairs' springs (each pair must be listed), and the
