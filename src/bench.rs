@@ -2,7 +2,8 @@
 //! dry and with lubrication at 1 Pa s, and (without `--quick`) the full `ls1` mill at
 //! 2500 rpm, 2 ms after a fill or from a checkpoint, with the per-stage breakdown. The dry
 //! mill is timed twice, with its beads in spatial order (the default) and in id order.
-//! `--backend gpu` times the same dry cases on the GPU stepper instead (`beadmill::gpu`).
+//! `--backend gpu` times the dry and explicit cases on the GPU stepper instead
+//! (`beadmill::gpu`), the dry mill again in both orders: the device keeps the order it is given.
 
 use crate::cli::args::Backend;
 use anyhow::Result;
@@ -189,18 +190,23 @@ fn dense_box(quick: bool, json: bool) -> Result<World> {
     Ok(world)
 }
 
-/// The full `ls1` mill at 2500 rpm, dry and at 1 Pa s, each case timed from the same state.
-fn mill(json: bool, from: Option<&Path>) -> Result<Vec<Case>> {
-    let (world, when) = mill_state(json, from)?;
-    let in_id_order = copy(
-        &world,
-        beads_by_id(&world),
+/// A copy of a world's current state with its beads in id order, kept so (never renumbered).
+fn in_id_order(world: &World) -> World {
+    copy(
+        world,
+        beads_by_id(world),
         world.effects.clone(),
         dem::Numerics {
             spatial_order: Some(false),
             ..world.numerics
         },
-    );
+    )
+}
+
+/// The full `ls1` mill at 2500 rpm, dry and at 1 Pa s, each case timed from the same state.
+fn mill(json: bool, from: Option<&Path>) -> Result<Vec<Case>> {
+    let (world, when) = mill_state(json, from)?;
+    let in_id_order = in_id_order(&world);
     let (dry, explicit, implicit) = dry_and_wet(&world);
     Ok(vec![
         measure(&format!("ls1 128k beads, 2500 rpm, dry, {when}"), dry, 300)?,
@@ -273,7 +279,7 @@ pub fn run(quick: bool, json: bool, from: Option<&Path>, backend: Backend) -> Re
 /// implicit films yet).
 #[cfg(feature = "gui")]
 mod gpu {
-    use super::{dense_box, mill_state, wet};
+    use super::{dense_box, in_id_order, mill_state, wet};
     use anyhow::Result;
     use beadmill::dem::LubricationIntegrator::Explicit;
     use beadmill::dem::World;
@@ -364,6 +370,15 @@ mod gpu {
                 &gpu,
                 &format!("ls1 128k beads, 2500 rpm, dry, {when}"),
                 &mill,
+                300,
+            )?);
+            // The device keeps the beads in the order it is given them: in the world's
+            // (spatial, once a stirred mill has scrambled the fill's) and in id order, to see
+            // what the order costs it.
+            cases.push(measure(
+                &gpu,
+                &format!("ls1 128k beads, 2500 rpm, dry, beads in id order, {when}"),
+                &in_id_order(&mill),
                 300,
             )?);
             cases.push(measure(
