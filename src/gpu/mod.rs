@@ -362,6 +362,45 @@ pub fn open() -> Result<SharedDevice, GpuError> {
     })
 }
 
+/// A bind group of `buffers` bound in order, the first at binding 0.
+fn bind_in_order(
+    device: &wgpu::Device,
+    label: &str,
+    layout: &wgpu::BindGroupLayout,
+    buffers: &[&wgpu::Buffer],
+) -> wgpu::BindGroup {
+    let entries: Vec<wgpu::BindGroupEntry> = buffers
+        .iter()
+        .enumerate()
+        .map(|(k, b)| wgpu::BindGroupEntry {
+            binding: k as u32,
+            resource: b.as_entire_binding(),
+        })
+        .collect();
+    device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(label),
+        layout,
+        entries: &entries,
+    })
+}
+
+/// The compute pipeline of `module`'s `entry` over `layout`.
+fn compute_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    module: &wgpu::ShaderModule,
+    entry: &str,
+) -> wgpu::ComputePipeline {
+    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(entry),
+        layout: Some(layout),
+        module,
+        entry_point: Some(entry),
+        compilation_options: Default::default(),
+        cache: None,
+    })
+}
+
 /// How the compute device's instance is made from `desc`: wgpu checks each indirect dispatch's
 /// arguments against the limits with a dispatch of its own; the build's come from
 /// `plan_build`, copies of grids the host sized within them (`Over`), so the check would only
@@ -459,24 +498,8 @@ impl Compute {
             bind_group_layouts: &[Some(&layout), Some(&plan_layout)],
             immediate_size: 0,
         });
-        let plan_build = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("plan_build"),
-            layout: Some(&planning_layout),
-            module: &module,
-            entry_point: Some("plan_build"),
-            compilation_options: Default::default(),
-            cache: None,
-        });
-        let pipeline = |entry: &str| {
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: Some(&pipeline_layout),
-                module: &module,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        };
+        let plan_build = compute_pipeline(&device, &planning_layout, &module, "plan_build");
+        let pipeline = |entry: &str| compute_pipeline(&device, &pipeline_layout, &module, entry);
         Self {
             contact: pipeline("contact"),
             drift: pipeline("drift"),

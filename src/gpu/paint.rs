@@ -6,7 +6,7 @@
 //! (48 bytes a block) come back.
 
 use super::stepper::{CELLS, OFFSETS, SEEN, SPINS, SUMS, VELOCITIES};
-use super::{GpuError, Stepper, Sums, WORKGROUP};
+use super::{bind_in_order, compute_pipeline, GpuError, Stepper, Sums, WORKGROUP};
 use crate::analysis::regions::Regions;
 use crate::render::{ColourBy, DeviceBeads, Instance, LEVELS};
 use bytemuck::{Pod, Zeroable};
@@ -93,16 +93,7 @@ impl Painter {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let pipeline = |entry: &str| {
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: Some(&pipeline_layout),
-                module: &module,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        };
+        let pipeline = |entry: &str| compute_pipeline(device, &pipeline_layout, &module, entry);
         Painter {
             instances: pipeline("instances_of_beads"),
             histogram: pipeline("histogram"),
@@ -260,19 +251,7 @@ impl Stepper {
             &self.buffers[SEEN],
             &blocks,
         ];
-        let entries: Vec<wgpu::BindGroupEntry> = bound
-            .iter()
-            .enumerate()
-            .map(|(k, b)| wgpu::BindGroupEntry {
-                binding: k as u32,
-                resource: b.as_entire_binding(),
-            })
-            .collect();
-        let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("paint"),
-            layout: &painter.layout,
-            entries: &entries,
-        });
+        let bind = bind_in_order(d, "paint", &painter.layout, &bound);
         Canvas {
             params,
             instances,

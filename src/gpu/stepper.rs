@@ -185,19 +185,7 @@ impl Compute {
             zeroed("guards seen", 16 * n),
             init("speeds", bytemuck::cast_slice(&speeds), rw),
         ];
-        let entries: Vec<wgpu::BindGroupEntry> = buffers
-            .iter()
-            .enumerate()
-            .map(|(k, b)| wgpu::BindGroupEntry {
-                binding: k as u32,
-                resource: b.as_entire_binding(),
-            })
-            .collect();
-        let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("beads"),
-            layout: &self.layout,
-            entries: &entries,
-        });
+        let bind = bind_in_order(d, "beads", &self.layout, &buffers.each_ref());
         let beads = grid(n as u32);
         let over = |o: Over| match o {
             Over::Beads => beads,
@@ -230,14 +218,7 @@ impl Compute {
             bytemuck::cast_slice(&plan),
             wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT,
         );
-        let plan_bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("build plan"),
-            layout: &self.plan_layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: plan.as_entire_binding(),
-            }],
-        });
+        let plan_bind = bind_in_order(d, "build plan", &self.plan_layout, &[&plan]);
         step.push(Kernel::Plan(self.plan_build.clone()));
         stages.push("neighbours");
         let planned = 12 * self.build.len() as u64;
