@@ -322,7 +322,8 @@ impl Sim {
             domain,
             regions,
             beads: world.beads.len(),
-            rpm: world.drive.omega_at(0.0) / RAD_PER_S_PER_RPM,
+            // The speed the drive settles at (a ramped start, as `ls1`'s, begins at rest).
+            rpm: world.drive.omega_at(world.drive.last_change()) / RAD_PER_S_PER_RPM,
             viscosity: world.effects.lubrication.map_or(0.0, |l| l.viscosity),
             gravity: world.effects.gravity.is_some(),
             friction: world.effects.friction,
@@ -1231,6 +1232,16 @@ mod tests {
         let pixels = 160 * 120;
         assert!(differ(&from_device, &from_host) * 200 <= pixels);
         assert!(differ(&from_device, &empty) * 4 >= pixels);
+    }
+
+    /// A drive ramped from rest (as `ls1`'s) shows the speed it reaches, not the rest it
+    /// starts from: the panel's slider is the speed the stirrer is set to.
+    #[test]
+    fn a_ramped_stirrer_shows_the_speed_it_reaches() {
+        let set = ["stirrer.ramp=0.01".into(), "beads.settle=0".into()];
+        let sim = Sim::load("ls1-small", &set, None).unwrap();
+        assert_eq!(sim.driver.world.drive.omega_at(0.0), 0.0);
+        assert!((sim.status.rpm - 2500.0).abs() < 1e-9, "{}", sim.status.rpm);
     }
 
     /// The thread takes commands while it runs and hands back fresh snapshots.
