@@ -188,9 +188,7 @@ impl Engine for DeviceEngine {
             return Ok(());
         }
         self.flush();
-        self.stepper
-            .check()
-            .map_err(|e| Self::failed(world, e))?;
+        self.stepper.check().map_err(|e| Self::failed(world, e))?;
         // The sums added up on the device, a few bytes a block of beads.
         let painter = self
             .painter

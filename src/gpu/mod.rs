@@ -21,8 +21,8 @@ mod paint;
 mod stepper;
 
 pub use engine::{engine, maker_for, DeviceEngine};
-pub use paint::{Painted, Painter};
 pub use input::{speeds, Continued, Input, Walls, MAX_SPEED_STEPS};
+pub use paint::{Painted, Painter};
 pub use stepper::Stepper;
 
 /// What stops the GPU kernels.

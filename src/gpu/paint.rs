@@ -174,13 +174,10 @@ impl Stepper {
         enc.clear_buffer(&self.buffers[SUMS], 0, None);
         self.queue.submit([enc.finish()]);
         let b: Vec<[f32; 4]> = self.read_raw(&c.blocks, 3 * blocks)?;
-        let sums: Vec<[f32; 4]> = b
-            .chunks(3)
-            .flat_map(|k| [k[0], k[1]])
-            .collect();
-        let (contacts, films) = b
-            .chunks(3)
-            .fold((0.0, 0.0), |(c, f), k| (c + k[2][2] as f64, f + k[2][3] as f64));
+        let sums: Vec<[f32; 4]> = b.chunks(3).flat_map(|k| [k[0], k[1]]).collect();
+        let (contacts, films) = b.chunks(3).fold((0.0, 0.0), |(c, f), k| {
+            (c + k[2][2] as f64, f + k[2][3] as f64)
+        });
         Ok((
             Sums::of(&sums),
             (contacts.round() as u64, films.round() as u64),
@@ -221,7 +218,11 @@ impl Stepper {
             self.n * std::mem::size_of::<Instance>(),
             U::STORAGE | U::VERTEX | U::COPY_SRC,
         );
-        let levels = buffer("levels", 4 * (1 + LEVELS), U::STORAGE | U::COPY_SRC | U::COPY_DST);
+        let levels = buffer(
+            "levels",
+            4 * (1 + LEVELS),
+            U::STORAGE | U::COPY_SRC | U::COPY_DST,
+        );
         let blocks = buffer(
             "block sums",
             48 * self.n.div_ceil(BLOCK),

@@ -673,7 +673,11 @@ impl Stepper {
     }
 
     /// The first `count` elements of a buffer, copied back.
-    pub(super) fn read_raw<T: Pod>(&self, b: &wgpu::Buffer, count: usize) -> Result<Vec<T>, GpuError> {
+    pub(super) fn read_raw<T: Pod>(
+        &self,
+        b: &wgpu::Buffer,
+        count: usize,
+    ) -> Result<Vec<T>, GpuError> {
         let c = self;
         let size = (std::mem::size_of::<T>() * count) as u64;
         let readback = c.device.create_buffer(&wgpu::BufferDescriptor {

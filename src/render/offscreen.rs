@@ -148,7 +148,15 @@ impl Offscreen {
             ..Default::default()
         }))
         .context("cannot open the graphics device")?;
-        Self::on(device, queue, &adapter.get_info(), width, height, walls, domain)
+        Self::on(
+            device,
+            queue,
+            &adapter.get_info(),
+            width,
+            height,
+            walls,
+            domain,
+        )
     }
 
     /// [`Offscreen::new`] on a device opened elsewhere (the GPU stepper's, so that it draws

@@ -367,9 +367,11 @@ impl Sim {
         };
         let painting = device.is_some();
         let engine: anyhow::Result<Box<dyn crate::run::Engine>> = match device {
-            Some(d) => crate::gpu::DeviceEngine::new(crate::gpu::Compute::on(d), &self.driver.world)
-                .map(|e| Box::new(e) as Box<dyn crate::run::Engine>)
-                .map_err(Into::into),
+            Some(d) => {
+                crate::gpu::DeviceEngine::new(crate::gpu::Compute::on(d), &self.driver.world)
+                    .map(|e| Box::new(e) as Box<dyn crate::run::Engine>)
+                    .map_err(Into::into)
+            }
             None => make(&self.driver.world),
         };
         match engine {
@@ -1125,10 +1127,17 @@ mod tests {
         assert_eq!(p.last.contacts, r.last.contacts);
         // What the device added to each, and the last frame's torque.
         let near = |what: &str, a: f64, b: f64| {
-            assert!(b != 0.0 && (a - b).abs() <= 1e-5 * b.abs(), "{what}: {a:e} {b:e}");
+            assert!(
+                b != 0.0 && (a - b).abs() <= 1e-5 * b.abs(),
+                "{what}: {a:e} {b:e}"
+            );
         };
         let (e, f, b) = (&p.energy, &r.energy, &before);
-        near("work", e.work_walls - b.work_walls, f.work_walls - b.work_walls);
+        near(
+            "work",
+            e.work_walls - b.work_walls,
+            f.work_walls - b.work_walls,
+        );
         near(
             "damping",
             e.dissipated_contact - b.dissipated_contact,
@@ -1220,7 +1229,10 @@ mod tests {
             show_walls: false,
             viewport: None,
         };
-        let from_device = off.render_beads(&frame, painting.back.drawn()).unwrap().to_vec();
+        let from_device = off
+            .render_beads(&frame, painting.back.drawn())
+            .unwrap()
+            .to_vec();
         let from_host = off.render(&frame, &host.beads).unwrap().to_vec();
         let empty = off.render(&frame, &[]).unwrap().to_vec();
         let differ = |a: &[u8], b: &[u8]| {

@@ -259,5 +259,8 @@ fn a_world_relisted_finds_the_contacts_of_the_beads_it_took() {
     assert!(contacts(&taking).is_empty(), "the list of the start");
     taking.relist();
     assert_eq!(contacts(&taking), want);
-    assert_eq!(taking.beads.x, stepped.beads.x, "the beads kept in their slots");
+    assert_eq!(
+        taking.beads.x, stepped.beads.x,
+        "the beads kept in their slots"
+    );
 }
