@@ -89,9 +89,6 @@ impl World {
         self.neighbours.hist.clear();
         self.rebuild_neighbours();
         self.reorder = reorder;
-        let npairs = self.neighbours.pairs();
-        self.pair_force.resize(npairs, DVec3::ZERO);
-        self.pair_torque.resize(npairs, DVec3::ZERO);
     }
 
     /// The list just built takes over the pairs' springs (each pair must be listed), and the
