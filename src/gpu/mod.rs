@@ -401,11 +401,19 @@ fn compute_pipeline(
     })
 }
 
-/// How the compute device's instance is made from `desc`: wgpu checks each indirect dispatch's
-/// arguments against the limits with a dispatch of its own; the build's come from
-/// `plan_build`, copies of grids the host sized within them (`Over`), so the check would only
-/// double the dispatches it saves.
+/// How every instance of the program is made from `desc`, for drawing and computing alike.
+///
+/// Its backends are Vulkan, Metal and DX12, or those `WGPU_BACKEND` names: OpenGL only when
+/// asked. Enumerating it loads the system's EGL, which probes for a Wayland display (printing
+/// "XDG_RUNTIME_DIR is invalid" where there is none) and leaves threads whose exit races EGL's
+/// own exit handlers: a run that had written all its files then died of a double free, about
+/// one run in seventy on a loaded machine (docs/gpu.md).
+///
+/// And wgpu checks each indirect dispatch's arguments against the limits with a dispatch of
+/// its own; the build's come from `plan_build`, copies of grids the host sized within them
+/// (`Over`), so the check would only double the dispatches it saves.
 pub fn instance_descriptor(mut desc: wgpu::InstanceDescriptor) -> wgpu::InstanceDescriptor {
+    desc.backends = wgpu::Backends::PRIMARY.with_env();
     desc.flags
         .remove(wgpu::InstanceFlags::VALIDATION_INDIRECT_CALL);
     desc
@@ -529,5 +537,24 @@ impl Compute {
             info,
             timestamps,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// No instance of the program enumerates OpenGL unless `WGPU_BACKEND` names it (see
+    /// [`super::instance_descriptor`]); Vulkan, where lavapipe and the GPUs' drivers are, stays.
+    #[test]
+    fn instances_leave_opengl_out_unless_asked() {
+        if std::env::var_os("WGPU_BACKEND").is_some() {
+            eprintln!("skipped: WGPU_BACKEND is set");
+            return;
+        }
+        let b = super::instance_descriptor(
+            wgpu::InstanceDescriptor::new_without_display_handle_from_env(),
+        )
+        .backends;
+        assert!(!b.contains(wgpu::Backends::GL), "{b:?}");
+        assert!(b.contains(wgpu::Backends::VULKAN), "{b:?}");
     }
 }

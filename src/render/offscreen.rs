@@ -109,14 +109,19 @@ impl ReadBack {
 /// The graphics adapter `Offscreen` would draw on, as "backend name (type)", or `None` where the
 /// machine has none (no Vulkan driver installed).
 pub fn adapter_name() -> Option<String> {
-    let instance =
-        wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-    let adapter = pollster::block_on(instance.request_adapter(&adapter_options())).ok()?;
+    let adapter = pollster::block_on(instance().request_adapter(&adapter_options())).ok()?;
     Some(describe(&adapter.get_info()))
 }
 
 fn describe(info: &wgpu::AdapterInfo) -> String {
     format!("{:?} {} ({:?})", info.backend, info.name, info.device_type)
+}
+
+/// An instance without a window, made as every instance of the program is.
+fn instance() -> wgpu::Instance {
+    wgpu::Instance::new(crate::gpu::instance_descriptor(
+        wgpu::InstanceDescriptor::new_without_display_handle_from_env(),
+    ))
 }
 
 fn adapter_options() -> wgpu::RequestAdapterOptions<'static, 'static> {
@@ -136,9 +141,7 @@ impl Offscreen {
         walls: &[crate::dem::Wall],
         domain: (DVec3, DVec3),
     ) -> Result<Self> {
-        let instance =
-            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let adapter = pollster::block_on(instance.request_adapter(&adapter_options())).context(
+        let adapter = pollster::block_on(instance().request_adapter(&adapter_options())).context(
             "no graphics adapter: install a Vulkan driver (Debian: libvulkan1 mesa-vulkan-drivers, \
              which gives the CPU driver lavapipe), or run scripts/setup-debian.sh --render",
         )?;
