@@ -111,16 +111,16 @@ fn kernels(c: &mut Criterion) {
     let (h_in, h_out) = (lm.inner_cutoff * 2.0 * A, lm.outer_cutoff * 2.0 * A);
     g.bench_function("implicit film: swept squeeze exponent", |b| {
         b.iter(|| {
+            let h0 = black_box(2e-5);
+            let swept = lubrication::xa_swept(&factors, 2.0 * A, h_in, h_out, h0);
             lubrication::swept_exponent(
                 black_box(-0.3),
-                black_box(2e-5),
+                h0,
                 dt,
                 0.5 * mass(),
-                lm.viscosity * factors.xa(2.0 * 2e-5 / (2.0 * A)),
+                lm.viscosity * factors.xa(2.0 * h0 / (2.0 * A)),
                 beadmill::dem::films::drift_factor,
-                |h1, h0| {
-                    lm.viscosity * lubrication::xa_integral(&factors, 2.0 * A, h_in, h_out, h1, h0)
-                },
+                |h1| lm.viscosity * swept(h1),
             )
         })
     });

@@ -52,6 +52,7 @@ pub fn knob_override(sc: &scene::Scene, name: &str, value: &str) -> Result<Vec<S
         "dt" => one(format!("run.dt={}", num()?)),
         "steps_per_contact" => one(format!("numerics.steps_per_contact={}", num()?)),
         "skin" => one(format!("numerics.skin={}", num()?)),
+        "film_tolerance" => one(format!("numerics.film_tolerance={}", num()?)),
         "outer_cutoff" | "lubrication.outer_cutoff" => {
             one(format!("effects.lubrication.outer_cutoff={}", num()?))
         }
@@ -101,7 +102,7 @@ pub fn knob_override(sc: &scene::Scene, name: &str, value: &str) -> Result<Vec<S
         key if key.contains('.') => one(format!("{key}={value}")),
         _ => bail!(
             "unknown knob `{name}`: dt (seconds, or a factor of the automatic step like 0.5x), \
-             steps_per_contact, skin, outer_cutoff, log_terms (on, off), stiffness (factor of \
+             steps_per_contact, skin, film_tolerance, outer_cutoff, log_terms (on, off), stiffness (factor of \
              youngs_modulus), bead_scale (factor of the bead diameter at the same fill), \
              lubrication (explicit, implicit), backend (cpu, gpu), precision (f64), or any scene \
              key path"
@@ -458,6 +459,11 @@ mod tests {
             knob_override(&sc, "dt", "0.5x").unwrap(),
             vec!["numerics.steps_per_contact=100"]
         );
+        assert_eq!(
+            knob_override(&sc, "film_tolerance", "1e-4").unwrap(),
+            vec!["numerics.film_tolerance=0.0001"]
+        );
+        assert!(knob_override(&sc, "film_tolerance", "0").is_err());
         assert!(knob_override(&sc, "precision", "f64").unwrap().is_empty());
         let e = knob_override(&sc, "precision", "f32")
             .unwrap_err()

@@ -260,15 +260,11 @@ impl Films {
                 n
             };
             let mut res = PairResistance::new(&factors, eta, h.min(h_out), h_in, aij, n_mid);
-            let x = lubrication::swept_exponent(
-                un,
-                h,
-                dt,
-                m_red,
-                eta * res.xa,
-                drift_factor,
-                |h1, h0| eta * lubrication::xa_integral(&factors, aij, h_in, h_out, h1, h0),
-            );
+            let swept = lubrication::xa_swept(&factors, aij, h_in, h_out, h);
+            let x =
+                lubrication::swept_exponent(un, h, dt, m_red, eta * res.xa, drift_factor, |h1| {
+                    eta * swept(h1)
+                });
             res.xa = x * m_red / (eta * dt);
             Some((i as u32, j as u32, res))
         };
@@ -298,6 +294,7 @@ impl Films {
                 let q = walls[wi].query(xm, halfway);
                 let mut res = WallResistance::new(eta, h.min(h_out), h_in, a, q.normal, lw);
                 let p = WallFactors::new(a).with_log_weight(lw);
+                let swept = lubrication::wall_xa_swept(&p, h_in, h_out, h);
                 let x = lubrication::swept_exponent(
                     un,
                     h,
@@ -305,7 +302,7 @@ impl Films {
                     b.mass[i],
                     eta * res.xa,
                     drift_factor,
-                    |h1, h0| eta * lubrication::wall_xa_integral(&p, h_in, h_out, h1, h0),
+                    |h1| eta * swept(h1),
                 );
                 res.xa = x * b.mass[i] / (eta * dt);
                 out.push((
@@ -429,8 +426,7 @@ impl Films {
             let t = DMat3::IDENTITY - nn;
             ((nn * r.xa + t * r.ya) * (r.eta * s), t * (yc * r.eta * s))
         };
-        self.pre.clear();
-        for k in 0..nc {
+        let one = |k: usize| {
             let mut dv = DMat3::from_diagonal(DVec3::splat(self.mass[k]));
             let mut dw = DMat3::from_diagonal(DVec3::splat(self.inertia[k]));
             for f in &self.pairs[self.start[k]..self.start[k + 1]] {
@@ -456,13 +452,31 @@ impl Films {
                 dv += a;
                 dw += c;
             }
-            self.pre.push((dv.inverse(), dw.inverse()));
-        }
+            (dv.inverse(), dw.inverse())
+        };
+        let mut pre = std::mem::take(&mut self.pre);
+        (0..nc)
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map(one)
+            .collect_into_vec(&mut pre);
+        self.pre = pre;
     }
 
     /// `out` = C q: the films' resistance to the velocities `q` (the negative of their forces,
     /// without the walls' drag).
     fn resist(&mut self, q: &Q, out: &mut Q) {
+        self.resist_then(q, out, |_, _, _| 0.0);
+    }
+
+    /// [`Self::resist`], then `then(k, out_v, out_w)` on each bead's sum in the same pass;
+    /// returns the sum of what it returns, chunk by chunk in order.
+    fn resist_then(
+        &mut self,
+        q: &Q,
+        out: &mut Q,
+        then: impl Fn(usize, &mut DVec3, &mut DVec3) -> f64 + Sync,
+    ) -> f64 {
         let nc = self.beads.len();
         let (pairs, start, walls, wstart) = (&self.pairs, &self.start, &self.walls, &self.wstart);
         let pair_sizes =
@@ -503,20 +517,25 @@ impl Films {
                 *v += f;
                 *w += t;
             }
-            0.0
-        });
+            then(k, v, w)
+        })
     }
 
-    /// `out` = K q = M q + αΔt C q; returns q · K q.
+    /// `out` = K q = M q + αΔt C q; returns q · K q. (The masses are taken out of `self` for
+    /// the pass, which borrows the rest of it.)
     fn apply_k(&mut self, q: &Q, out: &mut Q) -> f64 {
-        self.resist(q, out);
         let s = ALPHA * self.dt;
-        let (m, inertia) = (&self.mass, &self.inertia);
-        out.update(|k, v, w| {
+        let (m, inertia) = (
+            std::mem::take(&mut self.mass),
+            std::mem::take(&mut self.inertia),
+        );
+        let qkq = self.resist_then(q, out, |k, v, w| {
             *v = q.v[k] * m[k] + *v * s;
             *w = q.w[k] * inertia[k] + *w * s;
             q.v[k].dot(*v) + q.w[k].dot(*w)
-        })
+        });
+        (self.mass, self.inertia) = (m, inertia);
+        qkq
     }
 
     /// z = P⁻¹ r with the block preconditioner.

@@ -424,47 +424,69 @@ pub fn wall_squeeze_damping_at_inner(model: &LubricationModel, a: f64) -> f64 {
     model.viscosity * WallFactors::new(a).xa(2.0 * model.inner_cutoff * a)
 }
 
-/// ∫ X11A dh over [h1, h0] (dimensional, without η) for a pair of factors `p` and a_i + a_j =
-/// `aij`, with the gap held at `h_in` below it and no resistance beyond `h_out`:
-/// with ξ = 2h/aij, ∫ (s/ξ + l ln(1/ξ)) dh = aij/2 [s ln ξ + l ξ (1 − ln ξ)].
-pub fn xa_integral(p: &PairFactors, aij: f64, h_in: f64, h_out: f64, h1: f64, h0: f64) -> f64 {
-    let prim = |h: f64| {
+/// ∫ X11A dh over the gap a pair sweeps from `h0` to h1, as a function of h1 (dimensional,
+/// without η), for a pair of factors `p` and a_i + a_j = `aij`, with the gap held at `h_in`
+/// below it and no resistance beyond `h_out`: with ξ = 2h/aij,
+/// ∫ (s/ξ + l ln(1/ξ)) dh = aij/2 [s ln ξ + l ξ (1 − ln ξ)].
+pub fn xa_swept(
+    p: &PairFactors,
+    aij: f64,
+    h_in: f64,
+    h_out: f64,
+    h0: f64,
+) -> impl Fn(f64) -> f64 + '_ {
+    let prim = move |h: f64| {
         let xi = 2.0 * h / aij;
         0.5 * aij * (p.xa_sing * xi.ln() + p.xa_log * xi * (1.0 - xi.ln()))
     };
-    film_integral(prim, p.xa(2.0 * h_in / aij), h_in, h_out, h1, h0)
+    swept(prim, p.xa(2.0 * h_in / aij), h_in, h_out, h0)
 }
 
 /// The same for a bead of radius `a` facing a wall: X = 6πa (a/h + ln(a/h)/5), whose
 /// primitive is 6πa (a ln h + h (1 − ln(h/a))/5).
-pub fn wall_xa_integral(p: &WallFactors, h_in: f64, h_out: f64, h1: f64, h0: f64) -> f64 {
+pub fn wall_xa_swept(p: &WallFactors, h_in: f64, h_out: f64, h0: f64) -> impl Fn(f64) -> f64 + '_ {
     let a = p.a;
-    let prim = |h: f64| p.xa_sing * h.ln() + p.xa_log * h * (1.0 - (h / a).ln());
-    film_integral(prim, p.xa(h_in), h_in, h_out, h1, h0)
+    let prim = move |h: f64| p.xa_sing * h.ln() + p.xa_log * h * (1.0 - (h / a).ln());
+    swept(prim, p.xa(h_in), h_in, h_out, h0)
 }
 
-fn film_integral(
+/// ∫ X dh between `h0` and h1 from X's primitive above `h_in` (X held at `at_in` below it, 0
+/// beyond `h_out`). The primitive at h0's end (h0 within [h_in, h_out], the only end it is
+/// taken at) is computed once, at the first h1 that needs it: the travel's root find asks for
+/// many h1 from one h0.
+fn swept(
     prim: impl Fn(f64) -> f64,
     at_in: f64,
     h_in: f64,
     h_out: f64,
-    h1: f64,
     h0: f64,
-) -> f64 {
-    let (lo, hi) = (h1.min(h0), h1.max(h0).min(h_out));
-    if hi <= lo {
-        return 0.0;
+) -> impl Fn(f64) -> f64 {
+    let at_h0 = std::cell::OnceCell::new();
+    move |h1: f64| {
+        let (lo, hi) = (h1.min(h0), h1.max(h0).min(h_out));
+        if hi <= lo {
+            return 0.0;
+        }
+        let below = (h_in.min(hi) - lo).max(0.0) * at_in;
+        let lo = lo.max(h_in);
+        if hi <= lo {
+            return below;
+        }
+        let fixed = *at_h0.get_or_init(|| prim(h0.max(h_in).min(h_out)));
+        below
+            + if h1 < h0 {
+                fixed - prim(lo)
+            } else {
+                prim(hi) - fixed
+            }
     }
-    let below = (h_in.min(hi) - lo).max(0.0) * at_in;
-    let lo = lo.max(h_in);
-    below + if hi > lo { prim(hi) - prim(lo) } else { 0.0 }
 }
 
 /// The squeeze mode's exponent c̄ Δt / m* over one step, with c̄ the film's resistance averaged
 /// over the gap the pair actually sweeps in the step. A free pair closing at `un` < 0 (or
 /// opening) from gap `h0` moves |un| Δt φ(x) in a step whose drift velocity is φ(x) times the
 /// starting one (`mean` = φ, the integrator's), and momentum balance over that travel gives
-/// c̄ = ∫ c dh / travel; the two are solved together. `integral(h1, h0)` is ∫ η X dh. The
+/// c̄ = ∫ c dh / travel; the two are solved together. `integral(h1)` is ∫ η X dh from h0. The
 /// film's impulse c̄ · travel is then ∫ c dh over the swept gap, as in the exact motion, even
 /// when the film stiffens tenfold within the step.
 pub fn swept_exponent(
@@ -474,7 +496,7 @@ pub fn swept_exponent(
     m_red: f64,
     c0: f64,
     mean: impl Fn(f64) -> f64,
-    integral: impl Fn(f64, f64) -> f64,
+    integral: impl Fn(f64) -> f64,
 ) -> f64 {
     let x0 = c0 * dt / m_red;
     if x0 < 0.05 || un == 0.0 {
@@ -491,7 +513,7 @@ pub fn swept_exponent(
             return x0;
         }
         let h1 = if closing { h0 - t } else { h0 + t };
-        integral(h1, h0) / t * dt / m_red
+        integral(h1) / t * dt / m_red
     };
     let f = |t: f64| reach * mean(x_of(t)) - t;
     // The first guess: the travel at the film's resistance where the step starts.
@@ -554,8 +576,8 @@ mod tests {
                 for un in [-3.0, -0.3, -0.01, 0.01, 0.3, 3.0] {
                     let dt = 6e-6;
                     let c0 = eta * p.xa(2.0 * h0 / (2.0 * a));
-                    let integral =
-                        |h1: f64, h0: f64| eta * xa_integral(&p, 2.0 * a, h_in, h_out, h1, h0);
+                    let swept = xa_swept(&p, 2.0 * a, h_in, h_out, h0);
+                    let integral = |h1: f64| eta * swept(h1);
                     let x = swept_exponent(un, h0, dt, m_red, c0, mean, integral);
                     let x0 = c0 * dt / m_red;
                     if x0 < 0.05 {
@@ -564,7 +586,7 @@ mod tests {
                     }
                     let t = f64::abs(un) * dt * mean(x);
                     let h1 = if un < 0.0 { h0 - t } else { h0 + t };
-                    let back = integral(h1, h0) / t * dt / m_red;
+                    let back = integral(h1) / t * dt / m_red;
                     assert!(
                         (back - x).abs() <= 2e-3 * x,
                         "eta {eta} h0 {h0} un {un}: x {x}, from its travel {back}"

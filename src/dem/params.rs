@@ -65,7 +65,7 @@ impl Default for Numerics {
             lubrication_coordination: 12.0,
             max_initial_overlap: 0.02,
             lubrication: LubricationIntegrator::Auto,
-            film_tolerance: 1e-6,
+            film_tolerance: 1e-4,
             film_max_iterations: 500,
             spatial_order: None,
         }

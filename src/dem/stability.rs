@@ -139,7 +139,8 @@ fn implicit_lubrication(
 /// over every film). 12, about their geometric mean, keeps the time lost on a wrong choice
 /// below 1.3× on either mill. The explicit path needs 8.8× the contact's steps at 1 Pa s with
 /// dry walls, so it stays explicit up to about 1.4 Pa s (and 0.7 Pa s with wet walls, whose
-/// stiffer films halve the explicit bound).
+/// stiffer films halve the explicit bound). Those costs are at a film tolerance of 1e-6; at
+/// today's 1e-4 the full mill's implicit step costs 9× (docs/performance.md).
 pub const AUTO_IMPLICIT_FACTOR: f64 = 12.0;
 
 /// Whether a world with these beads, effects and numerics integrates its bead–bead

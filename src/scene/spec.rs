@@ -280,7 +280,7 @@ pub struct NumericsSpec {
     pub max_initial_overlap: Option<f64>,
     /// "auto" (default), "explicit" or "implicit": how bead–bead lubrication is integrated.
     pub lubrication: Option<String>,
-    /// Relative tolerance of the implicit films' solves (default 1e-6).
+    /// Relative tolerance of the implicit films' solves (default 1e-4).
     pub film_tolerance: Option<f64>,
     /// Iteration limit of one implicit film solve (default 500).
     pub film_max_iterations: Option<u64>,
