@@ -171,8 +171,9 @@ pub struct Films {
     p0: Q,
     qd: Q,
     impulse: Q,
-    /// Scratch of the solver.
+    /// Scratch of the solver (`kq0`: K q_n).
     rhs: Q,
+    kq0: Q,
     y: Q,
     r: Q,
     z: Q,
@@ -548,8 +549,9 @@ impl Films {
     }
 
     /// Solves K x = `self.rhs` from the guess in `x` by preconditioned conjugate gradients, to
-    /// ‖r‖ ≤ `tol` ‖rhs‖ in the preconditioner's norm or `max_iter` iterations.
-    fn solve(&mut self, x: &mut Q, tol: f64, max_iter: u64) {
+    /// ‖r‖ ≤ `tol` ‖rhs‖ in the preconditioner's norm or `max_iter` iterations. `kx` is K x of
+    /// the guess where it is known already (a pass over the films saved).
+    fn solve(&mut self, x: &mut Q, kx: Option<&Q>, tol: f64, max_iter: u64) {
         let nc = self.beads.len();
         let mut r = std::mem::take(&mut self.r);
         let mut z = std::mem::take(&mut self.z);
@@ -560,8 +562,13 @@ impl Films {
         }
         Self::precondition(&self.pre, &self.rhs, &mut z);
         let target = tol * tol * dot(&self.rhs, &z);
-        self.apply_k(x, &mut kp);
-        axpy_into(&mut r, &self.rhs, -1.0, &kp);
+        match kx {
+            Some(kx) => axpy_into(&mut r, &self.rhs, -1.0, kx),
+            None => {
+                self.apply_k(x, &mut kp);
+                axpy_into(&mut r, &self.rhs, -1.0, &kp);
+            }
+        }
         Self::precondition(&self.pre, &r, &mut z);
         p.v.copy_from_slice(&z.v);
         p.w.copy_from_slice(&z.w);
@@ -667,14 +674,16 @@ impl Films {
         // K y = rhs, guessed from q_d ≈ q_n (exact in a steady drift): y = M⁻¹ K q_n.
         // (u is spent: its storage takes y.)
         let q0 = std::mem::take(&mut self.q0);
+        let mut kq0 = std::mem::take(&mut self.kq0);
+        kq0.resize(nc);
+        self.apply_k(&q0, &mut kq0);
         let mut y = u;
-        self.apply_k(&q0, &mut y);
         for k in 0..nc {
-            y.v[k] /= self.mass[k];
-            y.w[k] /= self.inertia[k];
+            y.v[k] = kq0.v[k] / self.mass[k];
+            y.w[k] = kq0.w[k] / self.inertia[k];
         }
-        self.solve(&mut y, tol, max_iter);
-        // K q_d = M y, from q_n.
+        self.solve(&mut y, None, tol, max_iter);
+        // K q_d = M y, from q_n, whose K q_n is known.
         for k in 0..nc {
             self.rhs.v[k] = y.v[k] * self.mass[k];
             self.rhs.w[k] = y.w[k] * self.inertia[k];
@@ -682,8 +691,8 @@ impl Films {
         let mut qd = std::mem::take(&mut self.qd);
         qd.v.copy_from_slice(&q0.v);
         qd.w.copy_from_slice(&q0.w);
-        self.solve(&mut qd, tol, max_iter);
-        (self.qd, self.q0, self.y) = (qd, q0, y);
+        self.solve(&mut qd, Some(&kq0), tol, max_iter);
+        (self.qd, self.q0, self.y, self.kq0) = (qd, q0, y, kq0);
     }
 
     /// The beads were moved to other slots (`new_slot[old]`); the films of the step follow.
