@@ -19,7 +19,7 @@ pub struct Numerics {
     /// Initial overlaps deeper than this fraction of a_i + a_j are refused. Default 0.02.
     pub max_initial_overlap: f64,
     /// How bead–bead lubrication is integrated. Default `Auto`: explicitly while its stability
-    /// bound is within 12× of the contact's (the measured break-even of the two paths' costs
+    /// bound is within 9× of the contact's (the measured break-even of the two paths' costs
     /// per step), implicitly beyond, so the contact alone sets the time step at any high
     /// viscosity.
     pub lubrication: LubricationIntegrator,

@@ -134,14 +134,13 @@ fn implicit_lubrication(
 /// `Auto` integrates the films implicitly once explicit integration would need this many times
 /// more steps than the contact: the break-even of their costs, both being accurate (the implicit
 /// films are exact under load). An implicit step costs, measured at 1 Pa s in steady stirring
-/// (docs/tradeoff.md), 9.3× an explicit one on ls1-small with dry walls, 11.6× with wet walls
-/// and 14.7× on the full ls1 (two conjugate-gradient solves of 8–12 iterations, each a pass
-/// over every film). 12, about their geometric mean, keeps the time lost on a wrong choice
-/// below 1.3× on either mill. The explicit path needs 8.8× the contact's steps at 1 Pa s with
-/// dry walls, so it stays explicit up to about 1.4 Pa s (and 0.7 Pa s with wet walls, whose
-/// stiffer films halve the explicit bound). Those costs are at a film tolerance of 1e-6; at
-/// today's 1e-4 the full mill's implicit step costs 9× (docs/performance.md).
-pub const AUTO_IMPLICIT_FACTOR: f64 = 12.0;
+/// (docs/tradeoff.md), about 8× an explicit one on ls1-small with dry walls, 8.7× with wet
+/// walls and 9–10× on the full ls1 (two conjugate-gradient solves of 5–6 iterations at the
+/// default tolerance, each a pass over every film). 9, about their geometric mean, keeps the
+/// time lost on a wrong choice within 1.15× on either mill. The explicit path needs 8.8× the
+/// contact's steps at 1 Pa s with dry walls, so it stays explicit up to about 1 Pa s (and
+/// 0.5 Pa s with wet walls, whose stiffer films halve the explicit bound).
+pub const AUTO_IMPLICIT_FACTOR: f64 = 9.0;
 
 /// Whether a world with these beads, effects and numerics integrates its bead–bead
 /// lubrication implicitly (see [`LubricationIntegrator`]).
