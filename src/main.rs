@@ -25,9 +25,26 @@ fn default_sigpipe() {
     }
 }
 
+/// Mesa's Vulkan device-select layer, asked for the adapters, looks for a Wayland compositor,
+/// and on a machine without a session (a server, CI, `xvfb-run`) prints "error: XDG_RUNTIME_DIR
+/// is invalid or not set in the environment." twice for every device opened, though nothing is
+/// wrong. wgpu picks the adapter itself (by power preference; `WGPU_BACKEND`,
+/// `WGPU_ADAPTER_NAME`), so there, unless the layer is configured (`MESA_VK_DEVICE_SELECT`,
+/// `NODEVICE_SELECT`), it is turned off for this process.
+#[cfg(unix)]
+fn quiet_device_select() {
+    let set = |k: &str| std::env::var_os(k).is_some();
+    if !set("XDG_RUNTIME_DIR") && !set("MESA_VK_DEVICE_SELECT") && !set("NODEVICE_SELECT") {
+        // Before any thread starts: nothing else reads the environment yet.
+        std::env::set_var("NODEVICE_SELECT", "1");
+    }
+}
+
 fn main() {
     #[cfg(unix)]
     default_sigpipe();
+    #[cfg(unix)]
+    quiet_device_select();
     let cli = cli::Cli::parse();
     if let Err(e) = cli::main(cli) {
         eprintln!("error: {e:#}");

@@ -115,6 +115,30 @@ fn a_gpu_run_ends_where_the_cpu_run_does() {
 /// ledger. Measured: the same to the last digit (the state goes through f64 and back exactly
 /// enough); allowed 10⁻⁵ of each account. Springs left behind (the device starting them
 /// unstretched) put the friction's dissipation 3.2 × 10⁻⁴ of itself off.
+/// A GPU run where there is no desktop session (no `XDG_RUNTIME_DIR`: a server, CI) prints
+/// nothing on stderr with `-q`: Mesa's Vulkan device-select layer, left on there, prints
+/// "error: XDG_RUNTIME_DIR is invalid or not set in the environment." twice for each device
+/// opened (seen in every such run before the program turned the layer off; where the layer is
+/// not installed the test cannot tell, and passes).
+#[test]
+fn a_gpu_run_without_a_session_prints_no_driver_errors() {
+    if !crate::adapter_or_skip("a_gpu_run_without_a_session_prints_no_driver_errors") {
+        return;
+    }
+    let out = fresh_dir("backend", "no-session");
+    let o = std::process::Command::new(crate::common::bin())
+        .args(["run", "two-beads", "--backend", "gpu", "-q", "--out"])
+        .arg(&out)
+        .env_remove("XDG_RUNTIME_DIR")
+        .env_remove("NODEVICE_SELECT")
+        .env_remove("MESA_VK_DEVICE_SELECT")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.trim().is_empty(), "stderr: {err}");
+}
+
 #[test]
 fn a_gpu_run_from_its_own_checkpoint_goes_on_as_if_never_stopped() {
     if !crate::adapter_or_skip("a_gpu_run_from_its_own_checkpoint_goes_on_as_if_never_stopped") {
