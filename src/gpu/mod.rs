@@ -404,10 +404,9 @@ fn compute_pipeline(
 /// How every instance of the program is made from `desc`, for drawing and computing alike.
 ///
 /// Its backends are Vulkan, Metal and DX12, or those `WGPU_BACKEND` names: OpenGL only when
-/// asked. Enumerating it loads the system's EGL, which probes for a Wayland display (printing
-/// "XDG_RUNTIME_DIR is invalid" where there is none) and leaves threads whose exit races EGL's
-/// own exit handlers: a run that had written all its files then died of a double free, about
-/// one run in seventy on a loaded machine (docs/gpu.md).
+/// asked. Enumerating it loads the system's EGL, which leaves threads whose exit races EGL's own
+/// exit handlers: a run that had written all its files then died of a double free, about one
+/// run in seventy on a loaded machine (docs/gpu.md).
 ///
 /// And wgpu checks each indirect dispatch's arguments against the limits with a dispatch of
 /// its own; the build's come from `plan_build`, copies of grids the host sized within them
