@@ -190,7 +190,8 @@ impl Stepper {
         (n, n.div_ceil(WORKGROUP).min(65_535) * WORKGROUP)
     }
 
-    /// The canvas, made at the first call (its parameters those of speed).
+    /// The canvas, made at the first call. Its parameters start as those of beads coloured by
+    /// speed without regions: the block sums, which may come first, read only the bead count.
     fn make_canvas(&mut self, painter: &Painter) {
         if self.canvas.is_none() {
             self.canvas = Some(self.canvas(painter));
