@@ -73,12 +73,43 @@ pub struct FilmStats {
     pub max_iterations: u64,
 }
 
-/// A bead–bead film: compact indices i < j and its resistance.
+/// A bead–bead film: compact indices i < j, its normal at the middle of the step, its X11A
+/// (averaged over the gap it sweeps) and the ln(1/ξ) of its Y functions, which with the
+/// pairs' factors and η give its resistance ([`Films::resistance`]). Half the size of the
+/// resistance itself, and the solve's passes stream the films once each.
 #[derive(Clone, Copy, Debug)]
 struct PairFilm {
     i: u32,
     j: u32,
-    r: PairResistance,
+    n: DVec3,
+    xa: f64,
+    log: f64,
+}
+
+/// The pair factors of the films, log weight applied: one set when every bead is the same,
+/// else one per film.
+#[derive(Clone, Debug)]
+enum Factors {
+    Uniform(PairFactors),
+    PerFilm(Vec<PairFactors>),
+}
+
+impl Default for Factors {
+    fn default() -> Self {
+        Self::PerFilm(Vec::new())
+    }
+}
+
+impl Factors {
+    /// The resistance of film `p` at viscosity `eta`.
+    #[inline(always)]
+    fn resistance(&self, eta: f64, p: usize, f: &PairFilm) -> PairResistance {
+        let factors = match self {
+            Self::Uniform(u) => u,
+            Self::PerFilm(v) => &v[p],
+        };
+        PairResistance::at(factors, eta, f.xa, f.log, f.n)
+    }
 }
 
 /// A bead–wall film: compact bead, wall, resistance, the wall's velocity and the closest point
@@ -153,6 +184,8 @@ pub struct Films {
     index: Vec<u32>,
     /// By compact i; `start[k]..start[k + 1]` are the films of compact bead k as i.
     pairs: Vec<PairFilm>,
+    factors: Factors,
+    eta: f64,
     start: Vec<usize>,
     /// `rstart[k]..rstart[k + 1]` index `rpair`: the films in which compact bead k is j.
     rstart: Vec<usize>,
@@ -212,6 +245,12 @@ impl Films {
         self.pairs.len()
     }
 
+    /// The resistance of bead–bead film `p`.
+    #[inline(always)]
+    fn resistance(&self, p: usize) -> PairResistance {
+        self.factors.resistance(self.eta, p, &self.pairs[p])
+    }
+
     /// Collects the films at the step's start: every listed pair in its film or entering it
     /// within the step, and (with `lm.walls`) every bead's wall gaps below the cut-off, with
     /// the squeeze resistance averaged over the gap the film sweeps in the step.
@@ -231,7 +270,7 @@ impl Films {
         let n = beads.len();
         self.dt = dt;
         let b = beads;
-        let pair_of = |i: usize, p: usize| -> Option<(u32, u32, PairResistance)> {
+        let pair_of = |i: usize, p: usize| -> Option<PairFilm> {
             let j = nl.j[p] as usize;
             let aij = b.radius[i] + b.radius[j];
             let d = b.x[i] - b.x[j];
@@ -260,16 +299,22 @@ impl Films {
             } else {
                 n
             };
-            let mut res = PairResistance::new(&factors, eta, h.min(h_out), h_in, aij, n_mid);
+            let (res, log) =
+                PairResistance::with_log(&factors, eta, h.min(h_out), h_in, aij, n_mid);
             let swept = lubrication::xa_swept(&factors, aij, h_in, h_out, h);
             let x =
                 lubrication::swept_exponent(un, h, dt, m_red, eta * res.xa, drift_factor, |h1| {
                     eta * swept(h1)
                 });
-            res.xa = x * m_red / (eta * dt);
-            Some((i as u32, j as u32, res))
+            Some(PairFilm {
+                i: i as u32,
+                j: j as u32,
+                n: n_mid,
+                xa: x * m_red / (eta * dt),
+                log,
+            })
         };
-        let found: Vec<(u32, u32, PairResistance)> = (0..n)
+        let found: Vec<PairFilm> = (0..n)
             .into_par_iter()
             .with_min_len(CHUNK)
             .flat_map_iter(|i| (nl.start[i]..nl.start[i + 1]).filter_map(move |p| pair_of(i, p)))
@@ -329,9 +374,9 @@ impl Films {
         // The beads of the solve, in ascending id, and the compact indices.
         self.index.clear();
         self.index.resize(n, u32::MAX);
-        for &(i, j, ..) in &found {
-            self.index[i as usize] = 0;
-            self.index[j as usize] = 0;
+        for f in &found {
+            self.index[f.i as usize] = 0;
+            self.index[f.j as usize] = 0;
         }
         for f in &found_walls {
             self.index[f.0 as usize] = 0;
@@ -345,11 +390,24 @@ impl Films {
         }
         let nc = self.beads.len();
         let idx = &self.index;
+        self.eta = eta;
+        self.factors = match uniform {
+            Some(u) => Factors::Uniform(u.with_log_weight(lw)),
+            None => Factors::PerFilm(
+                found
+                    .iter()
+                    .map(|f| {
+                        let (ai, aj) = (b.radius[f.i as usize], b.radius[f.j as usize]);
+                        PairFactors::new(ai, aj).with_log_weight(lw)
+                    })
+                    .collect(),
+            ),
+        };
         self.pairs.clear();
-        self.pairs.extend(found.iter().map(|&(i, j, r)| PairFilm {
-            i: idx[i as usize],
-            j: idx[j as usize],
-            r,
+        self.pairs.extend(found.iter().map(|f| PairFilm {
+            i: idx[f.i as usize],
+            j: idx[f.j as usize],
+            ..*f
         }));
         self.walls.clear();
         self.walls
@@ -421,6 +479,7 @@ impl Films {
             self.g.v[f.k as usize] += force;
             self.g.w[f.k as usize] += torque;
         }
+        let mut pre = std::mem::take(&mut self.pre);
         let s = ALPHA * self.dt;
         let block = |r: &PairResistance, yc: f64| {
             let nn = DMat3::from_cols(r.n * r.n.x, r.n * r.n.y, r.n * r.n.z);
@@ -430,14 +489,15 @@ impl Films {
         let one = |k: usize| {
             let mut dv = DMat3::from_diagonal(DVec3::splat(self.mass[k]));
             let mut dw = DMat3::from_diagonal(DVec3::splat(self.inertia[k]));
-            for f in &self.pairs[self.start[k]..self.start[k + 1]] {
-                let (a, c) = block(&f.r, f.r.yc11);
+            for p in self.start[k]..self.start[k + 1] {
+                let r = self.resistance(p);
+                let (a, c) = block(&r, r.yc11);
                 dv += a;
                 dw += c;
             }
             for &p in &self.rpair[self.rstart[k]..self.rstart[k + 1]] {
-                let r = &self.pairs[p as usize].r;
-                let (a, c) = block(r, r.yc22);
+                let r = self.resistance(p as usize);
+                let (a, c) = block(&r, r.yc22);
                 dv += a;
                 dw += c;
             }
@@ -455,7 +515,6 @@ impl Films {
             }
             (dv.inverse(), dw.inverse())
         };
-        let mut pre = std::mem::take(&mut self.pre);
         (0..nc)
             .into_par_iter()
             .with_min_len(CHUNK)
@@ -480,6 +539,7 @@ impl Films {
     ) -> f64 {
         let nc = self.beads.len();
         let (pairs, start, walls, wstart) = (&self.pairs, &self.start, &self.walls, &self.wstart);
+        let (factors, eta) = (&self.factors, self.eta);
         let pair_sizes =
             (0..nc.div_ceil(CHUNK)).map(|c| start[((c + 1) * CHUNK).min(nc)] - start[c * CHUNK]);
         let sides = split_mut(&mut self.side_j, pair_sizes);
@@ -497,7 +557,8 @@ impl Films {
                     for p in start[k]..start[k + 1] {
                         let film = &pairs[p];
                         let j = film.j as usize;
-                        let (fi, ti, tj) = film.r.forces(q.v[k], q.v[j], q.w[k], q.w[j]);
+                        let r = factors.resistance(eta, p, film);
+                        let (fi, ti, tj) = r.forces(q.v[k], q.v[j], q.w[k], q.w[j]);
                         f -= fi;
                         t -= ti;
                         side[p - p0] = (fi, -tj);
@@ -748,15 +809,17 @@ impl Films {
         let pairs: Vec<[f64; 3]> = self
             .pairs
             .par_chunks(CHUNK)
-            .map(|chunk| {
+            .enumerate()
+            .map(|(c, chunk)| {
                 let mut s = [0.0; 3];
-                for film in chunk {
+                for (pp, film) in chunk.iter().enumerate() {
+                    let r = self.resistance(c * CHUNK + pp);
                     let (i, j) = (film.i as usize, film.j as usize);
                     let (vi, vj, wi, wj) = (q.v[i], q.v[j], q.w[i], q.w[j]);
-                    let (fi, ti, tj) = film.r.forces(vi, vj, wi, wj);
+                    let (fi, ti, tj) = r.forces(vi, vj, wi, wj);
                     s[0] -= fi.dot(vi - vj) + ti.dot(wi) + tj.dot(wj);
-                    s[1] += film.r.squeeze(vi, vj);
-                    s[2] += film.r.rolling(wi, wj);
+                    s[1] += r.squeeze(vi, vj);
+                    s[2] += r.rolling(wi, wj);
                 }
                 s
             })

@@ -221,12 +221,36 @@ impl PairResistance {
     /// `aij`, normal `n` from j to i.
     #[inline(always)]
     pub fn new(p: &PairFactors, eta: f64, h: f64, h_in: f64, aij: f64, n: DVec3) -> Self {
+        Self::with_log(p, eta, h, h_in, aij, n).0
+    }
+
+    /// [`Self::new`] and the ln(1/ξ) its Y functions are the factors times.
+    #[inline(always)]
+    pub fn with_log(
+        p: &PairFactors,
+        eta: f64,
+        h: f64,
+        h_in: f64,
+        aij: f64,
+        n: DVec3,
+    ) -> (Self, f64) {
         let xi = 2.0 * h.max(h_in) / aij;
         let log = (1.0 / xi).ln();
+        (
+            Self::at(p, eta, p.xa_sing / xi + p.xa_log * log, log, n),
+            log,
+        )
+    }
+
+    /// The film of the pair with factors `p` whose X11A is `xa` and whose Y functions are the
+    /// factors times `log` = ln(1/ξ): what a film is rebuilt from when only those two numbers
+    /// and its normal are kept.
+    #[inline(always)]
+    pub fn at(p: &PairFactors, eta: f64, xa: f64, log: f64, n: DVec3) -> Self {
         Self {
             n,
             eta,
-            xa: p.xa_sing / xi + p.xa_log * log,
+            xa,
             ya: p.ya * log,
             yb11: p.yb11 * log,
             yb21: p.yb21 * log,

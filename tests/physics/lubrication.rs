@@ -415,56 +415,156 @@ fn stopping_gap(a: f64, b: f64, eta: f64, m_eff: f64, h0: f64, u0: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
+/// Two beads of radii a and λa closing head-on at 0.05 m/s from a gap of 0.04 (a + b), with
+/// the viscosity that stops them at 0.005 (a + b): the beads, η and the analytic stopping gap.
+fn squeeze_pair(lam: f64) -> (Beads, f64, f64) {
+    let (a, b) = (A, A * lam);
+    let h0 = 0.04 * (a + b);
+    let u0 = 0.05;
+    let mut beads = Beads::default();
+    beads.push(
+        DVec3::ZERO,
+        DVec3::new(u0, 0.0, 0.0),
+        DVec3::ZERO,
+        2.0 * a,
+        DENSITY,
+    );
+    beads.push(
+        DVec3::new(a + b + h0, 0.0, 0.0),
+        DVec3::ZERO,
+        DVec3::ZERO,
+        2.0 * b,
+        DENSITY,
+    );
+    let m_eff = beads.mass[0] * beads.mass[1] / (beads.mass[0] + beads.mass[1]);
+    let target_gap = 0.005 * (a + b);
+    let p = PairFactors::new(a, b);
+    let c = 0.5 * (a + b);
+    let prim = |h: f64| p.xa_sing * c * h.ln() - p.xa_log * (h * (h / c).ln() - h);
+    let eta = m_eff * u0 / (prim(h0) - prim(target_gap));
+    let expected = stopping_gap(a, b, eta, m_eff, h0, u0);
+    assert!(rel(expected, target_gap) < 1e-9);
+    (beads, eta, expected)
+}
+
+/// Steps the pair of [`squeeze_pair`] until it stops closing; its gap then.
+fn squeeze_until_stopped(w: &mut beadmill::dem::World, a: f64, b: f64) -> f64 {
+    let u0 = w.beads.v[0].x - w.beads.v[1].x;
+    let mut last = f64::INFINITY;
+    for _ in 0..2_000_000 {
+        w.step().unwrap();
+        let closing = w.beads.v[0].x - w.beads.v[1].x;
+        last = w.beads.x[1].x - w.beads.x[0].x - a - b;
+        if closing <= 1e-4 * u0 {
+            break;
+        }
+    }
+    last
+}
+
 #[test]
 fn invariant6_squeeze_trajectory_stops_at_the_analytic_gap() {
     for lam in [1.0, 0.5, 2.0] {
-        let (a, b) = (A, A * lam);
-        let h0 = 0.04 * (a + b);
-        let u0 = 0.05;
-        let mut beads = Beads::default();
-        beads.push(
-            DVec3::ZERO,
-            DVec3::new(u0, 0.0, 0.0),
-            DVec3::ZERO,
-            2.0 * a,
-            DENSITY,
-        );
-        beads.push(
-            DVec3::new(a + b + h0, 0.0, 0.0),
-            DVec3::ZERO,
-            DVec3::ZERO,
-            2.0 * b,
-            DENSITY,
-        );
-        let m_eff = beads.mass[0] * beads.mass[1] / (beads.mass[0] + beads.mass[1]);
-        // Choose η so that the beads stop at 0.005 (a+b), well inside the cut-offs.
-        let target_gap = 0.005 * (a + b);
-        let p = PairFactors::new(a, b);
-        let c = 0.5 * (a + b);
-        let prim = |h: f64| p.xa_sing * c * h.ln() - p.xa_log * (h * (h / c).ln() - h);
-        let eta = m_eff * u0 / (prim(h0) - prim(target_gap));
-        let expected = stopping_gap(a, b, eta, m_eff, h0, u0);
-        assert!(rel(expected, target_gap) < 1e-9);
+        let (beads, eta, expected) = squeeze_pair(lam);
         let effects = Effects {
             lubrication: Some(lubrication(eta)),
             ..Default::default()
         };
         let mut w = world(beads, vec![], effects, None);
-        let w_dt = w.dt;
-        w.dt = w_dt / 20.0;
-        let mut last = f64::INFINITY;
-        for _ in 0..2_000_000 {
-            w.step().unwrap();
-            let closing = w.beads.v[0].x - w.beads.v[1].x;
-            let gap = w.beads.x[1].x - w.beads.x[0].x - a - b;
-            last = gap;
-            if closing <= 1e-4 * u0 {
-                break;
-            }
-        }
+        w.dt /= 20.0;
+        let last = squeeze_until_stopped(&mut w, A, A * lam);
         assert!(
             rel(last, expected) < 0.01,
             "λ = {lam}: stopped at {last:e}, analytic {expected:e}"
+        );
+    }
+}
+
+/// The implicit films take each pair's own squeeze resistance: beads of radii a and λa, at a
+/// step that covers 2% of the starting gap, stop at the analytic gap of their λ within 2% (as
+/// the wall film below). With equal beads' X11A (its 1/ξ factor 2λ²/(1 + λ)³ is 0.148 at
+/// λ = 0.5 against 0.25) the pair would stop at more than twice the gap.
+#[test]
+fn unequal_beads_squeeze_implicitly_to_their_analytic_gap() {
+    use beadmill::dem::LubricationIntegrator;
+    for lam in [0.5, 2.0] {
+        let (beads, eta, expected) = squeeze_pair(lam);
+        let effects = Effects {
+            lubrication: Some(lubrication(eta)),
+            ..Default::default()
+        };
+        let mut w = world(beads, vec![], effects, None);
+        w.numerics.lubrication = LubricationIntegrator::Implicit;
+        let e = w.effects.clone();
+        w.set_effects(e);
+        assert!(w.lubrication_implicit());
+        w.dt = 0.02 * 0.04 * (A + A * lam) / 0.05;
+        let last = squeeze_until_stopped(&mut w, A, A * lam);
+        assert!(
+            rel(last, expected) < 0.02,
+            "λ = {lam}: stopped at {last:e}, analytic {expected:e}"
+        );
+    }
+}
+
+/// The implicit films take each pair's own shear and rotational resistance: two beads of radii
+/// a and a/2 at a gap of 0.01 (a + b), sliding past each other at 5 cm/s with spins of
+/// 300 rad/s about two axes, under a film that changes their sliding by more than half of it
+/// in the run's 400 steps, end (implicitly, at the explicit films' own step) where the explicit
+/// films take them: every velocity within 1% of the sliding speed and every spin within 1% of
+/// the spins'.
+#[test]
+fn unequal_beads_slide_and_spin_implicitly_as_explicitly() {
+    use beadmill::dem::LubricationIntegrator;
+    let (a, b) = (A, 0.5 * A);
+    let run = |integrator| {
+        let mut beads = Beads::default();
+        beads.push(
+            DVec3::ZERO,
+            DVec3::new(0.0, 0.05, 0.0),
+            DVec3::new(0.0, 0.0, 300.0),
+            2.0 * a,
+            DENSITY,
+        );
+        beads.push(
+            DVec3::new(1.01 * (a + b), 0.0, 0.0),
+            DVec3::ZERO,
+            DVec3::new(0.0, 300.0, 0.0),
+            2.0 * b,
+            DENSITY,
+        );
+        let effects = Effects {
+            lubrication: Some(lubrication(0.3)),
+            ..Default::default()
+        };
+        let mut w = world(beads, vec![], effects, None);
+        w.numerics.lubrication = integrator;
+        let e = w.effects.clone();
+        w.set_effects(e);
+        assert_eq!(
+            w.lubrication_implicit(),
+            integrator == LubricationIntegrator::Implicit
+        );
+        for _ in 0..400 {
+            w.step().unwrap();
+        }
+        w.beads
+    };
+    let (explicit, implicit) = (
+        run(LubricationIntegrator::Explicit),
+        run(LubricationIntegrator::Implicit),
+    );
+    let sliding = (explicit.v[0] - explicit.v[1]).y;
+    assert!(
+        (0.05 - sliding).abs() > 0.5 * 0.05,
+        "sliding at {sliding} m/s"
+    );
+    for k in 0..2 {
+        let dv = (implicit.v[k] - explicit.v[k]).length() / 0.05;
+        let dw = (implicit.w[k] - explicit.w[k]).length() / 300.0;
+        assert!(
+            dv < 0.01 && dw < 0.01,
+            "bead {k}: velocity {dv:e}, spin {dw:e}"
         );
     }
 }
