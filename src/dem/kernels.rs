@@ -165,6 +165,9 @@ pub(super) struct BeadCtx<'a> {
     pub pair_torque: &'a [DVec3],
     pub walls: &'a [Wall],
     pub wall_mask: &'a [u64],
+    /// `wall_start[i]..wall_start[i + 1]`: bead i's springs with the walls of its mask, in the
+    /// walls' order (with friction).
+    pub wall_start: &'a [u32],
     pub rotation: Rotation,
     pub gravity: Option<DVec3>,
     pub dt: f64,
@@ -177,7 +180,8 @@ pub(super) struct BeadCtx<'a> {
 pub(super) type BeadChunk = (Tally, Option<(usize, &'static str)>, [f64; 4]);
 
 impl BeadCtx<'_> {
-    /// Beads `i0..i0 + f.len()`; `v`, `w` are their mid-step velocities until kicked.
+    /// Beads `i0..i0 + f.len()`; `v`, `w` are their mid-step velocities until kicked, `hist`
+    /// their springs with the walls (with friction).
     #[allow(clippy::too_many_arguments)]
     pub fn chunk<S: Solid, W: WallFilm, const KICK: bool>(
         &self,
@@ -260,7 +264,6 @@ impl BeadCtx<'_> {
         tally: &mut Tally,
     ) {
         let (solid, film) = (*solid, *film);
-        let nw = self.walls.len();
         let dt = self.dt;
         let mut none = DVec3::ZERO;
         for k in 0..f.len() {
@@ -269,6 +272,12 @@ impl BeadCtx<'_> {
             if mask == 0 {
                 continue;
             }
+            // This bead's springs, one per wall of its mask in the walls' order.
+            let mut spring = if S::FRICTION {
+                (self.wall_start[i] - self.wall_start[i0]) as usize
+            } else {
+                0
+            };
             let (xi, vi, wi, ai, mi) = (
                 self.x[i],
                 self.v_end[i],
@@ -293,7 +302,8 @@ impl BeadCtx<'_> {
                 if S::ON {
                     let partners = Partners::Wall { a: ai, m: mi };
                     let hk = if S::FRICTION {
-                        &mut hist[k * nw + wi_idx]
+                        spring += 1;
+                        &mut hist[spring - 1]
                     } else {
                         &mut none
                     };

@@ -128,35 +128,23 @@ pub struct Scratch {
     pub ids: Vec<u32>,
     pub vecs: Vec<DVec3>,
     pub scalars: Vec<f64>,
-    /// For the bead–wall histories (several per bead).
-    pub walls: Vec<DVec3>,
 }
 
-/// `v[k] ← v[order[k]]` for every k (`order` a permutation of the slots); `v` may hold
-/// `stride` values per slot (`stride = v.len() / order.len()`), moved together.
+/// `v[k] ← v[order[k]]` for every k (`order` a permutation of the slots).
 pub fn permute<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32], scratch: &mut Vec<T>) {
     use rayon::prelude::*;
     if v.is_empty() || order.is_empty() {
         return;
     }
-    let stride = v.len() / order.len();
-    debug_assert_eq!(v.len(), order.len() * stride);
+    debug_assert_eq!(v.len(), order.len());
     scratch.resize(v.len(), v[0]);
     let chunk = super::neighbour::CHUNK;
     scratch
-        .par_chunks_mut(chunk * stride)
+        .par_chunks_mut(chunk)
         .enumerate()
         .for_each(|(c, dst)| {
-            let order = &order[c * chunk..];
-            if stride == 1 {
-                for (d, &o) in dst.iter_mut().zip(order) {
-                    *d = v[o as usize];
-                }
-            } else {
-                for (d, &o) in dst.chunks_exact_mut(stride).zip(order) {
-                    let o = o as usize * stride;
-                    d.copy_from_slice(&v[o..o + stride]);
-                }
+            for (d, &o) in dst.iter_mut().zip(&order[c * chunk..]) {
+                *d = v[o as usize];
             }
         });
     std::mem::swap(v, scratch);

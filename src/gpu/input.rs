@@ -51,7 +51,7 @@ pub struct Continued<'a> {
     /// stretch as bead i sees it ([`crate::dem::World::springs`]).
     pub pairs: crate::dem::PairSprings,
     /// Each bead's with each wall, bead i's at i × walls + w.
-    pub walls: &'a [DVec3],
+    pub walls: Vec<DVec3>,
 }
 
 /// The most steps of a changing stirrer speed the device takes as a table (64 MiB of it).

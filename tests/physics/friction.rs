@@ -101,3 +101,60 @@ fn frictionless_impact_keeps_tangential_velocity_and_no_spin() {
     let (v, w) = impact(0.5, 0.0, 1.0, 2.5);
     assert!((v.x - 2.5).abs() < 1e-12 && w.length() < 1e-9);
 }
+
+/// Friction switched on in a world made without it takes hold at the walls at once: a bead
+/// sliding at 0.1 m/s on a plane under its weight, frictionless until then, slows by μ g t and
+/// spins up by (5/2) μ g t / a while it slides (within 1% of those changes over 5 ms, a
+/// third of the way to rolling). The bead–wall springs are laid out at the next list build;
+/// a world that kept none would skip the walls' pass, or all of it.
+#[test]
+fn friction_switched_on_mid_run_slows_a_sliding_bead() {
+    let (mu, v0, g) = (0.3, 0.1, 9.81);
+    let mut beads = Beads::default();
+    beads.push(
+        DVec3::new(0.0, 0.0, A),
+        DVec3::new(v0, 0.0, 0.0),
+        DVec3::ZERO,
+        D,
+        DENSITY,
+    );
+    let effects = Effects {
+        gravity: Some(DVec3::new(0.0, 0.0, -g)),
+        contact: Some(contact_model(&beads, 0.5, mu)),
+        friction: false,
+        ..Default::default()
+    };
+    let mut w = world(
+        beads,
+        vec![Wall::plane(DVec3::ZERO, DVec3::Z)],
+        effects,
+        None,
+    );
+    // Settled onto the plane, still frictionless.
+    for _ in 0..2000 {
+        w.step().unwrap();
+    }
+    assert_eq!(w.beads.v[0].x, v0);
+    let mut e = w.effects.clone();
+    e.friction = true;
+    w.set_effects(e);
+    let t = 5e-3;
+    let steps = (t / w.dt).round() as usize;
+    for _ in 0..steps {
+        w.step().unwrap();
+    }
+    let t = steps as f64 * w.dt;
+    let dv = v0 - w.beads.v[0].x;
+    assert!(
+        rel(dv, mu * g * t) < 0.01,
+        "slowed by {dv}, expected {}",
+        mu * g * t
+    );
+    // Rolling forward along +x is a spin about +y.
+    let (spin, expected) = (w.beads.w[0].y, 2.5 * mu * g * t / A);
+    assert!(
+        rel(spin, expected) < 0.01,
+        "spin {spin}, expected {expected}"
+    );
+    assert!(w.energy.dissipated_friction > 0.0);
+}

@@ -97,7 +97,12 @@ pub struct World {
     pipeline: Pipeline,
     pair_force: Vec<DVec3>,
     pair_torque: Vec<DVec3>,
+    /// The bead–wall tangential springs, with friction: one per wall of each bead's mask, by
+    /// bead and then by wall; `wall_start[i]..wall_start[i + 1]` are bead i's. Only the beads
+    /// near a wall hold any, so the walls' pass reads them in one short stream and a
+    /// renumbering does not move them (see [`World::lay_wall_springs`]).
     wall_hist: Vec<DVec3>,
+    wall_start: Vec<u32>,
     /// Velocities and angular velocities predicted at the end of the step,
     /// v(t+Δt) ≈ v(t+Δt/2) + Δt/2 · F(t)/m, seen by the dashpots and the lubrication.
     v_end: Vec<DVec3>,
@@ -157,11 +162,6 @@ impl World {
         let skin = numerics.skin * 2.0 * beads.max_radius();
         let uniform_lub = (!beads.is_empty() && beads.monodisperse())
             .then(|| PairFactors::new(beads.radius[0], beads.radius[0]));
-        let wall_hist = if effects.frictional() {
-            vec![DVec3::ZERO; beads.len() * walls.len()]
-        } else {
-            vec![]
-        };
         let mut w = Self {
             beads,
             walls,
@@ -181,7 +181,8 @@ impl World {
             pipeline: Pipeline::new(&Effects::default(), false, None, false, false),
             pair_force: Vec::new(),
             pair_torque: Vec::new(),
-            wall_hist,
+            wall_hist: Vec::new(),
+            wall_start: Vec::new(),
             v_end: Vec::new(),
             w_end: Vec::new(),
             wall_mask: Vec::new(),
@@ -271,7 +272,26 @@ impl World {
         ] {
             state::permute(v, order, &mut scratch.vecs);
         }
-        state::permute(&mut self.wall_hist, order, &mut scratch.walls);
+        // The walls' springs follow their beads (a build lays them out afresh anyway, and takes
+        // them out before it renumbers).
+        if !self.wall_mask.is_empty() {
+            let (mask, start, hist) = (
+                std::mem::take(&mut self.wall_mask),
+                std::mem::take(&mut self.wall_start),
+                std::mem::take(&mut self.wall_hist),
+            );
+            self.wall_mask = order.iter().map(|&o| mask[o as usize]).collect();
+            let old = WallSprings {
+                mask: &mask,
+                start: &start,
+                hist: &hist,
+            };
+            self.lay_wall_springs(
+                |k| old.held(order[k] as usize),
+                |k, w| old.get(order[k] as usize, w),
+            );
+        }
+        let scratch = &mut self.scratch;
         let new_slot = &mut scratch.ids;
         new_slot.resize(order.len(), 0);
         for (k, &o) in order.iter().enumerate() {
@@ -739,6 +759,11 @@ impl World {
     /// next rebuild.
     /// With reordering, returns the renumbering applied (`order[k]`: the old slot of bead k).
     fn rebuild_neighbours(&mut self) -> Option<Vec<u32>> {
+        let springs = (
+            std::mem::take(&mut self.wall_mask),
+            std::mem::take(&mut self.wall_start),
+            std::mem::take(&mut self.wall_hist),
+        );
         let order = if self.reorder {
             let order = self
                 .neighbours
@@ -756,34 +781,129 @@ impl World {
                 .build(&self.beads.x, &self.beads.radius, self.effects.frictional());
             None
         };
+        let n = self.beads.len();
+        self.wall_mask.resize(n, 0);
         let walls = &self.walls;
-        if walls.is_empty() {
-            return order;
+        if !walls.is_empty() {
+            // A bead moves at most skin/2 before the next rebuild.
+            let reach = self
+                .effects
+                .lubrication
+                .filter(|l| l.walls)
+                .map_or(0.0, |l| l.outer_cutoff * 2.0);
+            let skin = self.neighbours.skin;
+            let b = &self.beads;
+            self.wall_mask
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(c, mask)| {
+                    for (k, m) in mask.iter_mut().enumerate() {
+                        let i = c * CHUNK + k;
+                        let a = b.radius[i];
+                        *m = 0;
+                        for (wi, wall) in walls.iter().enumerate() {
+                            if wall.envelope_distance(b.x[i]) < a * (1.0 + reach) + skin {
+                                *m |= 1 << wi;
+                            }
+                        }
+                    }
+                });
         }
-        // A bead moves at most skin/2 before the next rebuild.
-        let reach = self
-            .effects
-            .lubrication
-            .filter(|l| l.walls)
-            .map_or(0.0, |l| l.outer_cutoff * 2.0);
-        let skin = self.neighbours.skin;
-        let b = &self.beads;
+        // The springs follow their beads: bead k was in slot `order[k]` (they were taken out
+        // before the renumbering).
+        let (mask, start, hist) = springs;
+        let old = WallSprings {
+            mask: &mask,
+            start: &start,
+            hist: &hist,
+        };
+        match &order {
+            Some(order) => self.lay_wall_springs(
+                |k| old.held(order[k] as usize),
+                |k, w| old.get(order[k] as usize, w),
+            ),
+            None => self.lay_wall_springs(|k| old.held(k), |k, w| old.get(k, w)),
+        }
+        order
+    }
+
+    /// Lays the bead–wall springs out for the masks in `wall_mask`, each taken from
+    /// `old(bead, wall)` (zero where none was stretched; `held(bead)`: the walls, as bits, that
+    /// may hold one). A bead whose spring with a wall is stretched keeps that wall in its mask,
+    /// however far it is, until the spring is let go.
+    fn lay_wall_springs(
+        &mut self,
+        held: impl Fn(usize) -> u64 + Sync,
+        old: impl Fn(usize, usize) -> DVec3 + Sync,
+    ) {
+        let (n, nw) = (self.beads.len(), self.walls.len());
+        if !self.effects.frictional() || nw == 0 {
+            self.wall_start.clear();
+            self.wall_start.resize(n + 1, 0);
+            self.wall_hist.clear();
+            return;
+        }
         self.wall_mask
             .par_chunks_mut(CHUNK)
             .enumerate()
             .for_each(|(c, mask)| {
                 for (k, m) in mask.iter_mut().enumerate() {
                     let i = c * CHUNK + k;
-                    let a = b.radius[i];
-                    *m = 0;
-                    for (wi, wall) in walls.iter().enumerate() {
-                        if wall.envelope_distance(b.x[i]) < a * (1.0 + reach) + skin {
-                            *m |= 1 << wi;
+                    let mut more = held(i) & !*m;
+                    while more != 0 {
+                        let w = more.trailing_zeros() as usize;
+                        more &= more - 1;
+                        if old(i, w) != DVec3::ZERO {
+                            *m |= 1 << w;
                         }
                     }
                 }
             });
-        order
+        self.wall_start.clear();
+        self.wall_start.reserve(n + 1);
+        let mut total = 0u32;
+        self.wall_start.push(0);
+        for m in &self.wall_mask {
+            total += m.count_ones();
+            self.wall_start.push(total);
+        }
+        self.wall_hist.clear();
+        self.wall_hist.resize(total as usize, DVec3::ZERO);
+        let (start, mask) = (&self.wall_start, &self.wall_mask);
+        let sizes = (0..n.div_ceil(CHUNK))
+            .map(|c| (start[((c + 1) * CHUNK).min(n)] - start[c * CHUNK]) as usize);
+        split_mut(&mut self.wall_hist, sizes)
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(c, h)| {
+                let mut s = 0;
+                let i0 = c * CHUNK;
+                for (k, &m) in mask[i0..(i0 + CHUNK).min(n)].iter().enumerate() {
+                    let mut m = m;
+                    while m != 0 {
+                        h[s] = old(i0 + k, m.trailing_zeros() as usize);
+                        m &= m - 1;
+                        s += 1;
+                    }
+                }
+            });
+    }
+
+    /// The bead–wall springs as one array of every bead with every wall (bead i's with wall w
+    /// at i × walls + w; empty without friction).
+    fn wall_springs_dense(&self) -> Vec<DVec3> {
+        if !self.effects.frictional() {
+            return Vec::new();
+        }
+        let nw = self.walls.len();
+        let springs = WallSprings {
+            mask: &self.wall_mask,
+            start: &self.wall_start,
+            hist: &self.wall_hist,
+        };
+        (0..self.beads.len() * nw)
+            .map(|k| springs.get(k / nw, k % nw))
+            .collect()
     }
 
     /// Pair stage: each bead i evaluates its listed pairs (i < j), keeps the force and torque
@@ -867,7 +987,6 @@ impl World {
             ..
         } = &mut self.beads;
         let n = x.len();
-        let nw = self.walls.len();
         let ctx = BeadCtx {
             x,
             radius,
@@ -882,6 +1001,7 @@ impl World {
             pair_torque: &self.pair_torque,
             walls: &self.walls,
             wall_mask: &self.wall_mask,
+            wall_start: &self.wall_start,
             rotation: self.rotation,
             gravity: self.effects.gravity,
             dt: self.dt,
@@ -889,7 +1009,10 @@ impl World {
         };
         let nchunks = n.div_ceil(CHUNK);
         let hist: Vec<&mut [DVec3]> = if S::FRICTION {
-            self.wall_hist.chunks_mut(CHUNK * nw).collect()
+            let start = &self.wall_start;
+            let sizes =
+                (0..nchunks).map(|c| (start[((c + 1) * CHUNK).min(n)] - start[c * CHUNK]) as usize);
+            split_mut(&mut self.wall_hist, sizes)
         } else {
             (0..nchunks).map(|_| <&mut [DVec3]>::default()).collect()
         };
@@ -935,5 +1058,33 @@ impl<const KICK: bool> BeadStage for BeadPass<'_, KICK> {
     type Out = BeadChunk;
     fn run<S: Solid, W: WallFilm>(self, solid: S, film: W) -> BeadChunk {
         self.0.per_bead::<S, W, KICK>(solid, film)
+    }
+}
+
+/// The bead–wall springs of a build, as [`World::lay_wall_springs`] lays them out.
+struct WallSprings<'a> {
+    mask: &'a [u64],
+    start: &'a [u32],
+    hist: &'a [DVec3],
+}
+
+impl WallSprings<'_> {
+    /// The walls bead i holds a spring slot for.
+    fn held(&self, i: usize) -> u64 {
+        if self.start.len() != self.mask.len() + 1 {
+            return 0;
+        }
+        self.mask[i]
+    }
+
+    /// Bead i's spring with wall w (zero where it has none, or where the springs were never
+    /// laid out for these beads).
+    fn get(&self, i: usize, w: usize) -> DVec3 {
+        let m = self.mask.get(i).copied().unwrap_or(0);
+        if m & (1 << w) == 0 || self.start.len() != self.mask.len() + 1 {
+            return DVec3::ZERO;
+        }
+        let k = self.start[i] as usize + (m & ((1 << w) - 1)).count_ones() as usize;
+        self.hist.get(k).copied().unwrap_or(DVec3::ZERO)
     }
 }

@@ -55,8 +55,8 @@ impl World {
     /// The contacts' tangential springs: each listed pair's that holds one (slots i < j, the
     /// stretch as bead i sees it), and each bead's with each wall (bead i's at i × walls + w;
     /// empty without friction).
-    pub fn springs(&self) -> (PairSprings, &[DVec3]) {
-        (self.neighbours.histories(), &self.wall_hist)
+    pub fn springs(&self) -> (PairSprings, Vec<DVec3>) {
+        (self.neighbours.histories(), self.wall_springs_dense())
     }
 
     /// The springs another engine kept, slots as [`World::springs`] gives them: the list is
@@ -69,14 +69,16 @@ impl World {
         if !self.effects.frictional() {
             return Ok(());
         }
-        if walls.len() != self.wall_hist.len() {
+        let nw = self.walls.len();
+        if walls.len() != self.beads.len() * nw {
             return Err(RestoreError::Length {
                 what: "wall springs",
                 len: walls.len(),
                 beads: self.beads.len(),
             });
         }
-        self.wall_hist.copy_from_slice(walls);
+        let all = u64::MAX >> (64 - nw.max(1));
+        self.lay_wall_springs(|_| all, |k, w| walls[k * nw + w]);
         self.relist();
         self.take_pair_springs(pairs.iter().copied())
     }
@@ -132,7 +134,7 @@ impl World {
             w_end: self.w_end.clone(),
             x_build: self.neighbours.positions_at_build().to_vec(),
             pair_history: self.neighbours.histories(),
-            wall_history: self.wall_hist.clone(),
+            wall_history: self.wall_springs_dense(),
         }
     }
 
@@ -186,8 +188,11 @@ impl World {
         self.beads.w = s.w;
         self.v_end = s.v_end;
         self.w_end = s.w_end;
-        if self.effects.frictional() && s.wall_history.len() == self.wall_hist.len() {
-            self.wall_hist = s.wall_history;
+        let nw = self.walls.len();
+        if self.effects.frictional() && nw > 0 && s.wall_history.len() == n * nw {
+            let walls = &s.wall_history;
+            let all = u64::MAX >> (64 - nw);
+            self.lay_wall_springs(|_| all, |k, w| walls[k * nw + w]);
         }
         self.beads.x = s.x_build;
         // Only the saved histories count, not what this world's list carried.
