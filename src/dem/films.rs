@@ -75,8 +75,8 @@ pub struct FilmStats {
 
 /// A bead–bead film: compact indices i < j, its normal at the middle of the step, its X11A
 /// (averaged over the gap it sweeps) and the ln(1/ξ) of its Y functions, which with the
-/// pairs' factors and η give its resistance ([`Films::resistance`]). Half the size of the
-/// resistance itself, and the solve's passes stream the films once each.
+/// pairs' factors and η give its resistance ([`Films::resistance`]): 48 bytes, half the
+/// resistance's own, for the solve's passes to stream.
 #[derive(Clone, Copy, Debug)]
 struct PairFilm {
     i: u32,
