@@ -447,32 +447,42 @@ fn squeeze_pair(lam: f64) -> (Beads, f64, f64) {
     (beads, eta, expected)
 }
 
-/// Steps the pair of [`squeeze_pair`] until it stops closing; its gap then.
-fn squeeze_until_stopped(w: &mut beadmill::dem::World, a: f64, b: f64) -> f64 {
+/// Where the pair of [`squeeze_pair`] stops closing, and its analytic stopping gap: with
+/// explicit films at a twentieth of their bound, or implicit ones at a step that covers 2% of
+/// the starting gap (the pair closes tenfold within a few steps).
+fn squeeze_stop(lam: f64, implicit: bool) -> (f64, f64) {
+    use beadmill::dem::LubricationIntegrator;
+    let (beads, eta, expected) = squeeze_pair(lam);
+    let effects = Effects {
+        lubrication: Some(lubrication(eta)),
+        ..Default::default()
+    };
+    let mut w = world(beads, vec![], effects, None);
+    if implicit {
+        w.numerics.lubrication = LubricationIntegrator::Implicit;
+        let e = w.effects.clone();
+        w.set_effects(e);
+        assert!(w.lubrication_implicit());
+        w.dt = 0.02 * 0.04 * (A + A * lam) / 0.05;
+    } else {
+        w.dt /= 20.0;
+    }
     let u0 = w.beads.v[0].x - w.beads.v[1].x;
     let mut last = f64::INFINITY;
     for _ in 0..2_000_000 {
         w.step().unwrap();
-        let closing = w.beads.v[0].x - w.beads.v[1].x;
-        last = w.beads.x[1].x - w.beads.x[0].x - a - b;
-        if closing <= 1e-4 * u0 {
+        last = w.beads.x[1].x - w.beads.x[0].x - A - A * lam;
+        if w.beads.v[0].x - w.beads.v[1].x <= 1e-4 * u0 {
             break;
         }
     }
-    last
+    (last, expected)
 }
 
 #[test]
 fn invariant6_squeeze_trajectory_stops_at_the_analytic_gap() {
     for lam in [1.0, 0.5, 2.0] {
-        let (beads, eta, expected) = squeeze_pair(lam);
-        let effects = Effects {
-            lubrication: Some(lubrication(eta)),
-            ..Default::default()
-        };
-        let mut w = world(beads, vec![], effects, None);
-        w.dt /= 20.0;
-        let last = squeeze_until_stopped(&mut w, A, A * lam);
+        let (last, expected) = squeeze_stop(lam, false);
         assert!(
             rel(last, expected) < 0.01,
             "λ = {lam}: stopped at {last:e}, analytic {expected:e}"
@@ -480,26 +490,14 @@ fn invariant6_squeeze_trajectory_stops_at_the_analytic_gap() {
     }
 }
 
-/// The implicit films take each pair's own squeeze resistance: beads of radii a and λa, at a
-/// step that covers 2% of the starting gap, stop at the analytic gap of their λ within 2% (as
-/// the wall film below). With equal beads' X11A (its 1/ξ factor 2λ²/(1 + λ)³ is 0.148 at
-/// λ = 0.5 against 0.25) the pair would stop at more than twice the gap.
+/// The implicit films take each pair's own squeeze resistance: beads of radii a and λa stop at
+/// the analytic gap of their λ within 2% (as the wall film below). With equal beads' X11A (its
+/// 1/ξ factor 2λ²/(1 + λ)³ is 0.148 at λ = 0.5 against 0.25) the λ = 0.5 pair stops at 2.4
+/// times the gap: it fails.
 #[test]
 fn unequal_beads_squeeze_implicitly_to_their_analytic_gap() {
-    use beadmill::dem::LubricationIntegrator;
     for lam in [0.5, 2.0] {
-        let (beads, eta, expected) = squeeze_pair(lam);
-        let effects = Effects {
-            lubrication: Some(lubrication(eta)),
-            ..Default::default()
-        };
-        let mut w = world(beads, vec![], effects, None);
-        w.numerics.lubrication = LubricationIntegrator::Implicit;
-        let e = w.effects.clone();
-        w.set_effects(e);
-        assert!(w.lubrication_implicit());
-        w.dt = 0.02 * 0.04 * (A + A * lam) / 0.05;
-        let last = squeeze_until_stopped(&mut w, A, A * lam);
+        let (last, expected) = squeeze_stop(lam, true);
         assert!(
             rel(last, expected) < 0.02,
             "λ = {lam}: stopped at {last:e}, analytic {expected:e}"
