@@ -184,6 +184,8 @@ pub struct Films {
     index: Vec<u32>,
     /// By compact i; `start[k]..start[k + 1]` are the films of compact bead k as i.
     pairs: Vec<PairFilm>,
+    /// The films each chunk of beads found at the build, by bead id (kept for the next).
+    found: Vec<Vec<PairFilm>>,
     factors: Factors,
     eta: f64,
     start: Vec<usize>,
@@ -314,11 +316,15 @@ impl Films {
                 log,
             })
         };
-        let found: Vec<PairFilm> = (0..n)
-            .into_par_iter()
-            .with_min_len(CHUNK)
-            .flat_map_iter(|i| (nl.start[i]..nl.start[i + 1]).filter_map(move |p| pair_of(i, p)))
-            .collect();
+        // Each chunk of beads collects its films into a buffer kept from step to step.
+        let mut found = std::mem::take(&mut self.found);
+        found.resize_with(n.div_ceil(CHUNK), Vec::new);
+        found.par_iter_mut().enumerate().for_each(|(c, films)| {
+            films.clear();
+            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                films.extend((nl.start[i]..nl.start[i + 1]).filter_map(|p| pair_of(i, p)));
+            }
+        });
         type Found = (u32, u32, WallResistance, DVec3, DVec3);
         let halfway = Rotation::new(rotation.angle + 0.5 * rotation.omega * dt, rotation.omega);
         let wall_of = |i: usize| -> Vec<Found> {
@@ -374,7 +380,7 @@ impl Films {
         // The beads of the solve, in ascending id, and the compact indices.
         self.index.clear();
         self.index.resize(n, u32::MAX);
-        for f in &found {
+        for f in found.iter().flatten() {
             self.index[f.i as usize] = 0;
             self.index[f.j as usize] = 0;
         }
@@ -396,6 +402,7 @@ impl Films {
             None => Factors::PerFilm(
                 found
                     .iter()
+                    .flatten()
                     .map(|f| {
                         let (ai, aj) = (b.radius[f.i as usize], b.radius[f.j as usize]);
                         PairFactors::new(ai, aj).with_log_weight(lw)
@@ -404,11 +411,12 @@ impl Films {
             ),
         };
         self.pairs.clear();
-        self.pairs.extend(found.iter().map(|f| PairFilm {
+        self.pairs.extend(found.iter().flatten().map(|f| PairFilm {
             i: idx[f.i as usize],
             j: idx[f.j as usize],
             ..*f
         }));
+        self.found = found;
         self.walls.clear();
         self.walls
             .extend(found_walls.iter().map(|&(i, wall, r, vw, point)| WallFilm {
