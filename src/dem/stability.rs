@@ -139,7 +139,9 @@ fn implicit_lubrication(
 /// default tolerance, each a pass over every film). 9, about their geometric mean, keeps the
 /// time lost on a wrong choice within 1.15× on either mill. The explicit path needs 8.8× the
 /// contact's steps at 1 Pa s with dry walls, so it stays explicit up to about 1 Pa s (and
-/// 0.5 Pa s with wet walls, whose stiffer films halve the explicit bound).
+/// 0.5 Pa s with wet walls, whose stiffer films halve the explicit bound). Measured again with
+/// the solve's films at half their size: 7.4–10.2× on ls1-small, 7.6–8.4× on the full mill, a
+/// spread wider than the change.
 pub const AUTO_IMPLICIT_FACTOR: f64 = 9.0;
 
 /// Whether a world with these beads, effects and numerics integrates its bead–bead

@@ -838,8 +838,8 @@ impl World {
     ) {
         let (n, nw) = (self.beads.len(), self.walls.len());
         if !self.effects.frictional() || nw == 0 {
+            // No springs: none laid out, none to carry.
             self.wall_start.clear();
-            self.wall_start.resize(n + 1, 0);
             self.wall_hist.clear();
             return;
         }
@@ -887,6 +887,17 @@ impl World {
                     }
                 }
             });
+    }
+
+    /// Lays out the bead–wall springs given as one array of every bead with every wall (bead
+    /// i's with wall w at i × walls + w), as [`World::springs`] and checkpoints hold them.
+    pub(super) fn lay_wall_springs_dense(&mut self, dense: &[DVec3]) {
+        let nw = self.walls.len();
+        if nw == 0 || dense.len() != self.beads.len() * nw {
+            return;
+        }
+        let all = u64::MAX >> (64 - nw);
+        self.lay_wall_springs(|_| all, |k, w| dense[k * nw + w]);
     }
 
     /// The bead–wall springs as one array of every bead with every wall (bead i's with wall w
@@ -1069,7 +1080,8 @@ struct WallSprings<'a> {
 }
 
 impl WallSprings<'_> {
-    /// The walls bead i holds a spring slot for.
+    /// The walls bead i holds a spring for (none where no springs are laid out: without
+    /// friction, or before the first build).
     fn held(&self, i: usize) -> u64 {
         if self.start.len() != self.mask.len() + 1 {
             return 0;
@@ -1077,14 +1089,12 @@ impl WallSprings<'_> {
         self.mask[i]
     }
 
-    /// Bead i's spring with wall w (zero where it has none, or where the springs were never
-    /// laid out for these beads).
+    /// Bead i's spring with wall w (zero where it holds none).
     fn get(&self, i: usize, w: usize) -> DVec3 {
-        let m = self.mask.get(i).copied().unwrap_or(0);
-        if m & (1 << w) == 0 || self.start.len() != self.mask.len() + 1 {
+        let m = self.held(i);
+        if m & (1 << w) == 0 {
             return DVec3::ZERO;
         }
-        let k = self.start[i] as usize + (m & ((1 << w) - 1)).count_ones() as usize;
-        self.hist.get(k).copied().unwrap_or(DVec3::ZERO)
+        self.hist[self.start[i] as usize + (m & ((1 << w) - 1)).count_ones() as usize]
     }
 }

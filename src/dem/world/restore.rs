@@ -77,8 +77,7 @@ impl World {
                 beads: self.beads.len(),
             });
         }
-        let all = u64::MAX >> (64 - nw.max(1));
-        self.lay_wall_springs(|_| all, |k, w| walls[k * nw + w]);
+        self.lay_wall_springs_dense(walls);
         self.relist();
         self.take_pair_springs(pairs.iter().copied())
     }
@@ -188,11 +187,9 @@ impl World {
         self.beads.w = s.w;
         self.v_end = s.v_end;
         self.w_end = s.w_end;
-        let nw = self.walls.len();
-        if self.effects.frictional() && nw > 0 && s.wall_history.len() == n * nw {
-            let walls = &s.wall_history;
-            let all = u64::MAX >> (64 - nw);
-            self.lay_wall_springs(|_| all, |k, w| walls[k * nw + w]);
+        // Saved springs that do not fit (none saved, other walls) leave this world's own.
+        if self.effects.frictional() {
+            self.lay_wall_springs_dense(&s.wall_history);
         }
         self.beads.x = s.x_build;
         // Only the saved histories count, not what this world's list carried.
