@@ -539,27 +539,36 @@ pub fn swept_exponent(
         let h1 = if closing { h0 - t } else { h0 + t };
         integral(h1) / t * dt / m_red
     };
-    let f = |t: f64| reach * mean(x_of(t)) - t;
-    // The first guess: the travel at the film's resistance where the step starts.
+    // f(t) and the exponent it was taken at (the root's exponent is the answer).
+    let f = |t: f64| {
+        let x = x_of(t);
+        (reach * mean(x) - t, x)
+    };
+    // The first guess: the travel at the film's resistance where the step starts; where the
+    // film barely changes over it, it is the root already.
     let t1 = reach * mean(x0);
-    let f1 = f(t1);
+    let (f1, x1) = f(t1);
+    if f1.abs() <= 1e-4 * t1 {
+        return x1;
+    }
     let ((mut a, mut fa), (mut b, mut fb)) = if f1 <= 0.0 {
         ((0.0, t1), (t1, f1))
     } else {
-        let fr = f(reach);
+        let (fr, xr) = f(reach);
         if fr >= 0.0 {
-            return x_of(reach);
+            return xr;
         }
         ((t1, f1), (reach, fr))
     };
-    let mut t = t1;
+    let mut x = x1;
     let mut last = 0;
     for _ in 0..40 {
         if fb == fa {
             break;
         }
-        t = (a * fb - b * fa) / (fb - fa);
-        let ft = f(t);
+        let t = (a * fb - b * fa) / (fb - fa);
+        let ft;
+        (ft, x) = f(t);
         if ft.abs() <= 1e-4 * t || b - a <= 1e-6 * t {
             break;
         }
@@ -577,7 +586,7 @@ pub fn swept_exponent(
             last = -1;
         }
     }
-    x_of(t)
+    x
 }
 
 #[cfg(test)]
