@@ -206,15 +206,10 @@ pub struct Films {
     p0: Q,
     qd: Q,
     impulse: Q,
-    /// Scratch of the solver: u = q_n + Δt M⁻¹P, y the first solve's solution, and the
-    /// K-products `kq0`, `ku`, `ky` of q_n, u, y and `kqd` of the second solve's guess.
+    /// Scratch of the solver (`kq0`: K q_n).
     rhs: Q,
-    u: Q,
-    y: Q,
     kq0: Q,
-    ku: Q,
-    ky: Q,
-    kqd: Q,
+    y: Q,
     r: Q,
     z: Q,
     p: Q,
@@ -727,10 +722,7 @@ impl Films {
         (self.impulse, self.qd, self.q0) = (cq, qd, q0);
     }
 
-    /// Solves for the drift velocity q_d, from q_n. Each solve starts from the best guess, in
-    /// K's norm, among the combinations of the vectors whose K-products are known already:
-    /// q_n and u = q_n + Δt M⁻¹P (the right-hand side's pass gives C u) for the first, and
-    /// those and its solution y (K y = rhs − its residual) for the second.
+    /// Solves for the drift velocity q_d, from q_n.
     fn drift(&mut self, beads: &Beads, tol: f64, max_iter: u64) {
         let (dt, nc) = (self.dt, self.beads.len());
         for k in 0..nc {
@@ -738,60 +730,44 @@ impl Films {
             self.p0.v[k] = beads.f[i] + self.g.v[k];
             self.p0.w[k] = beads.t[i] + self.g.w[k];
         }
-        // rhs = M q_n + ½Δt P + α²Δt C u, u = q_n + Δt M⁻¹ P; and K u = M u + αΔt C u.
-        let mut u = std::mem::take(&mut self.u);
+        // rhs = M q_n + ½Δt P + α²Δt C (q_n + Δt M⁻¹ P).
+        let mut u = std::mem::take(&mut self.y);
         u.resize(nc);
         for k in 0..nc {
             u.v[k] = self.q0.v[k] + self.p0.v[k] * (dt / self.mass[k]);
             u.w[k] = self.q0.w[k] + self.p0.w[k] * (dt / self.inertia[k]);
         }
-        let mut ku = std::mem::take(&mut self.ku);
-        ku.resize(nc);
-        self.resist(&u, &mut ku);
-        let mut rhs = std::mem::take(&mut self.rhs);
-        rhs.resize(nc);
-        let (s2, s) = (ALPHA * ALPHA * dt, ALPHA * dt);
+        let mut cu = std::mem::take(&mut self.rhs);
+        cu.resize(nc);
+        self.resist(&u, &mut cu);
+        let s = ALPHA * ALPHA * dt;
         for k in 0..nc {
-            let (m, i) = (self.mass[k], self.inertia[k]);
-            rhs.v[k] = self.q0.v[k] * m + self.p0.v[k] * (0.5 * dt) + ku.v[k] * s2;
-            rhs.w[k] = self.q0.w[k] * i + self.p0.w[k] * (0.5 * dt) + ku.w[k] * s2;
-            ku.v[k] = u.v[k] * m + ku.v[k] * s;
-            ku.w[k] = u.w[k] * i + ku.w[k] * s;
+            cu.v[k] = self.q0.v[k] * self.mass[k] + self.p0.v[k] * (0.5 * dt) + cu.v[k] * s;
+            cu.w[k] = self.q0.w[k] * self.inertia[k] + self.p0.w[k] * (0.5 * dt) + cu.w[k] * s;
         }
+        self.rhs = cu;
+        // K y = rhs, guessed from q_d ≈ q_n (exact in a steady drift): y = M⁻¹ K q_n.
+        // (u is spent: its storage takes y.)
         let q0 = std::mem::take(&mut self.q0);
         let mut kq0 = std::mem::take(&mut self.kq0);
         kq0.resize(nc);
         self.apply_k(&q0, &mut kq0);
-        // K y = rhs: y = (1 + αA) q_d, which lies between q_n + ½Δt M⁻¹P (no film) and
-        // (1 − α) q_n + α u (a steady drift).
-        let mut y = std::mem::take(&mut self.y);
-        let mut ky = std::mem::take(&mut self.ky);
-        y.resize(nc);
-        ky.resize(nc);
-        best_guess(&[(&q0, &kq0), (&u, &ku)], &rhs, &mut y, &mut ky);
-        self.rhs = rhs;
-        self.solve(&mut y, Some(&ky), tol, max_iter);
+        let mut y = u;
         for k in 0..nc {
-            ky.v[k] = self.rhs.v[k] - self.r.v[k];
-            ky.w[k] = self.rhs.w[k] - self.r.w[k];
+            y.v[k] = kq0.v[k] / self.mass[k];
+            y.w[k] = kq0.w[k] / self.inertia[k];
         }
-        // K q_d = M y.
+        self.solve(&mut y, None, tol, max_iter);
+        // K q_d = M y, from q_n, whose K q_n is known.
         for k in 0..nc {
             self.rhs.v[k] = y.v[k] * self.mass[k];
             self.rhs.w[k] = y.w[k] * self.inertia[k];
         }
         let mut qd = std::mem::take(&mut self.qd);
-        let mut kqd = std::mem::take(&mut self.kqd);
-        kqd.resize(nc);
-        best_guess(
-            &[(&q0, &kq0), (&u, &ku), (&y, &ky)],
-            &self.rhs,
-            &mut qd,
-            &mut kqd,
-        );
-        self.solve(&mut qd, Some(&kqd), tol, max_iter);
+        qd.v.copy_from_slice(&q0.v);
+        qd.w.copy_from_slice(&q0.w);
+        self.solve(&mut qd, Some(&kq0), tol, max_iter);
         (self.qd, self.q0, self.y, self.kq0) = (qd, q0, y, kq0);
-        (self.u, self.ku, self.ky, self.kqd) = (u, ku, ky, kqd);
     }
 
     /// The beads were moved to other slots (`new_slot[old]`); the films of the step follow.
@@ -914,66 +890,6 @@ fn step_cg(pre: &[(DMat3, DMat3)], x: &mut Q, r: &mut Q, z: &mut Q, p: &Q, kp: &
     partial.iter().sum()
 }
 
-/// The best guess for K x = `rhs` among the combinations x = Σ c_i b_i of `basis` (vectors b
-/// with their K b), in K's norm: Σ_j (b_i · K b_j) c_j = b_i · rhs, solved by Cholesky; a
-/// vector that (nearly) repeats the ones before it is left out. `kx` = K x.
-fn best_guess(basis: &[(&Q, &Q)], rhs: &Q, x: &mut Q, kx: &mut Q) {
-    const MAX: usize = 3;
-    let n = basis.len();
-    assert!(n <= MAX);
-    let mut g = [[0.0f64; MAX]; MAX];
-    let mut f = [0.0f64; MAX];
-    for i in 0..n {
-        for j in 0..=i {
-            let gij = 0.5 * (dot(basis[i].0, basis[j].1) + dot(basis[j].0, basis[i].1));
-            (g[i][j], g[j][i]) = (gij, gij);
-        }
-        f[i] = dot(basis[i].0, rhs);
-    }
-    // G = L Lᵀ, L kept in g's lower triangle; a left-out vector's row and column are zero.
-    let mut kept = [false; MAX];
-    for i in 0..n {
-        let diag = g[i][i];
-        for j in 0..i {
-            if kept[j] {
-                let lij = g[i][j];
-                for k in i..n {
-                    g[k][i] -= lij * g[k][j];
-                }
-            }
-        }
-        kept[i] = g[i][i] > 1e-10 * diag && diag > 0.0;
-        let l = if kept[i] { g[i][i].sqrt() } else { 0.0 };
-        for k in i..n {
-            g[k][i] = if kept[i] { g[k][i] / l } else { 0.0 };
-        }
-    }
-    let mut c = [0.0f64; MAX];
-    for i in 0..n {
-        if kept[i] {
-            c[i] = (f[i] - (0..i).map(|j| g[i][j] * c[j]).sum::<f64>()) / g[i][i];
-        }
-    }
-    for i in (0..n).rev() {
-        if kept[i] {
-            c[i] = (c[i] - (i + 1..n).map(|j| g[j][i] * c[j]).sum::<f64>()) / g[i][i];
-        }
-    }
-    let combine = |out: &mut Q, second: bool| {
-        out.update(|k, v, w| {
-            (*v, *w) = (DVec3::ZERO, DVec3::ZERO);
-            for (i, &(b, kb)) in basis.iter().enumerate() {
-                let b = if second { kb } else { b };
-                *v += b.v[k] * c[i];
-                *w += b.w[k] * c[i];
-            }
-            0.0
-        });
-    };
-    combine(x, false);
-    combine(kx, true);
-}
-
 /// p = z + β p.
 fn xpay(p: &mut Q, z: &Q, beta: f64) {
     p.update(|k, v, w| {
@@ -1004,72 +920,5 @@ mod tests {
             last = g;
         }
         assert!(decay_factor(1e6) < 2e-6);
-    }
-
-    /// The solves' first guess is the K-norm best combination of the vectors given: a
-    /// right-hand side that is K of a combination gives that combination back (a guess off
-    /// by a factor or a sign in any coefficient, or a K-product not matching its vector, fails
-    /// at 1e-12), and a vector repeating another is left out without spoiling the rest.
-    #[test]
-    fn the_first_guess_is_the_best_combination_of_its_basis() {
-        let n = 5;
-        let k_of = |q: &Q| {
-            let mut out = Q::default();
-            out.resize(n);
-            for k in 0..n {
-                let s = 1.0 + k as f64;
-                out.v[k] = q.v[k] * s + DVec3::new(q.v[k].y, q.v[k].x, 0.0) * 0.25;
-                out.w[k] = q.w[k] * (0.5 * s);
-            }
-            out
-        };
-        let vec_of = |seed: f64| {
-            let mut q = Q::default();
-            q.resize(n);
-            for k in 0..n {
-                let t = seed * (k as f64 + 1.0);
-                q.v[k] = DVec3::new(t.sin(), (2.0 * t).cos(), t.cos() * 0.3);
-                q.w[k] = DVec3::new((3.0 * t).sin(), 0.5, -t.sin());
-            }
-            q
-        };
-        let (a, b, c) = (vec_of(0.7), vec_of(1.9), vec_of(3.1));
-        let (ka, kb, kc) = (k_of(&a), k_of(&b), k_of(&c));
-        let mut want = Q::default();
-        want.resize(n);
-        for k in 0..n {
-            want.v[k] = a.v[k] * 2.0 - b.v[k] * 3.0 + c.v[k] * 0.5;
-            want.w[k] = a.w[k] * 2.0 - b.w[k] * 3.0 + c.w[k] * 0.5;
-        }
-        let rhs = k_of(&want);
-        let (mut x, mut kx) = (Q::default(), Q::default());
-        x.resize(n);
-        kx.resize(n);
-        let close = |p: &Q, q: &Q| {
-            (0..n).all(|k| (p.v[k] - q.v[k]).length() < 1e-12 && (p.w[k] - q.w[k]).length() < 1e-12)
-        };
-        best_guess(&[(&a, &ka), (&b, &kb), (&c, &kc)], &rhs, &mut x, &mut kx);
-        assert!(close(&x, &want) && close(&kx, &rhs));
-        // The second of b repeats it: b's coefficient is taken by the first alone.
-        best_guess(
-            &[(&a, &ka), (&b, &kb), (&b, &kb)],
-            &k_of(&want),
-            &mut x,
-            &mut kx,
-        );
-        assert!(close(&kx, &k_of(&x)));
-        let mut ab = Q::default();
-        ab.resize(n);
-        for k in 0..n {
-            ab.v[k] = a.v[k] * 2.0 - b.v[k] * 3.0;
-            ab.w[k] = a.w[k] * 2.0 - b.w[k] * 3.0;
-        }
-        best_guess(
-            &[(&a, &ka), (&b, &kb), (&b, &kb)],
-            &k_of(&ab),
-            &mut x,
-            &mut kx,
-        );
-        assert!(close(&x, &ab));
     }
 }
