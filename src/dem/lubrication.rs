@@ -628,4 +628,34 @@ mod tests {
             }
         }
     }
+
+    /// A film that barely changes over the gap it sweeps (a pair closing at 0.1 mm/s from 10 µm,
+    /// x ≈ 0.4: inside the root find) is answered from the first guess with one evaluation of
+    /// the swept film — the root find before took three or more (bracket, a step, the answer
+    /// again) — and the answer still solves the travel equation within the iteration's 1e-4.
+    #[test]
+    fn a_film_that_barely_changes_takes_one_evaluation() {
+        let a = 0.9e-3;
+        let p = PairFactors::new(a, a);
+        let (h_in, h_out) = (0.001 * 2.0 * a, 0.05 * 2.0 * a);
+        let m_red = 0.5 * 3800.0 * 4.0 / 3.0 * PI * a * a * a;
+        let mean = super::super::films::drift_factor;
+        let (eta, h0, un, dt) = (1.0, 1e-5, -1e-4, 6e-6);
+        let c0 = eta * p.xa(2.0 * h0 / (2.0 * a));
+        assert!(c0 * dt / m_red > 0.05, "the case must reach the root find");
+        let swept = xa_swept(&p, 2.0 * a, h_in, h_out, h0);
+        let calls = std::cell::Cell::new(0);
+        let integral = |h1: f64| {
+            calls.set(calls.get() + 1);
+            eta * swept(h1)
+        };
+        let x = swept_exponent(un, h0, dt, m_red, c0, mean, integral);
+        assert_eq!(calls.get(), 1);
+        let t = f64::abs(un) * dt * mean(x);
+        let back = eta * swept(h0 - t) / t * dt / m_red;
+        assert!(
+            (back - x).abs() <= 1e-4 * x,
+            "x {x}, from its travel {back}"
+        );
+    }
 }
