@@ -103,6 +103,12 @@ impl ContactModel {
         }
     }
 
+    /// The coefficients of every bead–bead contact, where all beads are the same.
+    #[inline]
+    pub fn uniform_pair(&self) -> Option<PairCoeffs> {
+        self.uniform_pair
+    }
+
     /// Bead–wall coefficients (the wall has infinite mass and radius).
     #[inline]
     pub fn wall(&self, a: f64, m: f64) -> PairCoeffs {
@@ -258,12 +264,11 @@ pub fn contact<const FRICTION: bool>(
     // dashpot impulse γ(δ + |v_n| Δt/2) of that whole interval. Without this the first step's
     // dashpot impulse depends on where the contact began within the step, an O(Δt) error that
     // dominates strongly damped contacts (e = 0.2 is off by up to 7% at Δt = t_c/50).
+    // (Each quantity below is computed on both sides of its condition, then chosen: the law
+    // has no branch, and a batch of contacts runs as one vector loop, [`ContactBatch::run`].)
     let approach = -vn * dt;
-    let onset = if delta < approach {
-        delta / approach + 0.5
-    } else {
-        1.0
-    };
+    let fresh = delta / approach + 0.5;
+    let onset = if delta < approach { fresh } else { 1.0 };
     let fn_trial = c.kn * delta - c.gn * vn * onset;
     let fnorm = fn_trial.max(0.0);
     // Power balance of the normal part: d(KE)/dt = F_n v_n, dU/dt = −k δ v_n.
@@ -278,15 +283,13 @@ pub fn contact<const FRICTION: bool>(
     if FRICTION {
         let vt = now.slip(n);
         // Keep the history in the tangent plane, preserving its length.
-        let mut u = *hist;
-        let u2_old = u.length_squared();
-        if u2_old > 0.0 {
-            u -= n * u.dot(n);
-            let u2 = u.length_squared();
-            if u2 > 0.0 {
-                u *= (u2_old / u2).sqrt();
-            }
-        }
+        let held = *hist;
+        let u2_old = held.length_squared();
+        let flat = held - n * held.dot(n);
+        let u2 = flat.length_squared();
+        let stretch = (u2_old / u2).sqrt();
+        let flat = flat * if u2 > 0.0 { stretch } else { 1.0 };
+        let mut u = if u2_old > 0.0 { flat } else { held };
         let u_old = u;
         let slip_half = half.slip(n);
         u += slip_half * dt;
@@ -298,11 +301,8 @@ pub fn contact<const FRICTION: bool>(
         // backwards by γ_t v_t/k_t when the dashpot dominates, and as the slip slows that
         // stretch pulls the force below the cap in mid-slide: the friction impulse then falls
         // short of μ ∫F_n dt by 15% for e = 0.2.)
-        let s = if ft2 > cap * cap {
-            cap / ft2.sqrt()
-        } else {
-            1.0
-        };
+        let capped = cap / ft2.sqrt();
+        let s = if ft2 > cap * cap { capped } else { 1.0 };
         let u_new = u * s;
         let ft = ft * s;
         *hist = u_new;
@@ -318,4 +318,264 @@ pub fn contact<const FRICTION: bool>(
         out.elastic += 0.5 * c.kt * u_new.length_squared();
     }
     out
+}
+
+/// How many contacts a [`ContactBatch`] holds.
+pub const BATCH: usize = 32;
+
+/// One value per contact of a batch.
+pub type Lanes = [f64; BATCH];
+
+/// One vector per contact of a batch, one array per component.
+#[derive(Clone, Copy, Debug)]
+pub struct Lanes3 {
+    pub x: Lanes,
+    pub y: Lanes,
+    pub z: Lanes,
+}
+
+impl Default for Lanes3 {
+    fn default() -> Self {
+        Self {
+            x: [0.0; BATCH],
+            y: [0.0; BATCH],
+            z: [0.0; BATCH],
+        }
+    }
+}
+
+impl Lanes3 {
+    #[inline(always)]
+    pub fn get(&self, q: usize) -> DVec3 {
+        DVec3::new(self.x[q], self.y[q], self.z[q])
+    }
+
+    #[inline(always)]
+    pub fn set(&mut self, q: usize, v: DVec3) {
+        self.x[q] = v.x;
+        self.y[q] = v.y;
+        self.z[q] = v.z;
+    }
+}
+
+/// Bead–bead contacts gathered from a chunk's pairs, one array per quantity, so that
+/// [`ContactBatch::run`] evaluates [`contact`] over them as one loop without branches that the
+/// compiler vectorises: a contact's chain of square roots and divisions is long, and only
+/// independent contacts side by side keep the core busy while it runs.
+#[derive(Clone, Debug)]
+pub struct ContactBatch {
+    pub len: usize,
+    /// Where each contact came from: its pair slot and its bead i, as the caller counts them.
+    pub slot: [u32; BATCH],
+    pub bead: [u32; BATCH],
+    /// x_i − x_j and its length.
+    pub d: Lanes3,
+    pub r: Lanes,
+    /// The overlap a_i + a_j − r.
+    pub delta: Lanes,
+    pub ai: Lanes,
+    pub aj: Lanes,
+    pub mi: Lanes,
+    pub mj: Lanes,
+    /// The relative motion at the end of the step and at its middle ([`RelativeMotion`]).
+    pub v: Lanes3,
+    pub w_arm: Lanes3,
+    pub v_half: Lanes3,
+    pub w_arm_half: Lanes3,
+    /// The tangential springs, updated in place by [`ContactBatch::run`].
+    pub hist: Lanes3,
+    /// What [`ContactBatch::run`] gives each contact ([`ContactOut`]).
+    pub force: Lanes3,
+    pub torque_i: Lanes3,
+    pub torque_j: Lanes3,
+    pub dissipated_normal: Lanes,
+    pub dissipated_tangential: Lanes,
+    pub elastic: Lanes,
+}
+
+impl Default for ContactBatch {
+    fn default() -> Self {
+        Self {
+            len: 0,
+            slot: [0; BATCH],
+            bead: [0; BATCH],
+            d: Lanes3::default(),
+            r: [0.0; BATCH],
+            delta: [0.0; BATCH],
+            ai: [0.0; BATCH],
+            aj: [0.0; BATCH],
+            mi: [0.0; BATCH],
+            mj: [0.0; BATCH],
+            v: Lanes3::default(),
+            w_arm: Lanes3::default(),
+            v_half: Lanes3::default(),
+            w_arm_half: Lanes3::default(),
+            hist: Lanes3::default(),
+            force: Lanes3::default(),
+            torque_i: Lanes3::default(),
+            torque_j: Lanes3::default(),
+            dissipated_normal: [0.0; BATCH],
+            dissipated_tangential: [0.0; BATCH],
+            elastic: [0.0; BATCH],
+        }
+    }
+}
+
+impl ContactBatch {
+    pub fn is_full(&self) -> bool {
+        self.len == BATCH
+    }
+
+    /// [`contact`] for each contact of the batch, with the coefficients `coeffs(a_i, a_j, m_i,
+    /// m_j)`; the same bits as one call per contact. The normal is (x_i − x_j)/r, or x̂ where
+    /// the centres coincide (r ≤ 10⁻¹² (a_i + a_j)).
+    #[inline(always)]
+    pub fn run<const FRICTION: bool>(
+        &mut self,
+        coeffs: impl Fn(f64, f64, f64, f64) -> PairCoeffs,
+        dt: f64,
+    ) {
+        for q in 0..self.len.min(BATCH) {
+            let (ai, aj, r) = (self.ai[q], self.aj[q], self.r[q]);
+            let unit = self.d.get(q) / r;
+            let n = if r > 1e-12 * (ai + aj) { unit } else { DVec3::X };
+            let now = RelativeMotion {
+                v: self.v.get(q),
+                w_arm: self.w_arm.get(q),
+            };
+            let half = if FRICTION {
+                RelativeMotion {
+                    v: self.v_half.get(q),
+                    w_arm: self.w_arm_half.get(q),
+                }
+            } else {
+                now
+            };
+            let c = coeffs(ai, aj, self.mi[q], self.mj[q]);
+            let mut hist = self.hist.get(q);
+            let out = contact::<FRICTION>(&c, n, self.delta[q], now, half, ai, aj, dt, &mut hist);
+            self.hist.set(q, hist);
+            self.force.set(q, out.force);
+            self.torque_i.set(q, out.torque_i);
+            self.torque_j.set(q, out.torque_j);
+            self.dissipated_normal[q] = out.dissipated_normal;
+            self.dissipated_tangential[q] = out.dissipated_tangential;
+            self.elastic[q] = out.elastic;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    /// Contacts of every kind the law branches on, side by side in one batch: fresh (the onset
+    /// fraction below one), sticking, sliding (the Coulomb cap), springs out of the tangent
+    /// plane or unstretched, and centres that coincide. 1.8 mm beads of zirconium silicate.
+    fn contacts(rng: &mut SplitMix64) -> (ContactBatch, Vec<DVec3>) {
+        let (a, aij) = (0.9e-3, 1.8e-3);
+        let mut b = ContactBatch::default();
+        let mut normals = Vec::new();
+        let vec = |rng: &mut SplitMix64, s: f64| {
+            DVec3::new(rng.normal(), rng.normal(), rng.normal()) * s
+        };
+        for q in 0..BATCH - 3 {
+            let delta = rng.range(0.0, 2e-6);
+            let n = vec(rng, 1.0).normalize();
+            let r = aij - delta;
+            b.d.set(q, n * r);
+            b.r[q] = r;
+            normals.push(b.d.get(q) / r);
+            b.delta[q] = delta;
+            // The spring: none, small, or far past the cap (sliding); slow contacts stick,
+            // fast ones may have begun within the step.
+            let stretch = [0.0, 1e-9, 1e-5][q % 3];
+            let speed = [0.01, 0.01, 2.0][q % 3];
+            b.hist.set(q, vec(rng, stretch));
+            for (v, s) in [
+                (&mut b.v, speed),
+                (&mut b.w_arm, speed),
+                (&mut b.v_half, speed),
+                (&mut b.w_arm_half, speed),
+            ] {
+                v.set(q, vec(rng, s));
+            }
+        }
+        // Coincident centres.
+        let q = BATCH - 3;
+        b.r[q] = 0.0;
+        b.delta[q] = aij;
+        normals.push(DVec3::X);
+        b.len = BATCH - 2;
+        for q in 0..b.len {
+            (b.ai[q], b.aj[q], b.mi[q], b.mj[q]) = (a, a, 1.2e-5, 1.2e-5);
+            b.slot[q] = q as u32;
+        }
+        (b, normals)
+    }
+
+    fn check<const FRICTION: bool>() {
+        let material = ContactMaterial {
+            stiffness: Stiffness::Hooke {
+                youngs_modulus: 2.1e11,
+                poisson: 0.3,
+                characteristic_velocity: 1.0,
+            },
+            kt_ratio: 2.0 / 7.0,
+            gamma_t_ratio: 1.0,
+            restitution: 0.5,
+            friction: 0.3,
+        };
+        let model = ContactModel::new(material, Some((0.9e-3, 1.2e-5)));
+        let mut rng = SplitMix64::new(7);
+        let (mut b, normals) = contacts(&mut rng);
+        let before = b.clone();
+        let coeffs = |ai, aj, mi, mj| model.pair(ai, aj, mi, mj);
+        b.run::<FRICTION>(coeffs, 6e-7);
+        let (mut slid, mut fresh) = (0, 0);
+        for (q, &n) in normals.iter().enumerate() {
+            let now = RelativeMotion {
+                v: before.v.get(q),
+                w_arm: before.w_arm.get(q),
+            };
+            let half = RelativeMotion {
+                v: before.v_half.get(q),
+                w_arm: before.w_arm_half.get(q),
+            };
+            let half = if FRICTION { half } else { now };
+            let mut hist = before.hist.get(q);
+            let c = coeffs(before.ai[q], before.aj[q], before.mi[q], before.mj[q]);
+            let out = contact::<FRICTION>(&c, n, before.delta[q], now, half, 0.9e-3, 0.9e-3, 6e-7, &mut hist);
+            let same = |a: DVec3, b: DVec3| a.to_array().map(f64::to_bits) == b.to_array().map(f64::to_bits);
+            assert!(same(b.force.get(q), out.force), "force of contact {q}");
+            assert!(same(b.torque_i.get(q), out.torque_i), "torque on i of contact {q}");
+            assert!(same(b.torque_j.get(q), out.torque_j), "torque on j of contact {q}");
+            assert!(same(b.hist.get(q), hist), "spring of contact {q}");
+            for (x, y) in [
+                (b.dissipated_normal[q], out.dissipated_normal),
+                (b.dissipated_tangential[q], out.dissipated_tangential),
+                (b.elastic[q], out.elastic),
+            ] {
+                assert_eq!(x.to_bits(), y.to_bits(), "energies of contact {q}");
+            }
+            let ft = out.force - n * out.normal;
+            slid += (ft.length() >= 0.999 * c.mu * out.normal && out.normal > 0.0) as usize;
+            fresh += (before.delta[q] < -now.v.dot(n) * 6e-7) as usize;
+        }
+        // The lanes past the batch's length are left as they were.
+        assert_eq!(b.force.get(b.len).to_array(), [0.0; 3]);
+        // The cases the law branches on were all there.
+        if FRICTION {
+            assert!(slid > 0 && slid < b.len, "{slid} of {} sliding", b.len);
+        }
+        assert!(fresh > 0 && fresh < b.len, "{fresh} of {} fresh", b.len);
+    }
+
+    /// A batch gives each contact the same bits as one call of the law per contact.
+    #[test]
+    fn a_batch_gives_each_contact_the_bits_of_one_call() {
+        check::<true>();
+        check::<false>();
+    }
 }

@@ -2,7 +2,7 @@
 //! walls, body forces, second half kick). Generic over the laws of [`super::pipeline`], so each
 //! world runs a kernel with only its own effects compiled in.
 
-use super::contact::RelativeMotion;
+use super::contact::{ContactBatch, RelativeMotion, BATCH};
 use super::ledger::Tally;
 use super::pipeline::{FilmSite, PairFilm, Partners, Solid, Touch, WallFilm, WallSite};
 use super::walls::{Rotation, Wall};
@@ -42,6 +42,9 @@ impl PairCtx<'_> {
         pt: &mut [DVec3],
         hist: &mut [DVec3],
     ) -> Tally {
+        if S::ON && !M::FORCES {
+            return self.chunk_batched(solid, film, i0, f, t, pf, pt, hist);
+        }
         // The laws as locals: their constants stay in registers, clear of the slices written.
         let (solid, film) = (*solid, *film);
         let mut tally = Tally::default();
@@ -117,7 +120,7 @@ impl PairCtx<'_> {
                             tally.contacts += 1;
                         }
                     } else if S::FRICTION && *hk != DVec3::ZERO {
-                        solid.apart(partners(), hk, &mut tally);
+                        tally.dissipated_friction += solid.apart(partners(), hk);
                     }
                     let site = FilmSite {
                         ai,
@@ -136,7 +139,7 @@ impl PairCtx<'_> {
                         tjp += out.torque_j;
                     }
                 } else if S::FRICTION && *hk != DVec3::ZERO {
-                    solid.apart(partners(), hk, &mut tally);
+                    tally.dissipated_friction += solid.apart(partners(), hk);
                 }
                 fi += fp;
                 ti += tip;
@@ -146,6 +149,170 @@ impl PairCtx<'_> {
             f[k] = fi;
             t[k] = ti;
         }
+        tally
+    }
+}
+
+impl PairCtx<'_> {
+    /// [`PairCtx::chunk`] where films apply no force in this stage: the pairs in contact are
+    /// gathered into batches and the contact law runs over each batch at once
+    /// ([`ContactBatch`]). The same bits as the pair-by-pair loop: forces, torques and springs
+    /// are summed in the pairs' order, and so are the tallies, with the springs let go where
+    /// pairs came apart merged in at their places.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn chunk_batched<S: Solid, M: PairFilm>(
+        &self,
+        solid: &S,
+        film: &M,
+        i0: usize,
+        f: &mut [DVec3],
+        t: &mut [DVec3],
+        pf: &mut [DVec3],
+        pt: &mut [DVec3],
+        hist: &mut [DVec3],
+    ) -> Tally {
+        let (solid, film) = (*solid, *film);
+        let mut tally = Tally::default();
+        let k0 = self.start[i0];
+        let reach_factor = 1.0 + film.reach();
+        let mut batch = ContactBatch::default();
+        // Springs let go since the last flush: (pair slot, energy lost).
+        let mut let_go = [(0u32, 0.0f64); BATCH];
+        let mut gone = 0;
+        f.fill(DVec3::ZERO);
+        t.fill(DVec3::ZERO);
+        pf.fill(DVec3::ZERO);
+        pt.fill(DVec3::ZERO);
+        let flush = |batch: &mut ContactBatch,
+                         let_go: &[(u32, f64)],
+                         tally: &mut Tally,
+                         f: &mut [DVec3],
+                         t: &mut [DVec3],
+                         pf: &mut [DVec3],
+                         pt: &mut [DVec3],
+                         hist: &mut [DVec3]| {
+            solid.touch_batch(batch, self.dt);
+            let mut g = 0;
+            for q in 0..batch.len {
+                let s = batch.slot[q] as usize;
+                while g < let_go.len() && (let_go[g].0 as usize) < s {
+                    tally.dissipated_friction += let_go[g].1;
+                    g += 1;
+                }
+                let k = batch.bead[q] as usize;
+                let force = batch.force.get(q);
+                let torque_j = batch.torque_j.get(q);
+                f[k] += force;
+                t[k] += batch.torque_i.get(q);
+                pf[s] = -force;
+                pt[s] = torque_j;
+                if S::FRICTION {
+                    hist[s] = batch.hist.get(q);
+                }
+                tally.dissipated_contact += batch.dissipated_normal[q];
+                tally.dissipated_friction += batch.dissipated_tangential[q];
+                tally.elastic += batch.elastic[q];
+                tally.contacts += 1;
+            }
+            for &(_, lost) in &let_go[g..] {
+                tally.dissipated_friction += lost;
+            }
+            batch.len = 0;
+        };
+        let mut scratch = DVec3::ZERO;
+        for k in 0..f.len() {
+            let i = i0 + k;
+            let (xi, vi, wi, ai, mi) = (
+                self.x[i],
+                self.v[i],
+                self.w[i],
+                self.radius[i],
+                self.mass[i],
+            );
+            for p in self.start[i]..self.start[i + 1] {
+                let j = self.j[p] as usize;
+                let s = p - k0;
+                let d = xi - self.x[j];
+                let r2 = d.length_squared();
+                let aj = self.radius[j];
+                let aij = ai + aj;
+                let reach = aij * reach_factor;
+                let hk = if S::FRICTION {
+                    &mut hist[s]
+                } else {
+                    &mut scratch
+                };
+                let mut apart = false;
+                if r2 < reach * reach {
+                    let r = r2.sqrt();
+                    if !(r > 1e-12 * aij) {
+                        tally.coincident += 1;
+                    }
+                    let h = r - aij;
+                    if h < 0.0 {
+                        let q = batch.len;
+                        batch.slot[q] = s as u32;
+                        batch.bead[q] = k as u32;
+                        batch.d.set(q, d);
+                        batch.r[q] = r;
+                        batch.delta[q] = -h;
+                        batch.ai[q] = ai;
+                        batch.aj[q] = aj;
+                        batch.mi[q] = mi;
+                        batch.mj[q] = self.mass[j];
+                        batch.v.set(q, vi - self.v[j]);
+                        batch.w_arm.set(q, wi * ai + self.w[j] * aj);
+                        if S::FRICTION {
+                            batch.v_half.set(q, self.v_half[i] - self.v_half[j]);
+                            batch
+                                .w_arm_half
+                                .set(q, self.w_half[i] * ai + self.w_half[j] * aj);
+                            batch.hist.set(q, *hk);
+                        }
+                        batch.len += 1;
+                    } else {
+                        apart = S::FRICTION && *hk != DVec3::ZERO;
+                    }
+                    film.count(h, aij, &mut tally);
+                } else {
+                    apart = S::FRICTION && *hk != DVec3::ZERO;
+                }
+                if apart {
+                    let partners = Partners::Beads {
+                        ai,
+                        aj,
+                        mi,
+                        mj: self.mass[j],
+                    };
+                    let_go[gone] = (s as u32, solid.apart(partners, hk));
+                    gone += 1;
+                }
+                if batch.is_full() || gone == BATCH {
+                    flush(
+                        &mut batch,
+                        &let_go[..gone],
+                        &mut tally,
+                        f,
+                        t,
+                        pf,
+                        pt,
+                        hist,
+                    );
+                    gone = 0;
+                }
+            }
+        }
+        flush(
+            &mut batch,
+            &let_go[..gone],
+            &mut tally,
+            f,
+            t,
+            pf,
+            pt,
+            hist,
+        );
         tally
     }
 }
@@ -331,7 +498,7 @@ impl BeadCtx<'_> {
                             tally.wall_contacts += 1;
                         }
                     } else if S::FRICTION && *hk != DVec3::ZERO {
-                        solid.apart(partners, hk, tally);
+                        tally.dissipated_friction += solid.apart(partners, hk);
                     }
                 }
                 if W::ON {

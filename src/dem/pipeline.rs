@@ -12,7 +12,7 @@
 //! A new law of a slot is a type implementing its trait plus one arm where the slot's kind is
 //! dispatched (`with_film`, `Pipeline::pairs`, `Pipeline::beads`).
 
-use super::contact::{self, ContactModel, ContactOut, PairCoeffs, RelativeMotion};
+use super::contact::{self, ContactBatch, ContactModel, ContactOut, PairCoeffs, RelativeMotion};
 use super::ledger::Tally;
 use super::lubrication::{
     self, LubOut, LubricationModel, PairFactors, PairResistance, WallResistance,
@@ -88,9 +88,13 @@ pub trait Solid: Copy + Send + Sync {
     /// Partners that overlap; `hist` is their tangential spring. None without contact.
     fn touch(&self, p: Partners, t: &Touch, dt: f64, hist: &mut DVec3) -> Option<ContactOut>;
 
+    /// Bead–bead contacts gathered in a batch ([`ContactBatch::run`]). Only called with `ON`.
+    fn touch_batch(&self, b: &mut ContactBatch, dt: f64);
+
     /// Partners apart whose tangential spring holds a stretch (the kernels call it only then):
-    /// its energy is tallied as lost, the contact having opened, and the spring cleared.
-    fn apart(&self, p: Partners, hist: &mut DVec3, tally: &mut Tally);
+    /// the spring is cleared, the contact having opened, and its energy returned, to be
+    /// tallied as lost to friction.
+    fn apart(&self, p: Partners, hist: &mut DVec3) -> f64;
 }
 
 /// No contact law: beads pass through each other and the walls.
@@ -105,7 +109,11 @@ impl Solid for NoContact {
         None
     }
     #[inline(always)]
-    fn apart(&self, _: Partners, _: &mut DVec3, _: &mut Tally) {}
+    fn touch_batch(&self, _: &mut ContactBatch, _: f64) {}
+    #[inline(always)]
+    fn apart(&self, _: Partners, _: &mut DVec3) -> f64 {
+        0.0
+    }
 }
 
 /// The spring–dashpot contact of [`contact::contact`], with friction and tangential history
@@ -126,9 +134,10 @@ impl<const FRICTION: bool> Contact<FRICTION> {
 
 /// A contact has opened: its tangential spring's energy is lost.
 #[cold]
-fn forget(c: PairCoeffs, hist: &mut DVec3, tally: &mut Tally) {
-    tally.dissipated_friction += 0.5 * c.kt * hist.length_squared();
+fn forget(c: PairCoeffs, hist: &mut DVec3) -> f64 {
+    let lost = 0.5 * c.kt * hist.length_squared();
     *hist = DVec3::ZERO;
+    lost
 }
 
 impl<const FRICTION: bool> Solid for Contact<FRICTION> {
@@ -141,10 +150,20 @@ impl<const FRICTION: bool> Solid for Contact<FRICTION> {
             &co, t.n, t.delta, t.now, t.half, ai, aj, dt, hist,
         ))
     }
+    #[inline(never)]
+    fn touch_batch(&self, b: &mut ContactBatch, dt: f64) {
+        // The coefficients' source chosen once, outside the loop.
+        match self.0.uniform_pair() {
+            Some(c) => b.run::<FRICTION>(|_, _, _, _| c, dt),
+            None => b.run::<FRICTION>(|ai, aj, mi, mj| self.0.pair(ai, aj, mi, mj), dt),
+        }
+    }
     #[inline(always)]
-    fn apart(&self, p: Partners, hist: &mut DVec3, tally: &mut Tally) {
+    fn apart(&self, p: Partners, hist: &mut DVec3) -> f64 {
         if FRICTION {
-            forget(self.coeffs(p).0, hist, tally);
+            forget(self.coeffs(p).0, hist)
+        } else {
+            0.0
         }
     }
 }
@@ -166,8 +185,15 @@ pub struct FilmSite {
 
 /// What the liquid between two beads does in the explicit pair stage.
 pub trait PairFilm: Copy + Send + Sync {
+    /// Whether the film applies forces in the pair stage (without, [`PairFilm::pair`] only
+    /// counts, through [`PairFilm::count`], and the stage batches its contacts).
+    const FORCES: bool;
+
     /// How far beyond contact the film reaches, as a fraction of a_i + a_j (0: none).
     fn reach(&self) -> f64;
+
+    /// What a film that applies no force tallies of a pair within reach, at gap `h`.
+    fn count(&self, h: f64, aij: f64, tally: &mut Tally);
 
     /// The film of a pair within reach: its force on i and torques on i and j (None where it
     /// applies none), with what it dissipates over `dt` tallied.
@@ -179,10 +205,13 @@ pub trait PairFilm: Copy + Send + Sync {
 pub struct NoFilm;
 
 impl PairFilm for NoFilm {
+    const FORCES: bool = false;
     #[inline(always)]
     fn reach(&self) -> f64 {
         0.0
     }
+    #[inline(always)]
+    fn count(&self, _: f64, _: f64, _: &mut Tally) {}
     #[inline(always)]
     fn pair(&self, _: &FilmSite, _: f64, _: &mut Tally) -> Option<LubOut> {
         None
@@ -200,10 +229,13 @@ pub struct ExplicitFilm {
 }
 
 impl PairFilm for ExplicitFilm {
+    const FORCES: bool = true;
     #[inline(always)]
     fn reach(&self) -> f64 {
         self.model.outer_cutoff
     }
+    #[inline(always)]
+    fn count(&self, _: f64, _: f64, _: &mut Tally) {}
     #[inline(always)]
     fn pair(&self, s: &FilmSite, dt: f64, tally: &mut Tally) -> Option<LubOut> {
         let lm = &self.model;
@@ -235,15 +267,20 @@ pub struct ImplicitFilm {
 }
 
 impl PairFilm for ImplicitFilm {
+    const FORCES: bool = false;
     #[inline(always)]
     fn reach(&self) -> f64 {
         self.outer_cutoff
     }
     #[inline(always)]
-    fn pair(&self, s: &FilmSite, _: f64, tally: &mut Tally) -> Option<LubOut> {
-        if s.h < self.outer_cutoff * s.aij {
+    fn count(&self, h: f64, aij: f64, tally: &mut Tally) {
+        if h < self.outer_cutoff * aij {
             tally.lubricated_pairs += 1;
         }
+    }
+    #[inline(always)]
+    fn pair(&self, s: &FilmSite, _: f64, tally: &mut Tally) -> Option<LubOut> {
+        self.count(s.h, s.aij, tally);
         None
     }
 }
