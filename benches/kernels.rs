@@ -3,9 +3,12 @@
 //! `cargo bench --bench kernels`; the whole-step figures (particle-steps/s on the fixed suite of
 //! scenes) come from `beadmill bench`.
 
-use beadmill::dem::contact::{contact, ContactMaterial, ContactModel, RelativeMotion, Stiffness};
+use beadmill::dem::contact::{
+    contact, ContactBatch, ContactMaterial, ContactModel, RelativeMotion, Stiffness, BATCH,
+};
 use beadmill::dem::lubrication::{self, LubricationModel, PairFactors};
 use beadmill::dem::neighbour::NeighbourList;
+use beadmill::dem::pipeline::{Contact, Solid};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use glam::DVec3;
 use std::hint::black_box;
@@ -74,6 +77,30 @@ fn kernels(c: &mut Criterion) {
             )
         })
     });
+    // The pair stage's way: contacts side by side in a batch, the law run over the batch.
+    let mut batch = ContactBatch {
+        len: BATCH,
+        ..Default::default()
+    };
+    for q in 0..BATCH {
+        let nq = DVec3::new(0.6, 0.8, 0.01 * q as f64).normalize();
+        batch.d.set(q, nq * (2.0 * A - 1e-6));
+        batch.r[q] = 2.0 * A - 1e-6;
+        batch.delta[q] = 1e-6;
+        (batch.ai[q], batch.aj[q], batch.mi[q], batch.mj[q]) = (A, A, mass(), mass());
+        batch.v.set(q, motion.v);
+        batch.w_arm.set(q, motion.w_arm);
+        batch.v_half.set(q, motion.v);
+        batch.w_arm_half.set(q, motion.w_arm);
+        batch.hist.set(q, DVec3::new(0.0, 0.0, 1e-7));
+    }
+    let law = Contact::<true>(model);
+    g.throughput(Throughput::Elements(BATCH as u64));
+    g.bench_function(
+        format!("contact, Coulomb friction, in batches of {BATCH} (per contact)"),
+        |b| b.iter(|| law.touch_batch(black_box(&mut batch), dt)),
+    );
+    g.throughput(Throughput::Elements(1));
     let factors = PairFactors::new(A, A);
     g.bench_function("lubrication pair (squeeze + shear + rotation)", |b| {
         b.iter(|| {

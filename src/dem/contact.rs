@@ -438,7 +438,11 @@ impl ContactBatch {
         for q in 0..self.len.min(BATCH) {
             let (ai, aj, r) = (self.ai[q], self.aj[q], self.r[q]);
             let unit = self.d.get(q) / r;
-            let n = if r > 1e-12 * (ai + aj) { unit } else { DVec3::X };
+            let n = if r > 1e-12 * (ai + aj) {
+                unit
+            } else {
+                DVec3::X
+            };
             let now = RelativeMotion {
                 v: self.v.get(q),
                 w_arm: self.w_arm.get(q),
@@ -468,6 +472,7 @@ impl ContactBatch {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dem::pipeline::{Contact, Solid};
     use crate::rng::SplitMix64;
 
     /// Contacts of every kind the law branches on, side by side in one batch: fresh (the onset
@@ -477,9 +482,8 @@ mod tests {
         let (a, aij) = (0.9e-3, 1.8e-3);
         let mut b = ContactBatch::default();
         let mut normals = Vec::new();
-        let vec = |rng: &mut SplitMix64, s: f64| {
-            DVec3::new(rng.normal(), rng.normal(), rng.normal()) * s
-        };
+        let vec =
+            |rng: &mut SplitMix64, s: f64| DVec3::new(rng.normal(), rng.normal(), rng.normal()) * s;
         for q in 0..BATCH - 3 {
             let delta = rng.range(0.0, 2e-6);
             let n = vec(rng, 1.0).normalize();
@@ -532,7 +536,9 @@ mod tests {
         let (mut b, normals) = contacts(&mut rng);
         let before = b.clone();
         let coeffs = |ai, aj, mi, mj| model.pair(ai, aj, mi, mj);
-        b.run::<FRICTION>(coeffs, 6e-7);
+        // Through the pipeline's law, as the pair stage runs it (four wide where the
+        // processor has AVX2).
+        Contact::<FRICTION>(model).touch_batch(&mut b, 6e-7);
         let (mut slid, mut fresh) = (0, 0);
         for (q, &n) in normals.iter().enumerate() {
             let now = RelativeMotion {
@@ -546,11 +552,29 @@ mod tests {
             let half = if FRICTION { half } else { now };
             let mut hist = before.hist.get(q);
             let c = coeffs(before.ai[q], before.aj[q], before.mi[q], before.mj[q]);
-            let out = contact::<FRICTION>(&c, n, before.delta[q], now, half, 0.9e-3, 0.9e-3, 6e-7, &mut hist);
-            let same = |a: DVec3, b: DVec3| a.to_array().map(f64::to_bits) == b.to_array().map(f64::to_bits);
+            let out = contact::<FRICTION>(
+                &c,
+                n,
+                before.delta[q],
+                now,
+                half,
+                0.9e-3,
+                0.9e-3,
+                6e-7,
+                &mut hist,
+            );
+            let same = |a: DVec3, b: DVec3| {
+                a.to_array().map(f64::to_bits) == b.to_array().map(f64::to_bits)
+            };
             assert!(same(b.force.get(q), out.force), "force of contact {q}");
-            assert!(same(b.torque_i.get(q), out.torque_i), "torque on i of contact {q}");
-            assert!(same(b.torque_j.get(q), out.torque_j), "torque on j of contact {q}");
+            assert!(
+                same(b.torque_i.get(q), out.torque_i),
+                "torque on i of contact {q}"
+            );
+            assert!(
+                same(b.torque_j.get(q), out.torque_j),
+                "torque on j of contact {q}"
+            );
             assert!(same(b.hist.get(q), hist), "spring of contact {q}");
             for (x, y) in [
                 (b.dissipated_normal[q], out.dissipated_normal),

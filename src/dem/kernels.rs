@@ -185,13 +185,13 @@ impl PairCtx<'_> {
         pf.fill(DVec3::ZERO);
         pt.fill(DVec3::ZERO);
         let flush = |batch: &mut ContactBatch,
-                         let_go: &[(u32, f64)],
-                         tally: &mut Tally,
-                         f: &mut [DVec3],
-                         t: &mut [DVec3],
-                         pf: &mut [DVec3],
-                         pt: &mut [DVec3],
-                         hist: &mut [DVec3]| {
+                     let_go: &[(u32, f64)],
+                     tally: &mut Tally,
+                     f: &mut [DVec3],
+                     t: &mut [DVec3],
+                     pf: &mut [DVec3],
+                     pt: &mut [DVec3],
+                     hist: &mut [DVec3]| {
             solid.touch_batch(batch, self.dt);
             let mut g = 0;
             for q in 0..batch.len {
@@ -246,7 +246,7 @@ impl PairCtx<'_> {
                 let mut apart = false;
                 if r2 < reach * reach {
                     let r = r2.sqrt();
-                    if !(r > 1e-12 * aij) {
+                    if r <= 1e-12 * aij {
                         tally.coincident += 1;
                     }
                     let h = r - aij;
@@ -289,30 +289,12 @@ impl PairCtx<'_> {
                     gone += 1;
                 }
                 if batch.is_full() || gone == BATCH {
-                    flush(
-                        &mut batch,
-                        &let_go[..gone],
-                        &mut tally,
-                        f,
-                        t,
-                        pf,
-                        pt,
-                        hist,
-                    );
+                    flush(&mut batch, &let_go[..gone], &mut tally, f, t, pf, pt, hist);
                     gone = 0;
                 }
             }
         }
-        flush(
-            &mut batch,
-            &let_go[..gone],
-            &mut tally,
-            f,
-            t,
-            pf,
-            pt,
-            hist,
-        );
+        flush(&mut batch, &let_go[..gone], &mut tally, f, t, pf, pt, hist);
         tally
     }
 }

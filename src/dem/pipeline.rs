@@ -132,6 +132,27 @@ impl<const FRICTION: bool> Contact<FRICTION> {
     }
 }
 
+/// [`ContactBatch::run`] with the coefficients' source chosen once, outside the loop.
+#[inline(always)]
+fn touch_batch<const FRICTION: bool>(model: &ContactModel, b: &mut ContactBatch, dt: f64) {
+    match model.uniform_pair() {
+        Some(c) => b.run::<FRICTION>(|_, _, _, _| c, dt),
+        None => b.run::<FRICTION>(|ai, aj, mi, mj| model.pair(ai, aj, mi, mj), dt),
+    }
+}
+
+/// The same loop four contacts wide, where the processor has AVX2. The same bits: each lane
+/// rounds as the scalar operation does (no fused multiply–add).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn touch_batch_avx2<const FRICTION: bool>(
+    model: &ContactModel,
+    b: &mut ContactBatch,
+    dt: f64,
+) {
+    touch_batch::<FRICTION>(model, b, dt)
+}
+
 /// A contact has opened: its tangential spring's energy is lost.
 #[cold]
 fn forget(c: PairCoeffs, hist: &mut DVec3) -> f64 {
@@ -152,11 +173,12 @@ impl<const FRICTION: bool> Solid for Contact<FRICTION> {
     }
     #[inline(never)]
     fn touch_batch(&self, b: &mut ContactBatch, dt: f64) {
-        // The coefficients' source chosen once, outside the loop.
-        match self.0.uniform_pair() {
-            Some(c) => b.run::<FRICTION>(|_, _, _, _| c, dt),
-            None => b.run::<FRICTION>(|ai, aj, mi, mj| self.0.pair(ai, aj, mi, mj), dt),
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2.
+            return unsafe { touch_batch_avx2::<FRICTION>(&self.0, b, dt) };
         }
+        touch_batch::<FRICTION>(&self.0, b, dt)
     }
     #[inline(always)]
     fn apart(&self, p: Partners, hist: &mut DVec3) -> f64 {
