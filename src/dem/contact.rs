@@ -320,28 +320,18 @@ pub fn contact<const FRICTION: bool>(
     out
 }
 
-/// How many contacts a [`ContactBatch`] holds.
+/// How many contacts a [`ContactBatch`] holds (at most 32, the longest array with a `Default`).
 pub const BATCH: usize = 32;
 
 /// One value per contact of a batch.
 pub type Lanes = [f64; BATCH];
 
 /// One vector per contact of a batch, one array per component.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Lanes3 {
     pub x: Lanes,
     pub y: Lanes,
     pub z: Lanes,
-}
-
-impl Default for Lanes3 {
-    fn default() -> Self {
-        Self {
-            x: [0.0; BATCH],
-            y: [0.0; BATCH],
-            z: [0.0; BATCH],
-        }
-    }
 }
 
 impl Lanes3 {
@@ -362,7 +352,7 @@ impl Lanes3 {
 /// [`ContactBatch::run`] evaluates [`contact`] over them as one loop without branches that the
 /// compiler vectorises: a contact's chain of square roots and divisions is long, and only
 /// independent contacts side by side keep the core busy while it runs.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct ContactBatch {
     pub len: usize,
     /// Where each contact came from: its pair slot and its bead i, as the caller counts them.
@@ -391,34 +381,6 @@ pub struct ContactBatch {
     pub dissipated_normal: Lanes,
     pub dissipated_tangential: Lanes,
     pub elastic: Lanes,
-}
-
-impl Default for ContactBatch {
-    fn default() -> Self {
-        Self {
-            len: 0,
-            slot: [0; BATCH],
-            bead: [0; BATCH],
-            d: Lanes3::default(),
-            r: [0.0; BATCH],
-            delta: [0.0; BATCH],
-            ai: [0.0; BATCH],
-            aj: [0.0; BATCH],
-            mi: [0.0; BATCH],
-            mj: [0.0; BATCH],
-            v: Lanes3::default(),
-            w_arm: Lanes3::default(),
-            v_half: Lanes3::default(),
-            w_arm_half: Lanes3::default(),
-            hist: Lanes3::default(),
-            force: Lanes3::default(),
-            torque_i: Lanes3::default(),
-            torque_j: Lanes3::default(),
-            dissipated_normal: [0.0; BATCH],
-            dissipated_tangential: [0.0; BATCH],
-            elastic: [0.0; BATCH],
-        }
-    }
 }
 
 impl ContactBatch {
