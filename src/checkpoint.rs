@@ -5,7 +5,8 @@
 //! Layout (little endian): the magic `BEADMILL` and a format version (u32), a fingerprint of
 //! what must match to load it (bead count, each bead's diameter and mass by id, the walls), then
 //! the state arrays in the world's storage order, the id of the bead in each slot, and whether
-//! the world renumbers its beads at list builds. A checkpoint is only loaded into a world with
+//! the world renumbers its beads at list builds, and each bead's skin at the last list build
+//! (none where the scene gives every bead one skin). A checkpoint is only loaded into a world with
 //! the same beads and walls; the effects, the drive and the time step may differ (a sweep
 //! starts every point from one fill).
 
@@ -16,7 +17,9 @@ use std::io::{self, BufReader, Read, Write};
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"BEADMILL";
-const VERSION: u32 = 3;
+const VERSION: u32 = 4;
+/// Format 3 lacks the beads' skins at the last list build (rebuilt from their speeds).
+const VERSION_3: u32 = 3;
 /// Format 2 lacks the bead ids of the slots (its arrays are in id order).
 const VERSION_2: u32 = 2;
 /// Format 1 lacks the ledger's squeeze and rolling parts of the lubrication (read as zero:
@@ -142,6 +145,10 @@ fn write(world: &World, w: &mut impl Write) -> io::Result<()> {
         o.u64(id as u64)?;
     }
     o.u64(s.reorders as u64)?;
+    o.u64(s.list_skins.len() as u64)?;
+    for &skin in &s.list_skins {
+        o.f64(skin)?;
+    }
     o.0.flush()
 }
 
@@ -162,7 +169,7 @@ pub fn load(world: &mut World, path: &Path) -> Result<(), CheckpointError> {
     r.read_exact(&mut ver)
         .map_err(|_| CheckpointError::NotACheckpoint { path: p.clone() })?;
     let found = u32::from_le_bytes(ver);
-    if ![VERSION_1, VERSION_2, VERSION].contains(&found) {
+    if ![VERSION_1, VERSION_2, VERSION_3, VERSION].contains(&found) {
         return Err(CheckpointError::Version { path: p, found });
     }
     let incompatible = |what: String| CheckpointError::Incompatible {
@@ -245,7 +252,7 @@ pub fn load(world: &mut World, path: &Path) -> Result<(), CheckpointError> {
             .push((a as u32, c as u32, i.v3().map_err(truncated)?));
     }
     s.wall_history = i.vecs(n * nw.max(1)).map_err(truncated)?;
-    if found == VERSION {
+    if found >= VERSION_3 {
         if i.u64().map_err(truncated)? as usize != n {
             return Err(incompatible(
                 "its bead ids do not match its bead count".into(),
@@ -256,6 +263,18 @@ pub fn load(world: &mut World, path: &Path) -> Result<(), CheckpointError> {
             .collect::<io::Result<_>>()
             .map_err(truncated)?;
         s.reorders = i.u64().map_err(truncated)? != 0;
+    }
+    if found >= VERSION {
+        let ns = i.u64().map_err(truncated)? as usize;
+        if ns != 0 && ns != n {
+            return Err(incompatible(format!(
+                "it holds list skins for {ns} beads, not {n}"
+            )));
+        }
+        s.list_skins = (0..ns)
+            .map(|_| i.f64())
+            .collect::<io::Result<_>>()
+            .map_err(truncated)?;
     }
     world.restore(s).map_err(|e| incompatible(e.to_string()))
 }

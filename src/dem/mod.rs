@@ -20,7 +20,7 @@ pub use contact::{ContactMaterial, ContactModel, Stiffness};
 pub use drive::Drive;
 pub use ledger::{EnergyLedger, Tally, MECHANISMS};
 pub use lubrication::LubricationModel;
-pub use params::{LubricationIntegrator, Numerics};
+pub use params::{LubricationIntegrator, Numerics, SKIN_CAP};
 pub use pipeline::Effects;
 pub use stability::{stability_bounds, tightest, DtBound};
 pub use state::Beads;

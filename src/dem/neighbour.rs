@@ -34,9 +34,16 @@ pub struct NeighbourList {
     pub hist: Vec<DVec3>,
     /// Positions at the last build.
     x_build: Vec<DVec3>,
-    /// Pairs are listed when r < (a_i + a_j)(1 + range_factor) + skin.
+    /// Each bead's skin at the last build, squared half of it: the list stays valid while
+    /// every bead is within this of its position then.
+    half_skin2: Vec<f64>,
+    /// Pairs are listed when r < (a_i + a_j)(1 + range_factor) + (s_i + s_j) / 2, with s_i
+    /// bead i's entry in `skins` or, where `skins` is empty, `skin` for every bead.
     pub range_factor: f64,
     pub skin: f64,
+    /// The skin of each bead for the next build, in the order of the positions it is given
+    /// (empty: `skin` for all).
+    pub skins: Vec<f64>,
     pub builds: u64,
 }
 
@@ -79,10 +86,30 @@ impl NeighbourList {
         &self.x_build
     }
 
+    /// Each bead's squared half skin at the last build: the list is stale once some bead has
+    /// moved farther than that from its position then.
+    pub fn half_skins_squared(&self) -> &[f64] {
+        &self.half_skin2
+    }
+
+    /// The skin of every bead of the next build, one per bead.
+    fn bead_skins(&self, n: usize) -> Vec<f64> {
+        if self.skins.len() == n {
+            self.skins.clone()
+        } else {
+            vec![self.skin; n]
+        }
+    }
+
+    /// The largest skin of the next build.
+    fn max_skin(&self) -> f64 {
+        self.skins.iter().copied().fold(self.skin, f64::max)
+    }
+
     /// The grid of a build: cells no smaller than the largest reach.
     fn grid(&self, x: &[DVec3], radius: &[f64]) -> Grid {
         let a_max = radius.iter().copied().fold(0.0, f64::max);
-        let cell = (2.0 * a_max * (1.0 + self.range_factor) + self.skin).max(1e-12);
+        let cell = (2.0 * a_max * (1.0 + self.range_factor) + self.max_skin()).max(1e-12);
         Grid::new(x, cell)
     }
 
@@ -103,7 +130,7 @@ impl NeighbourList {
         let (cell_start, cell_beads) = grid.bin(x);
 
         let rf = 1.0 + self.range_factor;
-        let skin = self.skin;
+        let skins = self.bead_skins(n);
         let chunks: Vec<(Vec<usize>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
@@ -124,7 +151,8 @@ impl NeighbourList {
                                     if j <= i {
                                         continue;
                                     }
-                                    let reach = (radius[i] + radius[j]) * rf + skin;
+                                    let reach =
+                                        (radius[i] + radius[j]) * rf + 0.5 * (skins[i] + skins[j]);
                                     if (x[i] - x[j]).length_squared() < reach * reach {
                                         js.push(j as u32);
                                     }
@@ -139,7 +167,7 @@ impl NeighbourList {
             })
             .collect();
 
-        self.finish(x, &chunks, friction, |old, start, jlist| {
+        self.finish(x, &skins, &chunks, friction, |old, start, jlist| {
             old.carry_history(start, jlist, n)
         });
     }
@@ -169,10 +197,13 @@ impl NeighbourList {
         let [nx, ny, nz] = grid.dims;
         let (nx, ny, nz) = (nx as usize, ny as usize, nz as usize);
         let rf = 1.0 + self.range_factor;
-        let skin = self.skin;
-        // Equal beads: one reach for every pair.
-        let uniform = (n > 0 && radius.iter().all(|&a| a == radius[0])).then(|| {
-            let reach = 2.0 * radius[0] * rf + skin;
+        let skins = self.bead_skins(n);
+        // Equal beads with one skin: one reach for every pair.
+        let uniform = (n > 0
+            && radius.iter().all(|&a| a == radius[0])
+            && skins.iter().all(|&s| s == skins[0]))
+        .then(|| {
+            let reach = 2.0 * radius[0] * rf + skins[0];
             reach * reach
         });
         let chunks: Vec<(Vec<usize>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
@@ -184,7 +215,7 @@ impl NeighbourList {
                 let mut cand: Vec<u32> = Vec::new();
                 for i in i0..i1 {
                     let before = js.len();
-                    let (xi, ai) = (x[i], radius[i]);
+                    let (xi, ai, si) = (x[i], radius[i], skins[i]);
                     let cell = cells[i];
                     let (cx, cy, cz) = (cell % nx, (cell / nx) % ny, cell / (nx * ny));
                     let (xa, xb) = (cx.saturating_sub(1), (cx + 1).min(nx - 1));
@@ -225,11 +256,11 @@ impl NeighbourList {
                     let mut m = 0;
                     for r in ranges {
                         let j0 = r.start;
-                        let (xs, rs) = (&x[r.clone()], &radius[r]);
-                        for (k, (xj, aj)) in xs.iter().zip(rs).enumerate() {
+                        let (xs, rs, ss) = (&x[r.clone()], &radius[r.clone()], &skins[r]);
+                        for (k, ((xj, aj), sj)) in xs.iter().zip(rs).zip(ss).enumerate() {
                             let reach2 = match uniform {
                                 Some(r2) => r2,
-                                None => ((ai + aj) * rf + skin).powi(2),
+                                None => ((ai + aj) * rf + 0.5 * (si + sj)).powi(2),
                             };
                             cand[m] = (j0 + k) as u32;
                             m += ((xi - *xj).length_squared() < reach2) as usize;
@@ -241,7 +272,7 @@ impl NeighbourList {
                 (counts, js)
             })
             .collect();
-        self.finish(x, &chunks, friction, |old, start, jlist| {
+        self.finish(x, &skins, &chunks, friction, |old, start, jlist| {
             old.carry_history_renumbered(start, jlist, order)
         });
     }
@@ -261,11 +292,12 @@ impl NeighbourList {
     }
 
     /// Stores the new list made of the chunks' partner lists, with the histories `carry` takes
-    /// over from the old one (when `friction`), its reverse index and the positions of the
-    /// build.
+    /// over from the old one (when `friction`), its reverse index and the positions and skins
+    /// of the build.
     fn finish(
         &mut self,
         x: &[DVec3],
+        skins: &[f64],
         chunks: &[(Vec<usize>, Vec<u32>)],
         friction: bool,
         carry: impl Fn(&Self, &[usize], &[u32]) -> Vec<DVec3>,
@@ -299,6 +331,8 @@ impl NeighbourList {
         self.hist = hist;
         self.x_build.clear();
         self.x_build.extend_from_slice(x);
+        self.half_skin2.clear();
+        self.half_skin2.extend(skins.iter().map(|s| 0.25 * s * s));
     }
 
     /// History for the new list: merge of the old and new sorted partner lists of each bead.

@@ -11,6 +11,13 @@ pub struct Numerics {
     /// Verlet skin as a fraction of the largest bead diameter. Default 0.1. A larger skin
     /// rebuilds the list less often but scans more pairs every step.
     pub skin: f64,
+    /// Steps a bead takes, at its speed at a list build, to cross what that speed adds to its
+    /// skin: each bead's skin is then `skin` plus 2 · `skin_steps` · Δt · |v| (the list holds
+    /// while each bead stays within half its skin), up to [`SKIN_CAP`] largest diameters. So
+    /// the few fastest beads (the disk tips') no longer set how often the whole list is
+    /// rebuilt, and the slow majority lists fewer pairs. Default 0: one skin for every bead.
+    /// Buys speed only: which pairs are listed changes, never a force.
+    pub skin_steps: f64,
     /// Coordination assumed by the explicit lubrication time-step bound: Δt ≤ 2 m*/(z c), with
     /// c = η X11A(h_in) the squeeze damping of one pair at the inner cut-off. With z = 12 (the
     /// kissing number of equal spheres) the bound holds for any packing by Gershgorin's theorem
@@ -44,6 +51,11 @@ pub struct Numerics {
     pub spatial_order: Option<bool>,
 }
 
+/// The largest skin a bead's speed gives it, × the largest diameter (`Numerics::skin_steps`):
+/// the cells of a build are as wide as the largest reach, so an unbounded skin would widen
+/// every bead's search for one fast bead.
+pub const SKIN_CAP: f64 = 0.5;
+
 /// The integrator of the bead–bead lubrication damping.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum LubricationIntegrator {
@@ -62,6 +74,7 @@ impl Default for Numerics {
         Self {
             steps_per_contact: 50.0,
             skin: 0.1,
+            skin_steps: 0.0,
             lubrication_coordination: 12.0,
             max_initial_overlap: 0.02,
             lubrication: LubricationIntegrator::Auto,

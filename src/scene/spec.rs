@@ -276,6 +276,8 @@ pub struct PlaneSpec {
 pub struct NumericsSpec {
     pub steps_per_contact: Option<f64>,
     pub skin: Option<f64>,
+    /// Each bead's skin grown with its speed (see `Numerics::skin_steps`; default 0: one skin).
+    pub skin_steps: Option<f64>,
     pub lubrication_coordination: Option<f64>,
     pub max_initial_overlap: Option<f64>,
     /// "auto" (default), "explicit" or "implicit": how bead–bead lubrication is integrated.
@@ -332,6 +334,7 @@ impl NumericsSpec {
         Numerics {
             steps_per_contact: self.steps_per_contact.unwrap_or(d.steps_per_contact),
             skin: self.skin.unwrap_or(d.skin),
+            skin_steps: self.skin_steps.unwrap_or(d.skin_steps),
             lubrication_coordination: self
                 .lubrication_coordination
                 .unwrap_or(d.lubrication_coordination),

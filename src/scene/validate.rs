@@ -266,6 +266,14 @@ impl Scene {
                 ck.positive(key, v);
             }
         }
+        if let Some(v) = n.skin_steps {
+            if !(v >= 0.0 && v.is_finite()) {
+                ck.fail(
+                    "numerics.skin_steps",
+                    format!("must be zero (one skin for all beads) or positive, got {v}"),
+                );
+            }
+        }
         if n.film_max_iterations == Some(0) {
             ck.fail("numerics.film_max_iterations", "must be at least 1");
         }

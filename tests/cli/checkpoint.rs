@@ -184,7 +184,9 @@ fn a_format_1_checkpoint_still_loads() {
     let ledger = 8 + 4 + 8 + 16 * n + 8 + 8 + 8 * 4;
     let mut v1 = bytes[..ledger + 4 * 8].to_vec();
     v1[8..12].copy_from_slice(&1u32.to_le_bytes());
-    v1.extend_from_slice(&bytes[ledger + 6 * 8..bytes.len() - 8 - 8 * n]);
+    // Format 1 ends with the wall springs: no ids (a count and one u64 per bead), renumbering
+    // choice (one u64) or list skins (a count, zero here).
+    v1.extend_from_slice(&bytes[ledger + 6 * 8..bytes.len() - 24 - 8 * n]);
     let v1_path = d.join("v1.state");
     std::fs::write(&v1_path, v1).unwrap();
 

@@ -1,8 +1,9 @@
 //! The Verlet list: it holds exactly the pairs a brute-force search finds, in any bead order
-//! and in the cells' order (the search over contiguous ranges), and tangential history
-//! survives rebuilds (a run that rebuilds every step matches, bit for bit, one that almost
-//! never rebuilds) and renumberings (each pair keeps its own history, turned when its two
-//! beads swap sides).
+//! and in the cells' order (the search over contiguous ranges), with one skin or a skin per
+//! bead, and tangential history survives rebuilds (a run that rebuilds every step matches, bit
+//! for bit, one that almost never rebuilds) and renumberings (each pair keeps its own history,
+//! turned when its two beads swap sides). Skins grown with the beads' speeds rebuild less
+//! often and move the beads bit for bit as one skin does.
 //!
 //! Failure it guards: if `carry_history` were skipped (history zeroed on every rebuild), the
 //! frequently rebuilt run would forget its tangential springs and drift away from the other;
@@ -17,10 +18,15 @@ use glam::DVec3;
 /// Every pair (i < j) within the list's per-pair reach (a_i + a_j)(1 + range) + skin, by brute
 /// force.
 fn brute_force(x: &[DVec3], r: &[f64], range: f64, skin: f64) -> Vec<(usize, usize)> {
+    brute_force_per_bead(x, r, range, &vec![skin; x.len()])
+}
+
+/// The same with a skin per bead: reach (a_i + a_j)(1 + range) + (s_i + s_j) / 2.
+fn brute_force_per_bead(x: &[DVec3], r: &[f64], range: f64, s: &[f64]) -> Vec<(usize, usize)> {
     let mut expect = Vec::new();
     for i in 0..x.len() {
         for j in i + 1..x.len() {
-            let reach = (r[i] + r[j]) * (1.0 + range) + skin;
+            let reach = (r[i] + r[j]) * (1.0 + range) + 0.5 * (s[i] + s[j]);
             if (x[i] - x[j]).length_squared() < reach * reach {
                 expect.push((i, j));
             }
@@ -128,6 +134,63 @@ fn list_of_beads_in_cell_order_matches_brute_force() {
     }
 }
 
+/// A skin per bead, as speeds give them (most thin, a few up to a diameter): both searches
+/// list exactly the pairs within each pair's own reach. Reading only one bead's skin, or the
+/// full sum for the half, lists other pairs.
+#[test]
+fn a_skin_per_bead_lists_each_pair_within_its_own_reach() {
+    for equal in [false, true] {
+        let (x, r) = cloud(3000, 17, equal);
+        let mut rng = SplitMix64::new(5);
+        let skins: Vec<f64> = (0..x.len())
+            .map(|k| {
+                if k % 50 == 0 {
+                    rng.range(0.5, 1.0) * D
+                } else {
+                    rng.range(0.0, 0.1) * D
+                }
+            })
+            .collect();
+        let range = 0.05;
+        let expect = brute_force_per_bead(&x, &r, range, &skins);
+        assert!(expect.len() > 1000, "{} pairs", expect.len());
+        // Not what one skin would list, either the thinnest or the widest.
+        for one in [0.0, D] {
+            assert_ne!(expect, brute_force(&x, &r, range, one));
+        }
+
+        let mut nl = NeighbourList::new(range, 0.05 * D);
+        nl.skins = skins.clone();
+        nl.build(&x, &r, false);
+        let mut listed = Vec::new();
+        for i in 0..x.len() {
+            for p in nl.start[i]..nl.start[i + 1] {
+                listed.push((i, nl.j[p] as usize));
+            }
+        }
+        assert_eq!(listed, expect, "any order, equal {equal}");
+        let h2 = nl.half_skins_squared();
+        assert!((0..x.len()).all(|k| h2[k] == 0.25 * skins[k] * skins[k]));
+
+        let mut nl = NeighbourList::new(range, 0.05 * D);
+        nl.skins = skins.clone();
+        let order = nl.cell_order(&x, &r);
+        let (xs, rs) = (take(&x, &order), take(&r, &order));
+        nl.skins = take(&skins, &order);
+        nl.build_sorted(&xs, &rs, false, &order);
+        let mut listed = Vec::new();
+        for i in 0..xs.len() {
+            for &j in &nl.j[nl.start[i]..nl.start[i + 1]] {
+                let (a, b) = (order[i], order[j as usize]);
+                listed.push((a.min(b) as usize, a.max(b) as usize));
+            }
+        }
+        listed.sort_unstable();
+        assert_eq!(listed, expect, "cells' order, equal {equal}");
+        reverse_index_holds_every_pair_once(&nl);
+    }
+}
+
 #[test]
 fn history_follows_its_pair_through_a_renumbering() {
     let (x, r) = cloud(2000, 12, false);
@@ -224,6 +287,39 @@ fn history_survives_rebuilds() {
     assert!(carried > 50, "{carried} contacts with tangential history");
     assert_eq!(often.beads.x, rarely.beads.x);
     assert_eq!(often.beads.w, rarely.beads.w);
+}
+
+/// Most beads settling, one layer flung upwards at 2 m/s: with one thin skin those few set how
+/// often the list is rebuilt (half of 0.05 d crossed in under 4 steps); grown with each bead's
+/// speed over 8 steps (`Numerics::skin_steps`), their skins take about 3 times longer to cross
+/// (0.045 + 8 × 0.012 mm against 0.045 mm at 0.012 mm a step), while the settling beads keep
+/// thin skins. Which pairs are listed changes, never a force: the two runs move every bead bit
+/// for bit alike, friction histories included.
+#[test]
+fn skins_grown_with_speed_rebuild_less_and_move_the_beads_alike() {
+    let flung = |skin_steps: f64| {
+        let mut w = packing(0.05);
+        let n = w.beads.len();
+        for k in n - 16..n {
+            w.beads.v[k] = DVec3::new(0.0, 0.0, 2.0);
+        }
+        w.numerics.skin_steps = skin_steps;
+        w
+    };
+    let mut one = flung(0.0);
+    let mut grown = flung(8.0);
+    for _ in 0..1500 {
+        one.step().unwrap();
+        grown.step().unwrap();
+    }
+    let (a, b) = (one.neighbour_builds(), grown.neighbour_builds());
+    assert!(a > 300, "{a} builds with one skin");
+    assert!(2 * b < a, "{b} builds with grown skins against {a}");
+    assert!(one.last.contacts > 100, "{} contacts", one.last.contacts);
+    assert_eq!(one.beads.x, grown.beads.x);
+    assert_eq!(one.beads.v, grown.beads.v);
+    assert_eq!(one.beads.w, grown.beads.w);
+    assert_eq!(one.energy, grown.energy);
 }
 
 /// A world whose beads another engine stepped takes them with its list as it was built

@@ -189,16 +189,41 @@ fn implicit_films_in_spatial_order_on_any_thread_count() {
 
 #[test]
 fn a_world_in_spatial_order_continues_bit_for_bit_from_its_checkpoint() {
-    let d = fresh_dir("spatial", "checkpoint");
+    continues_from_its_checkpoint(0.0);
+}
+
+/// As above with each bead's skin grown with its speed (`Numerics::skin_steps`): the checkpoint
+/// carries the skins of the last build, and the restored list is the saved one, skins
+/// included. (Rebuilt from the velocities saved, which are not those of the build, the skins
+/// differ; in this slow bed the run still happened to go on alike, so the list is compared
+/// itself.)
+#[test]
+fn skins_grown_with_speed_continue_bit_for_bit_from_a_checkpoint() {
+    continues_from_its_checkpoint(8.0);
+}
+
+fn continues_from_its_checkpoint(skin_steps: f64) {
+    let d = fresh_dir("spatial", &format!("checkpoint-{skin_steps}"));
     // Left to the engine, which renumbers a scrambled numbering from its first rebuild: the
     // checkpoint must carry that choice as well as the slots.
-    let scrambled = || wet_bed(6000, None, None, Numerics::default().skin, true);
+    let scrambled = || {
+        let mut w = wet_bed(6000, None, None, Numerics::default().skin, true);
+        w.numerics.skin_steps = skin_steps;
+        w
+    };
     let mut a = scrambled();
     for _ in 0..300 {
         a.step().unwrap();
     }
     let path = d.join("mid.state");
     checkpoint::save(&a, &path).unwrap();
+    // The list as built: its positions, its beads' skins, its pairs.
+    let list = |w: &World| {
+        let s = w.dynamic_state();
+        (s.x_build, s.list_skins, w.neighbour_pairs())
+    };
+    let saved_list = list(&a);
+    assert_eq!(saved_list.1.is_empty(), skin_steps == 0.0);
     for _ in 0..300 {
         a.step().unwrap();
     }
@@ -208,6 +233,7 @@ fn a_world_in_spatial_order_continues_bit_for_bit_from_its_checkpoint() {
     assert!(!b.reorders());
     assert_ne!(a.beads.id, b.beads.id);
     checkpoint::load(&mut b, &path).unwrap();
+    assert!(list(&b) == saved_list, "the saved list, skins included");
     for _ in 0..300 {
         b.step().unwrap();
     }
@@ -223,8 +249,9 @@ fn a_world_in_spatial_order_continues_bit_for_bit_from_its_checkpoint() {
 
 /// A checkpoint of format 2 (arrays in id order, no ids) loads into a world in spatial order,
 /// which renumbers it, and the run goes on as the saved world's own to rounding. Made from a
-/// format-3 file of a world in id order by its layout: the ids (a count and one u64 per bead)
-/// are the file's end.
+/// file of today's format of a world in id order by its layout: what format 2 lacks is the
+/// file's end (the ids, a count and one u64 per bead; the renumbering choice, one u64; the
+/// list's skins, a count, zero with one skin for all).
 #[test]
 fn a_format_2_checkpoint_loads_into_a_world_in_spatial_order() {
     let d = fresh_dir("spatial", "format2");
@@ -236,7 +263,7 @@ fn a_format_2_checkpoint_loads_into_a_world_in_spatial_order() {
     checkpoint::save(&plain, &v3).unwrap();
     let bytes = std::fs::read(&v3).unwrap();
     let n = plain.beads.len();
-    let mut v2 = bytes[..bytes.len() - 8 - 8 * n].to_vec();
+    let mut v2 = bytes[..bytes.len() - 24 - 8 * n].to_vec();
     v2[8..12].copy_from_slice(&2u32.to_le_bytes());
     let v2_path = d.join("v2.state");
     std::fs::write(&v2_path, v2).unwrap();

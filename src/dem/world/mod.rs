@@ -20,7 +20,7 @@ use super::kernels::{BeadChunk, BeadCtx, PairCtx};
 use super::ledger::{EnergyLedger, Guards, Tally};
 use super::lubrication::{LubricationModel, PairFactors};
 use super::neighbour::{split_mut, NeighbourList, CHUNK};
-use super::params::Numerics;
+use super::params::{Numerics, SKIN_CAP};
 use super::pipeline::Effects;
 use super::pipeline::{BeadStage, FilmKind, PairFilm, PairStage, Pipeline, Solid, WallFilm};
 use super::stability::{
@@ -243,10 +243,44 @@ impl World {
         self.reorder = now > SCRAMBLED_RATIO * cells;
     }
 
-    /// The bead speed at which the list counts as rebuilt often: half the skin crossed in
-    /// [`FREQUENT_BUILDS`] steps, m/s.
+    /// The bead speed at which the list counts as rebuilt often: half the skin such a bead
+    /// has crossed in [`FREQUENT_BUILDS`] steps, m/s.
     pub fn frequent_build_speed(&self) -> f64 {
-        0.5 * self.neighbours.skin / (FREQUENT_BUILDS * self.dt)
+        let (skin, dt, f) = (self.neighbours.skin, self.dt, FREQUENT_BUILDS);
+        let n = self.numerics.skin_steps;
+        if n <= 0.0 {
+            return 0.5 * skin / (f * dt);
+        }
+        // Half the skin is skin/2 + n·dt·v up to the cap: the speed where the smaller of the
+        // two meets f·dt·v.
+        let grown = if n < f {
+            0.5 * skin / ((f - n) * dt)
+        } else {
+            f64::INFINITY
+        };
+        grown.min(0.5 * self.skin_cap() / (f * dt))
+    }
+
+    /// The largest skin a bead's speed gives it, m.
+    fn skin_cap(&self) -> f64 {
+        self.neighbours
+            .skin
+            .max(SKIN_CAP * 2.0 * self.beads.max_radius())
+    }
+
+    /// Each bead's skin for a list build, in slot order (empty: the one skin for all; see
+    /// [`Numerics::skin_steps`]).
+    fn speed_skins(&self) -> Vec<f64> {
+        let n = self.numerics.skin_steps;
+        if n <= 0.0 {
+            return Vec::new();
+        }
+        let (skin, cap, per_speed) = (self.neighbours.skin, self.skin_cap(), 2.0 * n * self.dt);
+        self.beads
+            .v
+            .par_iter()
+            .map(|v| (skin + per_speed * v.length()).min(cap))
+            .collect()
     }
 
     /// The slot in the arrays of [`World::beads`] of the bead with this id.
@@ -420,9 +454,9 @@ impl World {
     }
 
     /// The implicit films of the step: collects them at the step's start, solves for the
-    /// drift velocities and moves the beads by them (see [`super::films`]). Returns the largest
-    /// squared displacement since the last list build.
-    fn film_drift(&mut self, lm: &LubricationModel) -> f64 {
+    /// drift velocities and moves the beads by them (see [`super::films`]). Returns whether some
+    /// bead has moved more than half its skin since the last list build.
+    fn film_drift(&mut self, lm: &LubricationModel) -> bool {
         let dt = self.dt;
         let uniform = self.uniform_lub;
         self.films.build(
@@ -457,25 +491,28 @@ impl World {
                 kick_w: &mut self.kick_w,
             },
         );
-        let x_build = self.neighbours.positions_at_build();
+        let (x_build, h2) = (
+            self.neighbours.positions_at_build(),
+            self.neighbours.half_skins_squared(),
+        );
         let b = &mut self.beads;
         b.x.par_chunks_mut(CHUNK)
             .zip(b.v.par_chunks_mut(CHUNK))
             .zip(b.w.par_chunks_mut(CHUNK))
             .zip(self.v_mid.par_chunks(CHUNK))
             .zip(self.w_mid.par_chunks(CHUNK))
-            .zip(x_build.par_chunks(CHUNK))
-            .map(|(((((x, v), w), vm), wm), xb)| {
-                let mut moved2 = 0.0f64;
+            .zip(x_build.par_chunks(CHUNK).zip(h2.par_chunks(CHUNK)))
+            .map(|(((((x, v), w), vm), wm), (xb, h2))| {
+                let mut stale = false;
                 for k in 0..x.len() {
                     v[k] = vm[k];
                     w[k] = wm[k];
                     x[k] += v[k] * dt;
-                    moved2 = moved2.max((x[k] - xb[k]).length_squared());
+                    stale |= (x[k] - xb[k]).length_squared() > h2[k];
                 }
-                moved2
+                stale
             })
-            .reduce(|| 0.0, f64::max)
+            .reduce(|| false, |a, b| a || b)
     }
 
     /// The largest radius of a rotating wall (0 without any).
@@ -630,19 +667,18 @@ impl World {
             .effects
             .lubrication
             .filter(|_| self.lubrication_implicit());
-        let (moved2, t0) = match &films {
+        let (rebuild, t0) = match &films {
             Some(lm) => {
-                let moved2 = self.film_drift(lm);
-                (moved2, self.timers.add(Stage::Films, t0))
+                let stale = self.film_drift(lm);
+                (stale, self.timers.add(Stage::Films, t0))
             }
             None => {
-                let moved2 = self.kick_and_drift();
-                (moved2, self.timers.add(Stage::Drift, t0))
+                let stale = self.kick_and_drift();
+                (stale, self.timers.add(Stage::Drift, t0))
             }
         };
         self.advance_clock();
-        // Rebuild when some bead has moved more than half the skin.
-        let rebuild = moved2 > 0.25 * self.neighbours.skin * self.neighbours.skin;
+        // Rebuilt once some bead has moved more than half its skin.
         let bad = self.compute_forces::<true>(t0, rebuild);
         if films.is_some() {
             let t0 = Instant::now();
@@ -679,11 +715,14 @@ impl World {
         Ok(())
     }
 
-    /// Velocity Verlet's first half kick and drift; returns the largest squared displacement
-    /// since the last list build.
-    fn kick_and_drift(&mut self) -> f64 {
+    /// Velocity Verlet's first half kick and drift; returns whether some bead has moved more
+    /// than half its skin since the last list build.
+    fn kick_and_drift(&mut self) -> bool {
         let dt = self.dt;
-        let x_build = self.neighbours.positions_at_build();
+        let (x_build, h2) = (
+            self.neighbours.positions_at_build(),
+            self.neighbours.half_skins_squared(),
+        );
         let b = &mut self.beads;
         b.x.par_chunks_mut(CHUNK)
             .zip(b.v.par_chunks_mut(CHUNK))
@@ -694,22 +733,24 @@ impl World {
             .zip(b.t.par_chunks(CHUNK))
             .zip(b.inv_mass.par_chunks(CHUNK))
             .zip(b.inv_inertia.par_chunks(CHUNK))
-            .zip(x_build.par_chunks(CHUNK))
-            .map(|(((((((((x, v), w), ve), we), f), t), im), ii), xb)| {
-                let mut moved2 = 0.0f64;
-                for k in 0..x.len() {
-                    let dv = f[k] * (0.5 * dt * im[k]);
-                    let dw = t[k] * (0.5 * dt * ii[k]);
-                    v[k] += dv;
-                    w[k] += dw;
-                    x[k] += v[k] * dt;
-                    ve[k] = v[k] + dv;
-                    we[k] = w[k] + dw;
-                    moved2 = moved2.max((x[k] - xb[k]).length_squared());
-                }
-                moved2
-            })
-            .reduce(|| 0.0, f64::max)
+            .zip(x_build.par_chunks(CHUNK).zip(h2.par_chunks(CHUNK)))
+            .map(
+                |(((((((((x, v), w), ve), we), f), t), im), ii), (xb, h2))| {
+                    let mut stale = false;
+                    for k in 0..x.len() {
+                        let dv = f[k] * (0.5 * dt * im[k]);
+                        let dw = t[k] * (0.5 * dt * ii[k]);
+                        v[k] += dv;
+                        w[k] += dw;
+                        x[k] += v[k] * dt;
+                        ve[k] = v[k] + dv;
+                        we[k] = w[k] + dw;
+                        stale |= (x[k] - xb[k]).length_squared() > h2[k];
+                    }
+                    stale
+                },
+            )
+            .reduce(|| false, |a, b| a || b)
     }
 
     /// Neighbours (rebuilt if `rebuild`), pairs, then one pass per bead that gathers the j-side
@@ -756,19 +797,34 @@ impl World {
     }
 
     /// Rebuilds the Verlet list and, for each bead, the set of walls within reach until the
-    /// next rebuild.
+    /// next rebuild, each bead's skin from its speed now.
     /// With reordering, returns the renumbering applied (`order[k]`: the old slot of bead k).
     fn rebuild_neighbours(&mut self) -> Option<Vec<u32>> {
+        self.rebuild_neighbours_with(None)
+    }
+
+    /// [`World::rebuild_neighbours`], with the beads' skins given (in slot order before any
+    /// renumbering; a saved list's) or, with `None`, from their speeds.
+    fn rebuild_neighbours_with(&mut self, skins: Option<Vec<f64>>) -> Option<Vec<u32>> {
         let springs = (
             std::mem::take(&mut self.wall_mask),
             std::mem::take(&mut self.wall_start),
             std::mem::take(&mut self.wall_hist),
         );
+        // The skins first: the cells of the build are as wide as the largest reach.
+        self.neighbours.skins = match skins {
+            Some(s) if !s.is_empty() => s,
+            _ => self.speed_skins(),
+        };
         let order = if self.reorder {
             let order = self
                 .neighbours
                 .cell_order(&self.beads.x, &self.beads.radius);
             self.permute(&order, false);
+            let skins = &mut self.neighbours.skins;
+            if !skins.is_empty() {
+                state::permute(skins, &order, &mut self.scratch.scalars);
+            }
             self.neighbours.build_sorted(
                 &self.beads.x,
                 &self.beads.radius,
@@ -785,13 +841,13 @@ impl World {
         self.wall_mask.resize(n, 0);
         let walls = &self.walls;
         if !walls.is_empty() {
-            // A bead moves at most skin/2 before the next rebuild.
+            // A bead moves at most half its skin before the next rebuild.
             let reach = self
                 .effects
                 .lubrication
                 .filter(|l| l.walls)
                 .map_or(0.0, |l| l.outer_cutoff * 2.0);
-            let skin = self.neighbours.skin;
+            let (skin, skins) = (self.neighbours.skin, &self.neighbours.skins);
             let b = &self.beads;
             self.wall_mask
                 .par_chunks_mut(CHUNK)
@@ -800,6 +856,7 @@ impl World {
                     for (k, m) in mask.iter_mut().enumerate() {
                         let i = c * CHUNK + k;
                         let a = b.radius[i];
+                        let skin = skins.get(i).copied().unwrap_or(skin);
                         *m = 0;
                         for (wi, wall) in walls.iter().enumerate() {
                             if wall.envelope_distance(b.x[i]) < a * (1.0 + reach) + skin {

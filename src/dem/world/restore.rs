@@ -28,6 +28,8 @@ pub struct DynamicState {
     pub v_end: Vec<DVec3>,
     pub w_end: Vec<DVec3>,
     pub x_build: Vec<DVec3>,
+    /// Each bead's skin at the last list build (empty: the scene's one skin for all).
+    pub list_skins: Vec<f64>,
     pub pair_history: Vec<(u32, u32, DVec3)>,
     pub wall_history: Vec<DVec3>,
 }
@@ -132,6 +134,7 @@ impl World {
             v_end: self.v_end.clone(),
             w_end: self.w_end.clone(),
             x_build: self.neighbours.positions_at_build().to_vec(),
+            list_skins: self.neighbours.skins.clone(),
             pair_history: self.neighbours.histories(),
             wall_history: self.wall_springs_dense(),
         }
@@ -196,7 +199,15 @@ impl World {
         self.neighbours.hist.clear();
         // A state saved in another order (an older format, or saved without reordering) is
         // renumbered by this build; its positions and histories follow.
-        let histories = match self.rebuild_neighbours() {
+        if !s.list_skins.is_empty() && s.list_skins.len() != n {
+            return Err(RestoreError::Length {
+                what: "list skins",
+                len: s.list_skins.len(),
+                beads: n,
+            });
+        }
+        let skins = std::mem::take(&mut s.list_skins);
+        let histories = match self.rebuild_neighbours_with(Some(skins)) {
             Some(order) => {
                 let mut new_slot = vec![0u32; n];
                 for (k, &o) in order.iter().enumerate() {
