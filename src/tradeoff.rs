@@ -52,6 +52,10 @@ pub fn knob_override(sc: &scene::Scene, name: &str, value: &str) -> Result<Vec<S
         "dt" => one(format!("run.dt={}", num()?)),
         "steps_per_contact" => one(format!("numerics.steps_per_contact={}", num()?)),
         "skin" => one(format!("numerics.skin={}", num()?)),
+        "skin_steps" => match value.parse::<f64>() {
+            Ok(v) if v.is_finite() && v >= 0.0 => one(format!("numerics.skin_steps={v}")),
+            _ => bail!("--knob skin_steps: `{value}` is not zero or a positive number"),
+        },
         "film_tolerance" => one(format!("numerics.film_tolerance={}", num()?)),
         "outer_cutoff" | "lubrication.outer_cutoff" => {
             one(format!("effects.lubrication.outer_cutoff={}", num()?))
@@ -102,7 +106,7 @@ pub fn knob_override(sc: &scene::Scene, name: &str, value: &str) -> Result<Vec<S
         key if key.contains('.') => one(format!("{key}={value}")),
         _ => bail!(
             "unknown knob `{name}`: dt (seconds, or a factor of the automatic step like 0.5x), \
-             steps_per_contact, skin, film_tolerance, outer_cutoff, log_terms (on, off), stiffness (factor of \
+             steps_per_contact, skin, skin_steps (0: one skin), film_tolerance, outer_cutoff, log_terms (on, off), stiffness (factor of \
              youngs_modulus), bead_scale (factor of the bead diameter at the same fill), \
              lubrication (explicit, implicit), backend (cpu, gpu), precision (f64), or any scene \
              key path"

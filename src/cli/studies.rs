@@ -64,7 +64,8 @@ pub struct TradeoffArgs {
     /// Scene file or preset name.
     scene: String,
     /// NAME=v1,v2,...: dt (seconds, or a factor of the automatic step like 0.5x),
-    /// steps_per_contact, skin, film_tolerance (the implicit films' solves), outer_cutoff,
+    /// steps_per_contact, skin, skin_steps (each bead's skin grown with its speed; 0: one
+    /// skin), film_tolerance (the implicit films' solves), outer_cutoff,
     /// log_terms (on, off: the films' logarithmic
     /// terms, i.e. all but the leading squeeze term), stiffness (× youngs_modulus),
     /// bead_scale (× bead diameter at the same fill; each setting fills its own beads),

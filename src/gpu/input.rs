@@ -109,7 +109,7 @@ impl<'a> Input<'a> {
             Some(cm) => (cm.pair(a, a, m, m), cm.wall(a, m)),
             None => (none, none),
         };
-        let skin = w.skin();
+        let skin = w.uniform_skin();
         let outer = e.lubrication.map_or(0.0, |l| l.outer_cutoff);
         Ok(Input {
             x: &b.x,

@@ -133,6 +133,15 @@ fn not_a_number() {
         Some(9),
     );
     refused(GOOD, &["--set", "run.duration=inf"], "run.duration", None);
+    // Zero is a value here (one skin for all); below it, or not finite, is not.
+    for bad in ["-1", "nan", "inf"] {
+        refused(
+            GOOD,
+            &["--set", &format!("numerics.skin_steps={bad}")],
+            "numerics.skin_steps",
+            None,
+        );
+    }
 }
 
 #[test]

@@ -342,9 +342,19 @@ impl World {
         self.neighbours.range_factor
     }
 
-    /// Absolute Verlet skin, m.
+    /// Absolute Verlet skin, m (each bead's least, with [`Numerics::skin_steps`]).
     pub fn skin(&self) -> f64 {
         self.neighbours.skin
+    }
+
+    /// The one skin for an engine that lists every bead with the same: the scene's skin or,
+    /// where each bead's grows with its speed, the widest one a bead may get, m.
+    pub fn uniform_skin(&self) -> f64 {
+        if self.numerics.skin_steps > 0.0 {
+            self.skin_cap()
+        } else {
+            self.neighbours.skin
+        }
     }
 
     pub fn neighbour_pairs(&self) -> usize {
