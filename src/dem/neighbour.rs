@@ -198,14 +198,17 @@ impl NeighbourList {
         let (nx, ny, nz) = (nx as usize, ny as usize, nz as usize);
         let rf = 1.0 + self.range_factor;
         let skins = self.bead_skins(n);
-        // Equal beads with one skin: one reach for every pair.
-        let uniform = (n > 0
-            && radius.iter().all(|&a| a == radius[0])
-            && skins.iter().all(|&s| s == skins[0]))
-        .then(|| {
-            let reach = 2.0 * radius[0] * rf + skins[0];
-            reach * reach
-        });
+        // One array per coordinate, and each bead's half of a pair's reach (a pair is listed
+        // within the sum of its two beads' halves, a·(1 + range) + s/2), so that the scan over
+        // the candidates runs as a vector loop. For beads of one size and one skin the sum is
+        // 2a(1 + range) + s to the last bit.
+        let (px, (py, pz)): (Vec<f64>, (Vec<f64>, Vec<f64>)) =
+            x.par_iter().map(|p| (p.x, (p.y, p.z))).unzip();
+        let half: Vec<f64> = radius
+            .par_iter()
+            .zip(&skins)
+            .map(|(a, s)| a * rf + 0.5 * s)
+            .collect();
         let chunks: Vec<(Vec<usize>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
@@ -213,9 +216,10 @@ impl NeighbourList {
                 let mut counts = Vec::with_capacity(i1 - i0);
                 let mut js = Vec::with_capacity((i1 - i0) * 8);
                 let mut cand: Vec<u32> = Vec::new();
+                let mut within: Vec<bool> = Vec::new();
                 for i in i0..i1 {
                     let before = js.len();
-                    let (xi, ai, si) = (x[i], radius[i], skins[i]);
+                    let (xi, hi) = (x[i], half[i]);
                     let cell = cells[i];
                     let (cx, cy, cz) = (cell % nx, (cell / nx) % ny, cell / (nx * ny));
                     let (xa, xb) = (cx.saturating_sub(1), (cx + 1).min(nx - 1));
@@ -250,20 +254,29 @@ impl NeighbourList {
                     let total: usize = ranges.iter().map(|r| r.len()).sum();
                     if cand.len() < total {
                         cand.resize(total, 0);
+                        within.resize(total, false);
                     }
-                    // Branch-free compaction: every candidate is written, the count advances
-                    // only for those within reach.
+                    // Which candidates are within reach (a loop without branches over the
+                    // coordinates, the distance squared as `DVec3::length_squared` sums it),
+                    // then a branch-free compaction: every candidate is written, the count
+                    // advances only for those within reach.
                     let mut m = 0;
                     for r in ranges {
                         let j0 = r.start;
-                        let (xs, rs, ss) = (&x[r.clone()], &radius[r.clone()], &skins[r]);
-                        for (k, ((xj, aj), sj)) in xs.iter().zip(rs).zip(ss).enumerate() {
-                            let reach2 = match uniform {
-                                Some(r2) => r2,
-                                None => ((ai + aj) * rf + 0.5 * (si + sj)).powi(2),
-                            };
+                        let flags = &mut within[..r.len()];
+                        let cols = px[r.clone()]
+                            .iter()
+                            .zip(&py[r.clone()])
+                            .zip(&pz[r.clone()])
+                            .zip(&half[r]);
+                        for (f, (((xj, yj), zj), hj)) in flags.iter_mut().zip(cols) {
+                            let (dx, dy, dz) = (xi.x - xj, xi.y - yj, xi.z - zj);
+                            let reach = hi + hj;
+                            *f = dx * dx + dy * dy + dz * dz < reach * reach;
+                        }
+                        for (k, &f) in flags.iter().enumerate() {
                             cand[m] = (j0 + k) as u32;
-                            m += ((xi - *xj).length_squared() < reach2) as usize;
+                            m += f as usize;
                         }
                     }
                     js.extend_from_slice(&cand[..m]);
