@@ -182,8 +182,8 @@ impl PairCtx<'_> {
         let mut gone = 0;
         f.fill(DVec3::ZERO);
         t.fill(DVec3::ZERO);
-        pf.fill(DVec3::ZERO);
-        pt.fill(DVec3::ZERO);
+        // Each pair's slots are written once: by the flush where the pair touches, with zeros
+        // in the walk where it does not.
         let flush = |batch: &mut ContactBatch,
                      let_go: &[(u32, f64)],
                      tally: &mut Tally,
@@ -244,6 +244,7 @@ impl PairCtx<'_> {
                     &mut scratch
                 };
                 let mut apart = false;
+                let mut touching = false;
                 if r2 < reach * reach {
                     let r = r2.sqrt();
                     if r <= 1e-12 * aij {
@@ -251,6 +252,7 @@ impl PairCtx<'_> {
                     }
                     let h = r - aij;
                     if h < 0.0 {
+                        touching = true;
                         let q = batch.len;
                         batch.slot[q] = s as u32;
                         batch.bead[q] = k as u32;
@@ -277,6 +279,10 @@ impl PairCtx<'_> {
                     film.count(h, aij, &mut tally);
                 } else {
                     apart = S::FRICTION && *hk != DVec3::ZERO;
+                }
+                if !touching {
+                    pf[s] = DVec3::ZERO;
+                    pt[s] = DVec3::ZERO;
                 }
                 if apart {
                     let partners = Partners::Beads {
