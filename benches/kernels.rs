@@ -202,6 +202,39 @@ fn neighbours(c: &mut Criterion) {
                 )
             },
         );
+        // As a stirred mill's grown skins spread them (`numerics.skin_steps`): most thin, one
+        // bead in fifty at the cap of half a diameter. The cells are as wide as the widest
+        // reach, so the beads are put in the order of those cells.
+        let skins: Vec<f64> = (0..x.len())
+            .map(|k| if k % 50 == 0 { A } else { 0.1 * A })
+            .collect();
+        let mut probe = NeighbourList::new(0.05, 0.1 * A);
+        probe.skins = skins.clone();
+        let order = probe.cell_order(&x, &r);
+        let xs: Vec<DVec3> = order.iter().map(|&o| x[o as usize]).collect();
+        let skins: Vec<f64> = order.iter().map(|&o| skins[o as usize]).collect();
+        let with_skins = || {
+            let mut list = NeighbourList::new(0.05, 0.1 * A);
+            list.skins = skins.clone();
+            list
+        };
+        g.bench_function(
+            format!(
+                "build, beads in cell order, a skin per bead, {} beads (per bead)",
+                xs.len()
+            ),
+            |b| {
+                b.iter_batched_ref(
+                    || {
+                        let mut list = with_skins();
+                        list.build_sorted(&xs, &r, true, &same);
+                        list
+                    },
+                    |list| list.build_sorted(black_box(&xs), &r, true, &same),
+                    BatchSize::LargeInput,
+                )
+            },
+        );
     }
     g.finish();
 }

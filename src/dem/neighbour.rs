@@ -38,7 +38,8 @@ pub struct NeighbourList {
     /// every bead is within this of its position then.
     half_skin2: Vec<f64>,
     /// Pairs are listed when r < (a_i + a_j)(1 + range_factor) + (s_i + s_j) / 2, with s_i
-    /// bead i's entry in `skins` or, where `skins` is empty, `skin` for every bead.
+    /// bead i's entry in `skins` or, where `skins` is empty, `skin` for every bead (summed as
+    /// the two beads' halves, [`NeighbourList::half_reaches`]).
     pub range_factor: f64,
     pub skin: f64,
     /// The skin of each bead for the next build, in the order of the positions it is given
@@ -101,6 +102,18 @@ impl NeighbourList {
         }
     }
 
+    /// Each bead's half of a pair's reach for the next build, a·(1 + range) + s/2: a pair is
+    /// listed when its beads are closer than the sum of their halves (for beads of one size and
+    /// one skin, 2a(1 + range) + s to the last bit, since doubling is exact).
+    fn half_reaches(&self, radius: &[f64]) -> Vec<f64> {
+        let rf = 1.0 + self.range_factor;
+        radius
+            .par_iter()
+            .zip(self.bead_skins(radius.len()))
+            .map(|(a, s)| a * rf + 0.5 * s)
+            .collect()
+    }
+
     /// The largest skin of the next build.
     fn max_skin(&self) -> f64 {
         self.skins.iter().copied().fold(self.skin, f64::max)
@@ -129,8 +142,8 @@ impl NeighbourList {
         let grid = self.grid(x, radius);
         let (cell_start, cell_beads) = grid.bin(x);
 
-        let rf = 1.0 + self.range_factor;
         let skins = self.bead_skins(n);
+        let half = self.half_reaches(radius);
         let chunks: Vec<(Vec<usize>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
@@ -151,8 +164,7 @@ impl NeighbourList {
                                     if j <= i {
                                         continue;
                                     }
-                                    let reach =
-                                        (radius[i] + radius[j]) * rf + 0.5 * (skins[i] + skins[j]);
+                                    let reach = half[i] + half[j];
                                     if (x[i] - x[j]).length_squared() < reach * reach {
                                         js.push(j as u32);
                                     }
@@ -196,19 +208,12 @@ impl NeighbourList {
         }
         let [nx, ny, nz] = grid.dims;
         let (nx, ny, nz) = (nx as usize, ny as usize, nz as usize);
-        let rf = 1.0 + self.range_factor;
         let skins = self.bead_skins(n);
-        // One array per coordinate, and each bead's half of a pair's reach (a pair is listed
-        // within the sum of its two beads' halves, a·(1 + range) + s/2), so that the scan over
-        // the candidates runs as a vector loop. For beads of one size and one skin the sum is
-        // 2a(1 + range) + s to the last bit.
+        // One array per coordinate, and each bead's half of a pair's reach, so that the scan
+        // over the candidates runs as a vector loop.
         let (px, (py, pz)): (Vec<f64>, (Vec<f64>, Vec<f64>)) =
             x.par_iter().map(|p| (p.x, (p.y, p.z))).unzip();
-        let half: Vec<f64> = radius
-            .par_iter()
-            .zip(&skins)
-            .map(|(a, s)| a * rf + 0.5 * s)
-            .collect();
+        let half = self.half_reaches(radius);
         let chunks: Vec<(Vec<usize>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
