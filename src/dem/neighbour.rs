@@ -102,14 +102,14 @@ impl NeighbourList {
         }
     }
 
-    /// Each bead's half of a pair's reach for the next build, a·(1 + range) + s/2: a pair is
-    /// listed when its beads are closer than the sum of their halves (for beads of one size and
-    /// one skin, 2a(1 + range) + s to the last bit, since doubling is exact).
-    fn half_reaches(&self, radius: &[f64]) -> Vec<f64> {
+    /// Each bead's half of a pair's reach, a·(1 + range) + s/2 for its radius and skin: a pair
+    /// is listed when its beads are closer than the sum of their halves (for beads of one size
+    /// and one skin, 2a(1 + range) + s to the last bit, since doubling is exact).
+    fn half_reaches(&self, radius: &[f64], skins: &[f64]) -> Vec<f64> {
         let rf = 1.0 + self.range_factor;
         radius
             .par_iter()
-            .zip(self.bead_skins(radius.len()))
+            .zip(skins)
             .map(|(a, s)| a * rf + 0.5 * s)
             .collect()
     }
@@ -143,7 +143,7 @@ impl NeighbourList {
         let (cell_start, cell_beads) = grid.bin(x);
 
         let skins = self.bead_skins(n);
-        let half = self.half_reaches(radius);
+        let half = self.half_reaches(radius, &skins);
         let chunks: Vec<(Vec<usize>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
@@ -213,7 +213,7 @@ impl NeighbourList {
         // over the candidates runs as a vector loop.
         let (px, (py, pz)): (Vec<f64>, (Vec<f64>, Vec<f64>)) =
             x.par_iter().map(|p| (p.x, (p.y, p.z))).unzip();
-        let half = self.half_reaches(radius);
+        let half = self.half_reaches(radius, &skins);
         let chunks: Vec<(Vec<usize>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {

@@ -110,24 +110,22 @@ pub fn check_report(sc: &Scene, source: &SceneSource, built: &Built) -> String {
     }
     let steps = (sc.run.duration / w.dt).ceil();
     put!("steps      {steps:.0} for {} s simulated", sc.run.duration);
-    if w.numerics.skin_steps > 0.0 {
-        put!(
-            "neighbours pairs listed when r < (a_i + a_j)(1 + {}) + (s_i + s_j)/2, each bead's skin \
-             s = {:.4e} m + 2 x {} steps x dt x its speed at the build, at most {:.4e} m; {} pairs now",
-            w.interaction_range_factor(),
+    let skin = if w.numerics.skin_steps > 0.0 {
+        format!(
+            "(s_i + s_j)/2, each bead's skin s = {:.4e} m + 2 x {} steps x dt x its speed at the \
+             build, at most {:.4e} m",
             w.skin(),
             w.numerics.skin_steps,
-            w.uniform_skin(),
-            w.neighbour_pairs()
-        );
+            w.uniform_skin()
+        )
     } else {
-        put!(
-            "neighbours pairs listed when r < (a_i + a_j)(1 + {}) + skin, skin = {:.4e} m; {} pairs now",
-            w.interaction_range_factor(),
-            w.skin(),
-            w.neighbour_pairs()
-        );
-    }
+        format!("skin, skin = {:.4e} m", w.skin())
+    };
+    put!(
+        "neighbours pairs listed when r < (a_i + a_j)(1 + {}) + {skin}; {} pairs now",
+        w.interaction_range_factor(),
+        w.neighbour_pairs()
+    );
     let n = w.beads.len();
     put!(
         "order      {}",
