@@ -32,6 +32,7 @@
 //! translation and rotation. Only beads with a film enter the solve; pair sums run over fixed
 //! chunks of beads in a fixed order, so the result does not depend on the thread count.
 
+use super::contact::{Lanes, Lanes3, BATCH};
 use super::ledger::Tally;
 use super::lubrication::{
     self, LubricationModel, PairFactors, PairResistance, WallFactors, WallResistance,
@@ -121,6 +122,119 @@ struct WallFilm {
     r: WallResistance,
     vw: DVec3,
     point: DVec3,
+}
+
+/// Bead–bead films of one chunk side by side, one array per quantity, so that
+/// [`FilmBatch::run`] evaluates their forces as one loop the compiler vectorises (beads of one
+/// size: the factors are the same for every film). The same bits as one film at a time.
+#[derive(Default)]
+struct FilmBatch {
+    len: usize,
+    /// Each film's slot in the chunk's j-side shares and its bead i, counted in the chunk.
+    slot: [u32; BATCH],
+    bead: [u32; BATCH],
+    n: Lanes3,
+    xa: Lanes,
+    log: Lanes,
+    /// v_i − v_j, ω_i, ω_j.
+    u: Lanes3,
+    wi: Lanes3,
+    wj: Lanes3,
+    /// Force and torque on i, torque on j.
+    fi: Lanes3,
+    ti: Lanes3,
+    tj: Lanes3,
+}
+
+impl FilmBatch {
+    /// Whether the processor runs the batch four films wide (AVX2), else two (SSE2).
+    fn wide() -> bool {
+        #[cfg(target_arch = "x86_64")]
+        return std::arch::is_x86_feature_detected!("avx2");
+        #[allow(unreachable_code)]
+        false
+    }
+
+    #[inline(always)]
+    fn run(&mut self, factors: &PairFactors, eta: f64) {
+        for q in 0..self.len.min(BATCH) {
+            let r = PairResistance::at(factors, eta, self.xa[q], self.log[q], self.n.get(q));
+            let (fi, ti, tj) = r.forces_at(self.u.get(q), self.wi.get(q), self.wj.get(q));
+            self.fi.set(q, fi);
+            self.ti.set(q, ti);
+            self.tj.set(q, tj);
+        }
+    }
+
+    /// [`Self::run`] four films wide. The same bits: each lane rounds as the scalar operation
+    /// does (no fused multiply–add).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&mut self, factors: &PairFactors, eta: f64) {
+        self.run(factors, eta)
+    }
+
+    /// The films' forces on the beads `k0..k0 + ov.len()` (as i) into `ov`, `ow`, and on their
+    /// partners into `side` (the chunk's j-side shares), films in order: the sums of the
+    /// film-by-film pass to the last bit.
+    #[allow(clippy::too_many_arguments)]
+    fn resist_chunk(
+        factors: &PairFactors,
+        eta: f64,
+        wide: bool,
+        pairs: &[PairFilm],
+        start: &[usize],
+        k0: usize,
+        q: &Q,
+        ov: &mut [DVec3],
+        ow: &mut [DVec3],
+        side: &mut [(DVec3, DVec3)],
+    ) {
+        let p0 = start[k0];
+        let mut b = Self::default();
+        let flush = |b: &mut Self, ov: &mut [DVec3], ow: &mut [DVec3], side: &mut [_]| {
+            #[cfg(target_arch = "x86_64")]
+            if wide {
+                // SAFETY: `wide` is true only where the processor has AVX2.
+                unsafe { b.run_avx2(factors, eta) }
+            } else {
+                b.run(factors, eta)
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            b.run(factors, eta);
+            for l in 0..b.len {
+                let kk = b.bead[l] as usize;
+                let fi = b.fi.get(l);
+                ov[kk] -= fi;
+                ow[kk] -= b.ti.get(l);
+                side[b.slot[l] as usize] = (fi, -b.tj.get(l));
+            }
+            b.len = 0;
+        };
+        ov.fill(DVec3::ZERO);
+        ow.fill(DVec3::ZERO);
+        for kk in 0..ov.len() {
+            let k = k0 + kk;
+            let (vk, wk) = (q.v[k], q.w[k]);
+            for (p, film) in (start[k]..).zip(&pairs[start[k]..start[k + 1]]) {
+                let j = film.j as usize;
+                let l = b.len;
+                b.slot[l] = (p - p0) as u32;
+                b.bead[l] = kk as u32;
+                b.n.set(l, film.n);
+                b.xa[l] = film.xa;
+                b.log[l] = film.log;
+                b.u.set(l, vk - q.v[j]);
+                b.wi.set(l, wk);
+                b.wj.set(l, q.w[j]);
+                b.len += 1;
+                if b.len == BATCH {
+                    flush(&mut b, ov, ow, side);
+                }
+            }
+        }
+        flush(&mut b, ov, ow, side);
+    }
 }
 
 /// Velocities (or forces) of the beads of the solve: translation and rotation.
@@ -551,6 +665,7 @@ impl Films {
         let pair_sizes =
             (0..nc.div_ceil(CHUNK)).map(|c| start[((c + 1) * CHUNK).min(nc)] - start[c * CHUNK]);
         let sides = split_mut(&mut self.side_j, pair_sizes);
+        let wide = FilmBatch::wide();
         out.v
             .par_chunks_mut(CHUNK)
             .zip(out.w.par_chunks_mut(CHUNK))
@@ -559,6 +674,20 @@ impl Films {
             .for_each(|(c, ((ov, ow), side))| {
                 let k0 = c * CHUNK;
                 let p0 = start[k0];
+                if let Factors::Uniform(u) = factors {
+                    // Beads of one size: the films in batches, then the walls' films, in the
+                    // order of the loop below (the same bits).
+                    FilmBatch::resist_chunk(u, eta, wide, pairs, start, k0, q, ov, ow, side);
+                    for kk in 0..ov.len() {
+                        let k = k0 + kk;
+                        for film in &walls[wstart[k]..wstart[k + 1]] {
+                            let (fw, tw) = film.r.forces(q.v[k], q.w[k]);
+                            ov[kk] -= fw;
+                            ow[kk] -= tw;
+                        }
+                    }
+                    return;
+                }
                 for kk in 0..ov.len() {
                     let k = k0 + kk;
                     let (mut f, mut t) = (DVec3::ZERO, DVec3::ZERO);
@@ -920,5 +1049,75 @@ mod tests {
             last = g;
         }
         assert!(decay_factor(1e6) < 2e-6);
+    }
+
+    /// The batched pass over a chunk's films gives each bead's sum and each partner's share the
+    /// bits of the film-by-film pass: one `PairResistance::forces` call per film, summed in
+    /// order. Beads with none to many films, so that batches fill, flush mid-bead and end part
+    /// full; gaps from touching to a radius; both widths the processor offers.
+    #[test]
+    fn the_batched_films_pass_gives_the_bits_of_the_film_by_film_pass() {
+        use crate::rng::SplitMix64;
+        let mut rng = SplitMix64::new(15);
+        let (a, eta) = (0.9e-3, 0.37);
+        let factors = PairFactors::new(a, a);
+        let nb = 121;
+        let vec =
+            |rng: &mut SplitMix64, s: f64| DVec3::new(rng.normal(), rng.normal(), rng.normal()) * s;
+        let mut q = Q::default();
+        q.resize(nb);
+        for k in 0..nb {
+            q.v[k] = vec(&mut rng, 2.0);
+            q.w[k] = vec(&mut rng, 3e3);
+        }
+        let (mut pairs, mut start) = (Vec::new(), vec![0]);
+        for k in 0..nb {
+            for _ in 0..(k * 7) % 9 {
+                let xi = a * 10f64.powf(rng.range(-6.0, 0.0));
+                pairs.push(PairFilm {
+                    i: k as u32,
+                    j: ((k + 1 + (rng.range(0.0, 1.0) * (nb - 1) as f64) as usize) % nb) as u32,
+                    n: vec(&mut rng, 1.0).normalize(),
+                    xa: factors.xa_sing / xi,
+                    log: (a / xi).ln(),
+                });
+            }
+            start.push(pairs.len());
+        }
+        assert!(pairs.len() > 3 * BATCH && pairs.len() % BATCH != 0);
+        // The film-by-film pass.
+        let (mut fv, mut fw) = (vec![DVec3::ZERO; nb], vec![DVec3::ZERO; nb]);
+        let mut fside = vec![(DVec3::ZERO, DVec3::ZERO); pairs.len()];
+        for k in 0..nb {
+            for p in start[k]..start[k + 1] {
+                let film = &pairs[p];
+                let j = film.j as usize;
+                let r = PairResistance::at(&factors, eta, film.xa, film.log, film.n);
+                let (fi, ti, tj) = r.forces(q.v[k], q.v[j], q.w[k], q.w[j]);
+                fv[k] -= fi;
+                fw[k] -= ti;
+                fside[p] = (fi, -tj);
+            }
+        }
+        let bits = |a: DVec3| a.to_array().map(f64::to_bits);
+        for wide in [false, FilmBatch::wide()] {
+            let (mut ov, mut ow) = (vec![DVec3::ONE; nb], vec![DVec3::ONE; nb]);
+            let mut side = vec![(DVec3::ZERO, DVec3::ZERO); pairs.len()];
+            FilmBatch::resist_chunk(
+                &factors, eta, wide, &pairs, &start, 0, &q, &mut ov, &mut ow, &mut side,
+            );
+            for k in 0..nb {
+                assert_eq!(bits(ov[k]), bits(fv[k]), "force on bead {k} (wide: {wide})");
+                assert_eq!(
+                    bits(ow[k]),
+                    bits(fw[k]),
+                    "torque on bead {k} (wide: {wide})"
+                );
+            }
+            for (p, (s, f)) in side.iter().zip(&fside).enumerate() {
+                assert_eq!(bits(s.0), bits(f.0), "partner's force of film {p}");
+                assert_eq!(bits(s.1), bits(f.1), "partner's torque of film {p}");
+            }
+        }
     }
 }

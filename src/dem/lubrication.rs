@@ -264,8 +264,13 @@ impl PairResistance {
     /// −(force on i).
     #[inline(always)]
     pub fn forces(&self, vi: DVec3, vj: DVec3, wi: DVec3, wj: DVec3) -> (DVec3, DVec3, DVec3) {
+        self.forces_at(vi - vj, wi, wj)
+    }
+
+    /// [`Self::forces`] from the relative velocity u = v_i − v_j.
+    #[inline(always)]
+    pub fn forces_at(&self, u: DVec3, wi: DVec3, wj: DVec3) -> (DVec3, DVec3, DVec3) {
         let (n, eta) = (self.n, self.eta);
-        let u = vi - vj;
         let un = u.dot(n);
         let ut = u - n * un;
         let wi_t = wi - n * wi.dot(n);
