@@ -237,6 +237,25 @@ impl FilmBatch {
     }
 }
 
+/// How many beads ahead the gather of the j-side shares asks for its shares: the shares lie
+/// scattered over the films' order, which the processor cannot guess (4 and 16 measured no faster).
+const AHEAD: usize = 8;
+
+/// Asks the processor to bring `x` (both ends of it) into the cache.
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch reads nothing and faults on no address.
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let a = x as *const T as *const i8;
+        _mm_prefetch::<_MM_HINT_T0>(a);
+        _mm_prefetch::<_MM_HINT_T0>(a.wrapping_add(std::mem::size_of::<T>() - 1));
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
 /// Velocities (or forces) of the beads of the solve: translation and rotation.
 #[derive(Clone, Debug, Default)]
 struct Q {
@@ -711,6 +730,11 @@ impl Films {
             });
         let (rstart, rpair, side) = (&self.rstart, &self.rpair, &self.side_j);
         out.update(|k, v, w| {
+            if let Some(r) = rstart.get(k + AHEAD..k + AHEAD + 2) {
+                for &p in &rpair[r[0]..r[1]] {
+                    prefetch(&side[p as usize]);
+                }
+            }
             for &p in &rpair[rstart[k]..rstart[k + 1]] {
                 let (f, t) = side[p as usize];
                 *v += f;
