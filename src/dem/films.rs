@@ -238,7 +238,8 @@ impl FilmBatch {
 }
 
 /// How many beads ahead the gather of the j-side shares asks for its shares: the shares lie
-/// scattered over the films' order, which the processor cannot guess (4 and 16 measured no faster).
+/// scattered over the films' order, which the processor cannot guess (4 and 16 beads ahead
+/// measured no faster).
 const AHEAD: usize = 8;
 
 /// Asks the processor to bring `x` (both ends of it) into the cache.
@@ -1097,13 +1098,13 @@ mod tests {
         let (mut pairs, mut start) = (Vec::new(), vec![0]);
         for k in 0..nb {
             for _ in 0..(k * 7) % 9 {
-                let xi = a * 10f64.powf(rng.range(-6.0, 0.0));
+                let xi = 10f64.powf(rng.range(-6.0, 0.0));
                 pairs.push(PairFilm {
                     i: k as u32,
                     j: ((k + 1 + (rng.range(0.0, 1.0) * (nb - 1) as f64) as usize) % nb) as u32,
                     n: vec(&mut rng, 1.0).normalize(),
                     xa: factors.xa_sing / xi,
-                    log: (a / xi).ln(),
+                    log: (1.0 / xi).ln(),
                 });
             }
             start.push(pairs.len());
