@@ -265,10 +265,18 @@ struct Q {
 }
 
 impl Q {
-    fn resize(&mut self, n: usize) {
+    /// `n` beads, all zero.
+    fn zeroed(&mut self, n: usize) {
         self.v.clear();
         self.v.resize(n, DVec3::ZERO);
         self.w.clear();
+        self.w.resize(n, DVec3::ZERO);
+    }
+
+    /// `n` beads, what was there left as it was: for the vectors whose every entry the step
+    /// writes before it reads it (clearing them cost a pass over memory each).
+    fn sized(&mut self, n: usize) {
+        self.v.resize(n, DVec3::ZERO);
         self.w.resize(n, DVec3::ZERO);
     }
 
@@ -589,7 +597,7 @@ impl Films {
             self.rpair[*s] = p as u32;
             *s += 1;
         }
-        self.side_j.clear();
+        // Every share is written by the films' pass before the gather reads it.
         self.side_j
             .resize(self.pairs.len(), (DVec3::ZERO, DVec3::ZERO));
 
@@ -600,14 +608,10 @@ impl Films {
             self.mass.push(b.mass[i as usize]);
             self.inertia.push(1.0 / b.inv_inertia[i as usize]);
         }
-        for q in [
-            &mut self.g,
-            &mut self.q0,
-            &mut self.p0,
-            &mut self.qd,
-            &mut self.impulse,
-        ] {
-            q.resize(nc);
+        // The walls' drag is summed into g; the rest are written whole by the step.
+        self.g.zeroed(nc);
+        for q in [&mut self.q0, &mut self.p0, &mut self.qd, &mut self.impulse] {
+            q.sized(nc);
         }
         self.prepare();
     }
@@ -781,7 +785,7 @@ impl Films {
         let mut p = std::mem::take(&mut self.p);
         let mut kp = std::mem::take(&mut self.kp);
         for q in [&mut r, &mut z, &mut p, &mut kp] {
-            q.resize(nc);
+            q.sized(nc);
         }
         Self::precondition(&self.pre, &self.rhs, &mut z);
         let target = tol * tol * dot(&self.rhs, &z);
@@ -842,81 +846,104 @@ impl Films {
         if nc == 0 {
             return;
         }
-        for k in 0..nc {
-            let i = self.beads[k] as usize;
-            self.q0.v[k] = beads.v[i];
-            self.q0.w[k] = beads.w[i];
-        }
+        let ids = &self.beads;
+        self.q0.update(|k, v, w| {
+            let i = ids[k] as usize;
+            (*v, *w) = (beads.v[i], beads.w[i]);
+            0.0
+        });
         self.drift(beads, tol, max_iter);
         let (q0, qd) = (std::mem::take(&mut self.q0), std::mem::take(&mut self.qd));
         // J = Δt (g − C q_d); the end of the step q_n + M⁻¹(½Δt(G_n + G_{n+1}) + J) is the drift
         // velocity, the forces' second half kick and what the films add besides.
         // C q_d from the second solve's residual r = M y − K q_d, K = M + αΔt C (no pass over
         // the films).
-        let mut cq = std::mem::take(&mut self.impulse);
+        let mut jq = std::mem::take(&mut self.impulse);
         let s = 1.0 / (ALPHA * dt);
-        for k in 0..nc {
-            cq.v[k] = (self.rhs.v[k] - self.r.v[k] - qd.v[k] * self.mass[k]) * s;
-            cq.w[k] = (self.rhs.w[k] - self.r.w[k] - qd.w[k] * self.inertia[k]) * s;
-        }
-        for k in 0..nc {
-            let i = self.beads[k] as usize;
-            let (jv, jw) = ((self.g.v[k] - cq.v[k]) * dt, (self.g.w[k] - cq.w[k]) * dt);
-            let (hv, hw) = (beads.f[i] * (0.5 * dt) + jv, beads.t[i] * (0.5 * dt) + jw);
-            let (im, ii) = (1.0 / self.mass[k], 1.0 / self.inertia[k]);
-            out.v_mid[i] = qd.v[k];
-            out.w_mid[i] = qd.w[k];
-            out.v_end[i] = q0.v[k] + (hv + beads.f[i] * (0.5 * dt)) * im;
-            out.w_end[i] = q0.w[k] + (hw + beads.t[i] * (0.5 * dt)) * ii;
-            out.kick_v[i] = q0.v[k] + hv * im - qd.v[k];
-            out.kick_w[i] = q0.w[k] + hw * ii - qd.w[k];
-            cq.v[k] = jv;
-            cq.w[k] = jw;
-        }
-        (self.impulse, self.qd, self.q0) = (cq, qd, q0);
+        let (rhs, r, g, mass, inertia) = (&self.rhs, &self.r, &self.g, &self.mass, &self.inertia);
+        jq.update(|k, jv, jw| {
+            let cv = (rhs.v[k] - r.v[k] - qd.v[k] * mass[k]) * s;
+            let cw = (rhs.w[k] - r.w[k] - qd.w[k] * inertia[k]) * s;
+            (*jv, *jw) = ((g.v[k] - cv) * dt, (g.w[k] - cw) * dt);
+            0.0
+        });
+        // Each bead of the solve writes its own slots: by bead, in parallel.
+        let index = &self.index;
+        out.v_mid
+            .par_iter_mut()
+            .zip(out.w_mid.par_iter_mut())
+            .zip(out.v_end.par_iter_mut().zip(out.w_end.par_iter_mut()))
+            .zip(out.kick_v.par_iter_mut().zip(out.kick_w.par_iter_mut()))
+            .enumerate()
+            .for_each(|(i, (((vm, wm), (ve, we)), (kv, kw)))| {
+                let k = index[i];
+                if k == u32::MAX {
+                    return;
+                }
+                let k = k as usize;
+                let (jv, jw) = (jq.v[k], jq.w[k]);
+                let (hv, hw) = (beads.f[i] * (0.5 * dt) + jv, beads.t[i] * (0.5 * dt) + jw);
+                let (im, ii) = (1.0 / mass[k], 1.0 / inertia[k]);
+                *vm = qd.v[k];
+                *wm = qd.w[k];
+                *ve = q0.v[k] + (hv + beads.f[i] * (0.5 * dt)) * im;
+                *we = q0.w[k] + (hw + beads.t[i] * (0.5 * dt)) * ii;
+                *kv = q0.v[k] + hv * im - qd.v[k];
+                *kw = q0.w[k] + hw * ii - qd.w[k];
+            });
+        (self.impulse, self.qd, self.q0) = (jq, qd, q0);
     }
 
     /// Solves for the drift velocity q_d, from q_n.
     fn drift(&mut self, beads: &Beads, tol: f64, max_iter: u64) {
         let (dt, nc) = (self.dt, self.beads.len());
-        for k in 0..nc {
-            let i = self.beads[k] as usize;
-            self.p0.v[k] = beads.f[i] + self.g.v[k];
-            self.p0.w[k] = beads.t[i] + self.g.w[k];
-        }
+        let (ids, g) = (&self.beads, &self.g);
+        self.p0.update(|k, v, w| {
+            let i = ids[k] as usize;
+            (*v, *w) = (beads.f[i] + g.v[k], beads.t[i] + g.w[k]);
+            0.0
+        });
         // rhs = M q_n + ½Δt P + α²Δt C (q_n + Δt M⁻¹ P).
         let mut u = std::mem::take(&mut self.y);
-        u.resize(nc);
-        for k in 0..nc {
-            u.v[k] = self.q0.v[k] + self.p0.v[k] * (dt / self.mass[k]);
-            u.w[k] = self.q0.w[k] + self.p0.w[k] * (dt / self.inertia[k]);
-        }
+        u.sized(nc);
+        let (q0, p0, mass, inertia) = (&self.q0, &self.p0, &self.mass, &self.inertia);
+        u.update(|k, v, w| {
+            *v = q0.v[k] + p0.v[k] * (dt / mass[k]);
+            *w = q0.w[k] + p0.w[k] * (dt / inertia[k]);
+            0.0
+        });
         let mut cu = std::mem::take(&mut self.rhs);
-        cu.resize(nc);
+        cu.sized(nc);
         self.resist(&u, &mut cu);
         let s = ALPHA * ALPHA * dt;
-        for k in 0..nc {
-            cu.v[k] = self.q0.v[k] * self.mass[k] + self.p0.v[k] * (0.5 * dt) + cu.v[k] * s;
-            cu.w[k] = self.q0.w[k] * self.inertia[k] + self.p0.w[k] * (0.5 * dt) + cu.w[k] * s;
-        }
+        let (q0, p0, mass, inertia) = (&self.q0, &self.p0, &self.mass, &self.inertia);
+        cu.update(|k, v, w| {
+            *v = q0.v[k] * mass[k] + p0.v[k] * (0.5 * dt) + *v * s;
+            *w = q0.w[k] * inertia[k] + p0.w[k] * (0.5 * dt) + *w * s;
+            0.0
+        });
         self.rhs = cu;
         // K y = rhs, guessed from q_d ≈ q_n (exact in a steady drift): y = M⁻¹ K q_n.
         // (u is spent: its storage takes y.)
         let q0 = std::mem::take(&mut self.q0);
         let mut kq0 = std::mem::take(&mut self.kq0);
-        kq0.resize(nc);
+        kq0.sized(nc);
         self.apply_k(&q0, &mut kq0);
         let mut y = u;
-        for k in 0..nc {
-            y.v[k] = kq0.v[k] / self.mass[k];
-            y.w[k] = kq0.w[k] / self.inertia[k];
-        }
+        let (mass, inertia) = (&self.mass, &self.inertia);
+        y.update(|k, v, w| {
+            *v = kq0.v[k] / mass[k];
+            *w = kq0.w[k] / inertia[k];
+            0.0
+        });
         self.solve(&mut y, None, tol, max_iter);
         // K q_d = M y, from q_n, whose K q_n is known.
-        for k in 0..nc {
-            self.rhs.v[k] = y.v[k] * self.mass[k];
-            self.rhs.w[k] = y.w[k] * self.inertia[k];
-        }
+        let (mass, inertia) = (&self.mass, &self.inertia);
+        self.rhs.update(|k, v, w| {
+            *v = y.v[k] * mass[k];
+            *w = y.w[k] * inertia[k];
+            0.0
+        });
         let mut qd = std::mem::take(&mut self.qd);
         qd.v.copy_from_slice(&q0.v);
         qd.w.copy_from_slice(&q0.w);
@@ -1090,7 +1117,7 @@ mod tests {
         let vec =
             |rng: &mut SplitMix64, s: f64| DVec3::new(rng.normal(), rng.normal(), rng.normal()) * s;
         let mut q = Q::default();
-        q.resize(nb);
+        q.zeroed(nb);
         for k in 0..nb {
             q.v[k] = vec(&mut rng, 2.0);
             q.w[k] = vec(&mut rng, 3e3);
