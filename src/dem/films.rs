@@ -825,50 +825,31 @@ impl Films {
     /// `out` for every bead.
     pub fn step(&mut self, beads: &Beads, tol: f64, max_iter: u64, out: FilmMotion) {
         let dt = self.dt;
-        let nc = self.beads.len();
-        // Every bead first as if it had no film: velocity Verlet.
-        out.v_mid
-            .par_iter_mut()
-            .zip(out.w_mid.par_iter_mut())
-            .zip(out.v_end.par_iter_mut().zip(out.w_end.par_iter_mut()))
-            .zip(out.kick_v.par_iter_mut().zip(out.kick_w.par_iter_mut()))
-            .enumerate()
-            .for_each(|(i, (((vm, wm), (ve, we)), (kv, kw)))| {
-                let dv = beads.f[i] * (0.5 * dt * beads.inv_mass[i]);
-                let dw = beads.t[i] * (0.5 * dt * beads.inv_inertia[i]);
-                *vm = beads.v[i] + dv;
-                *wm = beads.w[i] + dw;
-                *ve = *vm + dv;
-                *we = *wm + dw;
-                *kv = DVec3::ZERO;
-                *kw = DVec3::ZERO;
+        if !self.beads.is_empty() {
+            let ids = &self.beads;
+            self.q0.update(|k, v, w| {
+                let i = ids[k] as usize;
+                (*v, *w) = (beads.v[i], beads.w[i]);
+                0.0
             });
-        if nc == 0 {
-            return;
+            self.drift(beads, tol, max_iter);
+            // J = Δt (g − C q_d), with C q_d from the second solve's residual
+            // r = M y − K q_d, K = M + αΔt C (no pass over the films).
+            let s = 1.0 / (ALPHA * dt);
+            let (rhs, r, g, qd) = (&self.rhs, &self.r, &self.g, &self.qd);
+            let (mass, inertia) = (&self.mass, &self.inertia);
+            self.impulse.update(|k, jv, jw| {
+                let cv = (rhs.v[k] - r.v[k] - qd.v[k] * mass[k]) * s;
+                let cw = (rhs.w[k] - r.w[k] - qd.w[k] * inertia[k]) * s;
+                (*jv, *jw) = ((g.v[k] - cv) * dt, (g.w[k] - cw) * dt);
+                0.0
+            });
         }
-        let ids = &self.beads;
-        self.q0.update(|k, v, w| {
-            let i = ids[k] as usize;
-            (*v, *w) = (beads.v[i], beads.w[i]);
-            0.0
-        });
-        self.drift(beads, tol, max_iter);
-        let (q0, qd) = (std::mem::take(&mut self.q0), std::mem::take(&mut self.qd));
-        // J = Δt (g − C q_d); the end of the step q_n + M⁻¹(½Δt(G_n + G_{n+1}) + J) is the drift
-        // velocity, the forces' second half kick and what the films add besides.
-        // C q_d from the second solve's residual r = M y − K q_d, K = M + αΔt C (no pass over
-        // the films).
-        let mut jq = std::mem::take(&mut self.impulse);
-        let s = 1.0 / (ALPHA * dt);
-        let (rhs, r, g, mass, inertia) = (&self.rhs, &self.r, &self.g, &self.mass, &self.inertia);
-        jq.update(|k, jv, jw| {
-            let cv = (rhs.v[k] - r.v[k] - qd.v[k] * mass[k]) * s;
-            let cw = (rhs.w[k] - r.w[k] - qd.w[k] * inertia[k]) * s;
-            (*jv, *jw) = ((g.v[k] - cv) * dt, (g.w[k] - cw) * dt);
-            0.0
-        });
-        // Each bead of the solve writes its own slots: by bead, in parallel.
-        let index = &self.index;
+        // Each bead writes its own slots, in parallel: a bead of the solve ends the step at
+        // q_n + M⁻¹(½Δt(G_n + G_{n+1}) + J), from the drift velocity, the forces' second half
+        // kick and what the films add besides; any other as if it had no film (velocity Verlet).
+        let (index, jq, qd, q0) = (&self.index, &self.impulse, &self.qd, &self.q0);
+        let (mass, inertia) = (&self.mass, &self.inertia);
         out.v_mid
             .par_iter_mut()
             .zip(out.w_mid.par_iter_mut())
@@ -878,6 +859,14 @@ impl Films {
             .for_each(|(i, (((vm, wm), (ve, we)), (kv, kw)))| {
                 let k = index[i];
                 if k == u32::MAX {
+                    let dv = beads.f[i] * (0.5 * dt * beads.inv_mass[i]);
+                    let dw = beads.t[i] * (0.5 * dt * beads.inv_inertia[i]);
+                    *vm = beads.v[i] + dv;
+                    *wm = beads.w[i] + dw;
+                    *ve = *vm + dv;
+                    *we = *wm + dw;
+                    *kv = DVec3::ZERO;
+                    *kw = DVec3::ZERO;
                     return;
                 }
                 let k = k as usize;
@@ -891,7 +880,6 @@ impl Films {
                 *kv = q0.v[k] + hv * im - qd.v[k];
                 *kw = q0.w[k] + hw * ii - qd.w[k];
             });
-        (self.impulse, self.qd, self.q0) = (jq, qd, q0);
     }
 
     /// Solves for the drift velocity q_d, from q_n.
