@@ -322,7 +322,8 @@ fn dot(a: &Q, b: &Q) -> f64 {
 pub struct Films {
     /// Compact index → bead id, ascending.
     beads: Vec<u32>,
-    /// Bead id → compact index (`u32::MAX`: no film).
+    /// Bead id → compact index (`u32::MAX`: no film), from the build of the step (cleared when
+    /// the beads are renumbered).
     index: Vec<u32>,
     /// By compact i; `start[k]..start[k + 1]` are the films of compact bead k as i.
     pairs: Vec<PairFilm>,
