@@ -698,40 +698,38 @@ impl Films {
             .enumerate()
             .for_each(|(c, ((ov, ow), side))| {
                 let k0 = c * CHUNK;
-                let p0 = start[k0];
-                if let Factors::Uniform(u) = factors {
-                    // Beads of one size: the films in batches, then the walls' films, in the
-                    // order of the loop below (the same bits).
-                    FilmBatch::resist_chunk(u, eta, wide, pairs, start, k0, q, ov, ow, side);
-                    for kk in 0..ov.len() {
-                        let k = k0 + kk;
-                        for film in &walls[wstart[k]..wstart[k + 1]] {
-                            let (fw, tw) = film.r.forces(q.v[k], q.w[k]);
-                            ov[kk] -= fw;
-                            ow[kk] -= tw;
+                // The bead–bead films first: of beads of one size in batches, else one by one.
+                match factors {
+                    Factors::Uniform(u) => {
+                        FilmBatch::resist_chunk(u, eta, wide, pairs, start, k0, q, ov, ow, side)
+                    }
+                    Factors::PerFilm(_) => {
+                        let p0 = start[k0];
+                        for kk in 0..ov.len() {
+                            let k = k0 + kk;
+                            let (mut f, mut t) = (DVec3::ZERO, DVec3::ZERO);
+                            for p in start[k]..start[k + 1] {
+                                let film = &pairs[p];
+                                let j = film.j as usize;
+                                let r = factors.resistance(eta, p, film);
+                                let (fi, ti, tj) = r.forces(q.v[k], q.v[j], q.w[k], q.w[j]);
+                                f -= fi;
+                                t -= ti;
+                                side[p - p0] = (fi, -tj);
+                            }
+                            ov[kk] = f;
+                            ow[kk] = t;
                         }
                     }
-                    return;
                 }
+                // Then the walls' films, onto each bead's sum.
                 for kk in 0..ov.len() {
                     let k = k0 + kk;
-                    let (mut f, mut t) = (DVec3::ZERO, DVec3::ZERO);
-                    for p in start[k]..start[k + 1] {
-                        let film = &pairs[p];
-                        let j = film.j as usize;
-                        let r = factors.resistance(eta, p, film);
-                        let (fi, ti, tj) = r.forces(q.v[k], q.v[j], q.w[k], q.w[j]);
-                        f -= fi;
-                        t -= ti;
-                        side[p - p0] = (fi, -tj);
-                    }
                     for film in &walls[wstart[k]..wstart[k + 1]] {
                         let (fw, tw) = film.r.forces(q.v[k], q.w[k]);
-                        f -= fw;
-                        t -= tw;
+                        ov[kk] -= fw;
+                        ow[kk] -= tw;
                     }
-                    ov[kk] = f;
-                    ow[kk] = t;
                 }
             });
         let (rstart, rpair, side) = (&self.rstart, &self.rpair, &self.side_j);
