@@ -127,8 +127,9 @@ impl NeighbourList {
     }
 
     /// The order that puts the beads into the cells of the next build: `order[k]` is the slot
-    /// of the bead that goes to slot k, by cell (cells by z, then y, then x) and by slot within
-    /// a cell, so that beads that stay in their cell keep their order. Beads stored so are what
+    /// of the bead that goes to slot k, by cell (slab by slab, and in a slab by z, then y, then
+    /// x: [`Grid`]) and by slot within a cell, so that beads that stay in their cell keep their
+    /// order. Beads stored so are what
     /// [`NeighbourList::build_sorted`] takes.
     pub fn cell_order(&self, x: &[DVec3], radius: &[f64]) -> Vec<u32> {
         self.grid(x, radius).bin(x).1
@@ -186,9 +187,10 @@ impl NeighbourList {
 
     /// Rebuilds the list for beads stored in the order of [`NeighbourList::cell_order`], just
     /// renumbered by it (`order[k]`: the slot bead k had at the last build). The beads of each
-    /// cell are then contiguous, and so are those of three cells in a row: each bead scans
-    /// five contiguous ranges (the rest of its row, the row above, the three rows of the layer
-    /// above), which hold every pair (i, j > i) once, in ascending j.
+    /// cell are then contiguous, and so are those of three cells in a row of a slab: each bead
+    /// scans five contiguous ranges (the rest of its row, the row above, the three rows of the
+    /// layer above, each within its slab) and, in the last column of a slab, the nine cells
+    /// beside it in the next slab; these hold every pair (i, j > i) once, in ascending j.
     pub fn build_sorted(&mut self, x: &[DVec3], radius: &[f64], friction: bool, order: &[u32]) {
         let n = x.len();
         self.builds += 1;
@@ -206,8 +208,7 @@ impl NeighbourList {
         for c in 0..ncell {
             cell_start[c + 1] += cell_start[c];
         }
-        let [nx, ny, nz] = grid.dims;
-        let (nx, ny, nz) = (nx as usize, ny as usize, nz as usize);
+        let [_, ny, nz] = grid.dims;
         let skins = self.bead_skins(n);
         // One array per coordinate, and each bead's half of a pair's reach, so that the scan
         // over the candidates runs as a vector loop.
@@ -222,40 +223,39 @@ impl NeighbourList {
                 let mut js = Vec::with_capacity((i1 - i0) * 8);
                 let mut cand: Vec<u32> = Vec::new();
                 let mut within: Vec<bool> = Vec::new();
+                let mut ranges: Vec<std::ops::Range<usize>> = Vec::with_capacity(14);
                 for i in i0..i1 {
                     let before = js.len();
                     let (xi, hi) = (x[i], half[i]);
-                    let cell = cells[i];
-                    let (cx, cy, cz) = (cell % nx, (cell / nx) % ny, cell / (nx * ny));
-                    let (xa, xb) = (cx.saturating_sub(1), (cx + 1).min(nx - 1));
-                    let row = |y: usize, z: usize| {
-                        let base = (z * ny + y) * nx;
-                        cell_start[base + xa]..cell_start[base + xb + 1]
+                    let (cx, cy, cz) = grid.coords(xi);
+                    let (x0, x1) = grid.slab_of(cx);
+                    let (xa, xb) = ((cx - 1).max(x0), (cx + 1).min(x1));
+                    // The cells of columns xa..=xb in row (y, z) of this slab, contiguous.
+                    let row = |y: i64, z: i64| {
+                        cell_start[grid.number(xa, y, z)]..cell_start[grid.number(xb, y, z) + 1]
                     };
-                    let empty = 0..0;
-                    let ranges = [
-                        i + 1..cell_start[cell - cx + xb + 1],
-                        if cy + 1 < ny {
-                            row(cy + 1, cz)
-                        } else {
-                            empty.clone()
-                        },
-                        if cz + 1 < nz && cy > 0 {
-                            row(cy - 1, cz + 1)
-                        } else {
-                            empty.clone()
-                        },
-                        if cz + 1 < nz {
-                            row(cy, cz + 1)
-                        } else {
-                            empty.clone()
-                        },
-                        if cz + 1 < nz && cy + 1 < ny {
-                            row(cy + 1, cz + 1)
-                        } else {
-                            empty
-                        },
-                    ];
+                    // In ascending j: the rest of this row, the row above, the three rows of
+                    // the layer above; then, from the slab's last column, the nine cells of
+                    // the next slab's first.
+                    ranges.clear();
+                    ranges.push(i + 1..cell_start[grid.number(xb, cy, cz) + 1]);
+                    if cy + 1 < ny {
+                        ranges.push(row(cy + 1, cz));
+                    }
+                    if cz + 1 < nz {
+                        for y in (cy - 1).max(0)..=(cy + 1).min(ny - 1) {
+                            ranges.push(row(y, cz + 1));
+                        }
+                    }
+                    if cx == x1 {
+                        for z in (cz - 1).max(0)..=(cz + 1).min(nz - 1) {
+                            for y in (cy - 1).max(0)..=(cy + 1).min(ny - 1) {
+                                if let Some(id) = grid.index(cx + 1, y, z) {
+                                    ranges.push(cell_start[id]..cell_start[id + 1]);
+                                }
+                            }
+                        }
+                    }
                     let total: usize = ranges.iter().map(|r| r.len()).sum();
                     if cand.len() < total {
                         cand.resize(total, 0);
@@ -266,7 +266,7 @@ impl NeighbourList {
                     // then a branch-free compaction: every candidate is written, the count
                     // advances only for those within reach.
                     let mut m = 0;
-                    for r in ranges {
+                    for r in ranges.drain(..) {
                         let j0 = r.start;
                         let flags = &mut within[..r.len()];
                         let cols = px[r.clone()]
@@ -450,11 +450,21 @@ impl NeighbourList {
     }
 }
 
-/// A uniform grid over the bounding box of the beads.
+/// The width in cells of a slab of the grid ([`Grid`]). Measured on the steady full mill (74 ×
+/// 31 × 31 cells; docs/performance.md): slabs 4 and 8 cells wide ran alike, 16 a little slower,
+/// the whole grid as one slab 1.2× slower in the pair stage.
+const SLAB: i64 = 8;
+
+/// A uniform grid over the bounding box of the beads, its cells numbered slab by slab: the
+/// grid is cut across x into slabs `slab` cells wide, and within a slab the cells go by z, then
+/// y, then x. Beads stored in that order find their partners close behind them in memory: a
+/// layer of a slab (its cells of one z) is what lies between a bead and the partners in the
+/// layer above, a few hundred cells where a layer of the whole grid would be thousands.
 struct Grid {
     origin: DVec3,
     inv_cell: f64,
     dims: [i64; 3],
+    slab: i64,
 }
 
 impl Grid {
@@ -483,10 +493,13 @@ impl Grid {
             cell *= 1.5;
         }
         let d = (ext / cell).floor() + DVec3::ONE;
+        let dims = [d.x as i64, d.y as i64, d.z as i64];
+        let slab = SLAB.min(dims[0]);
         Self {
             origin: lo,
             inv_cell: 1.0 / cell,
-            dims: [d.x as i64, d.y as i64, d.z as i64],
+            dims,
+            slab,
         }
     }
 
@@ -508,7 +521,23 @@ impl Grid {
     #[inline]
     fn cell(&self, p: DVec3) -> usize {
         let (x, y, z) = self.coords(p);
-        ((z * self.dims[1] + y) * self.dims[0] + x) as usize
+        self.number(x, y, z)
+    }
+
+    /// The first and last x of the slab that holds column x.
+    #[inline]
+    fn slab_of(&self, x: i64) -> (i64, i64) {
+        let x0 = x / self.slab * self.slab;
+        (x0, (x0 + self.slab).min(self.dims[0]) - 1)
+    }
+
+    /// The number of cell (x, y, z), within the grid: the slabs before it, then its row in
+    /// its slab.
+    #[inline]
+    fn number(&self, x: i64, y: i64, z: i64) -> usize {
+        let [_, ny, nz] = self.dims;
+        let (x0, x1) = self.slab_of(x);
+        (x0 * ny * nz + (z * ny + y) * (x1 - x0 + 1) + (x - x0)) as usize
     }
 
     #[inline]
@@ -517,7 +546,7 @@ impl Grid {
         if x < 0 || y < 0 || z < 0 || x >= nx || y >= ny || z >= nz {
             return None;
         }
-        Some(((z * ny + y) * nx + x) as usize)
+        Some(self.number(x, y, z))
     }
 
     /// Counting sort of the beads into cells: (cell start offsets, bead ids by cell).

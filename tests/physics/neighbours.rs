@@ -79,7 +79,9 @@ fn list_matches_brute_force() {
     assert!(!close_pairs_bruteforce(&x, &r, 1.0).is_empty());
 }
 
-/// A random cloud: positions in a 30 × 30 × 20 mm box, radii 0.5–1.2 mm (or all 0.9 mm).
+/// A random cloud: positions in a 30 × 30 × 20 mm box, radii 0.5–1.2 mm (or all 0.9 mm). Its
+/// cells are more than one slab of the cells' order long in x, so the search in that order
+/// crosses from slab to slab.
 fn cloud(n: usize, seed: u64, equal: bool) -> (Vec<DVec3>, Vec<f64>) {
     let mut rng = SplitMix64::new(seed);
     let mut x = Vec::new();
