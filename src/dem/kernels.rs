@@ -28,7 +28,8 @@ pub(super) struct PairCtx<'a> {
 impl PairCtx<'_> {
     /// The pairs of beads `i0..i0 + f.len()`; `pf`, `pt`, `hist` are that range's pair slots.
     /// Each bead keeps the force and torque of its pairs on itself; those on j go per pair into
-    /// `pf`, `pt` for the gather.
+    /// `pf`, `pt` for the gather. `touching` is room for the batched walk's contacts, kept
+    /// from chunk to chunk (its contents do not matter).
     #[inline(never)]
     #[allow(clippy::too_many_arguments)]
     pub fn chunk<S: Solid, M: PairFilm>(
@@ -41,9 +42,10 @@ impl PairCtx<'_> {
         pf: &mut [DVec3],
         pt: &mut [DVec3],
         hist: &mut [DVec3],
+        touching: &mut Vec<Touching>,
     ) -> Tally {
         if S::ON && !M::FORCES {
-            return self.chunk_batched(solid, film, i0, f, t, pf, pt, hist);
+            return self.chunk_batched(solid, film, i0, f, t, pf, pt, hist, touching);
         }
         // The laws as locals: their constants stay in registers, clear of the slices written.
         let (solid, film) = (*solid, *film);
@@ -153,12 +155,26 @@ impl PairCtx<'_> {
     }
 }
 
+/// A listed pair in contact, as the first pass of [`PairCtx::chunk`]'s batched walk finds it:
+/// its slot, its bead i (counted from the chunk's first), x_i − x_j and its length.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Touching {
+    slot: u32,
+    bead: u32,
+    d: DVec3,
+    r: f64,
+}
+
 impl PairCtx<'_> {
-    /// [`PairCtx::chunk`] where films apply no force in this stage: the pairs in contact are
-    /// gathered into batches and the contact law runs over each batch at once
+    /// [`PairCtx::chunk`] where films apply no force in this stage, in two passes over the
+    /// chunk's pairs. The first finds the pairs in contact without a branch on it (a pair's
+    /// contact is a coin toss that the processor cannot predict): every pair is written at the
+    /// end of `touching`, which grows only where the pair touches; the others' slots get
+    /// zeros and their springs, where a contact has opened, are let go. The second gathers the
+    /// contacts into batches and runs the contact law over each batch at once
     /// ([`ContactBatch`]). The same bits as the pair-by-pair loop: forces, torques and springs
-    /// are summed in the pairs' order, and so are the tallies, with the springs let go where
-    /// pairs came apart merged in at their places.
+    /// are summed in the pairs' order, and so are the tallies, with the springs let go merged
+    /// in at their places.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn chunk_batched<S: Solid, M: PairFilm>(
@@ -171,65 +187,21 @@ impl PairCtx<'_> {
         pf: &mut [DVec3],
         pt: &mut [DVec3],
         hist: &mut [DVec3],
+        touching: &mut Vec<Touching>,
     ) -> Tally {
         let (solid, film) = (*solid, *film);
         let mut tally = Tally::default();
         let k0 = self.start[i0];
         let reach_factor = 1.0 + film.reach();
-        let mut batch = ContactBatch::default();
-        // Springs let go since the last flush: (pair slot, energy lost).
-        let mut let_go = [(0u32, 0.0f64); BATCH];
-        let mut gone = 0;
-        f.fill(DVec3::ZERO);
-        t.fill(DVec3::ZERO);
-        // Each pair's slots are written once: by the flush where the pair touches, with zeros
-        // in the walk where it does not.
-        let flush = |batch: &mut ContactBatch,
-                     let_go: &[(u32, f64)],
-                     tally: &mut Tally,
-                     f: &mut [DVec3],
-                     t: &mut [DVec3],
-                     pf: &mut [DVec3],
-                     pt: &mut [DVec3],
-                     hist: &mut [DVec3]| {
-            solid.touch_batch(batch, self.dt);
-            let mut g = 0;
-            for q in 0..batch.len {
-                let s = batch.slot[q] as usize;
-                while g < let_go.len() && (let_go[g].0 as usize) < s {
-                    tally.dissipated_friction += let_go[g].1;
-                    g += 1;
-                }
-                let k = batch.bead[q] as usize;
-                let force = batch.force.get(q);
-                let torque_j = batch.torque_j.get(q);
-                f[k] += force;
-                t[k] += batch.torque_i.get(q);
-                pf[s] = -force;
-                pt[s] = torque_j;
-                if S::FRICTION {
-                    hist[s] = batch.hist.get(q);
-                }
-                tally.dissipated_contact += batch.dissipated_normal[q];
-                tally.dissipated_friction += batch.dissipated_tangential[q];
-                tally.elastic += batch.elastic[q];
-                tally.contacts += 1;
-            }
-            for &(_, lost) in &let_go[g..] {
-                tally.dissipated_friction += lost;
-            }
-            batch.len = 0;
-        };
-        let mut scratch = DVec3::ZERO;
+        // Springs let go: (pair slot, energy lost), in the pairs' order.
+        let mut let_go: Vec<(u32, f64)> = Vec::new();
+        if touching.len() < pf.len() {
+            touching.resize(pf.len(), Touching::default());
+        }
+        let mut m = 0;
         for k in 0..f.len() {
             let i = i0 + k;
-            let (xi, vi, wi, ai, mi) = (
-                self.x[i],
-                self.v[i],
-                self.w[i],
-                self.radius[i],
-                self.mass[i],
-            );
+            let (xi, ai, mi) = (self.x[i], self.radius[i], self.mass[i]);
             for p in self.start[i]..self.start[i + 1] {
                 let j = self.j[p] as usize;
                 let s = p - k0;
@@ -238,69 +210,90 @@ impl PairCtx<'_> {
                 let aj = self.radius[j];
                 let aij = ai + aj;
                 let reach = aij * reach_factor;
-                let hk = if S::FRICTION {
-                    &mut hist[s]
-                } else {
-                    &mut scratch
+                let r = r2.sqrt();
+                let h = r - aij;
+                let within = r2 < reach * reach;
+                let touches = within & (h < 0.0);
+                touching[m] = Touching {
+                    slot: s as u32,
+                    bead: k as u32,
+                    d,
+                    r,
                 };
-                let mut apart = false;
-                let mut touching = false;
-                if r2 < reach * reach {
-                    let r = r2.sqrt();
-                    if r <= 1e-12 * aij {
-                        tally.coincident += 1;
-                    }
-                    let h = r - aij;
-                    if h < 0.0 {
-                        touching = true;
-                        let q = batch.len;
-                        batch.slot[q] = s as u32;
-                        batch.bead[q] = k as u32;
-                        batch.d.set(q, d);
-                        batch.r[q] = r;
-                        batch.delta[q] = -h;
-                        batch.ai[q] = ai;
-                        batch.aj[q] = aj;
-                        batch.mi[q] = mi;
-                        batch.mj[q] = self.mass[j];
-                        batch.v.set(q, vi - self.v[j]);
-                        batch.w_arm.set(q, wi * ai + self.w[j] * aj);
-                        if S::FRICTION {
-                            batch.v_half.set(q, self.v_half[i] - self.v_half[j]);
-                            batch
-                                .w_arm_half
-                                .set(q, self.w_half[i] * ai + self.w_half[j] * aj);
-                            batch.hist.set(q, *hk);
-                        }
-                        batch.len += 1;
-                    } else {
-                        apart = S::FRICTION && *hk != DVec3::ZERO;
-                    }
-                    film.count(h, aij, &mut tally);
-                } else {
-                    apart = S::FRICTION && *hk != DVec3::ZERO;
-                }
-                if !touching {
-                    pf[s] = DVec3::ZERO;
-                    pt[s] = DVec3::ZERO;
-                }
-                if apart {
+                m += touches as usize;
+                film.count(within, h, aij, &mut tally);
+                pf[s] = DVec3::ZERO;
+                pt[s] = DVec3::ZERO;
+                if S::FRICTION && !touches & hist[s].cmpne(DVec3::ZERO).any() {
                     let partners = Partners::Beads {
                         ai,
                         aj,
                         mi,
                         mj: self.mass[j],
                     };
-                    let_go[gone] = (s as u32, solid.apart(partners, hk));
-                    gone += 1;
-                }
-                if batch.is_full() || gone == BATCH {
-                    flush(&mut batch, &let_go[..gone], &mut tally, f, t, pf, pt, hist);
-                    gone = 0;
+                    let_go.push((s as u32, solid.apart(partners, &mut hist[s])));
                 }
             }
         }
-        flush(&mut batch, &let_go[..gone], &mut tally, f, t, pf, pt, hist);
+
+        f.fill(DVec3::ZERO);
+        t.fill(DVec3::ZERO);
+        let mut batch = ContactBatch::default();
+        let mut g = 0;
+        for c in touching[..m].chunks(BATCH) {
+            for (q, c) in c.iter().enumerate() {
+                let (s, k) = (c.slot as usize, c.bead as usize);
+                let i = i0 + k;
+                let j = self.j[k0 + s] as usize;
+                let (ai, aj) = (self.radius[i], self.radius[j]);
+                if c.r <= 1e-12 * (ai + aj) {
+                    tally.coincident += 1;
+                }
+                batch.slot[q] = c.slot;
+                batch.bead[q] = c.bead;
+                batch.d.set(q, c.d);
+                batch.r[q] = c.r;
+                batch.delta[q] = ai + aj - c.r;
+                batch.ai[q] = ai;
+                batch.aj[q] = aj;
+                batch.mi[q] = self.mass[i];
+                batch.mj[q] = self.mass[j];
+                batch.v.set(q, self.v[i] - self.v[j]);
+                batch.w_arm.set(q, self.w[i] * ai + self.w[j] * aj);
+                if S::FRICTION {
+                    batch.v_half.set(q, self.v_half[i] - self.v_half[j]);
+                    batch
+                        .w_arm_half
+                        .set(q, self.w_half[i] * ai + self.w_half[j] * aj);
+                    batch.hist.set(q, hist[s]);
+                }
+            }
+            batch.len = c.len();
+            solid.touch_batch(&mut batch, self.dt);
+            for q in 0..batch.len {
+                let s = batch.slot[q] as usize;
+                while g < let_go.len() && (let_go[g].0 as usize) < s {
+                    tally.dissipated_friction += let_go[g].1;
+                    g += 1;
+                }
+                let k = batch.bead[q] as usize;
+                let force = batch.force.get(q);
+                f[k] += force;
+                t[k] += batch.torque_i.get(q);
+                pf[s] = -force;
+                pt[s] = batch.torque_j.get(q);
+                if S::FRICTION {
+                    hist[s] = batch.hist.get(q);
+                }
+                tally.dissipated_contact += batch.dissipated_normal[q];
+                tally.dissipated_friction += batch.dissipated_tangential[q];
+                tally.elastic += batch.elastic[q];
+                tally.contacts += 1;
+            }
+        }
+        for &(_, lost) in &let_go[g..] {
+            tally.dissipated_friction += lost;
+        }
         tally
     }
 }

@@ -208,7 +208,7 @@ impl NeighbourList {
         for c in 0..ncell {
             cell_start[c + 1] += cell_start[c];
         }
-        let [_, ny, nz] = grid.dims;
+        let [nx, ny, nz] = grid.dims;
         let skins = self.bead_skins(n);
         // One array per coordinate, and each bead's half of a pair's reach, so that the scan
         // over the candidates runs as a vector loop.
@@ -228,17 +228,19 @@ impl NeighbourList {
                     let before = js.len();
                     let (xi, hi) = (x[i], half[i]);
                     let (cx, cy, cz) = grid.coords(xi);
-                    let (x0, x1) = grid.slab_of(cx);
-                    let (xa, xb) = ((cx - 1).max(x0), (cx + 1).min(x1));
+                    let slab = grid.slab(cx);
+                    let (xa, xb) = ((cx - 1).max(slab.x0), (cx + 1).min(slab.x1));
+                    let (ua, ub) = ((xa - slab.x0) as usize, (xb - slab.x0) as usize);
                     // The cells of columns xa..=xb in row (y, z) of this slab, contiguous.
                     let row = |y: i64, z: i64| {
-                        cell_start[grid.number(xa, y, z)]..cell_start[grid.number(xb, y, z) + 1]
+                        let r = slab.row(y, z);
+                        cell_start[r + ua]..cell_start[r + ub + 1]
                     };
                     // In ascending j: the rest of this row, the row above, the three rows of
                     // the layer above; then, from the slab's last column, the nine cells of
                     // the next slab's first.
                     ranges.clear();
-                    ranges.push(i + 1..cell_start[grid.number(xb, cy, cz) + 1]);
+                    ranges.push(i + 1..cell_start[slab.row(cy, cz) + ub + 1]);
                     if cy + 1 < ny {
                         ranges.push(row(cy + 1, cz));
                     }
@@ -247,12 +249,12 @@ impl NeighbourList {
                             ranges.push(row(y, cz + 1));
                         }
                     }
-                    if cx == x1 {
+                    if cx == slab.x1 && cx + 1 < nx {
+                        let next = grid.slab(cx + 1);
                         for z in (cz - 1).max(0)..=(cz + 1).min(nz - 1) {
                             for y in (cy - 1).max(0)..=(cy + 1).min(ny - 1) {
-                                if let Some(id) = grid.index(cx + 1, y, z) {
-                                    ranges.push(cell_start[id]..cell_start[id + 1]);
-                                }
+                                let id = next.row(y, z);
+                                ranges.push(cell_start[id]..cell_start[id + 1]);
                             }
                         }
                     }
@@ -450,6 +452,23 @@ impl NeighbourList {
     }
 }
 
+/// The columns x0..=x1 of a [`Grid`]'s slab, its cells numbered from `first`.
+struct Slab {
+    x0: i64,
+    x1: i64,
+    first: usize,
+    width: i64,
+    ny: i64,
+}
+
+impl Slab {
+    /// The number of the slab's first cell in row (y, z).
+    #[inline]
+    fn row(&self, y: i64, z: i64) -> usize {
+        self.first + ((z * self.ny + y) * self.width) as usize
+    }
+}
+
 /// The width in cells of a slab of the grid ([`Grid`]). Measured on the steady full mill (74 ×
 /// 31 × 31 cells; docs/performance.md): slabs 4 and 8 cells wide ran alike, 16 a little slower,
 /// the whole grid as one slab 1.2× slower in the pair stage.
@@ -524,20 +543,26 @@ impl Grid {
         self.number(x, y, z)
     }
 
-    /// The first and last x of the slab that holds column x.
+    /// The slab that holds column x.
     #[inline]
-    fn slab_of(&self, x: i64) -> (i64, i64) {
+    fn slab(&self, x: i64) -> Slab {
+        let [nx, ny, nz] = self.dims;
         let x0 = x / self.slab * self.slab;
-        (x0, (x0 + self.slab).min(self.dims[0]) - 1)
+        let x1 = (x0 + self.slab).min(nx) - 1;
+        Slab {
+            x0,
+            x1,
+            first: (x0 * ny * nz) as usize,
+            width: x1 - x0 + 1,
+            ny,
+        }
     }
 
-    /// The number of cell (x, y, z), within the grid: the slabs before it, then its row in
-    /// its slab.
+    /// The number of cell (x, y, z), within the grid.
     #[inline]
     fn number(&self, x: i64, y: i64, z: i64) -> usize {
-        let [_, ny, nz] = self.dims;
-        let (x0, x1) = self.slab_of(x);
-        (x0 * ny * nz + (z * ny + y) * (x1 - x0 + 1) + (x - x0)) as usize
+        let slab = self.slab(x);
+        slab.row(y, z) + (x - slab.x0) as usize
     }
 
     #[inline]

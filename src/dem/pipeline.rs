@@ -214,8 +214,9 @@ pub trait PairFilm: Copy + Send + Sync {
     /// How far beyond contact the film reaches, as a fraction of a_i + a_j (0: none).
     fn reach(&self) -> f64;
 
-    /// What a film that applies no force tallies of a pair within reach, at gap `h`.
-    fn count(&self, h: f64, aij: f64, tally: &mut Tally);
+    /// What a film that applies no force tallies of a listed pair at gap `h`, where it is
+    /// `within` reach (without a branch on it).
+    fn count(&self, within: bool, h: f64, aij: f64, tally: &mut Tally);
 
     /// The film of a pair within reach: its force on i and torques on i and j (None where it
     /// applies none), with what it dissipates over `dt` tallied.
@@ -233,7 +234,7 @@ impl PairFilm for NoFilm {
         0.0
     }
     #[inline(always)]
-    fn count(&self, _: f64, _: f64, _: &mut Tally) {}
+    fn count(&self, _: bool, _: f64, _: f64, _: &mut Tally) {}
     #[inline(always)]
     fn pair(&self, _: &FilmSite, _: f64, _: &mut Tally) -> Option<LubOut> {
         None
@@ -257,7 +258,7 @@ impl PairFilm for ExplicitFilm {
         self.model.outer_cutoff
     }
     #[inline(always)]
-    fn count(&self, _: f64, _: f64, _: &mut Tally) {}
+    fn count(&self, _: bool, _: f64, _: f64, _: &mut Tally) {}
     #[inline(always)]
     fn pair(&self, s: &FilmSite, dt: f64, tally: &mut Tally) -> Option<LubOut> {
         let lm = &self.model;
@@ -295,14 +296,12 @@ impl PairFilm for ImplicitFilm {
         self.outer_cutoff
     }
     #[inline(always)]
-    fn count(&self, h: f64, aij: f64, tally: &mut Tally) {
-        if h < self.outer_cutoff * aij {
-            tally.lubricated_pairs += 1;
-        }
+    fn count(&self, within: bool, h: f64, aij: f64, tally: &mut Tally) {
+        tally.lubricated_pairs += (within & (h < self.outer_cutoff * aij)) as u64;
     }
     #[inline(always)]
     fn pair(&self, s: &FilmSite, _: f64, tally: &mut Tally) -> Option<LubOut> {
-        self.count(s.h, s.aij, tally);
+        self.count(true, s.h, s.aij, tally);
         None
     }
 }

@@ -162,6 +162,18 @@ impl Wall {
         }
     }
 
+    /// The signed distance from `x` to the wall where it is below `limit`; None where the
+    /// wall is `limit` or more away. For a disk the bound of [`Wall::envelope_distance`] is
+    /// tried first, so that most beads, far from it, skip the search among its holes.
+    #[inline]
+    pub fn distance_within(&self, x: DVec3, rot: Rotation, limit: f64) -> Option<f64> {
+        if matches!(self.shape, Shape::Disk { .. }) && self.envelope_distance(x) >= limit {
+            return None;
+        }
+        let d = self.query(x, rot).distance;
+        (d < limit).then_some(d)
+    }
+
     /// A lower bound of the distance from `x` to the wall that holds whatever the rotation
     /// angle: for a disk, the distance to its unperforated outline. A bead farther than its
     /// reach plus the skin from this bound cannot touch the wall before the next rebuild.

@@ -381,7 +381,8 @@ impl World {
             .map(|(p, r)| {
                 walls
                     .iter()
-                    .map(|w| (r - w.query(*p, rot).distance) / (2.0 * r))
+                    .filter_map(|w| w.distance_within(*p, rot, *r))
+                    .map(|d| (r - d) / (2.0 * r))
                     .fold(0.0, f64::max)
             })
             .reduce(|| 0.0, f64::max);
@@ -592,7 +593,11 @@ impl World {
         self.beads
             .x
             .par_iter()
-            .filter(|x| walls.iter().any(|w| w.query(**x, rot).distance < 0.0))
+            .filter(|x| {
+                walls
+                    .iter()
+                    .any(|w| w.distance_within(**x, rot, 0.0).is_some())
+            })
             .count()
     }
 
@@ -1032,8 +1037,8 @@ impl World {
             .zip(pts)
             .zip(hs)
             .enumerate()
-            .map(|(c, ((((f, t), pf), pt), h))| {
-                ctx.chunk(&solid, &film, c * CHUNK, f, t, pf, pt, h)
+            .map_init(Vec::new, |touching, (c, ((((f, t), pf), pt), h))| {
+                ctx.chunk(&solid, &film, c * CHUNK, f, t, pf, pt, h, touching)
             })
             .collect();
         let mut sum = Tally::default();
