@@ -119,11 +119,60 @@ impl NeighbourList {
         self.skins.iter().copied().fold(self.skin, f64::max)
     }
 
-    /// The grid of a build: cells no smaller than the largest reach.
+    /// The grid of a build in any order: cells no smaller than the largest reach.
     fn grid(&self, x: &[DVec3], radius: &[f64]) -> Grid {
         let a_max = radius.iter().copied().fold(0.0, f64::max);
         let cell = (2.0 * a_max * (1.0 + self.range_factor) + self.max_skin()).max(1e-12);
         Grid::new(x, cell)
+    }
+
+    /// The skin of the common beads of the next build: the skin that at least
+    /// 1 − [`WIDE_SHARE`] of the beads' skins are within (the upper edge of the histogram's bin
+    /// that reaches that share), so that the few beads whose skins their speeds have grown
+    /// wider do not widen every bead's cells.
+    fn common_skin(&self) -> f64 {
+        let (lo, hi) = self
+            .skins
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &s| {
+                (lo.min(s), hi.max(s))
+            });
+        if lo >= hi {
+            return self.max_skin();
+        }
+        const BINS: usize = 64;
+        let width = (hi - lo) / BINS as f64;
+        let mut count = [0usize; BINS];
+        for &s in &self.skins {
+            count[(((s - lo) / width) as usize).min(BINS - 1)] += 1;
+        }
+        let want = self.skins.len() - (self.skins.len() as f64 * WIDE_SHARE) as usize;
+        let mut seen = 0;
+        for (b, c) in count.iter().enumerate() {
+            seen += c;
+            if seen >= want {
+                return if b + 1 == BINS {
+                    hi
+                } else {
+                    lo + (b + 1) as f64 * width
+                };
+            }
+        }
+        hi
+    }
+
+    /// The half reach h_c of the common beads: a bead's half of a pair's reach is at most h_c
+    /// for the largest radius with the common skin ([`NeighbourList::common_skin`]), and the
+    /// grid of a build in the cells' order has cells 2 h_c wide, so that two beads within it
+    /// that are not in neighbouring cells are beyond each other's reach.
+    fn common_half_reach(&self, radius: &[f64]) -> f64 {
+        let a_max = radius.iter().copied().fold(0.0, f64::max);
+        a_max * (1.0 + self.range_factor) + 0.5 * self.common_skin()
+    }
+
+    /// The grid of a build in the cells' order, for half reach `hc`.
+    fn common_grid(x: &[DVec3], hc: f64) -> Grid {
+        Grid::new(x, (2.0 * hc).max(1e-12))
     }
 
     /// The order that puts the beads into the cells of the next build: `order[k]` is the slot
@@ -132,7 +181,9 @@ impl NeighbourList {
     /// order. Beads stored so are what
     /// [`NeighbourList::build_sorted`] takes.
     pub fn cell_order(&self, x: &[DVec3], radius: &[f64]) -> Vec<u32> {
-        self.grid(x, radius).bin(x).1
+        Self::common_grid(x, self.common_half_reach(radius))
+            .bin(x)
+            .1
     }
 
     /// Rebuilds the list for positions `x` and radii `radius` in any order; keeps the
@@ -194,7 +245,8 @@ impl NeighbourList {
     pub fn build_sorted(&mut self, x: &[DVec3], radius: &[f64], friction: bool, order: &[u32]) {
         let n = x.len();
         self.builds += 1;
-        let grid = self.grid(x, radius);
+        let hc = self.common_half_reach(radius);
+        let grid = Self::common_grid(x, hc);
         let cells: Vec<usize> = x.par_iter().map(|p| grid.cell(*p)).collect();
         debug_assert!(
             cells.windows(2).all(|c| c[0] <= c[1]),
@@ -210,11 +262,51 @@ impl NeighbourList {
         }
         let [nx, ny, nz] = grid.dims;
         let skins = self.bead_skins(n);
-        // One array per coordinate, and each bead's half of a pair's reach, so that the scan
-        // over the candidates runs as a vector loop.
-        let (px, (py, pz)): (Vec<f64>, (Vec<f64>, Vec<f64>)) =
-            x.par_iter().map(|p| (p.x, (p.y, p.z))).unzip();
         let half = self.half_reaches(radius, &skins);
+        // The pairs of the wide beads, whose half reach is beyond the common one: each
+        // searches the cells around it as far as its reach with the widest partner, both ways,
+        // for every partner but the wide ones before it, which found the pair.
+        let wide: Vec<usize> = (0..n).filter(|&i| half[i] > hc).collect();
+        let h_max = half.iter().copied().fold(0.0, f64::max);
+        let mut wide_pairs: Vec<(u32, u32)> = wide
+            .par_iter()
+            .flat_map_iter(|&w| {
+                let (cx, cy, cz) = grid.coords(x[w]);
+                let k = ((half[w] + h_max) * grid.inv_cell).ceil() as i64;
+                let mut out = Vec::new();
+                for z in (cz - k).max(0)..=(cz + k).min(nz - 1) {
+                    for y in (cy - k).max(0)..=(cy + k).min(ny - 1) {
+                        for c in (cx - k).max(0)..=(cx + k).min(nx - 1) {
+                            let id = grid.number(c, y, z);
+                            for j in cell_start[id]..cell_start[id + 1] {
+                                if j == w || (j < w && half[j] > hc) {
+                                    continue;
+                                }
+                                let reach = half[w] + half[j];
+                                if (x[w] - x[j]).length_squared() < reach * reach {
+                                    out.push((w.min(j) as u32, w.max(j) as u32));
+                                }
+                            }
+                        }
+                    }
+                }
+                out
+            })
+            .collect();
+        wide_pairs.sort_unstable();
+        // One array per coordinate, and each bead's half of a pair's reach, so that the scan
+        // over the candidates runs as a vector loop; the wide beads out of its reach.
+        let (px, (py, pz)): (Vec<f64>, (Vec<f64>, Vec<f64>)) = x
+            .par_iter()
+            .zip(&half)
+            .map(|(p, &h)| {
+                if h > hc {
+                    (f64::INFINITY, (f64::INFINITY, f64::INFINITY))
+                } else {
+                    (p.x, (p.y, p.z))
+                }
+            })
+            .unzip();
         let chunks: Vec<(Vec<usize>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
@@ -224,9 +316,21 @@ impl NeighbourList {
                 let mut cand: Vec<u32> = Vec::new();
                 let mut within: Vec<bool> = Vec::new();
                 let mut ranges: Vec<std::ops::Range<usize>> = Vec::with_capacity(14);
+                let mut extra = wide_pairs.partition_point(|p| (p.0 as usize) < i0);
                 for i in i0..i1 {
                     let before = js.len();
                     let (xi, hi) = (x[i], half[i]);
+                    // This bead's pairs with the wide beads, ascending.
+                    let e0 = extra;
+                    while extra < wide_pairs.len() && wide_pairs[extra].0 as usize == i {
+                        extra += 1;
+                    }
+                    let theirs = &wide_pairs[e0..extra];
+                    if hi > hc {
+                        js.extend(theirs.iter().map(|p| p.1));
+                        counts.push(js.len() - before);
+                        continue;
+                    }
                     let (cx, cy, cz) = grid.coords(xi);
                     let slab = grid.slab(cx);
                     let (xa, xb) = ((cx - 1).max(slab.x0), (cx + 1).min(slab.x1));
@@ -286,7 +390,19 @@ impl NeighbourList {
                             m += f as usize;
                         }
                     }
-                    js.extend_from_slice(&cand[..m]);
+                    // The common partners and the wide ones, merged in ascending j.
+                    let (mut a, mut b) = (cand[..m].iter().peekable(), theirs.iter().peekable());
+                    while let (Some(&&ja), Some(&&(_, jb))) = (a.peek(), b.peek()) {
+                        if ja < jb {
+                            js.push(ja);
+                            a.next();
+                        } else {
+                            js.push(jb);
+                            b.next();
+                        }
+                    }
+                    js.extend(a);
+                    js.extend(b.map(|p| p.1));
                     counts.push(js.len() - before);
                 }
                 (counts, js)
@@ -468,6 +584,10 @@ impl Slab {
         self.first + ((z * self.ny + y) * self.width) as usize
     }
 }
+
+/// At most this share of the beads count as wide at a build: those whose skins are beyond
+/// the common one search apart ([`NeighbourList::build_sorted`]).
+const WIDE_SHARE: f64 = 0.01;
 
 /// The width in cells of a slab of the grid ([`Grid`]). Measured on the steady full mill (74 ×
 /// 31 × 31 cells; docs/performance.md): slabs 4 and 8 cells wide ran alike, 16 a little slower,

@@ -51,10 +51,13 @@ pub struct Numerics {
     pub spatial_order: Option<bool>,
 }
 
-/// The largest skin a bead's speed gives it, × the largest diameter (`Numerics::skin_steps`):
-/// the cells of a build are as wide as the largest reach, so an unbounded skin would widen
-/// every bead's search for one fast bead.
-pub const SKIN_CAP: f64 = 0.5;
+/// The largest skin a bead's speed gives it, × the largest diameter (`Numerics::skin_steps`).
+/// The cells of a build are as wide as the common beads' reach and the few wider beads search
+/// the cells around them apart (`neighbour::NeighbourList::build_sorted`), as far as their
+/// reach: the cap bounds that search. On the steady full mill, 1 d with skin_steps 16
+/// rebuilds the list every 11 steps where 0.5 d rebuilt it every 7.6, whatever skin_steps
+/// (docs/performance.md).
+pub const SKIN_CAP: f64 = 1.0;
 
 /// The integrator of the bead–bead lubrication damping.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

@@ -116,7 +116,7 @@ pub fn check_report(sc: &Scene, source: &SceneSource, built: &Built) -> String {
              build, at most {:.4e} m",
             w.skin(),
             w.numerics.skin_steps,
-            w.uniform_skin()
+            w.skin_cap()
         )
     } else {
         format!("skin, skin = {:.4e} m", w.skin())

@@ -262,7 +262,7 @@ impl World {
     }
 
     /// The largest skin a bead's speed gives it, m.
-    fn skin_cap(&self) -> f64 {
+    pub fn skin_cap(&self) -> f64 {
         self.neighbours
             .skin
             .max(SKIN_CAP * 2.0 * self.beads.max_radius())
@@ -348,10 +348,12 @@ impl World {
     }
 
     /// The one skin for an engine that lists every bead with the same: the scene's skin or,
-    /// where each bead's grows with its speed, the widest one a bead may get, m.
+    /// where each bead's grows with its speed, half the widest one a bead may get (one skin
+    /// for all pays for its width on every bead; the fastest beads then rebuild the list
+    /// sooner), m.
     pub fn uniform_skin(&self) -> f64 {
         if self.numerics.skin_steps > 0.0 {
-            self.skin_cap()
+            0.5 * self.skin_cap()
         } else {
             self.neighbours.skin
         }
