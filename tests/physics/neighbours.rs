@@ -137,7 +137,8 @@ fn list_of_beads_in_cell_order_matches_brute_force() {
 }
 
 /// A skin per bead, as speeds give them (most thin, a few up to a diameter): both searches
-/// list exactly the pairs within each pair's own reach. Reading only one bead's skin, or the
+/// list exactly the pairs within each pair's own reach (in the cells' order, with the widest
+/// beads' pairs found by their own search beyond the common cells). Reading only one bead's skin, or the
 /// full sum for the half, lists other pairs.
 #[test]
 fn a_skin_per_bead_lists_each_pair_within_its_own_reach() {
