@@ -32,6 +32,9 @@ struct Case {
     #[serde(skip_serializing_if = "Option::is_none")]
     film_iterations_per_solve: Option<f64>,
     stages: Vec<(String, f64)>,
+    /// Implicit films: the films' stage by part, shares of the stage.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    film_parts: Vec<(String, f64)>,
 }
 
 #[derive(Serialize)]
@@ -83,6 +86,11 @@ fn measure(name: &str, world: World, steps: u64) -> Result<Case> {
         stages: Stage::ALL
             .iter()
             .map(|&s| (s.name().to_string(), world.timers.seconds(s) / total))
+            .collect(),
+        film_parts: world
+            .film_parts()
+            .into_iter()
+            .map(|(n, s)| (n.to_string(), s / world.timers.seconds(Stage::Films)))
             .collect(),
     })
 }
@@ -271,6 +279,14 @@ pub fn run(quick: bool, json: bool, from: Option<&Path>, backend: Backend) -> Re
             parts.push(format!("{k:.1} film iterations per solve"));
         }
         println!("    {}", parts.join(", "));
+        if !c.film_parts.is_empty() {
+            let films: Vec<String> = c
+                .film_parts
+                .iter()
+                .map(|(n, s)| format!("{n} {:.0}%", 100.0 * s))
+                .collect();
+            println!("    films: {}", films.join(", "));
+        }
     }
     Ok(())
 }

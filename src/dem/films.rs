@@ -42,6 +42,7 @@ use super::state::Beads;
 use super::walls::{Rotation, Wall};
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
+use std::time::Instant;
 
 /// The scheme's α = 1 + 1/√2: both factors of (1 + αx)² real, and second order.
 pub const ALPHA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
@@ -72,6 +73,33 @@ pub struct FilmStats {
     pub unconverged: u64,
     /// The most iterations one solve took.
     pub max_iterations: u64,
+    /// Where the films' time went.
+    pub times: FilmTimes,
+}
+
+/// Wall time of the films' parts, seconds summed over a run: collecting the films with their
+/// swept exponents, indices and preconditioner ([`Films::build`]); the passes over the films
+/// by bead i; the gathers of their j sides, with each pass's per-bead terms; the solver's
+/// vector updates. The rest of the films' stage is the step's own loops over the beads and
+/// the energy tally.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FilmTimes {
+    pub build: f64,
+    pub passes: f64,
+    pub gather: f64,
+    pub updates: f64,
+}
+
+impl FilmTimes {
+    /// The parts by name, in the order they are listed.
+    pub fn parts(&self) -> [(&'static str, f64); 4] {
+        [
+            ("build", self.build),
+            ("passes", self.passes),
+            ("gather", self.gather),
+            ("updates", self.updates),
+        ]
+    }
 }
 
 /// A bead–bead film: compact indices i < j, its normal at the middle of the step, its X11A
@@ -411,6 +439,7 @@ impl Films {
         rotation: Rotation,
         dt: f64,
     ) {
+        let t0 = Instant::now();
         let (eta, lw) = (lm.viscosity, lm.log_weight());
         let n = beads.len();
         self.dt = dt;
@@ -615,6 +644,7 @@ impl Films {
             q.sized(nc);
         }
         self.prepare();
+        self.stats.times.build += t0.elapsed().as_secs_f64();
     }
 
     /// The walls' drag g and the preconditioner, from the films' resistances.
@@ -691,6 +721,7 @@ impl Films {
             (0..nc.div_ceil(CHUNK)).map(|c| start[((c + 1) * CHUNK).min(nc)] - start[c * CHUNK]);
         let sides = split_mut(&mut self.side_j, pair_sizes);
         let wide = FilmBatch::wide();
+        let t0 = Instant::now();
         out.v
             .par_chunks_mut(CHUNK)
             .zip(out.w.par_chunks_mut(CHUNK))
@@ -732,8 +763,10 @@ impl Films {
                     }
                 }
             });
+        let t1 = Instant::now();
+        self.stats.times.passes += (t1 - t0).as_secs_f64();
         let (rstart, rpair, side) = (&self.rstart, &self.rpair, &self.side_j);
-        out.update(|k, v, w| {
+        let sum = out.update(|k, v, w| {
             if let Some(r) = rstart.get(k + AHEAD..k + AHEAD + 2) {
                 for &p in &rpair[r[0]..r[1]] {
                     prefetch(&side[p as usize]);
@@ -745,7 +778,9 @@ impl Films {
                 *w += t;
             }
             then(k, v, w)
-        })
+        });
+        self.stats.times.gather += t1.elapsed().as_secs_f64();
+        sum
     }
 
     /// `out` = K q = M q + αΔt C q; returns q · K q. (The masses are taken out of `self` for
@@ -778,6 +813,9 @@ impl Films {
     /// ‖r‖ ≤ `tol` ‖rhs‖ in the preconditioner's norm or `max_iter` iterations. `kx` is K x of
     /// the guess where it is known already (a pass over the films saved).
     fn solve(&mut self, x: &mut Q, kx: Option<&Q>, tol: f64, max_iter: u64) {
+        // The solve's own time, less its passes and gathers, is its vector updates.
+        let t0 = Instant::now();
+        let films_before = self.stats.times.passes + self.stats.times.gather;
         let nc = self.beads.len();
         let mut r = std::mem::take(&mut self.r);
         let mut z = std::mem::take(&mut self.z);
@@ -817,6 +855,8 @@ impl Films {
             self.stats.unconverged += 1;
         }
         (self.r, self.z, self.p, self.kp) = (r, z, p, kp);
+        let films = self.stats.times.passes + self.stats.times.gather - films_before;
+        self.stats.times.updates += t0.elapsed().as_secs_f64() - films;
     }
 
     /// The drift velocities and the films' impulses of the step, from the beads' velocities

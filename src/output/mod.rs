@@ -7,7 +7,7 @@
 mod summary;
 mod timeseries;
 
-pub use summary::{Guards, StageTime, Summary};
+pub use summary::{Guards, StagePart, StageTime, Summary};
 pub use timeseries::{read_timeseries, Sample, TIMESERIES_HEADER};
 
 use std::fs::{self, File};

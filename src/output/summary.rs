@@ -14,6 +14,18 @@ pub struct StageTime {
     pub share: f64,
     /// The effects this stage computes.
     pub effects: Vec<String>,
+    /// Where the stage's time went, where it says (the implicit films: `build`, `passes`,
+    /// `gather`, `updates` and the `rest`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub parts: Vec<StagePart>,
+}
+
+/// Wall time of a part of a stage and its share of the stage.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct StagePart {
+    pub part: String,
+    pub seconds: f64,
+    pub share: f64,
 }
 
 /// `summary.json`. Field names carry their SI unit (`_Nm`, `_W`, `_J`) as the contract spells them.

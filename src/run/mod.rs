@@ -7,7 +7,9 @@ mod driver;
 use crate::analysis::{steady, Analysis};
 use crate::dem::drive::RAD_PER_S_PER_RPM;
 use crate::dem::{Drive, Stage, StepError, World};
-use crate::output::{write_atomic, AtomicFile, Sample, StageTime, Summary, TIMESERIES_HEADER};
+use crate::output::{
+    write_atomic, AtomicFile, Sample, StagePart, StageTime, Summary, TIMESERIES_HEADER,
+};
 use crate::scene::{Built, Scene};
 use anyhow::Context;
 use driver::Watch;
@@ -88,6 +90,18 @@ pub fn stage_times(world: &World, analysis: Option<&Analysis>) -> Vec<StageTime>
                 .iter()
                 .map(|e| e.to_string())
                 .collect(),
+            parts: match s {
+                Stage::Films => world
+                    .film_parts()
+                    .into_iter()
+                    .map(|(part, seconds)| StagePart {
+                        part: part.to_string(),
+                        seconds,
+                        share: seconds / world.timers.seconds(s),
+                    })
+                    .collect(),
+                _ => Vec::new(),
+            },
         })
         .collect();
     if let Some(a) = analysis {
@@ -96,6 +110,7 @@ pub fn stage_times(world: &World, analysis: Option<&Analysis>) -> Vec<StageTime>
             seconds: observed,
             share: observed / total,
             effects: a.config.names().iter().map(|e| e.to_string()).collect(),
+            parts: Vec::new(),
         });
     }
     v

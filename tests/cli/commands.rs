@@ -250,6 +250,20 @@ fn bench_quick_reports_well_formed_numbers() {
         cases[2]["dt"].as_f64() > cases[1]["dt"].as_f64(),
         "implicit takes the contact's step"
     );
+    // The implicit films' stage by part: each part timed, and the parts the whole stage (its
+    // rest, what no part names, cannot be negative).
+    assert!(cases[0].get("film_parts").is_none() && cases[1].get("film_parts").is_none());
+    let parts = cases[2]["film_parts"].as_array().unwrap();
+    let names: Vec<&str> = parts.iter().map(|p| p[0].as_str().unwrap()).collect();
+    assert_eq!(names, ["build", "passes", "gather", "updates", "rest"]);
+    for p in &parts[..4] {
+        assert!(p[1].as_f64().unwrap() > 0.0, "{p}");
+    }
+    let share: f64 = parts.iter().map(|p| p[1].as_f64().unwrap()).sum();
+    assert!(
+        (share - 1.0).abs() < 1e-6,
+        "the films' parts sum to {share}"
+    );
 }
 
 /// Output into a pipe closed early (`beadmill check ls1 | head -1`) ends the program quietly,

@@ -460,6 +460,20 @@ impl World {
         self.films.stats
     }
 
+    /// Where the films' stage spent its time since the counters were last reset, seconds by
+    /// part ([`super::films::FilmTimes`], then the `rest` of the stage); empty where it spent
+    /// none.
+    pub fn film_parts(&self) -> Vec<(&'static str, f64)> {
+        let stage = self.timers.seconds(Stage::Films);
+        if stage <= 0.0 {
+            return Vec::new();
+        }
+        let mut parts = self.films.stats.times.parts().to_vec();
+        let rest = stage - parts.iter().map(|p| p.1).sum::<f64>();
+        parts.push(("rest", rest.max(0.0)));
+        parts
+    }
+
     /// Starts the stage timers and the films' solver figures afresh.
     pub fn reset_counters(&mut self) {
         self.timers.reset();
