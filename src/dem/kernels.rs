@@ -23,6 +23,14 @@ pub(super) struct PairCtx<'a> {
     pub start: &'a [usize],
     pub j: &'a [u32],
     pub dt: f64,
+    /// Where films apply no force here, walk the pairs in two passes
+    /// ([`PairCtx::chunk_batched`]) rather than one with a branch on contact
+    /// ([`PairCtx::chunk_one_pass`]); the same bits either way. Beads kept in spatial order
+    /// touch their listed partners in no pattern the processor can guess, and two passes are
+    /// faster (the steady full mill's pair stage 1.085×); a numbering that keeps a packing's
+    /// lattice (the slow drum beside LAMMPS) makes the branch a good guess, and one pass is
+    /// faster (1.13× there; docs/performance.md).
+    pub two_pass: bool,
 }
 
 impl PairCtx<'_> {
@@ -45,7 +53,11 @@ impl PairCtx<'_> {
         touching: &mut Vec<Touching>,
     ) -> Tally {
         if S::ON && !M::FORCES {
-            return self.chunk_batched(solid, film, i0, f, t, pf, pt, hist, touching);
+            return if self.two_pass {
+                self.chunk_batched(solid, film, i0, f, t, pf, pt, hist, touching)
+            } else {
+                self.chunk_one_pass(solid, film, i0, f, t, pf, pt, hist)
+            };
         }
         // The laws as locals: their constants stay in registers, clear of the slices written.
         let (solid, film) = (*solid, *film);
@@ -298,6 +310,158 @@ impl PairCtx<'_> {
     }
 }
 
+impl PairCtx<'_> {
+    /// [`PairCtx::chunk_batched`] in one pass over the pairs, with a branch on contact: the
+    /// pairs in contact are gathered into batches and the contact law runs over each batch at
+    /// once ([`ContactBatch`]). The same bits as the pair-by-pair loop: forces, torques and springs
+    /// are summed in the pairs' order, and so are the tallies, with the springs let go where
+    /// pairs came apart merged in at their places.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn chunk_one_pass<S: Solid, M: PairFilm>(
+        &self,
+        solid: &S,
+        film: &M,
+        i0: usize,
+        f: &mut [DVec3],
+        t: &mut [DVec3],
+        pf: &mut [DVec3],
+        pt: &mut [DVec3],
+        hist: &mut [DVec3],
+    ) -> Tally {
+        let (solid, film) = (*solid, *film);
+        let mut tally = Tally::default();
+        let k0 = self.start[i0];
+        let reach_factor = 1.0 + film.reach();
+        let mut batch = ContactBatch::default();
+        // Springs let go since the last flush: (pair slot, energy lost).
+        let mut let_go = [(0u32, 0.0f64); BATCH];
+        let mut gone = 0;
+        f.fill(DVec3::ZERO);
+        t.fill(DVec3::ZERO);
+        // Each pair's slots are written once: by the flush where the pair touches, with zeros
+        // in the walk where it does not.
+        let flush = |batch: &mut ContactBatch,
+                     let_go: &[(u32, f64)],
+                     tally: &mut Tally,
+                     f: &mut [DVec3],
+                     t: &mut [DVec3],
+                     pf: &mut [DVec3],
+                     pt: &mut [DVec3],
+                     hist: &mut [DVec3]| {
+            solid.touch_batch(batch, self.dt);
+            let mut g = 0;
+            for q in 0..batch.len {
+                let s = batch.slot[q] as usize;
+                while g < let_go.len() && (let_go[g].0 as usize) < s {
+                    tally.dissipated_friction += let_go[g].1;
+                    g += 1;
+                }
+                let k = batch.bead[q] as usize;
+                let force = batch.force.get(q);
+                let torque_j = batch.torque_j.get(q);
+                f[k] += force;
+                t[k] += batch.torque_i.get(q);
+                pf[s] = -force;
+                pt[s] = torque_j;
+                if S::FRICTION {
+                    hist[s] = batch.hist.get(q);
+                }
+                tally.dissipated_contact += batch.dissipated_normal[q];
+                tally.dissipated_friction += batch.dissipated_tangential[q];
+                tally.elastic += batch.elastic[q];
+                tally.contacts += 1;
+            }
+            for &(_, lost) in &let_go[g..] {
+                tally.dissipated_friction += lost;
+            }
+            batch.len = 0;
+        };
+        let mut scratch = DVec3::ZERO;
+        for k in 0..f.len() {
+            let i = i0 + k;
+            let (xi, vi, wi, ai, mi) = (
+                self.x[i],
+                self.v[i],
+                self.w[i],
+                self.radius[i],
+                self.mass[i],
+            );
+            for p in self.start[i]..self.start[i + 1] {
+                let j = self.j[p] as usize;
+                let s = p - k0;
+                let d = xi - self.x[j];
+                let r2 = d.length_squared();
+                let aj = self.radius[j];
+                let aij = ai + aj;
+                let reach = aij * reach_factor;
+                let hk = if S::FRICTION {
+                    &mut hist[s]
+                } else {
+                    &mut scratch
+                };
+                let mut apart = false;
+                let mut touching = false;
+                if r2 < reach * reach {
+                    let r = r2.sqrt();
+                    if r <= 1e-12 * aij {
+                        tally.coincident += 1;
+                    }
+                    let h = r - aij;
+                    if h < 0.0 {
+                        touching = true;
+                        let q = batch.len;
+                        batch.slot[q] = s as u32;
+                        batch.bead[q] = k as u32;
+                        batch.d.set(q, d);
+                        batch.r[q] = r;
+                        batch.delta[q] = -h;
+                        batch.ai[q] = ai;
+                        batch.aj[q] = aj;
+                        batch.mi[q] = mi;
+                        batch.mj[q] = self.mass[j];
+                        batch.v.set(q, vi - self.v[j]);
+                        batch.w_arm.set(q, wi * ai + self.w[j] * aj);
+                        if S::FRICTION {
+                            batch.v_half.set(q, self.v_half[i] - self.v_half[j]);
+                            batch
+                                .w_arm_half
+                                .set(q, self.w_half[i] * ai + self.w_half[j] * aj);
+                            batch.hist.set(q, *hk);
+                        }
+                        batch.len += 1;
+                    } else {
+                        apart = S::FRICTION && *hk != DVec3::ZERO;
+                    }
+                    film.count(true, h, aij, &mut tally);
+                } else {
+                    apart = S::FRICTION && *hk != DVec3::ZERO;
+                }
+                if !touching {
+                    pf[s] = DVec3::ZERO;
+                    pt[s] = DVec3::ZERO;
+                }
+                if apart {
+                    let partners = Partners::Beads {
+                        ai,
+                        aj,
+                        mi,
+                        mj: self.mass[j],
+                    };
+                    let_go[gone] = (s as u32, solid.apart(partners, hk));
+                    gone += 1;
+                }
+                if batch.is_full() || gone == BATCH {
+                    flush(&mut batch, &let_go[..gone], &mut tally, f, t, pf, pt, hist);
+                    gone = 0;
+                }
+            }
+        }
+        flush(&mut batch, &let_go[..gone], &mut tally, f, t, pf, pt, hist);
+        tally
+    }
+}
+
 /// Read-only inputs of the per-bead pass.
 pub(super) struct BeadCtx<'a> {
     pub x: &'a [DVec3],
@@ -509,5 +673,114 @@ impl BeadCtx<'_> {
             f[k] += fi;
             t[k] += ti;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::contact::{ContactMaterial, ContactModel, Stiffness};
+    use crate::dem::neighbour::NeighbourList;
+    use crate::dem::pipeline::{Contact, NoFilm};
+    use crate::rng::SplitMix64;
+
+    /// The pair stage's two walks give every force, torque, spring and tally the same bits:
+    /// a cubic packing of 1.8 mm beads just touching, jittered by 1 µm so that about half its
+    /// listed pairs overlap and the others are apart, some of these with springs still
+    /// stretched (contacts that have just opened), and random motions.
+    #[test]
+    fn the_walk_in_two_passes_gives_the_bits_of_the_walk_in_one() {
+        let (a, mass) = (0.9e-3, 1.2e-5);
+        let mut rng = SplitMix64::new(3);
+        let mut x = Vec::new();
+        for i in 0..8 {
+            for j in 0..8 {
+                for k in 0..8 {
+                    let p = DVec3::new(i as f64, j as f64, k as f64) * (2.0 * a);
+                    let jitter = DVec3::new(rng.normal(), rng.normal(), rng.normal()) * 1e-6;
+                    x.push(p + jitter);
+                }
+            }
+        }
+        let n = x.len();
+        let vec = |rng: &mut SplitMix64, s: f64| {
+            (0..n)
+                .map(|_| DVec3::new(rng.normal(), rng.normal(), rng.normal()) * s)
+                .collect::<Vec<_>>()
+        };
+        let (v, w, vh, wh) = (
+            vec(&mut rng, 0.1),
+            vec(&mut rng, 100.0),
+            vec(&mut rng, 0.1),
+            vec(&mut rng, 100.0),
+        );
+        let (radius, masses) = (vec![a; n], vec![mass; n]);
+        let mut nl = NeighbourList::new(0.0, 0.1 * 2.0 * a);
+        nl.build(&x, &radius, true);
+        let hist: Vec<DVec3> = (0..nl.pairs())
+            .map(|p| match p % 3 {
+                0 => DVec3::ZERO,
+                _ => DVec3::new(rng.normal(), rng.normal(), rng.normal()) * 1e-8,
+            })
+            .collect();
+        let material = ContactMaterial {
+            stiffness: Stiffness::Fixed { kn: 2000.0 },
+            kt_ratio: 2.0 / 7.0,
+            gamma_t_ratio: 1.0,
+            restitution: 0.5,
+            friction: 0.3,
+        };
+        let solid = Contact::<true>(ContactModel::new(material, Some((a, mass))));
+        let walk = |two_pass: bool| {
+            let ctx = PairCtx {
+                x: &x,
+                v_half: &vh,
+                w_half: &wh,
+                v: &v,
+                w: &w,
+                radius: &radius,
+                mass: &masses,
+                start: &nl.start,
+                j: &nl.j,
+                dt: 6e-6,
+                two_pass,
+            };
+            let (mut f, mut t) = (vec![DVec3::ONE; n], vec![DVec3::ONE; n]);
+            let (mut pf, mut pt) = (vec![DVec3::ONE; nl.pairs()], vec![DVec3::ONE; nl.pairs()]);
+            let mut h = hist.clone();
+            let tally = ctx.chunk(
+                &solid,
+                &NoFilm,
+                0,
+                &mut f,
+                &mut t,
+                &mut pf,
+                &mut pt,
+                &mut h,
+                &mut Vec::new(),
+            );
+            let bits = |v: &[DVec3]| -> Vec<[u64; 3]> {
+                v.iter().map(|d| d.to_array().map(f64::to_bits)).collect()
+            };
+            (bits(&f), bits(&t), bits(&pf), bits(&pt), bits(&h), tally)
+        };
+        let (one, two) = (walk(false), walk(true));
+        let tally = one.5;
+        // Contacts, pairs apart and springs let go were all there.
+        let pairs = nl.pairs() as u64;
+        assert!(
+            tally.contacts > pairs / 4 && tally.contacts < 3 * pairs / 4,
+            "{} of {pairs} pairs touch",
+            tally.contacts
+        );
+        assert!(tally.dissipated_friction > 0.0);
+        assert!(
+            one.4
+                != hist
+                    .iter()
+                    .map(|d| d.to_array().map(f64::to_bits))
+                    .collect::<Vec<_>>()
+        );
+        assert!(one == two, "the two walks differ");
     }
 }

@@ -1031,6 +1031,7 @@ impl World {
             start: &nl.start,
             j: &nl.j,
             dt: self.dt,
+            two_pass: self.reorder,
         };
         let nchunks = n.div_ceil(CHUNK);
         let bead_sizes = || (0..nchunks).map(|c| CHUNK.min(n - c * CHUNK));
