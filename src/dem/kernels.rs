@@ -53,10 +53,11 @@ impl PairCtx<'_> {
         touching: &mut Vec<Touching>,
     ) -> Tally {
         if S::ON && !M::FORCES {
+            let out = Slots { f, t, pf, pt, hist };
             return if self.two_pass {
-                self.chunk_batched(solid, film, i0, f, t, pf, pt, hist, touching)
+                self.chunk_batched(solid, film, i0, out, touching)
             } else {
-                self.chunk_one_pass(solid, film, i0, f, t, pf, pt, hist)
+                self.chunk_one_pass(solid, film, i0, out)
             };
         }
         // The laws as locals: their constants stay in registers, clear of the slices written.
@@ -178,6 +179,47 @@ pub(super) struct Touching {
 }
 
 impl PairCtx<'_> {
+    /// Puts the contact of pair slot `s` (bead i0 + k with partner j, x_i − x_j = `d` of
+    /// length `r`) at place q of the batch: its overlap, the beads' radii and masses, their
+    /// relative motions and, with friction, its `spring`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn to_batch(
+        &self,
+        batch: &mut ContactBatch,
+        q: usize,
+        s: usize,
+        i0: usize,
+        k: usize,
+        j: usize,
+        d: DVec3,
+        r: f64,
+        spring: Option<DVec3>,
+    ) {
+        let i = i0 + k;
+        let (ai, aj) = (self.radius[i], self.radius[j]);
+        batch.slot[q] = s as u32;
+        batch.bead[q] = k as u32;
+        batch.d.set(q, d);
+        batch.r[q] = r;
+        batch.delta[q] = ai + aj - r;
+        batch.ai[q] = ai;
+        batch.aj[q] = aj;
+        batch.mi[q] = self.mass[i];
+        batch.mj[q] = self.mass[j];
+        batch.v.set(q, self.v[i] - self.v[j]);
+        batch.w_arm.set(q, self.w[i] * ai + self.w[j] * aj);
+        if let Some(u) = spring {
+            batch.v_half.set(q, self.v_half[i] - self.v_half[j]);
+            batch
+                .w_arm_half
+                .set(q, self.w_half[i] * ai + self.w_half[j] * aj);
+            batch.hist.set(q, u);
+        }
+    }
+}
+
+impl PairCtx<'_> {
     /// [`PairCtx::chunk`] where films apply no force in this stage, in two passes over the
     /// chunk's pairs. The first finds the pairs in contact without a branch on it (a pair's
     /// contact is a coin toss that the processor cannot predict): every pair is written at the
@@ -188,19 +230,15 @@ impl PairCtx<'_> {
     /// are summed in the pairs' order, and so are the tallies, with the springs let go merged
     /// in at their places.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
     fn chunk_batched<S: Solid, M: PairFilm>(
         &self,
         solid: &S,
         film: &M,
         i0: usize,
-        f: &mut [DVec3],
-        t: &mut [DVec3],
-        pf: &mut [DVec3],
-        pt: &mut [DVec3],
-        hist: &mut [DVec3],
+        out: Slots,
         touching: &mut Vec<Touching>,
     ) -> Tally {
+        let Slots { f, t, pf, pt, hist } = out;
         let (solid, film) = (*solid, *film);
         let mut tally = Tally::default();
         let k0 = self.start[i0];
@@ -255,53 +293,17 @@ impl PairCtx<'_> {
         for c in touching[..m].chunks(BATCH) {
             for (q, c) in c.iter().enumerate() {
                 let (s, k) = (c.slot as usize, c.bead as usize);
-                let i = i0 + k;
                 let j = self.j[k0 + s] as usize;
-                let (ai, aj) = (self.radius[i], self.radius[j]);
-                if c.r <= 1e-12 * (ai + aj) {
+                if c.r <= 1e-12 * (self.radius[i0 + k] + self.radius[j]) {
                     tally.coincident += 1;
                 }
-                batch.slot[q] = c.slot;
-                batch.bead[q] = c.bead;
-                batch.d.set(q, c.d);
-                batch.r[q] = c.r;
-                batch.delta[q] = ai + aj - c.r;
-                batch.ai[q] = ai;
-                batch.aj[q] = aj;
-                batch.mi[q] = self.mass[i];
-                batch.mj[q] = self.mass[j];
-                batch.v.set(q, self.v[i] - self.v[j]);
-                batch.w_arm.set(q, self.w[i] * ai + self.w[j] * aj);
-                if S::FRICTION {
-                    batch.v_half.set(q, self.v_half[i] - self.v_half[j]);
-                    batch
-                        .w_arm_half
-                        .set(q, self.w_half[i] * ai + self.w_half[j] * aj);
-                    batch.hist.set(q, hist[s]);
-                }
+                let spring = S::FRICTION.then(|| hist[s]);
+                self.to_batch(&mut batch, q, s, i0, k, j, c.d, c.r, spring);
             }
             batch.len = c.len();
             solid.touch_batch(&mut batch, self.dt);
-            for q in 0..batch.len {
-                let s = batch.slot[q] as usize;
-                while g < let_go.len() && (let_go[g].0 as usize) < s {
-                    tally.dissipated_friction += let_go[g].1;
-                    g += 1;
-                }
-                let k = batch.bead[q] as usize;
-                let force = batch.force.get(q);
-                f[k] += force;
-                t[k] += batch.torque_i.get(q);
-                pf[s] = -force;
-                pt[s] = batch.torque_j.get(q);
-                if S::FRICTION {
-                    hist[s] = batch.hist.get(q);
-                }
-                tally.dissipated_contact += batch.dissipated_normal[q];
-                tally.dissipated_friction += batch.dissipated_tangential[q];
-                tally.elastic += batch.elastic[q];
-                tally.contacts += 1;
-            }
+            let out = Slots { f, t, pf, pt, hist };
+            add_back(&batch, &let_go, &mut g, S::FRICTION, &mut tally, out);
         }
         for &(_, lost) in &let_go[g..] {
             tally.dissipated_friction += lost;
@@ -317,18 +319,14 @@ impl PairCtx<'_> {
     /// are summed in the pairs' order, and so are the tallies, with the springs let go where
     /// pairs came apart merged in at their places.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
     fn chunk_one_pass<S: Solid, M: PairFilm>(
         &self,
         solid: &S,
         film: &M,
         i0: usize,
-        f: &mut [DVec3],
-        t: &mut [DVec3],
-        pf: &mut [DVec3],
-        pt: &mut [DVec3],
-        hist: &mut [DVec3],
+        out: Slots,
     ) -> Tally {
+        let Slots { f, t, pf, pt, hist } = out;
         let (solid, film) = (*solid, *film);
         let mut tally = Tally::default();
         let k0 = self.start[i0];
@@ -351,27 +349,8 @@ impl PairCtx<'_> {
                      hist: &mut [DVec3]| {
             solid.touch_batch(batch, self.dt);
             let mut g = 0;
-            for q in 0..batch.len {
-                let s = batch.slot[q] as usize;
-                while g < let_go.len() && (let_go[g].0 as usize) < s {
-                    tally.dissipated_friction += let_go[g].1;
-                    g += 1;
-                }
-                let k = batch.bead[q] as usize;
-                let force = batch.force.get(q);
-                let torque_j = batch.torque_j.get(q);
-                f[k] += force;
-                t[k] += batch.torque_i.get(q);
-                pf[s] = -force;
-                pt[s] = torque_j;
-                if S::FRICTION {
-                    hist[s] = batch.hist.get(q);
-                }
-                tally.dissipated_contact += batch.dissipated_normal[q];
-                tally.dissipated_friction += batch.dissipated_tangential[q];
-                tally.elastic += batch.elastic[q];
-                tally.contacts += 1;
-            }
+            let out = Slots { f, t, pf, pt, hist };
+            add_back(batch, let_go, &mut g, S::FRICTION, tally, out);
             for &(_, lost) in &let_go[g..] {
                 tally.dissipated_friction += lost;
             }
@@ -380,13 +359,7 @@ impl PairCtx<'_> {
         let mut scratch = DVec3::ZERO;
         for k in 0..f.len() {
             let i = i0 + k;
-            let (xi, vi, wi, ai, mi) = (
-                self.x[i],
-                self.v[i],
-                self.w[i],
-                self.radius[i],
-                self.mass[i],
-            );
+            let (xi, ai, mi) = (self.x[i], self.radius[i], self.mass[i]);
             for p in self.start[i]..self.start[i + 1] {
                 let j = self.j[p] as usize;
                 let s = p - k0;
@@ -411,24 +384,8 @@ impl PairCtx<'_> {
                     if h < 0.0 {
                         touching = true;
                         let q = batch.len;
-                        batch.slot[q] = s as u32;
-                        batch.bead[q] = k as u32;
-                        batch.d.set(q, d);
-                        batch.r[q] = r;
-                        batch.delta[q] = -h;
-                        batch.ai[q] = ai;
-                        batch.aj[q] = aj;
-                        batch.mi[q] = mi;
-                        batch.mj[q] = self.mass[j];
-                        batch.v.set(q, vi - self.v[j]);
-                        batch.w_arm.set(q, wi * ai + self.w[j] * aj);
-                        if S::FRICTION {
-                            batch.v_half.set(q, self.v_half[i] - self.v_half[j]);
-                            batch
-                                .w_arm_half
-                                .set(q, self.w_half[i] * ai + self.w_half[j] * aj);
-                            batch.hist.set(q, *hk);
-                        }
+                        let spring = S::FRICTION.then_some(*hk);
+                        self.to_batch(&mut batch, q, s, i0, k, j, d, r, spring);
                         batch.len += 1;
                     } else {
                         apart = S::FRICTION && *hk != DVec3::ZERO;
@@ -459,6 +416,50 @@ impl PairCtx<'_> {
         }
         flush(&mut batch, &let_go[..gone], &mut tally, f, t, pf, pt, hist);
         tally
+    }
+}
+
+/// Where a chunk's pair stage writes: its beads' forces and torques, and its pairs' j-side
+/// slots and springs.
+struct Slots<'a> {
+    f: &'a mut [DVec3],
+    t: &'a mut [DVec3],
+    pf: &'a mut [DVec3],
+    pt: &'a mut [DVec3],
+    hist: &'a mut [DVec3],
+}
+
+/// Adds a batch's contacts back in the pairs' order: each one's force and torque onto its
+/// bead, its partner's share into the pair's slots, its spring (with `friction`) and its
+/// tallies, the springs let go before it (`let_go[*g..]`, by slot) tallied at their places.
+#[inline(always)]
+fn add_back(
+    batch: &ContactBatch,
+    let_go: &[(u32, f64)],
+    g: &mut usize,
+    friction: bool,
+    tally: &mut Tally,
+    out: Slots,
+) {
+    for q in 0..batch.len {
+        let s = batch.slot[q] as usize;
+        while *g < let_go.len() && (let_go[*g].0 as usize) < s {
+            tally.dissipated_friction += let_go[*g].1;
+            *g += 1;
+        }
+        let k = batch.bead[q] as usize;
+        let force = batch.force.get(q);
+        out.f[k] += force;
+        out.t[k] += batch.torque_i.get(q);
+        out.pf[s] = -force;
+        out.pt[s] = batch.torque_j.get(q);
+        if friction {
+            out.hist[s] = batch.hist.get(q);
+        }
+        tally.dissipated_contact += batch.dissipated_normal[q];
+        tally.dissipated_friction += batch.dissipated_tangential[q];
+        tally.elastic += batch.elastic[q];
+        tally.contacts += 1;
     }
 }
 
