@@ -27,9 +27,9 @@ pub(super) struct PairCtx<'a> {
     /// ([`PairCtx::chunk_batched`]) rather than one with a branch on contact
     /// ([`PairCtx::chunk_one_pass`]); the same bits either way. Beads kept in spatial order
     /// touch their listed partners in no pattern the processor can guess, and two passes are
-    /// faster (the steady full mill's pair stage 1.085×); a numbering that keeps a packing's
-    /// lattice (the slow drum beside LAMMPS) makes the branch a good guess, and one pass is
-    /// faster (1.13× there; docs/performance.md).
+    /// faster (the steady full mill's pair stage 2.68 → 2.41 s); a numbering that keeps a
+    /// packing's lattice (the slow drum beside LAMMPS) makes the branch a good guess, and one
+    /// pass is faster (15.6 → 13.7 s there; docs/performance.md).
     pub two_pass: bool,
 }
 
