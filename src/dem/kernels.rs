@@ -169,13 +169,40 @@ impl PairCtx<'_> {
 }
 
 /// A listed pair in contact, as the first pass of [`PairCtx::chunk`]'s batched walk finds it:
-/// its slot, its bead i (counted from the chunk's first), x_i − x_j and its length.
+/// its slot, its bead i (counted from the chunk's first), x_i − x_j and its squared length.
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Touching {
     slot: u32,
     bead: u32,
     d: DVec3,
-    r: f64,
+    r2: f64,
+}
+
+/// How far from (a_i + a_j)², relative to it, the walk's test of contact takes the root: well
+/// beyond the few roundings that separate r² < (a_i + a_j)² from √r² < a_i + a_j.
+const ROOT_MARGIN: f64 = 1.0 / (1u64 << 40) as f64;
+
+/// Whether a pair at squared distance `r2` touches, as the pair-by-pair walk decides it: r² is
+/// below `rr` (its reach squared) and the rounded root r = √r² is below `aij` = a_i + a_j.
+/// The squares decide alike beyond the margin (below aij²(1 − 2⁻⁴⁰) the root rounds below
+/// aij, above aij²(1 + 2⁻⁴⁰) above it); within twice the margin the root decides (almost
+/// never, so the one branch, on a single comparison, is always guessed right). The square root
+/// sat on the first pass's chain for every listed pair; now only the contacts take one.
+#[inline(always)]
+fn in_contact(r2: f64, aij: f64, rr: f64) -> bool {
+    let a2 = aij * aij;
+    let mut touches = (r2 < rr) & (r2 < a2 * (1.0 - ROOT_MARGIN));
+    if (r2 - a2).abs() <= a2 * (2.0 * ROOT_MARGIN) {
+        touches = by_root(r2, aij, rr);
+    }
+    touches
+}
+
+/// The test of contact by the root, for the rare pair at its edge.
+#[cold]
+#[inline(never)]
+fn by_root(r2: f64, aij: f64, rr: f64) -> bool {
+    (r2 < rr) & (r2.sqrt() < aij)
 }
 
 impl PairCtx<'_> {
@@ -260,18 +287,21 @@ impl PairCtx<'_> {
                 let aj = self.radius[j];
                 let aij = ai + aj;
                 let reach = aij * reach_factor;
-                let r = r2.sqrt();
-                let h = r - aij;
                 let within = r2 < reach * reach;
-                let touches = within & (h < 0.0);
+                let touches = if M::COUNTS {
+                    let h = r2.sqrt() - aij;
+                    film.count(within, h, aij, &mut tally);
+                    within & (h < 0.0)
+                } else {
+                    in_contact(r2, aij, reach * reach)
+                };
                 touching[m] = Touching {
                     slot: s as u32,
                     bead: k as u32,
                     d,
-                    r,
+                    r2,
                 };
                 m += touches as usize;
-                film.count(within, h, aij, &mut tally);
                 pf[s] = DVec3::ZERO;
                 pt[s] = DVec3::ZERO;
                 if S::FRICTION && !touches & hist[s].cmpne(DVec3::ZERO).any() {
@@ -294,11 +324,12 @@ impl PairCtx<'_> {
             for (q, c) in c.iter().enumerate() {
                 let (s, k) = (c.slot as usize, c.bead as usize);
                 let j = self.j[k0 + s] as usize;
-                if c.r <= 1e-12 * (self.radius[i0 + k] + self.radius[j]) {
+                let r = c.r2.sqrt();
+                if r <= 1e-12 * (self.radius[i0 + k] + self.radius[j]) {
                     tally.coincident += 1;
                 }
                 let spring = S::FRICTION.then(|| hist[s]);
-                self.to_batch(&mut batch, q, s, i0, k, j, c.d, c.r, spring);
+                self.to_batch(&mut batch, q, s, i0, k, j, c.d, r, spring);
             }
             batch.len = c.len();
             solid.touch_batch(&mut batch, self.dt);
@@ -783,5 +814,43 @@ mod tests {
                     .collect::<Vec<_>>()
         );
         assert!(one == two, "the two walks differ");
+    }
+
+    /// The test of contact from the squares decides as the root does, ulp by ulp across
+    /// contact and across the margin's edges, for sums of radii of every rounding and reaches
+    /// at, just beyond and inside contact: a margin too thin (or a bound on the wrong side)
+    /// disagrees at some step.
+    #[test]
+    fn contact_from_the_squares_is_contact_from_the_root() {
+        let walk_by_root = |r2: f64, aij: f64, rr: f64| (r2 < rr) & (r2.sqrt() - aij < 0.0);
+        let mut rng = SplitMix64::new(7);
+        let mut checked = 0;
+        for case in 0..400 {
+            let aij = match case {
+                0 => 1.8e-3,
+                1 => 1.0,
+                2 => 2.0f64.powi(-10),
+                _ => 1e-4 + rng.uniform() * 4e-3,
+            };
+            let a2 = aij * aij;
+            for rr in [a2, a2 * 1.1, (aij * 1.0001).powi(2), a2 * (1.0 - 1e-14)] {
+                for centre in [a2, a2 * (1.0 - ROOT_MARGIN), a2 * (1.0 + ROOT_MARGIN), rr] {
+                    let mut r2 = centre;
+                    for _ in 0..64 {
+                        r2 = r2.next_down();
+                    }
+                    for _ in 0..128 {
+                        assert_eq!(
+                            in_contact(r2, aij, rr),
+                            walk_by_root(r2, aij, rr),
+                            "r² {r2:e}, a_i + a_j {aij:e}, reach² {rr:e}"
+                        );
+                        r2 = r2.next_up();
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 800_000);
     }
 }

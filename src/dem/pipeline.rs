@@ -211,6 +211,10 @@ pub trait PairFilm: Copy + Send + Sync {
     /// counts, through [`PairFilm::count`], and the stage batches its contacts).
     const FORCES: bool;
 
+    /// Whether [`PairFilm::count`] tallies anything (it needs each listed pair's gap, a
+    /// square root, where nothing else of the walk needs one outside contact).
+    const COUNTS: bool;
+
     /// How far beyond contact the film reaches, as a fraction of a_i + a_j (0: none).
     fn reach(&self) -> f64;
 
@@ -229,6 +233,7 @@ pub struct NoFilm;
 
 impl PairFilm for NoFilm {
     const FORCES: bool = false;
+    const COUNTS: bool = false;
     #[inline(always)]
     fn reach(&self) -> f64 {
         0.0
@@ -253,6 +258,7 @@ pub struct ExplicitFilm {
 
 impl PairFilm for ExplicitFilm {
     const FORCES: bool = true;
+    const COUNTS: bool = false;
     #[inline(always)]
     fn reach(&self) -> f64 {
         self.model.outer_cutoff
@@ -291,6 +297,7 @@ pub struct ImplicitFilm {
 
 impl PairFilm for ImplicitFilm {
     const FORCES: bool = false;
+    const COUNTS: bool = true;
     #[inline(always)]
     fn reach(&self) -> f64 {
         self.outer_cutoff
