@@ -31,6 +31,9 @@ pub(super) struct PairCtx<'a> {
     /// packing's lattice (the slow drum beside LAMMPS) makes the branch a good guess, and one
     /// pass is faster (15.6 → 13.7 s there; docs/performance.md).
     pub two_pass: bool,
+    /// Every bead's radius and mass where all beads are alike: the walks then read neither
+    /// per pair (the same values, so the same bits).
+    pub alike: Option<(f64, f64)>,
 }
 
 impl PairCtx<'_> {
@@ -54,10 +57,11 @@ impl PairCtx<'_> {
     ) -> Tally {
         if S::ON && !M::FORCES {
             let out = Slots { f, t, pf, pt, hist };
-            return if self.two_pass {
-                self.chunk_batched(solid, film, i0, out, touching)
-            } else {
-                self.chunk_one_pass(solid, film, i0, out)
+            return match (self.two_pass, self.alike.is_some()) {
+                (true, true) => self.chunk_batched::<S, M, true>(solid, film, i0, out, touching),
+                (true, false) => self.chunk_batched::<S, M, false>(solid, film, i0, out, touching),
+                (false, true) => self.chunk_one_pass::<S, M, true>(solid, film, i0, out),
+                (false, false) => self.chunk_one_pass::<S, M, false>(solid, film, i0, out),
             };
         }
         // The laws as locals: their constants stay in registers, clear of the slices written.
@@ -206,13 +210,33 @@ fn by_root(r2: f64, aij: f64, rr: f64) -> bool {
 }
 
 impl PairCtx<'_> {
+    /// Bead i's radius and mass: with `ALIKE`, every bead's, read from no array.
+    #[inline(always)]
+    fn size<const ALIKE: bool>(&self, alike: (f64, f64), i: usize) -> (f64, f64) {
+        if ALIKE {
+            alike
+        } else {
+            (self.radius[i], self.mass[i])
+        }
+    }
+
+    /// Every bead's radius and mass with `ALIKE` (zeros, unused, without).
+    #[inline(always)]
+    fn alike<const ALIKE: bool>(&self) -> (f64, f64) {
+        match self.alike {
+            Some(s) if ALIKE => s,
+            _ => (0.0, 0.0),
+        }
+    }
+
     /// Puts the contact of pair slot `s` (bead i0 + k with partner j, x_i − x_j = `d` of
     /// length `r`) at place q of the batch: its overlap, the beads' radii and masses, their
     /// relative motions and, with friction, its `spring`.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn to_batch(
+    fn to_batch<const ALIKE: bool>(
         &self,
+        alike: (f64, f64),
         batch: &mut ContactBatch,
         q: usize,
         s: usize,
@@ -224,7 +248,7 @@ impl PairCtx<'_> {
         spring: Option<DVec3>,
     ) {
         let i = i0 + k;
-        let (ai, aj) = (self.radius[i], self.radius[j]);
+        let ((ai, mi), (aj, mj)) = (self.size::<ALIKE>(alike, i), self.size::<ALIKE>(alike, j));
         batch.slot[q] = s as u32;
         batch.bead[q] = k as u32;
         batch.d.set(q, d);
@@ -232,8 +256,8 @@ impl PairCtx<'_> {
         batch.delta[q] = ai + aj - r;
         batch.ai[q] = ai;
         batch.aj[q] = aj;
-        batch.mi[q] = self.mass[i];
-        batch.mj[q] = self.mass[j];
+        batch.mi[q] = mi;
+        batch.mj[q] = mj;
         batch.v.set(q, self.v[i] - self.v[j]);
         batch.w_arm.set(q, self.w[i] * ai + self.w[j] * aj);
         if let Some(u) = spring {
@@ -257,7 +281,7 @@ impl PairCtx<'_> {
     /// are summed in the pairs' order, and so are the tallies, with the springs let go merged
     /// in at their places.
     #[inline(always)]
-    fn chunk_batched<S: Solid, M: PairFilm>(
+    fn chunk_batched<S: Solid, M: PairFilm, const ALIKE: bool>(
         &self,
         solid: &S,
         film: &M,
@@ -267,6 +291,7 @@ impl PairCtx<'_> {
     ) -> Tally {
         let Slots { f, t, pf, pt, hist } = out;
         let (solid, film) = (*solid, *film);
+        let alike = self.alike::<ALIKE>();
         let mut tally = Tally::default();
         let k0 = self.start[i0];
         let reach_factor = 1.0 + film.reach();
@@ -278,13 +303,13 @@ impl PairCtx<'_> {
         let mut m = 0;
         for k in 0..f.len() {
             let i = i0 + k;
-            let (xi, ai, mi) = (self.x[i], self.radius[i], self.mass[i]);
+            let (xi, (ai, mi)) = (self.x[i], self.size::<ALIKE>(alike, i));
             for p in self.start[i]..self.start[i + 1] {
                 let j = self.j[p] as usize;
                 let s = p - k0;
                 let d = xi - self.x[j];
                 let r2 = d.length_squared();
-                let aj = self.radius[j];
+                let (aj, mj) = self.size::<ALIKE>(alike, j);
                 let aij = ai + aj;
                 let reach = aij * reach_factor;
                 let within = r2 < reach * reach;
@@ -305,12 +330,7 @@ impl PairCtx<'_> {
                 pf[s] = DVec3::ZERO;
                 pt[s] = DVec3::ZERO;
                 if S::FRICTION && !touches & hist[s].cmpne(DVec3::ZERO).any() {
-                    let partners = Partners::Beads {
-                        ai,
-                        aj,
-                        mi,
-                        mj: self.mass[j],
-                    };
+                    let partners = Partners::Beads { ai, aj, mi, mj };
                     let_go.push((s as u32, solid.apart(partners, &mut hist[s])));
                 }
             }
@@ -325,11 +345,12 @@ impl PairCtx<'_> {
                 let (s, k) = (c.slot as usize, c.bead as usize);
                 let j = self.j[k0 + s] as usize;
                 let r = c.r2.sqrt();
-                if r <= 1e-12 * (self.radius[i0 + k] + self.radius[j]) {
+                let aij = self.size::<ALIKE>(alike, i0 + k).0 + self.size::<ALIKE>(alike, j).0;
+                if r <= 1e-12 * aij {
                     tally.coincident += 1;
                 }
                 let spring = S::FRICTION.then(|| hist[s]);
-                self.to_batch(&mut batch, q, s, i0, k, j, c.d, r, spring);
+                self.to_batch::<ALIKE>(alike, &mut batch, q, s, i0, k, j, c.d, r, spring);
             }
             batch.len = c.len();
             solid.touch_batch(&mut batch, self.dt);
@@ -350,7 +371,7 @@ impl PairCtx<'_> {
     /// are summed in the pairs' order, and so are the tallies, with the springs let go where
     /// pairs came apart merged in at their places.
     #[inline(always)]
-    fn chunk_one_pass<S: Solid, M: PairFilm>(
+    fn chunk_one_pass<S: Solid, M: PairFilm, const ALIKE: bool>(
         &self,
         solid: &S,
         film: &M,
@@ -359,6 +380,7 @@ impl PairCtx<'_> {
     ) -> Tally {
         let Slots { f, t, pf, pt, hist } = out;
         let (solid, film) = (*solid, *film);
+        let alike = self.alike::<ALIKE>();
         let mut tally = Tally::default();
         let k0 = self.start[i0];
         let reach_factor = 1.0 + film.reach();
@@ -390,13 +412,13 @@ impl PairCtx<'_> {
         let mut scratch = DVec3::ZERO;
         for k in 0..f.len() {
             let i = i0 + k;
-            let (xi, ai, mi) = (self.x[i], self.radius[i], self.mass[i]);
+            let (xi, (ai, mi)) = (self.x[i], self.size::<ALIKE>(alike, i));
             for p in self.start[i]..self.start[i + 1] {
                 let j = self.j[p] as usize;
                 let s = p - k0;
                 let d = xi - self.x[j];
                 let r2 = d.length_squared();
-                let aj = self.radius[j];
+                let (aj, mj) = self.size::<ALIKE>(alike, j);
                 let aij = ai + aj;
                 let reach = aij * reach_factor;
                 let hk = if S::FRICTION {
@@ -416,7 +438,7 @@ impl PairCtx<'_> {
                         touching = true;
                         let q = batch.len;
                         let spring = S::FRICTION.then_some(*hk);
-                        self.to_batch(&mut batch, q, s, i0, k, j, d, r, spring);
+                        self.to_batch::<ALIKE>(alike, &mut batch, q, s, i0, k, j, d, r, spring);
                         batch.len += 1;
                     } else {
                         apart = S::FRICTION && *hk != DVec3::ZERO;
@@ -430,12 +452,7 @@ impl PairCtx<'_> {
                     pt[s] = DVec3::ZERO;
                 }
                 if apart {
-                    let partners = Partners::Beads {
-                        ai,
-                        aj,
-                        mi,
-                        mj: self.mass[j],
-                    };
+                    let partners = Partners::Beads { ai, aj, mi, mj };
                     let_go[gone] = (s as u32, solid.apart(partners, hk));
                     gone += 1;
                 }
@@ -716,7 +733,8 @@ mod tests {
     use crate::dem::pipeline::{Contact, NoFilm};
     use crate::rng::SplitMix64;
 
-    /// The pair stage's two walks give every force, torque, spring and tally the same bits:
+    /// The pair stage's two walks, reading the beads' radii and masses or taking them as all
+    /// alike, give every force, torque, spring and tally the same bits:
     /// a cubic packing of 1.8 mm beads just touching, jittered by 1 µm so that about half its
     /// listed pairs overlap and the others are apart, some of these with springs still
     /// stretched (contacts that have just opened), and random motions.
@@ -763,7 +781,7 @@ mod tests {
             friction: 0.3,
         };
         let solid = Contact::<true>(ContactModel::new(material, Some((a, mass))));
-        let walk = |two_pass: bool| {
+        let walk = |two_pass: bool, alike: bool| {
             let ctx = PairCtx {
                 x: &x,
                 v_half: &vh,
@@ -776,6 +794,7 @@ mod tests {
                 j: &nl.j,
                 dt: 6e-6,
                 two_pass,
+                alike: alike.then_some((a, mass)),
             };
             let (mut f, mut t) = (vec![DVec3::ONE; n], vec![DVec3::ONE; n]);
             let (mut pf, mut pt) = (vec![DVec3::ONE; nl.pairs()], vec![DVec3::ONE; nl.pairs()]);
@@ -796,7 +815,7 @@ mod tests {
             };
             (bits(&f), bits(&t), bits(&pf), bits(&pt), bits(&h), tally)
         };
-        let (one, two) = (walk(false), walk(true));
+        let (one, two) = (walk(false, false), walk(true, false));
         let tally = one.5;
         // Contacts, pairs apart and springs let go were all there.
         let pairs = nl.pairs() as u64;
@@ -814,6 +833,15 @@ mod tests {
                     .collect::<Vec<_>>()
         );
         assert!(one == two, "the two walks differ");
+        // Beads all alike, their radius and mass read from no array: the same bits again.
+        assert!(
+            walk(false, true) == one,
+            "the single pass differs for beads alike"
+        );
+        assert!(
+            walk(true, true) == one,
+            "the two passes differ for beads alike"
+        );
     }
 
     /// The test of contact from the squares decides as the root does, ulp by ulp across

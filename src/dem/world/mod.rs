@@ -93,6 +93,9 @@ pub struct World {
     pub timers: StageTimers,
     neighbours: NeighbourList,
     uniform_lub: Option<PairFactors>,
+    /// Every bead's radius and mass, where all beads are alike (the pair walk then reads
+    /// neither per pair).
+    alike: Option<(f64, f64)>,
     /// The laws the step runs, resolved from the effects (see [`World::resolve`]).
     pipeline: Pipeline,
     pair_force: Vec<DVec3>,
@@ -162,6 +165,8 @@ impl World {
         let skin = numerics.skin * 2.0 * beads.max_radius();
         let uniform_lub = (!beads.is_empty() && beads.monodisperse())
             .then(|| PairFactors::new(beads.radius[0], beads.radius[0]));
+        let alike = (uniform_lub.is_some() && beads.mass.iter().all(|&m| m == beads.mass[0]))
+            .then(|| (beads.radius[0], beads.mass[0]));
         let mut w = Self {
             beads,
             walls,
@@ -178,6 +183,7 @@ impl World {
             timers: StageTimers::default(),
             neighbours: NeighbourList::new(range, skin),
             uniform_lub,
+            alike,
             pipeline: Pipeline::new(&Effects::default(), false, None, false, false),
             pair_force: Vec::new(),
             pair_torque: Vec::new(),
@@ -1032,6 +1038,7 @@ impl World {
             j: &nl.j,
             dt: self.dt,
             two_pass: self.reorder,
+            alike: self.alike,
         };
         let nchunks = n.div_ceil(CHUNK);
         let bead_sizes = || (0..nchunks).map(|c| CHUNK.min(n - c * CHUNK));
