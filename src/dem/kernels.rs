@@ -651,6 +651,19 @@ impl BeadCtx<'_> {
                 let wi_idx = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
                 let wall = &self.walls[wi_idx];
+                if !W::ON && wall.beyond(xi, ai) {
+                    // Out of contact at any angle of the wall: no force, no query; a spring
+                    // left from a contact that opened is let go.
+                    if S::FRICTION {
+                        spring += 1;
+                        let hk = &mut hist[spring - 1];
+                        if *hk != DVec3::ZERO {
+                            let partners = Partners::Wall { a: ai, m: mi };
+                            tally.dissipated_friction += solid.apart(partners, hk);
+                        }
+                    }
+                    continue;
+                }
                 let q = wall.query(xi, self.rotation);
                 let h = q.distance - ai;
                 if q.distance < 0.0 {

@@ -174,6 +174,15 @@ impl Wall {
         (d < limit).then_some(d)
     }
 
+    /// Whether `x` is farther than `limit` from a perforated disk at any angle of it (its
+    /// outline, [`Wall::envelope_distance`], is): a bead of radius `limit` there cannot touch
+    /// it, and the search among its holes can be skipped. False for every other shape, whose
+    /// query costs no more than the bound.
+    #[inline]
+    pub fn beyond(&self, x: DVec3, limit: f64) -> bool {
+        matches!(self.shape, Shape::Disk { .. }) && self.envelope_distance(x) > limit
+    }
+
     /// A lower bound of the distance from `x` to the wall that holds whatever the rotation
     /// angle: for a disk, the distance to its unperforated outline. A bead farther than its
     /// reach plus the skin from this bound cannot touch the wall before the next rebuild.
