@@ -190,8 +190,8 @@ const ROOT_MARGIN: f64 = 1.0 / (1u64 << 40) as f64;
 /// below `rr` (its reach squared) and the rounded root r = √r² is below `aij` = a_i + a_j.
 /// The squares decide alike beyond the margin (below aij²(1 − 2⁻⁴⁰) the root rounds below
 /// aij, above aij²(1 + 2⁻⁴⁰) above it); within twice the margin the root decides (almost
-/// never, so the one branch, on a single comparison, is always guessed right). The square root
-/// sat on the first pass's chain for every listed pair; now only the contacts take one.
+/// never, so the one branch, on a single comparison, is always guessed right). Only the
+/// contacts then take a square root, which would otherwise sit on every listed pair's chain.
 #[inline(always)]
 fn in_contact(r2: f64, aij: f64, rr: f64) -> bool {
     let a2 = aij * aij;
