@@ -172,6 +172,19 @@ impl PairCtx<'_> {
     }
 }
 
+/// A listed pair as both batched walks see it: partner j, slot s (from the chunk's first),
+/// x_i − x_j and its square, j's radius and mass, a_i + a_j and the pair's reach.
+struct Partner {
+    j: usize,
+    s: usize,
+    d: DVec3,
+    r2: f64,
+    aj: f64,
+    mj: f64,
+    aij: f64,
+    reach: f64,
+}
+
 /// A listed pair in contact, as the first pass of [`PairCtx::chunk`]'s batched walk finds it:
 /// its slot, its bead i (counted from the chunk's first), x_i − x_j and its squared length.
 #[derive(Clone, Copy, Debug, Default)]
@@ -217,6 +230,34 @@ impl PairCtx<'_> {
             alike
         } else {
             (self.radius[i], self.mass[i])
+        }
+    }
+
+    /// Listed pair `p` of a bead at `xi` of radius `ai` (slots counted from `k0`): its
+    /// partner and their geometry, the reach `reach_factor` × (a_i + a_j).
+    #[inline(always)]
+    fn partner<const ALIKE: bool>(
+        &self,
+        alike: (f64, f64),
+        p: usize,
+        k0: usize,
+        xi: DVec3,
+        ai: f64,
+        reach_factor: f64,
+    ) -> Partner {
+        let j = self.j[p] as usize;
+        let d = xi - self.x[j];
+        let (aj, mj) = self.size::<ALIKE>(alike, j);
+        let aij = ai + aj;
+        Partner {
+            j,
+            s: p - k0,
+            d,
+            r2: d.length_squared(),
+            aj,
+            mj,
+            aij,
+            reach: aij * reach_factor,
         }
     }
 
@@ -305,13 +346,16 @@ impl PairCtx<'_> {
             let i = i0 + k;
             let (xi, (ai, mi)) = (self.x[i], self.size::<ALIKE>(alike, i));
             for p in self.start[i]..self.start[i + 1] {
-                let j = self.j[p] as usize;
-                let s = p - k0;
-                let d = xi - self.x[j];
-                let r2 = d.length_squared();
-                let (aj, mj) = self.size::<ALIKE>(alike, j);
-                let aij = ai + aj;
-                let reach = aij * reach_factor;
+                let Partner {
+                    j: _,
+                    s,
+                    d,
+                    r2,
+                    aj,
+                    mj,
+                    aij,
+                    reach,
+                } = self.partner::<ALIKE>(alike, p, k0, xi, ai, reach_factor);
                 let within = r2 < reach * reach;
                 let touches = if M::COUNTS {
                     let h = r2.sqrt() - aij;
@@ -414,13 +458,16 @@ impl PairCtx<'_> {
             let i = i0 + k;
             let (xi, (ai, mi)) = (self.x[i], self.size::<ALIKE>(alike, i));
             for p in self.start[i]..self.start[i + 1] {
-                let j = self.j[p] as usize;
-                let s = p - k0;
-                let d = xi - self.x[j];
-                let r2 = d.length_squared();
-                let (aj, mj) = self.size::<ALIKE>(alike, j);
-                let aij = ai + aj;
-                let reach = aij * reach_factor;
+                let Partner {
+                    j,
+                    s,
+                    d,
+                    r2,
+                    aj,
+                    mj,
+                    aij,
+                    reach,
+                } = self.partner::<ALIKE>(alike, p, k0, xi, ai, reach_factor);
                 let hk = if S::FRICTION {
                     &mut hist[s]
                 } else {

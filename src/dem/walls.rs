@@ -167,7 +167,7 @@ impl Wall {
     /// tried first, so that most beads, far from it, skip the search among its holes.
     #[inline]
     pub fn distance_within(&self, x: DVec3, rot: Rotation, limit: f64) -> Option<f64> {
-        if matches!(self.shape, Shape::Disk { .. }) && self.envelope_distance(x) >= limit {
+        if self.beyond(x, limit) {
             return None;
         }
         let d = self.query(x, rot).distance;
