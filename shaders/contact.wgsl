@@ -13,15 +13,24 @@
 // below a cell's size, so f32 keeps it to a few 2^-23 of a cell (about 10^-9 m for the mill's
 // beads), where f32 absolute positions would lose overlaps of micrometres.
 //
-// The neighbour list: each bead's row holds, in increasing order, every bead within the pair's
-// reach (a_i + a_j + skin) at the last build, in a fixed stride. The drift marks the list
-// stale once a bead has moved half the skin since then; the build's kernels (clear, count,
-// scan_blocks, scan_totals, scan_add, place, rows, commit, built) run every step and do nothing unless it is: the beads are
-// counted into the buckets of a spatial hash of their cells, the buckets' starts scanned,
-// the beads placed, and each bead's row gathered from the 27 cells around its own (a cell is
-// at least the largest reach). Integer atomics only place beads within a bucket; the rows are
-// sorted, so the list and every sum over it are the same at every run. A row is built beside
-// the current one and takes over each pair's tangential stretch from it.
+// The neighbour list: each bead's row holds every bead within the pair's reach
+// (a_i + a_j + skin) at the last build, in increasing order of their ids (their indices in the
+// input), in a fixed stride. The drift marks the list stale once a bead has moved half the skin
+// since then; the build's kernels (clear, count, scan_blocks, scan_totals, scan_add, place,
+// order_buckets, rows, commit, unshuffle, built) are dispatched only then: the beads are
+// counted into the buckets of their cells (in Morton order of the cells' coordinates, wrapped
+// where the beads spread beyond the grid the host sized), the buckets' starts scanned, the
+// beads placed, and each bead's row gathered from the 27 cells around its own (a cell is at
+// least the largest reach). A row is built beside the current one and takes over each pair's
+// tangential stretch from it.
+//
+// At a build the beads are also re-sorted into the buckets' order (`params.grid.w`), so that
+// beads near in the mill are near in memory and the pair kernel's gathers stay in cache: every
+// state of a bead moves with it to its new slot, its id in `cells[i].w`. Nothing a bead
+// computes depends on its slot: the rows are in id order, a film's first bead is the one of
+// lower id, and the guards name ids; so the steps give the same bits sorted or not, and,
+// integer atomics only placing beads within a bucket whose beads are then ordered by slot, the
+// same bits at every run.
 
 struct Params {
     kn: f32,
@@ -32,7 +41,7 @@ struct Params {
     row: u32,
     // the entries of a bead's row of the neighbour list
     stride: u32,
-    // the spatial hash's buckets, a power of two
+    // the buckets, a power of two: 2^(grid.x + grid.y + grid.z)
     buckets: u32,
     // the walls in `walls`
     walls: u32,
@@ -58,6 +67,9 @@ struct Params {
     pair_factors: array<vec4<f32>, 2>,
     // a bead's against a wall (`WallFactors`): xa_sing, xa_log, ya, yb; then yc, a
     wall_factors: array<vec4<f32>, 2>,
+    // xyz: the bits of each axis's cell coordinate the buckets keep (buckets = 2^(x+y+z));
+    // w: 1 where the beads are re-sorted into the buckets' order at each build
+    grid: vec4<u32>,
 }
 
 // A wall of `dem::walls`: its shape (0 plane, 1 inside of a cylinder about x, 2 outside of
@@ -93,6 +105,8 @@ struct Turning {
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
+// xyz: the bead's cell; w: its id, its index in the input (it moves with the bead when the beads
+// are re-sorted)
 @group(0) @binding(1) var<storage, read_write> cells: array<vec4<i32>>;
 // xyz: the offset within the cell; w: the radius
 @group(0) @binding(2) var<storage, read_write> offsets: array<vec4<f32>>;
@@ -119,13 +133,14 @@ struct Turning {
 @group(0) @binding(14) var<storage, read_write> bucket_start: array<atomic<u32>>;
 // each bucket's beads counted, then placed
 @group(0) @binding(15) var<storage, read_write> bucket_fill: array<atomic<u32>>;
-// the beads, bucket by bucket
+// the beads' slots, bucket by bucket (at a build that re-sorts, the slot each is moved to is
+// its place here)
 @group(0) @binding(16) var<storage, read_write> sorted: array<u32>;
 // the positions at the last build
 @group(0) @binding(17) var<storage, read_write> ref_cells: array<vec4<i32>>;
 @group(0) @binding(18) var<storage, read_write> ref_offsets: array<vec4<f32>>;
 // 0: the list is stale; 1: the longest row found beyond the stride (0 if none); 2: builds;
-// the guards: 3: the first bead (lowest index) whose state is not finite, 4: the first bead
+// the guards: 3: the first bead (lowest id) whose state is not finite, 4: the first bead
 // whose centre is inside a wall and 5 that wall (0xffffffff where none)
 @group(0) @binding(19) var<storage, read_write> flags: array<atomic<u32>, 8>;
 @group(0) @binding(20) var<storage, read_write> walls: array<Wall>;
@@ -155,6 +170,9 @@ struct Turning {
 // increment of the angle (hi, lo as in `Turning`), its angular velocity's bits, and 1 (a scene
 // at one speed binds a single entry of zeros)
 @group(0) @binding(28) var<storage, read_write> speeds: array<vec4<u32>>;
+// a re-sorting build's copy of every bead's state, at its new slot (`RECORD` + walls vec4s a
+// bead), from which `unshuffle` puts it in place
+@group(0) @binding(29) var<storage, read_write> shuffle: array<vec4<u32>>;
 
 // The slip of the contact points for unit normal n (`RelativeMotion::slip`).
 fn slip(v: vec3<f32>, w_arm: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
@@ -336,8 +354,9 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
     let first = i * params.stride;
     for (var p = first; p < first + lengths[i].x; p = p + 1u) {
         let j = partners[p];
+        let cj = cells[j];
         let oj = offsets[j];
-        let d = vec3<f32>((ci - cells[j]).xyz) * params.cell + (oi.xyz - oj.xyz);
+        let d = vec3<f32>((ci - cj).xyz) * params.cell + (oi.xyz - oj.xyz);
         let r = length(d);
         let delta = oi.w + oj.w - r;
         if (delta > 0.0 && r > 0.0) {
@@ -371,11 +390,11 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
         }
         let aij = oi.w + oj.w;
         if (params.film.x > 0.0 && -delta < params.film.z * aij && r > 0.0) {
-            // Evaluated with the lower index as the film's first bead, so that the two beads
-            // of a pair see exactly opposite forces.
+            // Evaluated with the bead of lower id as the film's first bead, so that the two
+            // beads of a pair see exactly opposite forces, in whatever slots they are.
             var m: Film;
             var power = 0.0;
-            if (i < j) {
+            if (ci.w < cj.w) {
                 m = pair_film(-delta, aij, d / r, vi, v_end[j].xyz, wi, w_end[j].xyz);
                 f = f + m.force;
                 t = t + m.torque_i;
@@ -565,7 +584,8 @@ fn wall_contacts(@builtin(global_invocation_id) id: vec3<u32>) {
         let h = q.distance - oi.w;
         if (q.distance < 0.0) {
             // The centre has gone through the wall's surface: the step is lost.
-            if (atomicMin(&flags[4], i) > i) {
+            let who = u32(ci.w);
+            if (atomicMin(&flags[4], who) > who) {
                 atomicStore(&flags[5], k);
             }
         }
@@ -700,7 +720,7 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
     let bad_w = (bitcast<vec3<u32>>(w) & e) == e;
     let bad_x = (bitcast<vec3<u32>>(offsets[i].xyz) & e) == e;
     if (any(bad) || any(bad_w) || any(bad_x)) {
-        atomicMin(&flags[3], i);
+        atomicMin(&flags[3], u32(cells[i].w));
     }
 }
 
@@ -710,25 +730,52 @@ fn stale() -> bool {
     return atomicLoad(&flags[0]) != 0u;
 }
 
-// The workgroups of the build's nine kernels, for their indirect dispatches: the host writes
-// each one's full grid (x, y, 1) at 3k; `plan_build` copies them to 27 + 3k while the list is
+// The workgroups of the build's eleven kernels, for their indirect dispatches: the host writes
+// each one's full grid (x, y, 1) at 3k; `plan_build` copies them to 33 + 3k while the list is
 // stale and zero workgroups while it is fresh, so a fresh list costs no dispatch of the build.
 // (Its own bind group: a buffer read as dispatch arguments may not be bound for writing in the
 // same dispatch, and only `plan_build`'s pipeline binds it.)
-@group(1) @binding(0) var<storage, read_write> build_plan: array<u32, 54>;
+const PLANNED: u32 = 33u;
+@group(1) @binding(0) var<storage, read_write> build_plan: array<u32, 66>;
 
 @compute @workgroup_size(1)
 fn plan_build() {
     let go = stale();
-    for (var k = 0u; k < 27u; k = k + 1u) {
-        build_plan[27u + k] = select(0u, build_plan[k], go);
+    for (var k = 0u; k < PLANNED; k = k + 1u) {
+        build_plan[PLANNED + k] = select(0u, build_plan[k], go);
     }
 }
 
-// The bucket of a cell in the spatial hash.
+// The low 10 bits of v, spread to every third bit.
+fn spread(v: u32) -> u32 {
+    var x = v & 0x3ffu;
+    x = (x | (x << 16u)) & 0x030000ffu;
+    x = (x | (x << 8u)) & 0x0300f00fu;
+    x = (x | (x << 4u)) & 0x030c30c3u;
+    x = (x | (x << 2u)) & 0x09249249u;
+    return x;
+}
+
+// The bucket of a cell: the low `params.grid` bits of its coordinates (two's complement, so the
+// grid wraps around evenly), the bits that all three axes have interleaved in Morton order and
+// each axis's further bits above them, so that buckets near in number are cells near in space.
 fn bucket(c: vec3<i32>) -> u32 {
     let u = bitcast<vec3<u32>>(c);
-    return ((u.x * 73856093u) ^ (u.y * 19349663u) ^ (u.z * 83492791u)) & (params.buckets - 1u);
+    let b = params.grid.xyz;
+    let m = min(b.x, min(b.y, b.z));
+    let low = (1u << m) - 1u;
+    var h = spread(u.x & low) | (spread(u.y & low) << 1u) | (spread(u.z & low) << 2u);
+    let high = (u >> vec3<u32>(m)) & ((vec3<u32>(1u) << (b - vec3<u32>(m))) - vec3<u32>(1u));
+    var at = 3u * m;
+    h = h | (high.x << at);
+    at = at + b.x - m;
+    h = h | (high.y << at);
+    at = at + b.y - m;
+    return h | (high.z << at);
+}
+
+fn sorting() -> bool {
+    return params.grid.w != 0u;
 }
 
 @compute @workgroup_size(64)
@@ -859,36 +906,63 @@ fn place(@builtin(global_invocation_id) id: vec3<u32>) {
     sorted[atomicLoad(&bucket_start[h]) + atomicAdd(&bucket_fill[h], 1u)] = i;
 }
 
-const MAX_STRIDE: u32 = 64u;
+// Each bucket's beads in increasing order of their slots, which the atomics of `place` left in
+// whatever order they ran: the order the beads are re-sorted into is the same at every run.
+@compute @workgroup_size(64)
+fn order_buckets(@builtin(global_invocation_id) id: vec3<u32>) {
+    let h = bead(id);
+    if (h >= params.buckets || !stale()) {
+        return;
+    }
+    let start = atomicLoad(&bucket_start[h]);
+    let end = atomicLoad(&bucket_start[h + 1u]);
+    for (var s = start + 1u; s < end; s = s + 1u) {
+        let j = sorted[s];
+        var k = s;
+        while (k > start && sorted[k - 1u] > j) {
+            sorted[k] = sorted[k - 1u];
+            k = k - 1u;
+        }
+        sorted[k] = j;
+    }
+}
 
-// Bead i's new row: the beads within reach in the 27 cells around its own, in increasing
-// order, each with the stretch its pair held in the current row (none for a new pair).
+// A row's capacity here: at least the stride of the list (`gpu::ROW`).
+const MAX_STRIDE: u32 = 32u;
+
+// The new row of the bead that goes to slot i (its place in `sorted` where the beads are
+// re-sorted, slot i itself where not; every state read here is at the slots before the build):
+// the beads within reach in the 27 cells around its own, in increasing order of their ids, each
+// with its new slot and with the stretch its pair held in the current row (none for a new pair).
 @compute @workgroup_size(64)
 fn rows(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = bead(id);
     if (i >= params.n || !stale()) {
         return;
     }
-    let ci = cells[i].xyz;
-    let oi = offsets[i];
+    let was = select(i, sorted[i], sorting());
+    let ci = cells[was];
+    let oi = offsets[was];
     let first = i * params.stride;
-    var row: array<u32, MAX_STRIDE>;
+    // (id, new slot) of each partner
+    var row: array<vec2<u32>, MAX_STRIDE>;
     var len = 0u;
     var found = 0u;
     for (var dz = -1; dz <= 1; dz = dz + 1) {
         for (var dy = -1; dy <= 1; dy = dy + 1) {
             for (var dx = -1; dx <= 1; dx = dx + 1) {
-                let c = ci + vec3<i32>(dx, dy, dz);
+                let c = ci.xyz + vec3<i32>(dx, dy, dz);
                 let h = bucket(c);
                 let end = atomicLoad(&bucket_start[h + 1u]);
                 for (var s = atomicLoad(&bucket_start[h]); s < end; s = s + 1u) {
                     let j = sorted[s];
+                    let cj = cells[j];
                     // A bucket holds other cells' beads too; each bead counts in its own cell.
-                    if (j == i || any(cells[j].xyz != c)) {
+                    if (j == was || any(cj.xyz != c)) {
                         continue;
                     }
                     let oj = offsets[j];
-                    let d = vec3<f32>(ci - c) * params.cell + (oi.xyz - oj.xyz);
+                    let d = vec3<f32>(ci.xyz - c) * params.cell + (oi.xyz - oj.xyz);
                     let reach = (oi.w + oj.w) * (1.0 + params.list.y) + params.list.x;
                     if (dot(d, d) >= reach * reach) {
                         continue;
@@ -897,13 +971,14 @@ fn rows(@builtin(global_invocation_id) id: vec3<u32>) {
                     if (len == params.stride) {
                         continue;
                     }
-                    // Insertion into the sorted row.
+                    // Insertion into the row, in order of ids.
+                    let entry = vec2<u32>(u32(cj.w), select(j, s, sorting()));
                     var k = len;
-                    while (k > 0u && row[k - 1u] > j) {
+                    while (k > 0u && row[k - 1u].x > entry.x) {
                         row[k] = row[k - 1u];
                         k = k - 1u;
                     }
-                    row[k] = j;
+                    row[k] = entry;
                     len = len + 1u;
                 }
             }
@@ -912,19 +987,21 @@ fn rows(@builtin(global_invocation_id) id: vec3<u32>) {
     if (found > params.stride) {
         atomicMax(&flags[1], found);
     }
-    // Both rows are sorted: one walk pairs each new partner with its entry in the current row.
-    let old_len = lengths[i].x;
+    // Both rows are in order of ids: one walk pairs each new partner with its entry in the
+    // current row (at the bead's slot before the build, its partners' slots then too).
+    let was_first = was * params.stride;
+    let old_len = lengths[was].x;
     var q = 0u;
     for (var k = 0u; k < len; k = k + 1u) {
-        let j = row[k];
-        while (q < old_len && partners[first + q] < j) {
+        let j = row[k].x;
+        while (q < old_len && u32(cells[partners[was_first + q]].w) < j) {
             q = q + 1u;
         }
         var u = vec4<f32>(0.0);
-        if (q < old_len && partners[first + q] == j) {
-            u = history[first + q];
+        if (q < old_len && u32(cells[partners[was_first + q]].w) == j) {
+            u = history[was_first + q];
         }
-        new_partners[first + k] = j;
+        new_partners[first + k] = row[k].y;
         new_history[first + k] = u;
     }
     lengths[i].y = len;
@@ -934,14 +1011,21 @@ fn rows(@builtin(global_invocation_id) id: vec3<u32>) {
     for (var k = 0u; k < params.walls; k = k + 1u) {
         let w = walls[k];
         let wet = params.film.w * params.film.z * 2.0 * oi.w;
-        if (query(w, relative(w, cells[i], oi.xyz), yz, vec2<f32>(1.0, 0.0), true).distance < oi.w + wet + params.list.x) {
+        if (query(w, relative(w, ci, oi.xyz), yz, vec2<f32>(1.0, 0.0), true).distance < oi.w + wet + params.list.x) {
             mask = mask | (1u << k);
         }
     }
     wall_mask[i] = mask;
 }
 
-// The new rows become the list; the positions are remembered for the next staleness test.
+// The vec4s of a bead's state that move with it when the beads are re-sorted, before its
+// walls' stretches: cell, offset, the two words of its fraction, velocity, end-of-step
+// velocity, spin, end-of-step spin, force, torque, its two sums and what its guards saw.
+const RECORD: u32 = 13u;
+
+// The new rows become the list; the positions are remembered for the next staleness test; and
+// where the beads are re-sorted, each bead's state is copied out for `unshuffle` to put at its
+// new slot.
 @compute @workgroup_size(64)
 fn commit(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = bead(id);
@@ -955,8 +1039,55 @@ fn commit(@builtin(global_invocation_id) id: vec3<u32>) {
         history[first + k] = new_history[first + k];
     }
     lengths[i].x = len;
-    ref_cells[i] = cells[i];
-    ref_offsets[i] = offsets[i];
+    let was = select(i, sorted[i], sorting());
+    ref_cells[i] = cells[was];
+    ref_offsets[i] = offsets[was];
+    if (!sorting()) {
+        return;
+    }
+    let r = i * (RECORD + params.walls);
+    shuffle[r] = bitcast<vec4<u32>>(cells[was]);
+    shuffle[r + 1u] = bitcast<vec4<u32>>(offsets[was]);
+    shuffle[r + 2u] = fractions[2u * was];
+    shuffle[r + 3u] = fractions[2u * was + 1u];
+    shuffle[r + 4u] = bitcast<vec4<u32>>(velocities[was]);
+    shuffle[r + 5u] = bitcast<vec4<u32>>(v_end[was]);
+    shuffle[r + 6u] = bitcast<vec4<u32>>(spins[was]);
+    shuffle[r + 7u] = bitcast<vec4<u32>>(w_end[was]);
+    shuffle[r + 8u] = bitcast<vec4<u32>>(forces[was]);
+    shuffle[r + 9u] = bitcast<vec4<u32>>(torques[was]);
+    shuffle[r + 10u] = bitcast<vec4<u32>>(sums[2u * was]);
+    shuffle[r + 11u] = bitcast<vec4<u32>>(sums[2u * was + 1u]);
+    shuffle[r + 12u] = bitcast<vec4<u32>>(seen[was]);
+    for (var k = 0u; k < params.walls; k = k + 1u) {
+        shuffle[r + RECORD + k] = bitcast<vec4<u32>>(wall_history[was * params.walls + k]);
+    }
+}
+
+// Each bead's state put at its new slot, from `commit`'s copy (a build that re-sorts).
+@compute @workgroup_size(64)
+fn unshuffle(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = bead(id);
+    if (i >= params.n || !stale()) {
+        return;
+    }
+    let r = i * (RECORD + params.walls);
+    cells[i] = bitcast<vec4<i32>>(shuffle[r]);
+    offsets[i] = bitcast<vec4<f32>>(shuffle[r + 1u]);
+    fractions[2u * i] = shuffle[r + 2u];
+    fractions[2u * i + 1u] = shuffle[r + 3u];
+    velocities[i] = bitcast<vec4<f32>>(shuffle[r + 4u]);
+    v_end[i] = bitcast<vec4<f32>>(shuffle[r + 5u]);
+    spins[i] = bitcast<vec4<f32>>(shuffle[r + 6u]);
+    w_end[i] = bitcast<vec4<f32>>(shuffle[r + 7u]);
+    forces[i] = bitcast<vec4<f32>>(shuffle[r + 8u]);
+    torques[i] = bitcast<vec4<f32>>(shuffle[r + 9u]);
+    sums[2u * i] = bitcast<vec4<f32>>(shuffle[r + 10u]);
+    sums[2u * i + 1u] = bitcast<vec4<f32>>(shuffle[r + 11u]);
+    seen[i] = bitcast<vec4<f32>>(shuffle[r + 12u]);
+    for (var k = 0u; k < params.walls; k = k + 1u) {
+        wall_history[i * params.walls + k] = bitcast<vec4<f32>>(shuffle[r + RECORD + k]);
+    }
 }
 
 // The build is done: counted, and the list fresh.

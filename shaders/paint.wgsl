@@ -68,11 +68,14 @@ fn instances_of_beads(@builtin(global_invocation_id) id: vec3<u32>) {
     } else if (paint.by == 2u) {
         value = region(p);
     }
-    instances[5u * i] = p.x;
-    instances[5u * i + 1u] = p.y;
-    instances[5u * i + 2u] = p.z;
-    instances[5u * i + 3u] = o.w;
-    instances[5u * i + 4u] = value;
+    // At the bead's index in the input (its id, `cells[i].w`), whatever slot the stepper's
+    // sorting has put it in: the instances come in the order the host's copy draws them.
+    let k = 5u * u32(cells[i].w);
+    instances[k] = p.x;
+    instances[k + 1u] = p.y;
+    instances[k + 2u] = p.z;
+    instances[k + 3u] = o.w;
+    instances[k + 4u] = value;
     // Non-negative floats order as their bits do.
     atomicMax(&levels[0], bitcast<u32>(value));
 }

@@ -388,12 +388,12 @@ mod gpu {
                 &mill,
                 300,
             )?);
-            // The device keeps the beads in the order it is given them: in the world's
-            // (spatial, once a stirred mill has scrambled the fill's) and in id order, to see
-            // what the order costs it.
+            // The device re-sorts the beads into its cells' order at each build of the list;
+            // the world in id order with `spatial_order = false` is kept in that order, to see
+            // what the re-sorting buys (the same bits either way).
             cases.push(measure(
                 &gpu,
-                &format!("ls1 128k beads, 2500 rpm, dry, beads in id order, {when}"),
+                &format!("ls1 128k beads, 2500 rpm, dry, beads in id order, not re-sorted, {when}"),
                 &in_id_order(&mill),
                 300,
             )?);

@@ -39,6 +39,9 @@ pub struct Input<'a> {
     /// Where the beads go on from: a world's last forces and its contacts' springs (None: the
     /// forces evaluated afresh on the device, the springs unstretched).
     pub continued: Option<Continued<'a>>,
+    /// Whether the device re-sorts the beads into its cells' order at each build of the list
+    /// (the same bits either way; what is read back is in the order given).
+    pub resort: bool,
 }
 
 /// A world's step to go on from on the device, taken over as it is.
@@ -145,6 +148,8 @@ impl<'a> Input<'a> {
                     walls,
                 }
             }),
+            // `numerics.spatial_order = false` keeps the beads in the world's order.
+            resort: w.numerics.spatial_order != Some(false),
         })
     }
 }

@@ -70,8 +70,8 @@ pub struct Compute {
     kick: wgpu::ComputePipeline,
     turn: wgpu::ComputePipeline,
     wall_contacts: wgpu::ComputePipeline,
-    /// The neighbour list's build, in order, each with what it runs over.
-    build: Vec<(wgpu::ComputePipeline, Over)>,
+    /// The neighbour list's build, in order, each with its name and what it runs over.
+    build: Vec<(&'static str, wgpu::ComputePipeline, Over)>,
     /// "Vulkan llvmpipe (Cpu)" and the like.
     pub adapter: String,
     info: wgpu::AdapterInfo,
@@ -241,11 +241,14 @@ struct Params {
     film: [f32; 4],
     pair_factors: [[f32; 4]; 2],
     wall_factors: [[f32; 4]; 2],
+    /// The bits of each axis's cell coordinates the buckets keep, and 1 where the beads are
+    /// re-sorted at each build.
+    grid: [u32; 4],
 }
 
 impl Params {
-    /// The uniforms of `c`'s beads, with the dispatch's row and the hash's buckets.
-    fn of(c: &Input, row: u32, buckets: u32) -> Self {
+    /// The uniforms of `c`'s beads, with the dispatch's row and the buckets' bits per axis.
+    fn of(c: &Input, row: u32, bits: [u32; 3]) -> Self {
         let mut params = Params {
             kn: c.kn as f32,
             gn: c.gn as f32,
@@ -254,7 +257,7 @@ impl Params {
             n: c.x.len() as u32,
             row,
             stride: ROW,
-            buckets,
+            buckets: 1 << bits.iter().sum::<u32>(),
             gravity: [
                 c.gravity.x as f32,
                 c.gravity.y as f32,
@@ -293,6 +296,7 @@ impl Params {
             },
             pair_factors: [[0.0; 4]; 2],
             wall_factors: [[0.0; 4]; 2],
+            grid: [bits[0], bits[1], bits[2], c.resort as u32],
         };
         if let Some(l) = c.films {
             let a = c.radius[0];
@@ -315,6 +319,39 @@ const WORKGROUP: u32 = 64;
 
 /// The buckets a workgroup of the scan takes (the shader's SCAN).
 const SCAN_BLOCK: u32 = 256;
+
+/// The bits of each axis's cell coordinates that the buckets keep (`bucket` in the shader):
+/// the buckets are the cells of a grid of 2^bits cells an axis, wrapped around, in Morton order,
+/// so that the beads sorted by bucket lie near in memory where they lie near in space. Each
+/// axis has enough for the beads' extent in cells and half as much again, so that they spread
+/// without wrapping; where that would be more than eight buckets a bead (or 2^25 buckets), the
+/// widest axes give bits up (beads of cells that wrap onto one bucket are told apart by their
+/// cells), and the grid has at least the scan's 256 buckets.
+fn grid_bits(cells: &[[i32; 4]]) -> [u32; 3] {
+    let budget = (8 * cells.len())
+        .next_power_of_two()
+        .trailing_zeros()
+        .clamp(SCAN_BLOCK.trailing_zeros(), 25);
+    let mut bits = [0u32; 3];
+    for (a, b) in bits.iter_mut().enumerate() {
+        let (lo, hi) = cells.iter().fold((i64::MAX, i64::MIN), |(lo, hi), k| {
+            (lo.min(k[a] as i64), hi.max(k[a] as i64))
+        });
+        let extent = (hi - lo + 1) as u64;
+        *b = (extent + extent / 2 + 2)
+            .next_power_of_two()
+            .trailing_zeros();
+    }
+    while bits.iter().sum::<u32>() > budget {
+        let widest = (0..3).max_by_key(|&a| (bits[a], a)).expect("three axes");
+        bits[widest] -= 1;
+    }
+    while bits.iter().sum::<u32>() < SCAN_BLOCK.trailing_zeros() {
+        let narrowest = (0..3).min_by_key(|&a| (bits[a], a)).expect("three axes");
+        bits[narrowest] += 1;
+    }
+    bits
+}
 
 /// The entries of a bead's row of the neighbour list (at most the shader's MAX_STRIDE): a
 /// bead in a dense pack has about 12 to 18 beads within a tenth of a diameter.
@@ -429,8 +466,34 @@ pub fn device_descriptor<'a>(adapter: &wgpu::Adapter, what: &'a str) -> wgpu::De
     }
 }
 
+/// The vec4s of a bead's state that move with it when the beads are re-sorted, before its
+/// walls' stretches (the shader's RECORD).
+const RECORD: usize = 13;
+
+/// The build's kernels that re-sort the beads, dispatched only where asked (`Input::resort`).
+const SORTING: [&str; 2] = ["order_buckets", "unshuffle"];
+
+/// Values kept per slot on the device, `per` of them a bead, put in the order of the input
+/// (`ids[s]` is the bead in slot s).
+fn in_input_order<T: Copy>(ids: &[usize], per_slot: &[T], per: usize) -> Vec<T> {
+    let mut out = per_slot.to_vec();
+    for (s, &id) in ids.iter().enumerate() {
+        out[id * per..(id + 1) * per].copy_from_slice(&per_slot[s * per..(s + 1) * per]);
+    }
+    out
+}
+
+/// Values in the order of the input, `per` a bead, put in the device's slots.
+fn in_slot_order<T: Copy>(ids: &[usize], per_id: &[T], per: usize) -> Vec<T> {
+    let mut out = per_id.to_vec();
+    for (s, &id) in ids.iter().enumerate() {
+        out[s * per..(s + 1) * per].copy_from_slice(&per_id[id * per..(id + 1) * per]);
+    }
+    out
+}
+
 /// The number of buffers `shaders/contact.wgsl` binds, the first a uniform, the rest storage.
-const BINDINGS: usize = 29;
+const BINDINGS: usize = 30;
 
 impl Compute {
     /// The first adapter wgpu offers (honouring `WGPU_BACKEND`), with the kernels compiled.
@@ -520,12 +583,14 @@ impl Compute {
                 ("scan_totals", Over::Once),
                 ("scan_add", Over::Blocks),
                 ("place", Over::Beads),
+                ("order_buckets", Over::Buckets),
                 ("rows", Over::Beads),
                 ("commit", Over::Beads),
+                ("unshuffle", Over::Beads),
                 ("built", Over::Once),
             ]
             .into_iter()
-            .map(|(entry, over)| (pipeline(entry), over))
+            .map(|(entry, over)| (entry, pipeline(entry), over))
             .collect(),
             plan_build,
             device,
@@ -541,6 +606,23 @@ impl Compute {
 
 #[cfg(test)]
 mod tests {
+    /// The buckets' grid: the full mill's beads (128,000 over 100 × 42 × 42 cells) get a grid
+    /// that holds their extent on every axis (no two cells of the chamber share a bucket) within
+    /// eight buckets a bead (2²⁰); two beads far apart get the scan's 256 buckets, wrapped.
+    #[test]
+    fn the_buckets_hold_the_beads_extent_within_their_budget() {
+        let spread: Vec<[i32; 4]> = (0..128_000)
+            .map(|k| [k % 100, (k / 100) % 42 - 21, (k / 4200) % 42 - 21, k])
+            .collect();
+        let bits = super::grid_bits(&spread);
+        assert_eq!(bits.iter().sum::<u32>(), 20, "{bits:?}");
+        for (b, extent) in bits.iter().zip([100, 42, 42]) {
+            assert!(1 << b >= extent, "{bits:?}");
+        }
+        let two = super::grid_bits(&[[0, 0, 0, 0], [1000, -3, 7, 1]]);
+        assert_eq!(two.iter().sum::<u32>(), 8, "{two:?}");
+    }
+
     /// No instance of the program enumerates OpenGL unless `WGPU_BACKEND` names it (see
     /// [`super::instance_descriptor`]); Vulkan, where lavapipe and the GPUs' drivers are, stays.
     #[test]

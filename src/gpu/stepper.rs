@@ -64,9 +64,10 @@ impl Compute {
         let mut cells = Vec::with_capacity(n);
         let mut offsets = Vec::with_capacity(n);
         let mut fractions = Vec::with_capacity(2 * n);
-        for (x, a) in c.x.iter().zip(c.radius) {
+        for (id, (x, a)) in c.x.iter().zip(c.radius).enumerate() {
             let (k, o) = split(*x, c.cell);
-            cells.push(k);
+            // Each bead's id, its index here, travels with its cell when the beads are sorted.
+            cells.push([k[0], k[1], k[2], id as i32]);
             offsets.push([o.x as f32, o.y as f32, o.z as f32, *a as f32]);
             let f = (o / c.cell)
                 .to_array()
@@ -79,13 +80,14 @@ impl Compute {
                 .zip(c.mass)
                 .map(|(v, m)| [v.x as f32, v.y as f32, v.z as f32, (1.0 / m) as f32])
                 .collect();
-        // The spatial hash: at least two buckets a bead, and whole blocks of the scan's 256.
-        let buckets = (2 * n).next_power_of_two().max(SCAN_BLOCK as usize) as u32;
+        // The buckets: cells of a grid about the beads, whole blocks of the scan's 256.
+        let bits = grid_bits(&cells);
+        let buckets = 1u32 << bits.iter().sum::<u32>();
         let blocks = buckets / SCAN_BLOCK;
         // Dispatches in two dimensions past 65,535 workgroups, one row's width for all.
         let row = (n as u32).max(buckets).div_ceil(WORKGROUP).min(65_535) * WORKGROUP;
         let grid = |count: u32| (row / WORKGROUP, count.div_ceil(row));
-        let params = Params::of(c, row, buckets);
+        let params = Params::of(c, row, bits);
         let rotation = c.walls.as_ref().map_or(Rotation::default(), |w| w.rotation);
         let step = |omega: f64| turns(omega * c.dt / std::f64::consts::TAU);
         let (at, by) = (
@@ -184,6 +186,14 @@ impl Compute {
             zeroed("scan blocks", 4 * blocks as usize),
             zeroed("guards seen", 16 * n),
             init("speeds", bytemuck::cast_slice(&speeds), rw),
+            zeroed(
+                "state being re-sorted",
+                if c.resort {
+                    16 * n * (RECORD + walls.len())
+                } else {
+                    16
+                },
+            ),
         ];
         let bind = bind_in_order(d, "beads", &self.layout, &buffers.each_ref());
         let beads = grid(n as u32);
@@ -203,11 +213,12 @@ impl Compute {
             stages.push("walls");
         }
         // The build's kernels dispatched as `plan_build` plans them: their full grids while
-        // the list is stale, nothing while it is fresh.
+        // the list is stale, nothing while it is fresh; the beads' re-sorting only where asked.
+        let building = |name: &str| c.resort || !SORTING.contains(&name);
         let mut plan: Vec<u32> = self
             .build
             .iter()
-            .flat_map(|(_, o)| {
+            .flat_map(|(_, _, o)| {
                 let (gx, gy) = over(*o);
                 [gx, gy, 1]
             })
@@ -222,13 +233,15 @@ impl Compute {
         step.push(Kernel::Plan(self.plan_build.clone()));
         stages.push("neighbours");
         let planned = 12 * self.build.len() as u64;
+        let before = step.len();
         step.extend(
             self.build
                 .iter()
                 .enumerate()
-                .map(|(k, (p, _))| Kernel::Planned(p.clone(), planned + 12 * k as u64)),
+                .filter(|(_, (name, _, _))| building(name))
+                .map(|(k, (_, p, _))| Kernel::Planned(p.clone(), planned + 12 * k as u64)),
         );
-        stages.extend(self.build.iter().map(|_| "neighbours"));
+        stages.extend((before..step.len()).map(|_| "neighbours"));
         step.extend(forces.iter().cloned());
         stages.push("pairs");
         if !walls.is_empty() {
@@ -239,7 +252,8 @@ impl Compute {
         let first: Vec<_> = self
             .build
             .iter()
-            .map(|(k, o)| Kernel::Direct(k.clone(), over(*o)))
+            .filter(|(name, _, _)| building(name))
+            .map(|(_, k, o)| Kernel::Direct(k.clone(), over(*o)))
             .collect();
         let s = Stepper {
             device: self.device.clone(),
@@ -276,14 +290,14 @@ impl Compute {
                 )));
             }
             // The device's forces are the contacts' and the walls'; gravity is added in the kick.
-            s.write(
-                FORCES,
-                g.forces
-                    .iter()
-                    .zip(c.mass)
-                    .map(|(f, m)| *f - c.gravity * *m),
-            );
-            s.write(TORQUES, g.torques.iter().copied());
+            let forces: Vec<DVec3> = g
+                .forces
+                .iter()
+                .zip(c.mass)
+                .map(|(f, m)| *f - c.gravity * *m)
+                .collect();
+            s.write(FORCES, &forces, 1)?;
+            s.write(TORQUES, g.torques, 1)?;
         }
         Ok(s)
     }
@@ -402,7 +416,7 @@ impl Stepper {
     /// `k` steps as [`Stepper::steps`] takes them, each kernel in a pass of its own timed on the
     /// device (timestamp queries at the pass's start and end): the device's seconds per step
     /// in each stage — drift, walls (the stirrer's turn and the wall contacts), neighbours (the
-    /// list's nine kernels, which do nothing unless it is stale: a build's cost is spread over
+    /// list's eleven kernels, which do nothing unless it is stale: a build's cost is spread over
     /// the steps between builds), pairs (contact and films) and kick — in the order of the
     /// step. None where the device has no timestamp queries.
     pub fn profile(&mut self, k: usize) -> Result<Option<Vec<(&'static str, f64)>>, GpuError> {
@@ -523,12 +537,14 @@ impl Stepper {
     /// energy now; the device's sums start again from zero (each bead's in f32: take them every
     /// few hundred steps).
     pub fn take_sums(&mut self) -> Result<Sums, GpuError> {
-        let per_bead: Vec<[f32; 4]> = self.read_raw(&self.buffers[SUMS], 2 * self.n)?;
+        let per_slot: Vec<[f32; 4]> = self.read_raw(&self.buffers[SUMS], 2 * self.n)?;
+        let ids = self.order()?;
         let c = &*self;
         let mut enc = c.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&self.buffers[SUMS], 0, None);
         c.queue.submit([enc.finish()]);
-        Ok(Sums::of(&per_bead))
+        // Summed in the input's order, whatever slots the beads are in.
+        Ok(Sums::of(&in_input_order(&ids, &per_slot, 2)))
     }
 
     /// How many times the neighbour list has been built (the first build included).
@@ -546,6 +562,8 @@ impl Stepper {
     /// second seeing it turned) and on the beads' walls. A spring whose pair is not listed
     /// (the beads farther apart than a_i + a_j + skin) is an error.
     fn write_springs(&self, g: &Continued) -> Result<(), GpuError> {
+        // The rows by id, each in order of ids as on the device: an entry's place in its row
+        // is its place there.
         let rows = self.neighbours()?;
         let stride = ROW as usize;
         let mut history = vec![[0f32; 4]; self.n * stride];
@@ -566,10 +584,14 @@ impl Stepper {
             put(i, j, u)?;
             put(j, i, -u)?;
         }
-        self.queue
-            .write_buffer(&self.buffers[HISTORY], 0, bytemuck::cast_slice(&history));
+        let ids = self.order()?;
+        self.queue.write_buffer(
+            &self.buffers[HISTORY],
+            0,
+            bytemuck::cast_slice(&in_slot_order(&ids, &history, stride)),
+        );
         if !self.walls.is_empty() && g.walls.len() == self.n * self.walls.len() {
-            self.write(WALL_HISTORY, g.walls.iter().copied());
+            self.write(WALL_HISTORY, &g.walls, self.walls.len())?;
         }
         Ok(())
     }
@@ -581,6 +603,7 @@ impl Stepper {
         let rows = self.neighbours()?;
         let stride = ROW as usize;
         let history: Vec<[f32; 4]> = self.read_raw(&self.buffers[HISTORY], self.n * stride)?;
+        let history = in_input_order(&self.order()?, &history, stride);
         let mut pairs = Vec::new();
         for (i, row) in rows.iter().enumerate() {
             for (k, &j) in row.iter().enumerate() {
@@ -597,38 +620,50 @@ impl Stepper {
         let walls = if self.walls.is_empty() {
             Vec::new()
         } else {
-            self.read_n(&self.buffers[WALL_HISTORY], self.n * self.walls.len())?
+            self.read_beads(&self.buffers[WALL_HISTORY], self.walls.len())?
         };
         Ok((pairs, walls))
     }
 
-    /// Each bead's row of the neighbour list, in increasing order.
+    /// Each bead's row of the neighbour list by ids, in increasing order, in the order of the
+    /// input.
     pub fn neighbours(&self) -> Result<Vec<Vec<u32>>, GpuError> {
         let lengths: Vec<[u32; 2]> = self.read_raw(&self.buffers[LENGTHS], self.n)?;
         let partners: Vec<u32> = self.read_raw(&self.buffers[PARTNERS], self.n * ROW as usize)?;
-        Ok(lengths
+        let ids = self.order()?;
+        let mut rows = vec![Vec::new(); self.n];
+        for (s, (l, row)) in lengths
             .iter()
             .zip(partners.chunks(ROW as usize))
-            .map(|(l, row)| row[..l[0] as usize].to_vec())
-            .collect())
+            .enumerate()
+        {
+            rows[ids[s]] = row[..l[0] as usize]
+                .iter()
+                .map(|&j| ids[j as usize] as u32)
+                .collect();
+        }
+        Ok(rows)
+    }
+
+    /// The bead in each of the device's slots, by its index in the input.
+    pub fn order(&self) -> Result<Vec<usize>, GpuError> {
+        let cells: Vec<[i32; 4]> = self.read_raw(&self.buffers[CELLS], self.n)?;
+        Ok(cells.iter().map(|k| k[3] as usize).collect())
     }
 
     /// The positions (each from its cell and its 64-bit fraction of it, in f64).
     pub fn positions(&self) -> Result<Vec<DVec3>, GpuError> {
         let cells: Vec<[i32; 4]> = self.read_raw(&self.buffers[CELLS], self.n)?;
         let fractions: Vec<[u32; 4]> = self.read_raw(&self.buffers[FRACTIONS], 2 * self.n)?;
-        Ok(cells
-            .iter()
-            .zip(fractions.chunks(2))
-            .map(|(k, f)| {
-                let at = |a: usize| {
-                    (k[a] as f64
-                        + (f[0][a] as f64 + f[1][a] as f64 * 2f64.powi(-32)) * 2f64.powi(-32))
-                        * self.cell
-                };
-                DVec3::new(at(0), at(1), at(2))
-            })
-            .collect())
+        let mut x = vec![DVec3::ZERO; self.n];
+        for (k, f) in cells.iter().zip(fractions.chunks(2)) {
+            let at = |a: usize| {
+                (k[a] as f64 + (f[0][a] as f64 + f[1][a] as f64 * 2f64.powi(-32)) * 2f64.powi(-32))
+                    * self.cell
+            };
+            x[k[3] as usize] = DVec3::new(at(0), at(1), at(2));
+        }
+        Ok(x)
     }
 
     /// The velocities (after the last step's second half kick).
@@ -651,25 +686,31 @@ impl Stepper {
         self.read(&self.buffers[SPINS])
     }
 
-    /// A buffer of one vec4 a bead, read back as vectors.
+    /// A buffer of one vec4 a bead, read back as vectors in the order of the input.
     fn read(&self, b: &wgpu::Buffer) -> Result<Vec<DVec3>, GpuError> {
-        self.read_n(b, self.n)
+        self.read_beads(b, 1)
     }
 
-    /// The first `count` vec4s of a buffer, read back as vectors.
-    fn read_n(&self, b: &wgpu::Buffer, count: usize) -> Result<Vec<DVec3>, GpuError> {
-        let raw: Vec<[f32; 4]> = self.read_raw(b, count)?;
-        Ok(raw
+    /// A buffer of `per` vec4s a bead, read back as vectors in the order of the input.
+    fn read_beads(&self, b: &wgpu::Buffer, per: usize) -> Result<Vec<DVec3>, GpuError> {
+        let raw: Vec<[f32; 4]> = self.read_raw(b, self.n * per)?;
+        Ok(in_input_order(&self.order()?, &raw, per)
             .iter()
             .map(|f| DVec3::new(f[0] as f64, f[1] as f64, f[2] as f64))
             .collect())
     }
 
-    /// Vectors written into a buffer of vec4s from its start, rounded to f32.
-    fn write(&self, binding: usize, v: impl Iterator<Item = DVec3>) {
-        let raw: Vec<[f32; 4]> = v.map(|u| u.as_vec3().extend(0.0).to_array()).collect();
+    /// Vectors in the order of the input, `per` a bead, written into a buffer of vec4s at the
+    /// beads' slots, rounded to f32.
+    fn write(&self, binding: usize, v: &[DVec3], per: usize) -> Result<(), GpuError> {
+        let raw: Vec<[f32; 4]> = v
+            .iter()
+            .map(|u| u.as_vec3().extend(0.0).to_array())
+            .collect();
+        let raw = in_slot_order(&self.order()?, &raw, per);
         self.queue
             .write_buffer(&self.buffers[binding], 0, bytemuck::cast_slice(&raw));
+        Ok(())
     }
 
     /// The first `count` elements of a buffer, copied back.

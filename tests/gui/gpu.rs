@@ -39,6 +39,7 @@ fn beads_of(b: &Beads) -> Input<'_> {
         films: None,
         speeds: Vec::new(),
         continued: None,
+        resort: true,
     }
 }
 
@@ -122,6 +123,7 @@ fn the_gpu_normal_contact_agrees_with_the_cpu_law() {
             films: None,
             speeds: Vec::new(),
             continued: None,
+            resort: true,
         })
         .unwrap();
     let c = PairCoeffs {
@@ -206,6 +208,7 @@ fn at_rest<'a>(
         films: None,
         speeds: Vec::new(),
         continued: None,
+        resort: true,
     }
 }
 
@@ -1501,6 +1504,7 @@ fn two<'a>(x: &'a [DVec3; 2], v: &'a [DVec3; 2], kn: f64) -> Input<'a> {
         films: None,
         speeds: Vec::new(),
         continued: None,
+        resort: true,
     }
 }
 
@@ -1614,4 +1618,141 @@ fn the_stirrer_speeds_up_on_the_device_as_on_the_cpu() {
             cpu.rotation.omega
         );
     }
+}
+
+/// Re-sorting the beads on the device changes no bit, and puts near beads near in memory:
+/// `ls1-small` (4,000 beads; friction, gravity, the walls with the stirrer at 2500 rpm, films
+/// of 0.01 Pa s between the beads and at the walls), its beads handed over in a random order,
+/// stepped 600 steps re-sorted at each build of the list and kept in the order given. The two
+/// end with the same positions, velocities, spins, springs, sums and guards, bit for bit: a
+/// bead's state left behind at a re-sorting (its walls' stretches, its sums), a row summed in
+/// the order of the slots or a film's first bead taken by slot instead of id would part them
+/// (each changes an f32 rounding, which the stirred bed then grows: a film's first bead by slot
+/// leaves positions 1.5 × 10⁻⁷ m apart, the walls' stretches left behind 10⁻³ m). Sorted, half
+/// the listed pairs have their two beads within n/20 slots of each other (measured: 9 of 4,000,
+/// 58 builds); in the random order the median distance is (1 − 1/√2) n ≈ 0.29 n (measured 1,167),
+/// and the test asks for more than n/5.
+#[test]
+fn resorting_the_beads_changes_no_bit_and_sorts_them() {
+    if !crate::adapter_or_skip("resorting_the_beads_changes_no_bit_and_sorts_them") {
+        return;
+    }
+    use beadmill::dem::lubrication::LubricationModel;
+    use beadmill::dem::walls::Rotation;
+    let world = crate::common::ls1_small_from_settled(&[]).unwrap();
+    let n = world.beads.len();
+    let mut rng = SplitMix64::new(11);
+    let mut order: Vec<usize> = (0..n).collect();
+    for k in (1..n).rev() {
+        order.swap(k, (rng.next_u64() % (k as u64 + 1)) as usize);
+    }
+    fn pick<T: Copy>(order: &[usize], v: &[T]) -> Vec<T> {
+        order.iter().map(|&k| v[k]).collect()
+    }
+    let b = &world.beads;
+    let (x, v, w) = (pick(&order, &b.x), pick(&order, &b.v), pick(&order, &b.w));
+    let (a, m, ii) = (
+        pick(&order, &b.radius),
+        pick(&order, &b.mass),
+        pick(&order, &b.inv_inertia),
+    );
+    let film = LubricationModel {
+        walls: true,
+        ..LubricationModel::with_viscosity(0.01)
+    };
+    let omega = 2500.0 * std::f64::consts::TAU / 60.0;
+    let gpu = Compute::new().unwrap();
+    let run = |resort: bool| {
+        let mut base = Input::of_world(&world).unwrap();
+        if let Some(w) = &mut base.walls {
+            w.rotation = Rotation::new(world.rotation.angle, omega);
+        }
+        let mut s = gpu
+            .stepper(&Input {
+                x: &x,
+                v: &v,
+                w: &w,
+                radius: &a,
+                mass: &m,
+                inv_inertia: &ii,
+                cell: 2.0 * A * (1.0 + film.outer_cutoff) + base.skin,
+                films: Some(film),
+                speeds: Vec::new(),
+                continued: None,
+                resort,
+                ..base
+            })
+            .unwrap();
+        s.steps(600).unwrap();
+        let state = [
+            s.positions().unwrap(),
+            s.velocities().unwrap(),
+            s.spins().unwrap(),
+        ];
+        let springs = s.springs().unwrap();
+        let sums = s.take_sums().unwrap();
+        // (the counts before the guards, which clear them)
+        let counts = s.counts().unwrap();
+        let guards = s.take_guards().unwrap();
+        // The median distance in slots between a listed pair's beads.
+        let slots = s.order().unwrap();
+        let mut slot_of = vec![0usize; n];
+        for (k, &id) in slots.iter().enumerate() {
+            slot_of[id] = k;
+        }
+        let mut apart: Vec<usize> = s
+            .neighbours()
+            .unwrap()
+            .iter()
+            .enumerate()
+            .flat_map(|(i, row)| row.iter().map(move |&j| (i, j as usize)))
+            .filter(|(i, j)| i < j)
+            .map(|(i, j)| slot_of[i].abs_diff(slot_of[j]))
+            .collect();
+        apart.sort_unstable();
+        let median = apart[apart.len() / 2];
+        (
+            state,
+            springs,
+            sums,
+            guards,
+            counts,
+            s.builds().unwrap(),
+            median,
+        )
+    };
+    let sorted = run(true);
+    let kept = run(false);
+    assert!(
+        sorted.5 > 2,
+        "{} builds: the list must be rebuilt",
+        sorted.5
+    );
+    assert_eq!(sorted.5, kept.5, "builds");
+    assert!(
+        sorted.2.dissipated_films > 0.0 && sorted.4 .1 > 0,
+        "films between the beads: {:?}",
+        sorted.4
+    );
+    assert!(sorted.2.work != 0.0, "the stirrer works");
+    for (k, what) in ["positions", "velocities", "spins"].iter().enumerate() {
+        let off = (0..n)
+            .map(|i| (sorted.0[k][i] - kept.0[k][i]).length())
+            .fold(0.0, f64::max);
+        assert!(sorted.0[k] == kept.0[k], "{what} apart by up to {off:e}");
+    }
+    assert!(sorted.1 == kept.1, "the springs");
+    assert_eq!(sorted.2, kept.2, "the sums");
+    assert_eq!(sorted.3, kept.3, "the guards");
+    assert_eq!(sorted.4, kept.4, "the contacts and films");
+    assert!(
+        sorted.6 < n / 20,
+        "sorted: the median pair {} slots apart",
+        sorted.6
+    );
+    assert!(
+        kept.6 > n / 5,
+        "kept: the median pair {} slots apart",
+        kept.6
+    );
 }
