@@ -2,6 +2,7 @@
 //! in order, and what the host reads back (states, sums, guards, the stage profile).
 
 use super::*;
+use std::sync::OnceLock;
 
 impl Compute {
     /// Each bead's total contact force, summed over its partners on the device (the dashpots
@@ -86,7 +87,14 @@ impl Compute {
         let blocks = buckets / SCAN_BLOCK;
         // Dispatches in two dimensions past 65,535 workgroups, one row's width for all.
         let row = (n as u32).max(buckets).div_ceil(WORKGROUP).min(65_535) * WORKGROUP;
-        let grid = |count: u32| (row / WORKGROUP, count.div_ceil(row));
+        // (a grid of one row only as wide as its count: on a CPU driver each workgroup that
+        // returns at once still costs its launch)
+        let grid = |count: u32| {
+            (
+                count.div_ceil(WORKGROUP).min(row / WORKGROUP),
+                count.div_ceil(row),
+            )
+        };
         let params = Params::of(c, row, bits);
         let rotation = c.walls.as_ref().map_or(Rotation::default(), |w| w.rotation);
         let step = |omega: f64| turns(omega * c.dt / std::f64::consts::TAU);
@@ -269,6 +277,7 @@ impl Compute {
             plan,
             plan_bind,
             canvas: None,
+            order: OnceLock::new(),
         };
         // The list built, then the forces: evaluated here (the sums and guards of the state
         // start from them), and, for a world's step gone on from, its springs taken over before
@@ -326,6 +335,9 @@ pub struct Stepper {
     plan_bind: wgpu::BindGroup,
     /// Where the beads are painted for the renderer, made at the first [`Stepper::paint`].
     pub(super) canvas: Option<super::paint::Canvas>,
+    /// The bead in each slot ([`Stepper::order`]) as last read back: a build may re-sort the
+    /// beads, so steps forget it.
+    order: OnceLock<Vec<usize>>,
 }
 
 /// The bindings read back (or painted from).
@@ -404,6 +416,7 @@ impl Stepper {
     /// `k` steps submitted as [`Stepper::steps`] takes them, without waiting for them or
     /// looking at the flags: [`Stepper::check`] says later whether they went well.
     pub fn submit(&mut self, k: usize) {
+        self.order = OnceLock::new();
         const PER_SUBMIT: usize = 256;
         let mut left = k;
         while left > 0 {
@@ -420,6 +433,7 @@ impl Stepper {
     /// the steps between builds), pairs (contact and films) and kick — in the order of the
     /// step. None where the device has no timestamp queries.
     pub fn profile(&mut self, k: usize) -> Result<Option<Vec<(&'static str, f64)>>, GpuError> {
+        self.order = OnceLock::new();
         let c = &*self;
         if !c.timestamps || k == 0 {
             return Ok(None);
@@ -645,10 +659,15 @@ impl Stepper {
         Ok(rows)
     }
 
-    /// The bead in each of the device's slots, by its index in the input.
+    /// The bead in each of the device's slots, by its index in the input (read back once
+    /// after each round of steps).
     pub fn order(&self) -> Result<Vec<usize>, GpuError> {
+        if let Some(ids) = self.order.get() {
+            return Ok(ids.clone());
+        }
         let cells: Vec<[i32; 4]> = self.read_raw(&self.buffers[CELLS], self.n)?;
-        Ok(cells.iter().map(|k| k[3] as usize).collect())
+        let ids: Vec<usize> = cells.iter().map(|k| k[3] as usize).collect();
+        Ok(self.order.get_or_init(|| ids).clone())
     }
 
     /// The positions (each from its cell and its 64-bit fraction of it, in f64).
