@@ -85,7 +85,8 @@ impl Compute {
         let bits = grid_bits(&cells);
         let buckets = 1u32 << bits.iter().sum::<u32>();
         let blocks = buckets / SCAN_BLOCK;
-        // Dispatches in two dimensions past 65,535 workgroups, one row's width for all.
+        // Dispatches in two dimensions past 65,535 workgroups, one row's width for all (the
+        // shader's `params.row`: a bead is x + y row).
         let row = (n as u32).max(buckets).div_ceil(WORKGROUP).min(65_535) * WORKGROUP;
         // (a grid of one row only as wide as its count: on a CPU driver each workgroup that
         // returns at once still costs its launch)
