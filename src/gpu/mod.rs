@@ -606,19 +606,22 @@ impl Compute {
 
 #[cfg(test)]
 mod tests {
-    /// The buckets' grid: the full mill's beads (128,000 over 100 × 42 × 42 cells) get a grid
-    /// that holds their extent on every axis (no two cells of the chamber share a bucket) within
-    /// eight buckets a bead (2²⁰); two beads far apart get the scan's 256 buckets, wrapped.
+    /// The buckets' grid. The stirred full mill's beads fill its chamber, 200 × 84 × 84 mm, in
+    /// cells of 2.7 mm (1.8 mm and the skin of 0.9 mm): 75 × 32 × 32 cells, which get 7, 6 and
+    /// 6 bits (each axis its extent and half again, 2¹⁹ buckets, none shared). Spread four times
+    /// as far along x, the 128,000 beads would ask for 9, 6 and 6 bits: the widest axis gives
+    /// one up, to eight buckets a bead, 2²⁰. Two beads far apart get the scan's 256 buckets,
+    /// wrapped.
     #[test]
     fn the_buckets_hold_the_beads_extent_within_their_budget() {
-        let spread: Vec<[i32; 4]> = (0..128_000)
-            .map(|k| [k % 100, (k / 100) % 42 - 21, (k / 4200) % 42 - 21, k])
-            .collect();
-        let bits = super::grid_bits(&spread);
-        assert_eq!(bits.iter().sum::<u32>(), 20, "{bits:?}");
-        for (b, extent) in bits.iter().zip([100, 42, 42]) {
-            assert!(1 << b >= extent, "{bits:?}");
-        }
+        let beads = |nx: i32| -> Vec<[i32; 4]> {
+            (0..128_000)
+                .map(|k| [k % nx, (k / nx) % 32 - 16, (k / (32 * nx)) % 32 - 16, k])
+                .collect()
+        };
+        assert_eq!(super::grid_bits(&beads(75)), [7, 6, 6]);
+        let long = super::grid_bits(&beads(300));
+        assert_eq!(long.iter().sum::<u32>(), 20, "{long:?}");
         let two = super::grid_bits(&[[0, 0, 0, 0], [1000, -3, 7, 1]]);
         assert_eq!(two.iter().sum::<u32>(), 8, "{two:?}");
     }

@@ -559,7 +559,7 @@ impl Stepper {
         enc.clear_buffer(&self.buffers[SUMS], 0, None);
         c.queue.submit([enc.finish()]);
         // Summed in the input's order, whatever slots the beads are in.
-        Ok(Sums::of(&in_input_order(&ids, &per_slot, 2)))
+        Ok(Sums::of(&in_input_order(ids, &per_slot, 2)))
     }
 
     /// How many times the neighbour list has been built (the first build included).
@@ -603,7 +603,7 @@ impl Stepper {
         self.queue.write_buffer(
             &self.buffers[HISTORY],
             0,
-            bytemuck::cast_slice(&in_slot_order(&ids, &history, stride)),
+            bytemuck::cast_slice(&in_slot_order(ids, &history, stride)),
         );
         if !self.walls.is_empty() && g.walls.len() == self.n * self.walls.len() {
             self.write(WALL_HISTORY, &g.walls, self.walls.len())?;
@@ -618,7 +618,7 @@ impl Stepper {
         let rows = self.neighbours()?;
         let stride = ROW as usize;
         let history: Vec<[f32; 4]> = self.read_raw(&self.buffers[HISTORY], self.n * stride)?;
-        let history = in_input_order(&self.order()?, &history, stride);
+        let history = in_input_order(self.order()?, &history, stride);
         let mut pairs = Vec::new();
         for (i, row) in rows.iter().enumerate() {
             for (k, &j) in row.iter().enumerate() {
@@ -662,13 +662,14 @@ impl Stepper {
 
     /// The bead in each of the device's slots, by its index in the input (read back once
     /// after each round of steps).
-    pub fn order(&self) -> Result<Vec<usize>, GpuError> {
+    pub fn order(&self) -> Result<&[usize], GpuError> {
         if let Some(ids) = self.order.get() {
-            return Ok(ids.clone());
+            return Ok(ids);
         }
         let cells: Vec<[i32; 4]> = self.read_raw(&self.buffers[CELLS], self.n)?;
-        let ids: Vec<usize> = cells.iter().map(|k| k[3] as usize).collect();
-        Ok(self.order.get_or_init(|| ids).clone())
+        Ok(self
+            .order
+            .get_or_init(|| cells.iter().map(|k| k[3] as usize).collect()))
     }
 
     /// The positions (each from its cell and its 64-bit fraction of it, in f64).
@@ -714,7 +715,7 @@ impl Stepper {
     /// A buffer of `per` vec4s a bead, read back as vectors in the order of the input.
     fn read_beads(&self, b: &wgpu::Buffer, per: usize) -> Result<Vec<DVec3>, GpuError> {
         let raw: Vec<[f32; 4]> = self.read_raw(b, self.n * per)?;
-        Ok(in_input_order(&self.order()?, &raw, per)
+        Ok(in_input_order(self.order()?, &raw, per)
             .iter()
             .map(|f| DVec3::new(f[0] as f64, f[1] as f64, f[2] as f64))
             .collect())
@@ -727,7 +728,7 @@ impl Stepper {
             .iter()
             .map(|u| u.as_vec3().extend(0.0).to_array())
             .collect();
-        let raw = in_slot_order(&self.order()?, &raw, per);
+        let raw = in_slot_order(self.order()?, &raw, per);
         self.queue
             .write_buffer(&self.buffers[binding], 0, bytemuck::cast_slice(&raw));
         Ok(())

@@ -1631,7 +1631,7 @@ fn the_stirrer_speeds_up_on_the_device_as_on_the_cpu() {
 /// leaves positions 1.5 × 10⁻⁷ m apart, the walls' stretches left behind 10⁻³ m). Sorted, half
 /// the listed pairs have their two beads within n/20 slots of each other (measured: 9 of 4,000,
 /// 58 builds); in the random order the median distance is (1 − 1/√2) n ≈ 0.29 n (measured 1,167),
-/// and the test asks for more than n/5.
+/// and the test asks for more than n/5. (The medians are printed: `-- --nocapture`.)
 #[test]
 fn resorting_the_beads_changes_no_bit_and_sorts_them() {
     if !crate::adapter_or_skip("resorting_the_beads_changes_no_bit_and_sorts_them") {
@@ -1723,6 +1723,10 @@ fn resorting_the_beads_changes_no_bit_and_sorts_them() {
     };
     let sorted = run(true);
     let kept = run(false);
+    eprintln!(
+        "the median listed pair's beads {} slots apart re-sorted, {} kept ({n} beads, {} builds)",
+        sorted.6, kept.6, sorted.5
+    );
     assert!(
         sorted.5 > 2,
         "{} builds: the list must be rebuilt",
