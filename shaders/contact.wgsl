@@ -70,6 +70,9 @@ struct Params {
     // xyz: the bits of each axis's cell coordinate the buckets keep (buckets = 2^(x+y+z));
     // w: 1 where the beads are re-sorted into the buckets' order at each build
     grid: vec4<u32>,
+    // the implicit films (`films.wgsl`): x 1 where the films are solved implicitly, y the
+    // square of the solves' tolerance, z the most iterations a solve takes
+    implicit: vec4<f32>,
 }
 
 // A wall of `dem::walls`: its shape (0 plane, 1 inside of a cylinder about x, 2 outside of
@@ -142,7 +145,7 @@ struct Turning {
 // 0: the list is stale; 1: the longest row found beyond the stride (0 if none); 2: builds;
 // the guards: 3: the first bead (lowest id) whose state is not finite, 4: the first bead
 // whose centre is inside a wall and 5 that wall (0xffffffff where none)
-@group(0) @binding(19) var<storage, read_write> flags: array<atomic<u32>, 8>;
+@group(0) @binding(19) var<storage, read_write> flags: array<atomic<u32>, 16>;
 @group(0) @binding(20) var<storage, read_write> walls: array<Wall>;
 // per bead and wall (bead i's at i * walls + k): the tangential stretch of its contact
 @group(0) @binding(21) var<storage, read_write> wall_history: array<vec4<f32>>;
@@ -389,7 +392,9 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
             history[p] = vec4<f32>(0.0);
         }
         let aij = oi.w + oj.w;
-        if (params.film.x > 0.0 && -delta < params.film.z * aij && r > 0.0) {
+        if (params.film.x > 0.0 && -delta < params.film.z * aij && r > 0.0 && implicit()) {
+            films = films + 0.5;
+        } else if (params.film.x > 0.0 && -delta < params.film.z * aij && r > 0.0) {
             // Evaluated with the bead of lower id as the film's first bead, so that the two
             // beads of a pair see exactly opposite forces, in whatever slots they are.
             var m: Film;
@@ -651,15 +656,19 @@ fn drift(@builtin(global_invocation_id) id: vec3<u32>) {
     if (i >= params.n) {
         return;
     }
-    let vw = velocities[i];
-    let dv = (forces[i].xyz * vw.w + params.gravity.xyz) * (0.5 * params.dt);
-    let v = vw.xyz + dv;
-    velocities[i] = vec4<f32>(v, vw.w);
-    v_end[i] = vec4<f32>(v + dv, 0.0);
-    let sw = spins[i];
-    let dw = torques[i].xyz * (0.5 * params.dt * sw.w);
-    spins[i] = vec4<f32>(sw.xyz + dw, sw.w);
-    w_end[i] = vec4<f32>(sw.xyz + dw + dw, 0.0);
+    // (With implicit films, `films_end` has put the drift velocity and the end of the step.)
+    var v = velocities[i].xyz;
+    if (!implicit()) {
+        let vw = velocities[i];
+        let dv = (forces[i].xyz * vw.w + params.gravity.xyz) * (0.5 * params.dt);
+        v = vw.xyz + dv;
+        velocities[i] = vec4<f32>(v, vw.w);
+        v_end[i] = vec4<f32>(v + dv, 0.0);
+        let sw = spins[i];
+        let dw = torques[i].xyz * (0.5 * params.dt * sw.w);
+        spins[i] = vec4<f32>(sw.xyz + dw, sw.w);
+        w_end[i] = vec4<f32>(sw.xyz + dw + dw, 0.0);
+    }
     // The drift, added exactly to the position held as the cell and a 64-bit fraction of it
     // (`fractions`): a step of a slow bead in a film moves it by about an f32 offset's last
     // digit, and an f32 sum of such steps would walk a gap of micrometres off by a percent in
@@ -704,14 +713,24 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
         let yz = vec2<f32>(cells[i].yz) * params.cell + offsets[i].yz;
         sums[2u * i].w = sums[2u * i].w + (yz.x * g.z - yz.y * g.y) / vw.w;
     }
-    let dv = (forces[i].xyz * vw.w + params.gravity.xyz) * (0.5 * params.dt);
+    var dv = (forces[i].xyz * vw.w + params.gravity.xyz) * (0.5 * params.dt);
+    let sw = spins[i];
+    var dw = torques[i].xyz * (0.5 * params.dt * sw.w);
+    if (implicit()) {
+        // What the films' impulse adds besides; the energy the films took is the change of
+        // kinetic energy their impulse made, −J·(q_n + q_{n+1})/2.
+        dv = dv + vel(KICK, i);
+        dw = dw + spin(KICK, i);
+        let took = dot(vel(IMPULSE, i), 0.5 * (vel(Q0, i) + vw.xyz + dv))
+            + dot(spin(IMPULSE, i), 0.5 * (spin(Q0, i) + sw.xyz + dw));
+        sums[2u * i + 1u].z = sums[2u * i + 1u].z - took;
+    }
     velocities[i] = vec4<f32>(vw.xyz + dv, vw.w);
     let speed = length(vw.xyz + dv);
     if (speed > seen[i].y) {
         seen[i].y = speed;
     }
-    let sw = spins[i];
-    let w = sw.xyz + torques[i].xyz * (0.5 * params.dt * sw.w);
+    let w = sw.xyz + dw;
     spins[i] = vec4<f32>(w, sw.w);
     // A state that is not finite (NaN or ±∞: every exponent bit set, read as integers so that
     // no float rewriting can hide it) stops the run at the first bead it reaches.
@@ -726,6 +745,10 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
 
 // The neighbour list's build, each kernel a no-op unless the drift found it stale.
 
+fn implicit() -> bool {
+    return params.implicit.x > 0.0;
+}
+
 fn stale() -> bool {
     return atomicLoad(&flags[0]) != 0u;
 }
@@ -736,7 +759,8 @@ fn stale() -> bool {
 // (Its own bind group: a buffer read as dispatch arguments may not be bound for writing in the
 // same dispatch, and only `plan_build`'s pipeline binds it.)
 const PLANNED: u32 = 33u;
-@group(1) @binding(0) var<storage, read_write> build_plan: array<u32, 66>;
+// The implicit films' solver plans its iterations' workgroups at 66 (`films.wgsl`).
+@group(1) @binding(0) var<storage, read_write> build_plan: array<u32, 72>;
 
 @compute @workgroup_size(1)
 fn plan_build() {
@@ -1023,6 +1047,18 @@ fn rows(@builtin(global_invocation_id) id: vec3<u32>) {
 // velocity, spin, end-of-step spin, force, torque, its two sums and what its guards saw.
 const RECORD: u32 = 13u;
 
+// With implicit films, a bead's q_n, impulse and kick of the step (`films.wgsl`) move with it
+// too: the kick after the build reads them.
+const FILM_RECORD: u32 = 6u;
+
+fn film_record() -> u32 {
+    return select(0u, FILM_RECORD, implicit());
+}
+
+fn record() -> u32 {
+    return RECORD + film_record() + params.walls;
+}
+
 // The new rows become the list; the positions are remembered for the next staleness test; and
 // where the beads are re-sorted, each bead's state is copied out for `unshuffle` to put at its
 // new slot.
@@ -1045,7 +1081,7 @@ fn commit(@builtin(global_invocation_id) id: vec3<u32>) {
     if (!sorting()) {
         return;
     }
-    let r = i * (RECORD + params.walls);
+    let r = i * record();
     shuffle[r] = bitcast<vec4<u32>>(cells[was]);
     shuffle[r + 1u] = bitcast<vec4<u32>>(offsets[was]);
     shuffle[r + 2u] = fractions[2u * was];
@@ -1059,8 +1095,13 @@ fn commit(@builtin(global_invocation_id) id: vec3<u32>) {
     shuffle[r + 10u] = bitcast<vec4<u32>>(sums[2u * was]);
     shuffle[r + 11u] = bitcast<vec4<u32>>(sums[2u * was + 1u]);
     shuffle[r + 12u] = bitcast<vec4<u32>>(seen[was]);
+    for (var k = 0u; k < film_record(); k = k + 1u) {
+        let v = array<u32, 3>(Q0, IMPULSE, KICK)[k / 2u];
+        shuffle[r + RECORD + k] = bitcast<vec4<u32>>(solve[at(v, was) + k % 2u]);
+    }
+    let walls_at = r + RECORD + film_record();
     for (var k = 0u; k < params.walls; k = k + 1u) {
-        shuffle[r + RECORD + k] = bitcast<vec4<u32>>(wall_history[was * params.walls + k]);
+        shuffle[walls_at + k] = bitcast<vec4<u32>>(wall_history[was * params.walls + k]);
     }
 }
 
@@ -1071,7 +1112,7 @@ fn unshuffle(@builtin(global_invocation_id) id: vec3<u32>) {
     if (i >= params.n || !stale()) {
         return;
     }
-    let r = i * (RECORD + params.walls);
+    let r = i * record();
     cells[i] = bitcast<vec4<i32>>(shuffle[r]);
     offsets[i] = bitcast<vec4<f32>>(shuffle[r + 1u]);
     fractions[2u * i] = shuffle[r + 2u];
@@ -1085,8 +1126,13 @@ fn unshuffle(@builtin(global_invocation_id) id: vec3<u32>) {
     sums[2u * i] = bitcast<vec4<f32>>(shuffle[r + 10u]);
     sums[2u * i + 1u] = bitcast<vec4<f32>>(shuffle[r + 11u]);
     seen[i] = bitcast<vec4<f32>>(shuffle[r + 12u]);
+    for (var k = 0u; k < film_record(); k = k + 1u) {
+        let v = array<u32, 3>(Q0, IMPULSE, KICK)[k / 2u];
+        solve[at(v, i) + k % 2u] = bitcast<vec4<f32>>(shuffle[r + RECORD + k]);
+    }
+    let walls_at = r + RECORD + film_record();
     for (var k = 0u; k < params.walls; k = k + 1u) {
-        wall_history[i * params.walls + k] = bitcast<vec4<f32>>(shuffle[r + RECORD + k]);
+        wall_history[i * params.walls + k] = bitcast<vec4<f32>>(shuffle[walls_at + k]);
     }
 }
 

@@ -72,12 +72,38 @@ pub struct Compute {
     wall_contacts: wgpu::ComputePipeline,
     /// The neighbour list's build, in order, each with its name and what it runs over.
     build: Vec<(&'static str, wgpu::ComputePipeline, Over)>,
+    /// The implicit films' kernels (`shaders/films.wgsl`).
+    films: FilmKernels,
     /// "Vulkan llvmpipe (Cpu)" and the like.
     pub adapter: String,
     info: wgpu::AdapterInfo,
     /// Whether the device times passes (timestamp queries), for [`Stepper::profile`].
     pub timestamps: bool,
 }
+
+/// The implicit films' kernels, in the order a step dispatches them: the films collected, the
+/// right-hand side and the first guess, then each solve's start, beginning, iterations (K p,
+/// α, the update, β, the direction) and end, and the step's velocities from the drift velocity.
+/// The beginnings, α and β plan the iterations' workgroups, so they bind the build plan.
+struct FilmKernels {
+    build: wgpu::ComputePipeline,
+    rhs: wgpu::ComputePipeline,
+    guess: wgpu::ComputePipeline,
+    start: [wgpu::ComputePipeline; 2],
+    begin: [wgpu::ComputePipeline; 2],
+    kp: wgpu::ComputePipeline,
+    alpha: wgpu::ComputePipeline,
+    update: wgpu::ComputePipeline,
+    beta: wgpu::ComputePipeline,
+    direction: wgpu::ComputePipeline,
+    end_solve: wgpu::ComputePipeline,
+    end: wgpu::ComputePipeline,
+}
+
+/// The most iterations the device gives one solve of the implicit films (each is dispatched
+/// whether the solve needs it or not, with no workgroups once it has converged): the mill's
+/// solves take 5 to 7 at the default tolerance.
+pub const MAX_ITERATIONS: u64 = 32;
 
 /// "None" in the guards' flags.
 const NONE: u32 = u32::MAX;
@@ -244,6 +270,8 @@ struct Params {
     /// The bits of each axis's cell coordinates the buckets keep, and 1 where the beads are
     /// re-sorted at each build.
     grid: [u32; 4],
+    /// 1 with implicit films, the square of their tolerance, their most iterations a solve.
+    implicit: [f32; 4],
 }
 
 impl Params {
@@ -297,6 +325,15 @@ impl Params {
             pair_factors: [[0.0; 4]; 2],
             wall_factors: [[0.0; 4]; 2],
             grid: [bits[0], bits[1], bits[2], c.resort as u32],
+            implicit: match c.implicit {
+                Some((tol, iterations)) => [
+                    1.0,
+                    (tol * tol) as f32,
+                    iterations.min(MAX_ITERATIONS) as f32,
+                    0.0,
+                ],
+                None => [0.0; 4],
+            },
         };
         if let Some(l) = c.films {
             let a = c.radius[0];
@@ -467,8 +504,10 @@ pub fn device_descriptor<'a>(adapter: &wgpu::Adapter, what: &'a str) -> wgpu::De
 }
 
 /// The vec4s of a bead's state that move with it when the beads are re-sorted, before its
-/// walls' stretches (the shader's RECORD).
+/// walls' stretches (the shader's RECORD), and those of the implicit films' step besides (its
+/// FILM_RECORD).
 const RECORD: usize = 13;
+const FILM_RECORD: usize = 6;
 
 /// The build's kernels that re-sort the beads, dispatched only where asked (`Input::resort`).
 const SORTING: [&str; 2] = ["order_buckets", "unshuffle"];
@@ -492,8 +531,15 @@ fn in_slot_order<T: Copy>(ids: &[usize], per_id: &[T], per: usize) -> Vec<T> {
     out
 }
 
-/// The number of buffers `shaders/contact.wgsl` binds, the first a uniform, the rest storage.
-const BINDINGS: usize = 30;
+/// The number of buffers `shaders/contact.wgsl` and `shaders/films.wgsl` bind, the first a
+/// uniform, the rest storage.
+const BINDINGS: usize = 32;
+
+/// The kernels' source: the films' file uses the contact file's declarations.
+const SOURCE: &str = concat!(
+    include_str!("../../shaders/contact.wgsl"),
+    include_str!("../../shaders/films.wgsl")
+);
 
 impl Compute {
     /// The first adapter wgpu offers (honouring `WGPU_BACKEND`), with the kernels compiled.
@@ -523,7 +569,7 @@ impl Compute {
         let timestamps = device.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("contact"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/contact.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(SOURCE.into()),
         });
         let entries: Vec<wgpu::BindGroupLayoutEntry> = (0..BINDINGS as u32)
             .map(|binding| wgpu::BindGroupLayoutEntry {
@@ -570,7 +616,26 @@ impl Compute {
         });
         let plan_build = compute_pipeline(&device, &planning_layout, &module, "plan_build");
         let pipeline = |entry: &str| compute_pipeline(&device, &pipeline_layout, &module, entry);
+        let planning = |entry: &str| compute_pipeline(&device, &planning_layout, &module, entry);
+        let films = FilmKernels {
+            build: pipeline("films_build"),
+            rhs: pipeline("films_rhs"),
+            guess: pipeline("films_guess"),
+            start: [
+                pipeline("films_start_drift"),
+                pipeline("films_start_velocity"),
+            ],
+            begin: [planning("cg_begin_drift"), planning("cg_begin_velocity")],
+            kp: pipeline("cg_kp"),
+            alpha: planning("cg_alpha"),
+            update: pipeline("cg_update"),
+            beta: planning("cg_beta"),
+            direction: pipeline("cg_direction"),
+            end_solve: pipeline("cg_end"),
+            end: pipeline("films_end"),
+        };
         Self {
+            films,
             contact: pipeline("contact"),
             drift: pipeline("drift"),
             kick: pipeline("kick"),

@@ -154,8 +154,10 @@ impl Compute {
         };
         let zeros = vec![[0f32; 4]; n];
         let entries = n * ROW as usize;
+        // The implicit films' buffers, one vec4 where there are none.
+        let films = |bytes: usize| if c.implicit.is_some() { bytes } else { 16 };
         // The list starts stale: the first build runs with the first forces.
-        let flags = [1u32, 0, 0, NONE, NONE, NONE, 0, 0];
+        let flags = [1u32, 0, 0, NONE, NONE, NONE, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0];
         // In the order of their bindings.
         let buffers: [wgpu::Buffer; BINDINGS] = [
             init(
@@ -198,10 +200,18 @@ impl Compute {
             zeroed(
                 "state being re-sorted",
                 if c.resort {
-                    16 * n * (RECORD + walls.len())
+                    let record = if c.implicit.is_some() { FILM_RECORD } else { 0 };
+                    16 * n * (RECORD + record + walls.len())
                 } else {
                     16
                 },
+            ),
+            zeroed("films", films(16 * entries)),
+            // The solver's twelve vectors, the preconditioner, the dot products' shares and
+            // the solver's scalars.
+            zeroed(
+                "films' solve",
+                films(16 * ((2 * 12 + 6) * n + n.div_ceil(WORKGROUP as usize) + 2)),
             ),
         ];
         let bind = bind_in_order(d, "beads", &self.layout, &buffers.each_ref());
@@ -214,8 +224,13 @@ impl Compute {
         };
         // Without walls neither the stirrer's turning nor the wall contacts are dispatched.
         let mut forces = vec![Kernel::Direct(self.contact.clone(), beads)];
-        let mut step = vec![Kernel::Direct(self.drift.clone(), beads)];
-        let mut stages = vec!["drift"];
+        let mut step = Vec::new();
+        if let Some((_, iterations)) = c.implicit {
+            step = self.film_kernels(beads, iterations.min(MAX_ITERATIONS) as usize);
+        }
+        let mut stages = vec!["films"; step.len()];
+        step.push(Kernel::Direct(self.drift.clone(), beads));
+        stages.push("drift");
         if !walls.is_empty() {
             forces.push(Kernel::Direct(self.wall_contacts.clone(), beads));
             step.push(Kernel::Direct(self.turn.clone(), (1, 1)));
@@ -233,6 +248,8 @@ impl Compute {
             })
             .collect();
         plan.resize(2 * plan.len(), 0);
+        // The films' iterations: their workgroups as planned, and the beads' grid to plan.
+        plan.extend([0, 0, 0, beads.0, beads.1, 1]);
         let plan = init(
             "build plan",
             bytemuck::cast_slice(&plan),
@@ -242,6 +259,7 @@ impl Compute {
         step.push(Kernel::Plan(self.plan_build.clone()));
         stages.push("neighbours");
         let planned = 12 * self.build.len() as u64;
+        debug_assert_eq!(2 * planned, CG_GRID_AT, "the build plan's layout");
         let before = step.len();
         step.extend(
             self.build
@@ -310,6 +328,37 @@ impl Compute {
             s.write(TORQUES, g.torques, 1)?;
         }
         Ok(s)
+    }
+}
+
+/// Where in the build plan the implicit films' iterations read their workgroups, bytes (the
+/// shader's CG_GRID, past the build's eleven kernels' grids and their copies).
+const CG_GRID_AT: u64 = 4 * 66;
+
+impl Compute {
+    /// The implicit films' kernels of a step, each solve given `iterations`: those it does not
+    /// need have no workgroups.
+    fn film_kernels(&self, beads: (u32, u32), iterations: usize) -> Vec<Kernel> {
+        let f = &self.films;
+        let direct = |p: &wgpu::ComputePipeline| Kernel::Direct(p.clone(), beads);
+        let planned = |p: &wgpu::ComputePipeline| Kernel::Planned(p.clone(), CG_GRID_AT);
+        let mut out = vec![direct(&f.build), direct(&f.rhs), direct(&f.guess)];
+        for solve in 0..2 {
+            out.push(direct(&f.start[solve]));
+            out.push(Kernel::Plan(f.begin[solve].clone()));
+            for _ in 0..iterations {
+                out.extend([
+                    planned(&f.kp),
+                    Kernel::Plan(f.alpha.clone()),
+                    planned(&f.update),
+                    Kernel::Plan(f.beta.clone()),
+                    planned(&f.direction),
+                ]);
+            }
+            out.push(Kernel::Direct(f.end_solve.clone(), (1, 1)));
+        }
+        out.push(direct(&f.end));
+        out
     }
 }
 
@@ -565,6 +614,19 @@ impl Stepper {
     /// How many times the neighbour list has been built (the first build included).
     pub fn builds(&self) -> Result<u32, GpuError> {
         Ok(self.flags()?[2])
+    }
+
+    /// The implicit films' solves so far: their number, iterations, those stopped unconverged
+    /// and the most iterations one took (the CPU's [`crate::dem::films::FilmStats`], less its times).
+    pub fn film_stats(&self) -> Result<crate::dem::films::FilmStats, GpuError> {
+        let s: Vec<u32> = self.read_raw(&self.buffers[FLAGS], 16)?;
+        Ok(crate::dem::films::FilmStats {
+            solves: s[8] as u64,
+            iterations: s[9] as u64,
+            unconverged: s[10] as u64,
+            max_iterations: s[11] as u64,
+            ..Default::default()
+        })
     }
 
     /// The entries of the neighbour list now (each pair at both of its beads).

@@ -21,7 +21,8 @@ pub fn check_report(sc: &Scene, source: &SceneSource, built: &Built) -> String {
     match sc.numerics.backend() {
         super::Backend::Cpu => put!("backend    cpu"),
         super::Backend::Gpu => put!(
-            "backend    gpu (the wgpu compute stepper: films explicit, no analysis; docs/gpu.md)"
+            "backend    gpu (the wgpu compute stepper: films explicit unless \"implicit\" is asked, \
+             no analysis; docs/gpu.md)"
         ),
     }
     put!("walls      {}", w.walls.len());

@@ -327,8 +327,8 @@ impl NumericsSpec {
             .unwrap_or(Backend::Cpu)
     }
 
-    /// The numerics; on the GPU, which integrates the films explicitly only, "auto" films are
-    /// explicit.
+    /// The numerics; on the GPU "auto" films are explicit (its implicit films are asked for by
+    /// name).
     pub fn resolve(&self) -> Numerics {
         let d = Numerics::default();
         Numerics {
@@ -340,10 +340,10 @@ impl NumericsSpec {
                 .unwrap_or(d.lubrication_coordination),
             max_initial_overlap: self.max_initial_overlap.unwrap_or(d.max_initial_overlap),
             lubrication: match (self.lubrication.as_deref(), self.backend()) {
+                (Some("implicit"), _) => crate::dem::LubricationIntegrator::Implicit,
                 (Some("explicit"), _) | (_, Backend::Gpu) => {
                     crate::dem::LubricationIntegrator::Explicit
                 }
-                (Some("implicit"), _) => crate::dem::LubricationIntegrator::Implicit,
                 _ => crate::dem::LubricationIntegrator::Auto,
             },
             film_tolerance: self.film_tolerance.unwrap_or(d.film_tolerance),

@@ -288,14 +288,6 @@ impl Scene {
         match n.backend.as_deref().map(|b| (b, super::Backend::parse(b))) {
             None | Some((_, Some(super::Backend::Cpu))) => {}
             Some((_, Some(super::Backend::Gpu))) => {
-                if n.lubrication.as_deref() == Some("implicit") {
-                    ck.fail(
-                        "numerics.lubrication",
-                        "\"implicit\" films are integrated on the CPU only: with \
-                         numerics.backend = \"gpu\" set \"explicit\" (or leave it out), or \
-                         run on the CPU",
-                    );
-                }
                 if self.analysis.is_some() {
                     ck.fail(
                         "analysis",
