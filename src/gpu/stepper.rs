@@ -52,6 +52,13 @@ impl Compute {
                 "the GPU films take one set of resistance factors: beads of one size only".into(),
             ));
         }
+        if c.implicit.is_some() && c.films.is_some_and(|l| l.walls) && !walls.is_empty() {
+            return Err(GpuError::Input(
+                "the GPU films at wetted walls are explicit only: implicit films between beads \
+                 take dry walls"
+                    .into(),
+            ));
+        }
         let outer = c.films.map_or(0.0, |l| l.outer_cutoff);
         let reach = 2.0 * a_max * (1.0 + outer) + c.skin;
         if !(c.skin >= 0.0 && c.cell >= reach) {
