@@ -6,6 +6,7 @@
 use super::paint::{Painted, Painter};
 use super::{Compute, GpuError, Input, Stepper};
 use crate::analysis::regions::Regions;
+use crate::dem::films::FilmStats;
 use crate::dem::ledger::Tally;
 use crate::dem::{StepError, World};
 use crate::run::Engine;
@@ -25,6 +26,8 @@ pub struct DeviceEngine {
     since_tally: u64,
     /// The painting kernels, compiled at the first [`DeviceEngine::paint`].
     painter: Option<Painter>,
+    /// The device's implicit solves as last given to the world (they count from the upload).
+    solves: FilmStats,
 }
 
 /// Opens the first adapter and puts the world's beads on it ([`crate::run::EngineMaker`]).
@@ -67,6 +70,7 @@ impl DeviceEngine {
             stepped: false,
             since_tally: 0,
             painter: None,
+            solves: FilmStats::default(),
         })
     }
 
@@ -180,6 +184,17 @@ impl Engine for DeviceEngine {
         let taken = s.take_sums().and_then(|sums| Ok((sums, s.counts()?)));
         let (sums, counts) = taken.map_err(|e| Self::failed(world, e))?;
         self.take(world, sums, counts);
+        if world.lubrication_implicit() {
+            let now = self.stepper.film_stats().map_err(|e| Self::failed(world, e))?;
+            let was = self.solves;
+            world.add_film_stats(&FilmStats {
+                solves: now.solves - was.solves,
+                iterations: now.iterations - was.iterations,
+                unconverged: now.unconverged - was.unconverged,
+                ..now
+            });
+            self.solves = now;
+        }
         Ok(())
     }
 
@@ -212,6 +227,7 @@ impl Engine for DeviceEngine {
         self.queued = 0;
         self.stepped = false;
         self.since_tally = 0;
+        self.solves = FilmStats::default();
         Ok(())
     }
 

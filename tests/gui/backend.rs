@@ -215,20 +215,25 @@ fn a_mill_stirred_on_the_gpu_balances_its_energy_and_its_power() {
 }
 
 /// What the device does not step is refused before anything runs, each naming what to change:
-/// implicit films, the analysis, beads of two sizes; and a backend that does not exist.
+/// implicit films at wetted walls, the analysis, beads of two sizes; and a backend that does
+/// not exist.
 #[test]
 fn the_gpu_backend_refuses_what_it_does_not_step() {
     for (args, says) in [
         (
             &[
                 "run",
-                "two-beads",
+                "ls1-small",
                 "--backend",
                 "gpu",
                 "--set",
                 "numerics.lubrication=\"implicit\"",
+                "--set",
+                "effects.lubrication.viscosity=1",
+                "--set",
+                "effects.lubrication.walls=true",
             ][..],
-            "numerics.lubrication",
+            "effects.lubrication.walls",
         ),
         (
             &["run", "two-beads", "--backend", "gpu", "--analysis"][..],

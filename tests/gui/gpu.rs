@@ -40,6 +40,7 @@ fn beads_of(b: &Beads) -> Input<'_> {
         speeds: Vec::new(),
         continued: None,
         resort: true,
+        implicit: None,
     }
 }
 
@@ -124,6 +125,7 @@ fn the_gpu_normal_contact_agrees_with_the_cpu_law() {
             speeds: Vec::new(),
             continued: None,
             resort: true,
+            implicit: None,
         })
         .unwrap();
     let c = PairCoeffs {
@@ -209,6 +211,7 @@ fn at_rest<'a>(
         speeds: Vec::new(),
         continued: None,
         resort: true,
+        implicit: None,
     }
 }
 
@@ -1479,6 +1482,203 @@ fn a_column_of_beads_sinks_through_its_films_as_on_the_cpu() {
     );
 }
 
+/// `w` with its films solved implicitly, at the step `dt` and with at most `iterations` a
+/// solve, as the scene's `numerics` would set them.
+fn implicit(mut w: World, dt: f64, iterations: u64) -> World {
+    w.numerics.lubrication = beadmill::dem::LubricationIntegrator::Implicit;
+    w.numerics.film_max_iterations = iterations;
+    let e = w.effects.clone();
+    w.set_effects(e);
+    assert!(w.lubrication_implicit());
+    w.dt = dt;
+    w
+}
+
+/// The squeeze of [`a_squeeze_film_stops_two_beads_at_the_cpus_gap`] with the films solved
+/// implicitly, at a step in which the pair first closes 2% of its starting gap (twice the
+/// explicit films' bound at the gap it stops at; the film stiffens eightfold on the way): on
+/// the CPU (f64) and on the device (f32) both stop at the gap ∫ η X11A dh = m* u0 gives,
+/// within 1% (the swept resistance makes each step's impulse ∫ c dh), the device within 10⁻³
+/// of the CPU, having dissipated in the films within 10⁻³ of the CPU, in as many solves, none
+/// unconverged, and iterations within 10% of the CPU's. Measured on lavapipe: the gaps 1.8 ×
+/// 10⁻⁵ apart, the dissipation 6 × 10⁻⁶, the same 274 iterations in 800 solves.
+#[test]
+fn implicit_films_stop_two_beads_at_the_cpus_gap_at_a_long_step() {
+    if !crate::adapter_or_skip("implicit_films_stop_two_beads_at_the_cpus_gap_at_a_long_step") {
+        return;
+    }
+    use beadmill::dem::lubrication::{LubricationModel, PairFactors};
+    let (h0, u0) = (0.04 * D, 0.05);
+    let centre = DVec3::new(0.1, -0.05, 0.07);
+    let mut beads = Beads::default();
+    beads.push(centre, DVec3::X * u0, DVec3::ZERO, D, DENSITY);
+    beads.push(
+        centre + DVec3::X * (D + h0),
+        DVec3::ZERO,
+        DVec3::ZERO,
+        D,
+        DENSITY,
+    );
+    let m_eff = 0.5 * beads.mass[0];
+    let target = 0.005 * D;
+    let p = PairFactors::new(A, A);
+    let prim = |h: f64| p.xa_sing * A * h.ln() - p.xa_log * (h * (h / A).ln() - h);
+    let eta = m_eff * u0 / (prim(h0) - prim(target));
+    let film = LubricationModel::with_viscosity(eta);
+    let effects = Effects {
+        lubrication: Some(film),
+        ..Default::default()
+    };
+    let explicit_dt = world(beads.clone(), vec![], effects.clone(), None).dt;
+    let dt = 0.02 * h0 / u0;
+    let mut cpu = implicit(world(beads, vec![], effects, None), dt, 500);
+    let gpu = Compute::new().unwrap();
+    let mut s = gpu.stepper(&Input::of_world(&cpu).unwrap()).unwrap();
+    s.take_sums().unwrap();
+    let steps = 400;
+    // (what the ledger holds from the world's first evaluation is not the steps')
+    let before = cpu.energy.dissipated_lubrication;
+    for _ in 0..steps {
+        cpu.step().unwrap();
+    }
+    s.steps(steps).unwrap();
+    let gap = |x: &[DVec3]| x[1].x - x[0].x - D;
+    let (x, v) = (s.positions().unwrap(), s.velocities().unwrap());
+    let (g_cpu, g_gpu) = (gap(&cpu.beads.x), gap(&x));
+    let (d_cpu, d_gpu) = (
+        cpu.energy.dissipated_lubrication - before,
+        s.take_sums().unwrap().dissipated_films,
+    );
+    let (st_cpu, st_gpu) = (cpu.film_stats(), s.film_stats().unwrap());
+    eprintln!(
+        "a step of {dt:e} s ({:.0} explicit bounds): stopped at {g_cpu:e} m on the CPU, {g_gpu:e} \
+         m on the device, {target:e} m by the closed form, closing at {:e} m/s; films took \
+         {d_cpu:e} and {d_gpu:e} J; iterations {} and {} in {} and {} solves",
+        dt / explicit_dt,
+        v[0].x - v[1].x,
+        st_cpu.iterations,
+        st_gpu.iterations,
+        st_cpu.solves,
+        st_gpu.solves
+    );
+    assert!(dt > 2.0 * explicit_dt, "{dt:e} against {explicit_dt:e}");
+    let closing = cpu.beads.v[0].x - cpu.beads.v[1].x;
+    assert!(closing.abs() < 1e-3 * u0, "still closing at {closing:e} m/s");
+    assert!(
+        (g_cpu - target).abs() < 0.01 * target,
+        "CPU: {g_cpu:e} against {target:e}"
+    );
+    assert!(
+        (g_gpu - g_cpu).abs() < 1e-3 * g_cpu,
+        "device {g_gpu:e} against CPU {g_cpu:e}"
+    );
+    assert!(
+        (d_gpu - d_cpu).abs() < 1e-3 * d_cpu && d_cpu > 0.0,
+        "the films took {d_gpu:e} J on the device, {d_cpu:e} J on the CPU"
+    );
+    assert_eq!(st_gpu.solves, 2 * steps as u64);
+    assert_eq!(st_gpu.solves, st_cpu.solves);
+    assert_eq!(st_gpu.unconverged, 0);
+    let (ic, ig) = (st_cpu.iterations as f64, st_gpu.iterations as f64);
+    assert!((ig - ic).abs() <= 0.1 * ic, "iterations {ig} against {ic}");
+}
+
+/// A column of four beads on a dry floor under gravity, the films between them at 1 Pa s solved
+/// implicitly at the contact's step (the explicit films' bound is 9 times smaller), 4 ms from
+/// rest with the upper gaps at 4% of d: a film carrying a weight. On the CPU (f64) and on the
+/// device (f32) every gap agrees within 2 × 10⁻³ (f32 holds a gap of tens of µm to 10⁻⁹ m),
+/// each gap carries the beads above it (the lowest three, the top one one: each sinks faster
+/// than the one above it), and the lowest, above the bead on the floor, follows the
+/// quasi-static closed form ∫_{h}^{h₀} η X11A dh = W t (W = 3 m g) but for the start from
+/// rest: the three beads above it fall together until its film holds them, reaching their
+/// sinking speed W/c₀ (c₀ = η X11A(h₀)) over τ = 3m/c₀, which leaves the gap at most W τ/c₀
+/// behind. Measured on lavapipe: the gaps within 1.2 × 10⁻⁶ of the CPU's.
+#[test]
+fn implicit_films_carry_a_column_of_beads_as_on_the_cpu() {
+    if !crate::adapter_or_skip("implicit_films_carry_a_column_of_beads_as_on_the_cpu") {
+        return;
+    }
+    use beadmill::dem::lubrication::{LubricationModel, PairFactors};
+    use beadmill::dem::walls::Wall;
+    let floor = DVec3::new(0.1, -0.05, 0.07);
+    let g = DVec3::new(0.0, 0.0, -9.81);
+    let h0 = 0.04 * D;
+    let mut beads = Beads::default();
+    for k in 0..4 {
+        let z = A + k as f64 * (D + h0);
+        beads.push(floor + DVec3::Z * z, DVec3::ZERO, DVec3::ZERO, D, DENSITY);
+    }
+    let m = beads.mass[0];
+    let film = LubricationModel::with_viscosity(1.0);
+    let effects = Effects {
+        gravity: Some(g),
+        contact: Some(contact_model(&beads, 0.5, 0.0)),
+        lubrication: Some(film),
+        ..Default::default()
+    };
+    let walls = vec![Wall::plane(floor, DVec3::Z)];
+    let explicit = world(beads.clone(), walls.clone(), effects.clone(), None);
+    let contact_dt = {
+        let mut dry = effects.clone();
+        dry.lubrication = None;
+        world(beads.clone(), walls.clone(), dry, None).dt
+    };
+    let mut cpu = implicit(world(beads, walls, effects, None), contact_dt, 500);
+    let gpu = Compute::new().unwrap();
+    let mut s = gpu.stepper(&Input::of_world(&cpu).unwrap()).unwrap();
+    let steps = (0.004 / contact_dt).ceil() as usize;
+    for _ in 0..steps {
+        cpu.step().unwrap();
+    }
+    s.steps(steps).unwrap();
+    let x = s.positions().unwrap();
+    let gaps = |x: &[DVec3]| -> Vec<f64> { (1..4).map(|k| x[k].z - x[k - 1].z - D).collect() };
+    let (on_cpu, on_gpu) = (gaps(&cpu.beads.x), gaps(&x));
+    let p = PairFactors::new(A, A);
+    let prim = |h: f64| p.xa_sing * A * h.ln() - p.xa_log * (h * (h / A).ln() - h);
+    let load = 3.0 * m * 9.81;
+    let (mut lo, mut hi) = (film.inner_cutoff * D, h0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if film.viscosity * (prim(h0) - prim(mid)) > load * cpu.time {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let quasi_static = 0.5 * (lo + hi);
+    eprintln!(
+        "gaps after {} s ({steps} steps of {:e} s, {:.1} times the explicit films' bound): CPU \
+         {on_cpu:?}, device {on_gpu:?}; the bottom one by the closed form {quasi_static:e} m",
+        cpu.time,
+        cpu.dt,
+        cpu.dt / explicit.dt
+    );
+    assert!(cpu.dt > 4.0 * explicit.dt, "{:e} against {:e}", cpu.dt, explicit.dt);
+    for k in 0..3 {
+        assert!(
+            (on_gpu[k] - on_cpu[k]).abs() <= 2e-3 * on_cpu[k],
+            "gap {k}: device {:e} m against CPU {:e} m",
+            on_gpu[k],
+            on_cpu[k]
+        );
+    }
+    assert!(
+        on_gpu[0] < on_gpu[1] && on_gpu[1] < on_gpu[2] && on_gpu[2] < h0,
+        "each gap carries the beads above it: {on_gpu:?}"
+    );
+    let c0 = film.viscosity * p.xa(2.0 * h0 / D);
+    let lag = load * (3.0 * m / c0) / c0;
+    assert!(
+        on_gpu[0] >= quasi_static && on_gpu[0] - quasi_static <= lag,
+        "the bottom gap: device {:e} m against the closed form {quasi_static:e} m, allowed \
+         {lag:e} m behind it",
+        on_gpu[0]
+    );
+    let st = s.film_stats().unwrap();
+    assert_eq!((st.solves, st.unconverged), (2 * steps as u64, 0));
+}
+
 /// Two beads at `x` moving at `v`, of radius a and 10⁻⁵ kg, with a contact of stiffness `kn`
 /// and nothing else.
 fn two<'a>(x: &'a [DVec3; 2], v: &'a [DVec3; 2], kn: f64) -> Input<'a> {
@@ -1505,6 +1705,7 @@ fn two<'a>(x: &'a [DVec3; 2], v: &'a [DVec3; 2], kn: f64) -> Input<'a> {
         speeds: Vec::new(),
         continued: None,
         resort: true,
+        implicit: None,
     }
 }
 

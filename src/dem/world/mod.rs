@@ -466,6 +466,15 @@ impl World {
         self.films.stats
     }
 
+    /// The implicit films' solves another engine made of this world's steps, added to its own.
+    pub fn add_film_stats(&mut self, s: &FilmStats) {
+        let own = &mut self.films.stats;
+        own.solves += s.solves;
+        own.iterations += s.iterations;
+        own.unconverged += s.unconverged;
+        own.max_iterations = own.max_iterations.max(s.max_iterations);
+    }
+
     /// Where the films' stage spent its time since the counters were last reset, seconds by
     /// part ([`super::films::FilmTimes`], then the `rest` of the stage); empty where it spent
     /// none.
