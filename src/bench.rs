@@ -291,13 +291,13 @@ pub fn run(quick: bool, json: bool, from: Option<&Path>, backend: Backend) -> Re
     Ok(())
 }
 
-/// The cases on the GPU stepper: dry, and at 1 Pa s with explicit films (the device has no
-/// implicit films yet).
+/// The cases on the GPU stepper: dry, and at 1 Pa s with explicit films (at their own step)
+/// and implicit ones (at the contact's).
 #[cfg(feature = "gui")]
 mod gpu {
     use super::{dense_box, in_id_order, mill_state, wet};
     use anyhow::Result;
-    use beadmill::dem::LubricationIntegrator::Explicit;
+    use beadmill::dem::LubricationIntegrator::{Explicit, Implicit};
     use beadmill::dem::World;
     use beadmill::gpu::{Compute, Input};
     use serde::Serialize;
@@ -320,6 +320,8 @@ mod gpu {
         /// The device's seconds per step by stage, from timestamp queries over 20 steps after
         /// the timed ones (each kernel in a pass of its own); None where the device has none.
         stage_seconds_per_step: Option<Vec<(String, f64)>>,
+        /// With implicit films: the iterations per solve over the timed steps.
+        film_iterations_per_solve: Option<f64>,
     }
 
     #[derive(Serialize)]
@@ -333,11 +335,15 @@ mod gpu {
     fn measure(gpu: &Compute, name: &str, world: &World, steps: usize) -> Result<Case> {
         let mut s = gpu.stepper(&Input::of_world(world)?)?;
         s.steps(20)?;
-        let builds0 = s.builds()?;
+        let (builds0, solves0) = (s.builds()?, s.film_stats()?);
         let t = Instant::now();
         s.steps(steps)?;
         let wall = t.elapsed().as_secs_f64();
-        let builds = s.builds()? - builds0;
+        let (builds, solves) = (s.builds()? - builds0, s.film_stats()?);
+        let film_iterations_per_solve = world.lubrication_implicit().then(|| {
+            (solves.iterations - solves0.iterations) as f64
+                / (solves.solves - solves0.solves).max(1) as f64
+        });
         let n = world.beads.len();
         let stages = s.profile(20)?.map(|v| {
             v.into_iter()
@@ -355,6 +361,7 @@ mod gpu {
             neighbour_pairs: s.neighbours()?.iter().map(Vec::len).sum::<usize>() / 2,
             builds_per_100_steps: 100.0 * builds as f64 / steps as f64,
             stage_seconds_per_step: stages,
+            film_iterations_per_solve,
         })
     }
 
@@ -379,6 +386,13 @@ mod gpu {
                 &wet(&world, Explicit),
                 steps,
             )?,
+            // (each implicit step covers the explicit films' several)
+            measure(
+                &gpu,
+                "box-settle dense, 1 Pa s, implicit",
+                &wet(&world, Implicit),
+                steps / 10,
+            )?,
         ];
         if !quick {
             let (mill, when) = mill_state(json, from)?;
@@ -402,6 +416,12 @@ mod gpu {
                 &format!("ls1 128k beads, 2500 rpm, 1 Pa s, explicit, {when}"),
                 &wet(&mill, Explicit),
                 300,
+            )?);
+            cases.push(measure(
+                &gpu,
+                &format!("ls1 128k beads, 2500 rpm, 1 Pa s, implicit, {when}"),
+                &wet(&mill, Implicit),
+                60,
             )?);
         }
         let report = Report {
@@ -428,6 +448,9 @@ mod gpu {
                     println!("    device time per step: {}", parts.join(", "));
                 }
                 None => println!("    (no stage breakdown: the device has no timestamp queries)"),
+            }
+            if let Some(it) = c.film_iterations_per_solve {
+                println!("    implicit films: {it:.2} iterations per solve");
             }
         }
         Ok(())

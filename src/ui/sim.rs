@@ -499,14 +499,20 @@ impl Sim {
     /// Applies one command to the world, without keeping the way back.
     fn set(&mut self, c: &Cmd) {
         let mut effects: Effects = self.driver.world.effects.clone();
+        let w = &self.driver.world;
         if self.driver.has_engine()
             && matches!(
                 c,
                 Cmd::Integrator(crate::dem::LubricationIntegrator::Implicit)
             )
+            && self.lubrication_model.walls
+            && !w.walls.is_empty()
         {
-            self.status.error =
-                Some("the GPU engine integrates the films explicitly only".to_string());
+            self.status.error = Some(
+                "the GPU engine solves the films between beads implicitly, not those at wetted \
+                 walls"
+                    .to_string(),
+            );
             return;
         }
         match *c {
@@ -1025,8 +1031,8 @@ mod tests {
     /// and a live change reaches the device: the oblique wall impact in frames of 10 steps on
     /// both engines, gravity switched off mid-contact, stays on the CPU's bead within f32's
     /// reach (1e-6 m, 1e-4 m/s; a frame left at the last sample is 4e-4 m off, gravity left on
-    /// the device 2e-3 m/s after the five frames since). Implicit films are refused with a
-    /// message. Skipped without a graphics adapter.
+    /// the device 2e-3 m/s after the five frames since); then the implicit integrator chosen
+    /// goes onto the device too. Skipped without a graphics adapter.
     #[test]
     fn the_viewer_steps_on_the_gpu_as_on_the_cpu() {
         if crate::render::adapter_name().is_none() {
@@ -1070,17 +1076,15 @@ mod tests {
         }
         close(&gpu, &cpu);
         assert!(gpu.status.error.is_none(), "{:?}", gpu.status.error);
-        gpu.apply(&Cmd::Integrator(
-            crate::dem::LubricationIntegrator::Implicit,
-        ));
-        assert!(
-            gpu.status
-                .error
-                .as_deref()
-                .is_some_and(|e| e.contains("explicitly")),
-            "{:?}",
-            gpu.status.error
-        );
+        // Implicit films go onto the device as well (the walls are dry).
+        for s in [&mut gpu, &mut cpu] {
+            s.apply(&Cmd::Integrator(
+                crate::dem::LubricationIntegrator::Implicit,
+            ));
+        }
+        assert!(gpu.advance(10) && cpu.advance(10));
+        close(&gpu, &cpu);
+        assert!(gpu.status.error.is_none(), "{:?}", gpu.status.error);
     }
 
     /// On the window's device the GPU engine paints the beads for each frame where it steps
