@@ -6,7 +6,8 @@
 #    revolutions: the steady state of docs/performance.md, its list rebuilt every few steps),
 #    saved; `bench --backend gpu --from` that state: the mill's figures and stages;
 # 3. the paper's 52.5 ms at 2500 rpm on the GPU from that state (its summary line gives the
-#    wall time; the target of docs/gpu.md: under a minute).
+#    wall time; the target of docs/gpu.md: under a minute), dry and at 1 Pa s with the films
+#    solved implicitly at the contact's step.
 # Each step's output is also kept in OUT/*.txt; the states are reused when OUT has them.
 # SCENE, STIR and PAPER change the scene (ls1) and the two durations (0.15, 0.0525 s), e.g.
 # SCENE=ls1-small STIR=0.002 PAPER=0.002 for a try on the CPU's Vulkan driver. The binary is
@@ -29,3 +30,6 @@ if [ "$scene" = ls1 ]; then
 fi
 step paper "$bin" run "$scene" --from "$out/steady.state" --backend gpu \
   --set "run.duration=${PAPER:-0.0525}" --out "$out/paper" -q
+step paper-wet "$bin" run "$scene" --from "$out/steady.state" --backend gpu \
+  --set "run.duration=${PAPER:-0.0525}" --set effects.lubrication.viscosity=1 \
+  --set 'numerics.lubrication="implicit"' --out "$out/paper-wet" -q

@@ -185,7 +185,10 @@ impl Engine for DeviceEngine {
         let (sums, counts) = taken.map_err(|e| Self::failed(world, e))?;
         self.take(world, sums, counts);
         if world.lubrication_implicit() {
-            let now = self.stepper.film_stats().map_err(|e| Self::failed(world, e))?;
+            let now = self
+                .stepper
+                .film_stats()
+                .map_err(|e| Self::failed(world, e))?;
             let was = self.solves;
             world.add_film_stats(&FilmStats {
                 solves: now.solves - was.solves,

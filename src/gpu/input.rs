@@ -139,12 +139,7 @@ impl<'a> Input<'a> {
                 rotation: w.rotation,
             }),
             films: e.lubrication,
-            implicit: implicit.map(|_| {
-                (
-                    w.numerics.film_tolerance,
-                    w.numerics.film_max_iterations,
-                )
-            }),
+            implicit: implicit.map(|_| (w.numerics.film_tolerance, w.numerics.film_max_iterations)),
             speeds: if w.walls.iter().any(|w| w.rotating) {
                 speeds(&w.drive, w.time, w.dt)?
             } else {

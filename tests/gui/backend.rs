@@ -214,6 +214,66 @@ fn a_mill_stirred_on_the_gpu_balances_its_energy_and_its_power() {
     assert!(compared >= t.len() / 2, "{compared} of {} samples", t.len());
 }
 
+/// `ls1-small` at 1 Pa s with implicit films, 2 ms (320 steps at the contact's step) from its
+/// fill on both engines: the device's films take the CPU's dissipation, the contacts and
+/// friction theirs, within 1%, with as many solves and iterations within 10% of the CPU's, and
+/// the device's energy balance closes within 2%. Over so few steps the two runs' trajectories
+/// have not yet parted (f32 against f64 starts them 10⁻⁷ apart): measured 2 × 10⁻⁶ apart in
+/// each account, the same iterations. Films without their impulse's kick, or the impulse twice,
+/// are off by a multiple of the films' dissipation.
+#[test]
+fn a_wet_mill_with_implicit_films_on_the_gpu_follows_the_cpu() {
+    if !crate::adapter_or_skip("a_wet_mill_with_implicit_films_on_the_gpu_follows_the_cpu") {
+        return;
+    }
+    let args = [
+        "--set",
+        "effects.lubrication.viscosity=1",
+        "--set",
+        "numerics.lubrication=\"implicit\"",
+        "--set",
+        "run.duration=0.002",
+    ];
+    let (g, c) = (
+        run("wet", "ls1-small", "gpu", &args),
+        run("wet", "ls1-small", "cpu", &args),
+    );
+    let (sg, sc) = (Summary::read(&g).unwrap(), Summary::read(&c).unwrap());
+    assert!(sg.completed && sg.steps == sc.steps, "{} steps", sg.steps);
+    for (what, x, y) in [
+        (
+            "films",
+            sg.dissipated_lubrication_J,
+            sc.dissipated_lubrication_J,
+        ),
+        ("contact", sg.dissipated_contact_J, sc.dissipated_contact_J),
+        (
+            "friction",
+            sg.dissipated_friction_J,
+            sc.dissipated_friction_J,
+        ),
+    ] {
+        assert!(
+            y > 0.0 && (x - y).abs() <= 0.01 * y,
+            "dissipated by {what} {x:e} J on the device, {y:e} J on the CPU"
+        );
+    }
+    let (fg, fc) = (&sg.guards, &sc.guards);
+    assert_eq!(fg.lubrication_integrator.as_deref(), Some("implicit"));
+    assert_eq!(fg.film_solves, fc.film_solves);
+    assert_eq!(fg.film_solves_unconverged, Some(0));
+    let (ig, ic) = (
+        fg.film_iterations_mean.unwrap(),
+        fc.film_iterations_mean.unwrap(),
+    );
+    assert!((ig - ic).abs() <= 0.1 * ic, "iterations {ig} against {ic}");
+    assert!(
+        sg.energy_balance_error_run <= 0.02,
+        "energy balance error {}",
+        sg.energy_balance_error_run
+    );
+}
+
 /// What the device does not step is refused before anything runs, each naming what to change:
 /// implicit films at wetted walls, the analysis, beads of two sizes; and a backend that does
 /// not exist.

@@ -1097,8 +1097,9 @@ fn the_device_keeps_the_deepest_overlap_between_beads() {
 }
 
 /// `bench --backend gpu --quick` times the dense box on the device, dry and at 1 Pa s with
-/// explicit films, and reports the adapter, well-formed numbers and, where the device has
-/// timestamp queries, the stages of the step (no timing asserted).
+/// explicit and with implicit films, and reports the adapter, well-formed numbers, the implicit
+/// solves' iterations and, where the device has timestamp queries, the stages of the step (no
+/// timing asserted).
 #[test]
 fn bench_on_the_gpu_reports_its_adapter_and_well_formed_numbers() {
     if !crate::adapter_or_skip("bench_on_the_gpu_reports_its_adapter_and_well_formed_numbers") {
@@ -1116,18 +1117,33 @@ fn bench_on_the_gpu_reports_its_adapter_and_well_formed_numbers() {
     let r: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert!(!r["adapter"].as_str().unwrap().is_empty());
     let cases = r["cases"].as_array().unwrap();
-    assert_eq!(cases.len(), 2);
-    for c in cases {
+    assert_eq!(cases.len(), 3);
+    for (k, c) in cases.iter().enumerate() {
         crate::common::assert_positive(c, &crate::common::BENCH_FIGURES);
         // A settled dense box: each bead touches several others.
         assert!(c["neighbour_pairs"].as_u64().unwrap() > 2 * c["beads"].as_u64().unwrap());
         if let Some(stages) = c["stage_seconds_per_step"].as_array() {
             let names: Vec<&str> = stages.iter().map(|s| s[0].as_str().unwrap()).collect();
-            assert_eq!(names, ["drift", "walls", "neighbours", "pairs", "kick"]);
+            let step = ["drift", "walls", "neighbours", "pairs", "kick"];
+            // The implicit films' solve comes first.
+            assert_eq!(
+                names,
+                if k == 2 { &["films"][..] } else { &[][..] }
+                    .iter()
+                    .chain(&step)
+                    .copied()
+                    .collect::<Vec<_>>()
+            );
         }
+        // Only the implicit case says how its solves went: a few iterations each.
+        let it = c["film_iterations_per_solve"].as_f64();
+        assert_eq!(it.is_some(), k == 2, "{c}");
+        assert!(it.is_none_or(|it| it > 0.0 && it < 32.0), "{c}");
     }
-    // The films' explicit bound sets a smaller step than the contact's.
-    assert!(cases[1]["dt"].as_f64().unwrap() < cases[0]["dt"].as_f64().unwrap());
+    // The films' explicit bound sets a smaller step than the contact's, which the implicit
+    // films keep.
+    let dt = |k: usize| cases[k]["dt"].as_f64().unwrap();
+    assert!(dt(1) < dt(0) && dt(2) == dt(0));
 }
 
 /// Isolated pairs of beads at gaps from overlapping to beyond the films' reach (−2% to 5.5% of
@@ -1563,7 +1579,10 @@ fn implicit_films_stop_two_beads_at_the_cpus_gap_at_a_long_step() {
     );
     assert!(dt > 2.0 * explicit_dt, "{dt:e} against {explicit_dt:e}");
     let closing = cpu.beads.v[0].x - cpu.beads.v[1].x;
-    assert!(closing.abs() < 1e-3 * u0, "still closing at {closing:e} m/s");
+    assert!(
+        closing.abs() < 1e-3 * u0,
+        "still closing at {closing:e} m/s"
+    );
     assert!(
         (g_cpu - target).abs() < 0.01 * target,
         "CPU: {g_cpu:e} against {target:e}"
@@ -1654,7 +1673,12 @@ fn implicit_films_carry_a_column_of_beads_as_on_the_cpu() {
         cpu.dt,
         cpu.dt / explicit.dt
     );
-    assert!(cpu.dt > 4.0 * explicit.dt, "{:e} against {:e}", cpu.dt, explicit.dt);
+    assert!(
+        cpu.dt > 4.0 * explicit.dt,
+        "{:e} against {:e}",
+        cpu.dt,
+        explicit.dt
+    );
     for k in 0..3 {
         assert!(
             (on_gpu[k] - on_cpu[k]).abs() <= 2e-3 * on_cpu[k],
