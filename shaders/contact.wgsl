@@ -627,7 +627,7 @@ fn wall_contacts(@builtin(global_invocation_id) id: vec3<u32>) {
             energy.y = energy.y + 0.5 * params.wall_tangential.x * dot(u, u);
             wall_history[slot] = vec4<f32>(0.0);
         }
-        if (params.film.w > 0.0 && h < params.film.z * 2.0 * oi.w) {
+        if (params.film.w > 0.0 && h < params.film.z * 2.0 * oi.w && !implicit()) {
             let u = v_end[i].xyz - q.velocity;
             let m = wall_film(h, q.normal, u, w_end[i].xyz);
             f = f + m[0];

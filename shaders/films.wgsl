@@ -36,6 +36,8 @@ const P: u32 = 8u;
 const KP: u32 = 9u;
 const IMPULSE: u32 = 10u;
 const KICK: u32 = 11u;
+// the walls' drag g of the wetted walls' films (the film's force on the bead at rest)
+const DRAG: u32 = 12u;
 // (u = q_n + Δt M⁻¹P lives in QD's place until the second solve takes it)
 const U: u32 = 5u;
 
@@ -48,16 +50,18 @@ const CG_BEADS: u32 = 69u;
 // times its normal (from the bead of higher id to the one of lower id) at the middle of the
 // step, zero where there is no film; w the ln(1/ξ) its Y functions are the pair's factors times.
 @group(0) @binding(30) var<storage, read_write> film: array<vec4<f32>>;
-// The solver's twelve vectors; then the inverses of each bead's translational and rotational
+// The solver's thirteen vectors; then the inverses of each bead's translational and rotational
 // blocks of K, three rows each (the first row's w is 1 where the bead has a film, `pre`); then
 // each workgroup's share of a dot product (two at a solve's start, `partials`).
 @group(0) @binding(31) var<storage, read_write> solve: array<vec4<f32>>;
 //
 // The solver's scalars follow (`scalars`): rz, its target, α, β; the iterations of this solve,
-// 1 once it is done, the vector being solved for. Summed over the steps, the solves, their
+// 1 once it is done, the vector being solved for. Then each bead's film at each wall of its
+// mask (`wall_film_at`): X11A averaged over the gap it sweeps times the wall's normal at the
+// middle of the step, ln(a/h); the y and z of the wall's closest point, and 1 where it turns. Summed over the steps, the solves, their
 // iterations, those that stopped unconverged and the most one took are `flags[8..12]`.
 
-const VECTORS: u32 = 12u;
+const VECTORS: u32 = 13u;
 
 // Row k of bead i's inverse blocks.
 fn pre(i: u32, k: u32) -> vec4<f32> {
@@ -74,6 +78,10 @@ fn scalars() -> u32 {
 
 fn rz() -> f32 {
     return solve[scalars()].x;
+}
+
+fn wall_film_at(i: u32, k: u32) -> u32 {
+    return scalars() + 2u + 2u * (i * params.walls + k);
 }
 
 fn done() -> bool {
@@ -122,50 +130,52 @@ fn drift_factor(x: f32) -> f32 {
     return (1.0 + ALPHA * ALPHA * x) / (d * d);
 }
 
-// X11A of the pair (without η) at ξ = 2h/(a_i + a_j).
-fn xa_of(xi: f32) -> f32 {
-    let f = params.pair_factors;
-    return f[0].x / xi + f[0].y * log(1.0 / xi);
-}
-
-// ∫ X11A dh between gaps h0 and h1 (without η), X held at h_in below it and 0 beyond h_out
-// (`dem::lubrication::xa_swept`). Over a short stretch, where f32 would lose the difference of
-// the primitive's two ends, Simpson's rule (within 2e-5 of the integral there).
-fn xa_swept(h0: f32, h1: f32, aij: f32, h_in: f32, h_out: f32) -> f32 {
-    let lo = min(h0, h1);
-    let hi = min(max(h0, h1), h_out);
-    if (hi <= lo) {
-        return 0.0;
-    }
-    let below = max(min(h_in, hi) - lo, 0.0) * xa_of(2.0 * h_in / aij);
-    let low = max(lo, h_in);
-    if (hi <= low) {
-        return below;
-    }
-    let w = hi - low;
-    if (w < 0.2 * low) {
-        let s = 2.0 / aij;
-        return below
-            + w / 6.0 * (xa_of(s * low) + 4.0 * xa_of(s * (low + 0.5 * w)) + xa_of(s * hi));
-    }
-    let f = params.pair_factors;
-    let x0 = 2.0 * low / aij;
-    let x1 = 2.0 * hi / aij;
-    let p0 = f[0].x * log(x0) + f[0].y * x0 * (1.0 - log(x0));
-    let p1 = f[0].x * log(x1) + f[0].y * x1 * (1.0 - log(x1));
-    return below + 0.5 * aij * (p1 - p0);
-}
-
-// A squeeze film's sweep over the step: its gap and approach at the start, the pair's
-// reduced mass, its exponent at the starting gap, and the gaps that bound its resistance.
+// A squeeze film's sweep over the step: its gap and approach at the start, the reduced mass
+// (the pair's, or the bead's at a wall), its exponent at the starting gap, the gaps that bound
+// its resistance, and the resistance itself: X = sing/ξ + lg ln(1/ξ) at ξ = h/c (a pair:
+// c = (a_i + a_j)/2, `PairFactors`; a wall: c = a, `WallFactors` with xa_sing/a).
 struct Sweep {
     un: f32,
     h0: f32,
     m_red: f32,
     x0: f32,
-    aij: f32,
     h_in: f32,
     h_out: f32,
+    c: f32,
+    sing: f32,
+    lg: f32,
+}
+
+// X (without η) at gap h.
+fn xa_at(s: Sweep, h: f32) -> f32 {
+    let xi = h / s.c;
+    return s.sing / xi + s.lg * log(1.0 / xi);
+}
+
+// ∫ X dh from the gap h0 to h1 (without η), X held at h_in below it and 0 beyond h_out
+// (`dem::lubrication::xa_swept`, `wall_xa_swept`): c (sing ln ξ + lg ξ (1 − ln ξ)) between the
+// ends. Over a short stretch, where f32 would lose the difference of the primitive's two ends,
+// Simpson's rule (within 2e-5 of the integral there).
+fn xa_swept(s: Sweep, h1: f32) -> f32 {
+    let lo = min(s.h0, h1);
+    let hi = min(max(s.h0, h1), s.h_out);
+    if (hi <= lo) {
+        return 0.0;
+    }
+    let below = max(min(s.h_in, hi) - lo, 0.0) * xa_at(s, s.h_in);
+    let low = max(lo, s.h_in);
+    if (hi <= low) {
+        return below;
+    }
+    let w = hi - low;
+    if (w < 0.2 * low) {
+        return below + w / 6.0 * (xa_at(s, low) + 4.0 * xa_at(s, low + 0.5 * w) + xa_at(s, hi));
+    }
+    let x0 = low / s.c;
+    let x1 = hi / s.c;
+    let p0 = s.sing * log(x0) + s.lg * x0 * (1.0 - log(x0));
+    let p1 = s.sing * log(x1) + s.lg * x1 * (1.0 - log(x1));
+    return below + s.c * (p1 - p0);
 }
 
 // The exponent of the film averaged over a travel t, and f(t) = |un| Δt φ(x(t)) − t.
@@ -173,7 +183,7 @@ fn travel(s: Sweep, t: f32) -> vec2<f32> {
     var x = s.x0;
     if (t > 0.0) {
         let h1 = select(s.h0 + t, s.h0 - t, s.un < 0.0);
-        x = params.film.x * xa_swept(s.h0, h1, s.aij, s.h_in, s.h_out) / t * params.dt / s.m_red;
+        x = params.film.x * xa_swept(s, h1) / t * params.dt / s.m_red;
     }
     return vec2<f32>(abs(s.un) * params.dt * drift_factor(x) - t, x);
 }
@@ -309,21 +319,97 @@ fn films_build(@builtin(global_invocation_id) id: vec3<u32>) {
         let ln = log(1.0 / xi);
         let m_red = m * mass(j) / (m + mass(j));
         let x0 = eta * (f[0].x / xi + f[0].y * ln) * params.dt / m_red;
-        let x = swept_exponent(Sweep(un, h, m_red, x0, aij, h_in, h_out));
+        let x = swept_exponent(Sweep(un, h, m_red, x0, h_in, h_out, 0.5 * aij, f[0].x, f[0].y));
         let xa = x * m_red / (eta * params.dt);
         film[p] = vec4<f32>(n_mid * xa, ln);
         films = films + 1u;
         kv = kv + block(n_mid, xa, f[0].z * ln) * (eta * s);
         kw = kw + block(n_mid, 0.0, select(f[1].w, f[1].y, lower) * ln) * (eta * s);
     }
+    // The films at the wetted walls of the bead's mask.
+    var gv = vec3<f32>(0.0);
+    var gw = vec3<f32>(0.0);
+    var mask = select(0u, wall_mask[i], params.film.w > 0.0);
+    let wf = params.wall_factors;
+    let a = oi.w;
+    let yz = vec2<f32>(ci.yz) * params.cell + oi.yz;
+    // The stirrer halfway through the step.
+    let half = 0.5 * turning.omega * params.dt;
+    let dir = turning.dir;
+    let dir_half = vec2<f32>(
+        cos(half) * dir.x - sin(half) * dir.y,
+        sin(half) * dir.x + cos(half) * dir.y
+    );
+    for (var k = 0u; k < params.walls; k = k + 1u) {
+        solve[wall_film_at(i, k)] = vec4<f32>(0.0);
+    }
+    while (mask != 0u) {
+        let k = firstTrailingBit(mask);
+        mask = mask & (mask - 1u);
+        let w = walls[k];
+        let rel = relative(w, ci, oi.xyz);
+        let q = query(w, rel, yz, dir, false);
+        let h = q.distance - a;
+        let h_in = params.film.y * 2.0 * a;
+        let h_out = params.film.z * 2.0 * a;
+        let un = dot(q.normal, vi - q.velocity);
+        if (h >= h_out && h + min(un, 0.0) * params.dt >= h_out) {
+            continue;
+        }
+        // The wall as the bead meets it at the middle of the step.
+        let shift = vi * (0.5 * params.dt);
+        let qm = query(w, rel + shift, yz + shift.yz, dir_half, false);
+        let n = qm.normal;
+        let hc = max(min(h, h_out), h_in);
+        let ln = log(a / hc);
+        let x0 = eta * (wf[0].x / hc + wf[0].y * ln) * params.dt / m;
+        let x = swept_exponent(Sweep(un, h, m, x0, h_in, h_out, a, wf[0].x / a, wf[0].y));
+        let xa = x * m / (eta * params.dt);
+        let at = wall_film_at(i, k);
+        solve[at] = vec4<f32>(n * xa, ln);
+        solve[at + 1u] = vec4<f32>(qm.arm, select(0.0, 1.0, w.rotating != 0u), 0.0);
+        films = films + 1u;
+        kv = kv + block(n, xa, wf[0].z * ln) * (eta * s);
+        kw = kw + block(n, 0.0, wf[1].x * ln) * (eta * s);
+        // g = C_w (v_w, 0): the film's force on the bead at rest.
+        let g = wall_resist(n, xa, ln, -qm.velocity, vec3<f32>(0.0));
+        gv = gv - g[0];
+        gw = gw - g[1];
+    }
     let flag = select(0.0, 1.0, films > 0u);
     put_inverse(i, 0u, kv, flag);
     put_inverse(i, 3u, kw, 0.0);
-    let pv = forces[i].xyz + params.gravity.xyz * m;
-    let pw = torques[i].xyz;
+    // P = G + g: the other forces of the last evaluation, gravity, and the walls' drag.
+    let pv = forces[i].xyz + params.gravity.xyz * m + gv;
+    let pw = torques[i].xyz + gw;
     put(Q0, i, vi, wi);
     put(P0, i, pv, pw);
+    put(DRAG, i, gv, gw);
     put(U, i, vi + pv * (params.dt / m), wi + pw * (params.dt / ii));
+}
+
+// A wall film's resistance to a bead moving at u relative to the wall with spin w (the
+// negative of `wall_film`'s force and torque), from its X11A times its normal and its ln(a/h).
+fn wall_resist(n: vec3<f32>, xa: f32, ln: f32, u: vec3<f32>, w: vec3<f32>) -> array<vec3<f32>, 2> {
+    let f = params.wall_factors;
+    let eta = params.film.x;
+    let un = dot(u, n);
+    let ut = u - n * un;
+    let w_t = w - n * dot(w, n);
+    return array<vec3<f32>, 2>(
+        eta * (n * (xa * un) + ut * (f[0].z * ln) - cross(n, w) * (f[0].w * ln)),
+        eta * (cross(n, u) * (f[0].w * ln) + w_t * (f[1].x * ln))
+    );
+}
+
+// Bead i's wall film at the wall of mask bit k: its normal, X11A and ln(a/h) (X11A 0: none).
+fn wall_film_of(i: u32, k: u32) -> vec4<f32> {
+    let m = solve[wall_film_at(i, k)];
+    let xa = length(m.xyz);
+    if (xa == 0.0) {
+        return vec4<f32>(0.0);
+    }
+    return vec4<f32>(m.xyz / xa, xa);
 }
 
 // (C q)_i for the solver's vector k: the films' resistance to those velocities, the negative
@@ -366,6 +452,18 @@ fn resist(k: u32, i: u32) -> array<vec3<f32>, 2> {
         } else {
             cv = cv + force;
             cw = cw + eta * (nxu * (f[1].x * ln) + wa_t * (f[1].z * ln) + wb_t * (f[1].w * ln));
+        }
+    }
+    // The films at the walls (the walls' own motion is in the drag, not here).
+    var mask = select(0u, wall_mask[i], params.film.w > 0.0);
+    while (mask != 0u) {
+        let k = firstTrailingBit(mask);
+        mask = mask & (mask - 1u);
+        let wf = wall_film_of(i, k);
+        if (wf.w > 0.0) {
+            let c = wall_resist(wf.xyz, wf.w, solve[wall_film_at(i, k)].w, qv, qw);
+            cv = cv + c[0];
+            cw = cw + c[1];
         }
     }
     return array<vec3<f32>, 2>(cv, cw);
@@ -657,18 +755,53 @@ fn films_end(@builtin(global_invocation_id) id: vec3<u32>) {
     let qv = vel(QD, i);
     let qw = spin(QD, i);
     if (in_solve(i)) {
+        // J = Δt (g − C q_d).
         let s = 1.0 / (ALPHA * dt);
-        jv = -(vel(RHS, i) - vel(R, i) - qv * m) * s * dt;
-        jw = -(spin(RHS, i) - spin(R, i) - qw * ii) * s * dt;
+        jv = (vel(DRAG, i) - (vel(RHS, i) - vel(R, i) - qv * m) * s) * dt;
+        jw = (spin(DRAG, i) - (spin(RHS, i) - spin(R, i) - qw * ii) * s) * dt;
     }
     put(IMPULSE, i, jv, jw);
-    let hv = vel(P0, i) * (0.5 * dt) + jv;
-    let hw = spin(P0, i) * (0.5 * dt) + jw;
+    // The forces' half kick: G, without the drag, which is in J.
+    let gv = vel(P0, i) - vel(DRAG, i);
+    let gw = spin(P0, i) - spin(DRAG, i);
+    let hv = gv * (0.5 * dt) + jv;
+    let hw = gw * (0.5 * dt) + jw;
     let v0 = vel(Q0, i);
     let w0 = spin(Q0, i);
     velocities[i] = vec4<f32>(qv, velocities[i].w);
     spins[i] = vec4<f32>(qw, spins[i].w);
-    v_end[i] = vec4<f32>(v0 + (hv + vel(P0, i) * (0.5 * dt)) / m, 0.0);
-    w_end[i] = vec4<f32>(w0 + (hw + spin(P0, i) * (0.5 * dt)) / ii, 0.0);
+    v_end[i] = vec4<f32>(v0 + (hv + gv * (0.5 * dt)) / m, 0.0);
+    w_end[i] = vec4<f32>(w0 + (hw + gw * (0.5 * dt)) / ii, 0.0);
     put(KICK, i, v0 + hv / m - qv, w0 + hw / ii - qw);
+    // The walls' films over the step, at the drift velocity: the work J_w · v_w the walls do
+    // (which the films take besides the kinetic energy, in the kick), and their torques about x.
+    var mask = select(0u, wall_mask[i], params.film.w > 0.0);
+    var tally = sums[2u * i];
+    var took = 0.0;
+    while (mask != 0u) {
+        let k = firstTrailingBit(mask);
+        mask = mask & (mask - 1u);
+        let wf = wall_film_of(i, k);
+        if (wf.w == 0.0) {
+            continue;
+        }
+        let at = solve[wall_film_at(i, k) + 1u];
+        let arm = at.xy;
+        let vw = select(vec3<f32>(0.0), vec3<f32>(0.0, -turning.omega * arm.y, turning.omega * arm.x), at.z > 0.0);
+        let c = wall_resist(wf.xyz, wf.w, solve[wall_film_at(i, k)].w, qv - vw, qw);
+        let j = -c[0] * dt;
+        let work = dot(j, vw);
+        tally.z = tally.z + work;
+        took = took + work;
+        let torque_x = (arm.x * j.z - arm.y * j.y) / dt;
+        if (at.z > 0.0) {
+            tally.x = tally.x + torque_x;
+        } else {
+            tally.y = tally.y - torque_x;
+        }
+    }
+    if (params.film.w > 0.0) {
+        sums[2u * i] = tally;
+        sums[2u * i + 1u].z = sums[2u * i + 1u].z + took;
+    }
 }

@@ -32,8 +32,9 @@ pub struct Input<'a> {
     /// Lubrication films, integrated explicitly (beads all alike), at the walls too where the
     /// model says so.
     pub films: Option<LubricationModel>,
-    /// The films solved implicitly (`dem::films`, between beads only), to this tolerance in at
-    /// most this many iterations a solve (and [`MAX_ITERATIONS`]); None: explicitly.
+    /// The films solved implicitly (`dem::films`, between beads and at wetted walls), to this
+    /// tolerance in at most this many iterations a solve (and [`MAX_ITERATIONS`]); None:
+    /// explicitly.
     pub implicit: Option<(f64, u64)>,
     /// While the turning walls' speed changes (a ramp, a schedule): their angular velocity at
     /// each step to come, rad/s, the first for the first step; after the last they keep it.
@@ -87,19 +88,11 @@ impl<'a> Input<'a> {
     /// A world as the device steps it: its beads and walls, its contact and friction, its
     /// films, gravity and skin, the stirrer at its angle turning at its present speed, going on
     /// from its last forces with its contacts' springs.
-    /// Refused: what the device does not step yet (implicit films at wetted walls) and what
-    /// it takes as uniform (the contact's and films' coefficients, so beads of one size).
+    /// Refused: what the device takes as uniform (the contact's and films' coefficients, so
+    /// beads of one size).
     pub fn of_world(w: &'a crate::dem::World) -> Result<Self, GpuError> {
         let e = &w.effects;
         let implicit = e.lubrication.filter(|_| w.lubrication_implicit());
-        if implicit.is_some_and(|l| l.walls && !w.walls.is_empty()) {
-            return Err(GpuError::Input(
-                "the GPU engine solves the films between beads implicitly, not those at wetted \
-                 walls: set effects.lubrication.walls = false, numerics.lubrication = \
-                 \"explicit\" (at its smaller time step), or run on the CPU"
-                    .into(),
-            ));
-        }
         let b = &w.beads;
         if b.is_empty() {
             return Err(GpuError::Input("no beads".into()));

@@ -52,13 +52,6 @@ impl Compute {
                 "the GPU films take one set of resistance factors: beads of one size only".into(),
             ));
         }
-        if c.implicit.is_some() && c.films.is_some_and(|l| l.walls) && !walls.is_empty() {
-            return Err(GpuError::Input(
-                "the GPU films at wetted walls are explicit only: implicit films between beads \
-                 take dry walls"
-                    .into(),
-            ));
-        }
         let outer = c.films.map_or(0.0, |l| l.outer_cutoff);
         let reach = 2.0 * a_max * (1.0 + outer) + c.skin;
         if !(c.skin >= 0.0 && c.cell >= reach) {
@@ -214,11 +207,16 @@ impl Compute {
                 },
             ),
             zeroed("films", films(16 * entries)),
-            // The solver's twelve vectors, the preconditioner, the dot products' shares and
-            // the solver's scalars.
+            // The solver's thirteen vectors, the preconditioner, the dot products' shares, the
+            // solver's scalars and the beads' films at the walls.
             zeroed(
                 "films' solve",
-                films(16 * ((2 * 12 + 6) * n + n.div_ceil(WORKGROUP as usize) + 2)),
+                films(
+                    16 * ((2 * 13 + 6) * n
+                        + n.div_ceil(WORKGROUP as usize)
+                        + 2
+                        + 2 * n * walls.len()),
+                ),
             ),
         ];
         let bind = bind_in_order(d, "beads", &self.layout, &buffers.each_ref());

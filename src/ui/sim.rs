@@ -499,22 +499,6 @@ impl Sim {
     /// Applies one command to the world, without keeping the way back.
     fn set(&mut self, c: &Cmd) {
         let mut effects: Effects = self.driver.world.effects.clone();
-        let w = &self.driver.world;
-        if self.driver.has_engine()
-            && matches!(
-                c,
-                Cmd::Integrator(crate::dem::LubricationIntegrator::Implicit)
-            )
-            && self.lubrication_model.walls
-            && !w.walls.is_empty()
-        {
-            self.status.error = Some(
-                "the GPU engine solves the films between beads implicitly, not those at wetted \
-                 walls"
-                    .to_string(),
-            );
-            return;
-        }
         match *c {
             Cmd::SetRpm(rpm) => {
                 self.driver.world.drive = Drive::constant(rpm * RAD_PER_S_PER_RPM);
@@ -1076,7 +1060,7 @@ mod tests {
         }
         close(&gpu, &cpu);
         assert!(gpu.status.error.is_none(), "{:?}", gpu.status.error);
-        // Implicit films go onto the device as well (the walls are dry).
+        // Implicit films go onto the device as well.
         for s in [&mut gpu, &mut cpu] {
             s.apply(&Cmd::Integrator(
                 crate::dem::LubricationIntegrator::Implicit,

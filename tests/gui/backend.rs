@@ -214,13 +214,15 @@ fn a_mill_stirred_on_the_gpu_balances_its_energy_and_its_power() {
     assert!(compared >= t.len() / 2, "{compared} of {} samples", t.len());
 }
 
-/// `ls1-small` at 1 Pa s with implicit films, 2 ms (320 steps at the contact's step) from its
-/// fill on both engines: the device's films take the CPU's dissipation, the contacts and
-/// friction theirs, within 1%, with as many solves and iterations within 10% of the CPU's, and
-/// the device's energy balance closes within 2%. Over so few steps the two runs' trajectories
-/// have not yet parted (f32 against f64 starts them 10⁻⁷ apart): measured 2 × 10⁻⁶ apart in
-/// each account, the same iterations. Films without their impulse's kick, or the impulse twice,
-/// are off by a multiple of the films' dissipation.
+/// `ls1-small` at 1 Pa s with implicit films between the beads and at the wetted walls, 2 ms
+/// (320 steps at the contact's step) from its fill on both engines: the device's films take
+/// the CPU's dissipation, the contacts and friction theirs, within 1%, the stirrer draws the
+/// CPU's power within 1% (the walls' films turn it too), with as many solves and iterations
+/// within 10% of the CPU's, and the device's energy balance closes within 2%. Over so few steps
+/// the two runs' trajectories have not yet parted (f32 against f64 starts them 10⁻⁷ apart):
+/// measured 10⁻⁵ apart in each account and in the power, the same iterations. Films without
+/// their impulse's kick, the impulse twice or the walls' drag left out are off by a multiple of
+/// the films' dissipation.
 #[test]
 fn a_wet_mill_with_implicit_films_on_the_gpu_follows_the_cpu() {
     if !crate::adapter_or_skip("a_wet_mill_with_implicit_films_on_the_gpu_follows_the_cpu") {
@@ -231,6 +233,8 @@ fn a_wet_mill_with_implicit_films_on_the_gpu_follows_the_cpu() {
         "effects.lubrication.viscosity=1",
         "--set",
         "numerics.lubrication=\"implicit\"",
+        "--set",
+        "effects.lubrication.walls=true",
         "--set",
         "run.duration=0.002",
     ];
@@ -258,6 +262,11 @@ fn a_wet_mill_with_implicit_films_on_the_gpu_follows_the_cpu() {
             "dissipated by {what} {x:e} J on the device, {y:e} J on the CPU"
         );
     }
+    let (pg, pc) = (sg.stirrer_power_W.unwrap(), sc.stirrer_power_W.unwrap());
+    assert!(
+        pc > 0.0 && (pg - pc).abs() <= 0.01 * pc,
+        "stirrer power {pg} W on the device, {pc} W on the CPU"
+    );
     let (fg, fc) = (&sg.guards, &sc.guards);
     assert_eq!(fg.lubrication_integrator.as_deref(), Some("implicit"));
     assert_eq!(fg.film_solves, fc.film_solves);
@@ -275,26 +284,10 @@ fn a_wet_mill_with_implicit_films_on_the_gpu_follows_the_cpu() {
 }
 
 /// What the device does not step is refused before anything runs, each naming what to change:
-/// implicit films at wetted walls, the analysis, beads of two sizes; and a backend that does
-/// not exist.
+/// the analysis, beads of two sizes; and a backend that does not exist.
 #[test]
 fn the_gpu_backend_refuses_what_it_does_not_step() {
     for (args, says) in [
-        (
-            &[
-                "run",
-                "ls1-small",
-                "--backend",
-                "gpu",
-                "--set",
-                "numerics.lubrication=\"implicit\"",
-                "--set",
-                "effects.lubrication.viscosity=1",
-                "--set",
-                "effects.lubrication.walls=true",
-            ][..],
-            "effects.lubrication.walls",
-        ),
         (
             &["run", "two-beads", "--backend", "gpu", "--analysis"][..],
             "--analysis",

@@ -1703,6 +1703,100 @@ fn implicit_films_carry_a_column_of_beads_as_on_the_cpu() {
     assert_eq!((st.solves, st.unconverged), (2 * steps as u64, 0));
 }
 
+/// The column of [`a_column_of_beads_sinks_through_its_films_as_on_the_cpu`] (four beads sinking
+/// onto a wetted plane through 1 Pa s, no contact) with every film, the floor's too, solved
+/// implicitly at a step ten times the explicit films' bound, 20 ms: every gap within 2 × 10⁻³
+/// of the CPU's, and the bottom one, against the wall, within the lag of its start from rest
+/// behind the quasi-static ∫ η XA dh = 4 m g t of the wall film (the lag shrinks as the films
+/// stiffen; at 10 ms, with the upper films still settling, the bound is not yet reached).
+/// Measured on lavapipe: the gaps within 10⁻⁵ of the CPU's, the bottom one 0.4 µm behind the
+/// closed form (allowed 1.1). Without the wall's film in the solve the column falls through
+/// the floor.
+#[test]
+fn implicit_films_carry_a_column_on_a_wetted_floor_as_on_the_cpu() {
+    if !crate::adapter_or_skip("implicit_films_carry_a_column_on_a_wetted_floor_as_on_the_cpu") {
+        return;
+    }
+    use beadmill::dem::lubrication::{LubricationModel, WallFactors};
+    use beadmill::dem::walls::Wall;
+    let floor = DVec3::new(0.1, -0.05, 0.07);
+    let g = DVec3::new(0.0, 0.0, -9.81);
+    let h0 = 0.04 * D;
+    let film = LubricationModel {
+        walls: true,
+        ..LubricationModel::with_viscosity(1.0)
+    };
+    let mut beads = Beads::default();
+    for k in 0..4 {
+        let z = A + h0 + k as f64 * (D + h0);
+        beads.push(floor + DVec3::Z * z, DVec3::ZERO, DVec3::ZERO, D, DENSITY);
+    }
+    let m = beads.mass[0];
+    let effects = Effects {
+        gravity: Some(g),
+        lubrication: Some(film),
+        ..Default::default()
+    };
+    let walls = vec![Wall::plane(floor, DVec3::Z)];
+    let explicit_dt = world(beads.clone(), walls.clone(), effects.clone(), None).dt;
+    let mut cpu = implicit(world(beads, walls, effects, None), 10.0 * explicit_dt, 500);
+    let gpu = Compute::new().unwrap();
+    let mut s = gpu.stepper(&Input::of_world(&cpu).unwrap()).unwrap();
+    let steps = (0.02 / cpu.dt).ceil() as usize;
+    for _ in 0..steps {
+        cpu.step().unwrap();
+    }
+    s.steps(steps).unwrap();
+    let x = s.positions().unwrap();
+    let gaps = |x: &[DVec3]| -> Vec<f64> {
+        (0..4)
+            .map(|k| {
+                if k == 0 {
+                    x[0].z - floor.z - A
+                } else {
+                    x[k].z - x[k - 1].z - D
+                }
+            })
+            .collect()
+    };
+    let (on_cpu, on_gpu) = (gaps(&cpu.beads.x), gaps(&x));
+    let wf = WallFactors::new(A);
+    let prim = |h: f64| wf.xa_sing * h.ln() - wf.xa_log * (h * (h / A).ln() - h);
+    let load = 4.0 * m * 9.81;
+    let (mut lo, mut hi) = (film.inner_cutoff * D, h0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if film.viscosity * (prim(h0) - prim(mid)) > load * cpu.time {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let quasi_static = 0.5 * (lo + hi);
+    eprintln!(
+        "gaps after {} s ({steps} steps of {:e} s): CPU {on_cpu:?}, device {on_gpu:?}; the \
+         bottom one by the closed form {quasi_static:e} m",
+        cpu.time, cpu.dt
+    );
+    assert!(on_cpu[0] < 0.5 * h0, "the column has sunk: {on_cpu:?}");
+    for k in 0..4 {
+        assert!(
+            (on_gpu[k] - on_cpu[k]).abs() <= 2e-3 * on_cpu[k],
+            "gap {k}: device {:e} m against CPU {:e} m",
+            on_gpu[k],
+            on_cpu[k]
+        );
+    }
+    let c0 = film.viscosity * wf.xa(h0);
+    let lag = load * (4.0 * m / c0) / c0;
+    assert!(
+        on_gpu[0] >= quasi_static && on_gpu[0] - quasi_static <= lag,
+        "the bottom gap: device {:e} m against the closed form {quasi_static:e} m, allowed \
+         {lag:e} m behind it",
+        on_gpu[0]
+    );
+}
+
 /// Two beads at `x` moving at `v`, of radius a and 10⁻⁵ kg, with a contact of stiffness `kn`
 /// and nothing else.
 fn two<'a>(x: &'a [DVec3; 2], v: &'a [DVec3; 2], kn: f64) -> Input<'a> {
