@@ -1,16 +1,18 @@
 // The implicit films of `dem::films` on the device (compiled after `contact.wgsl`, whose
-// declarations it uses): every bead–bead film of a step solved together, so that beads move at
-// the rate their films allow under any load, at the contact's time step and at any viscosity.
+// declarations it uses): every film of a step, between beads and (with wetted walls) at the
+// walls, solved together, so that beads move at the rate their films allow under any load, at
+// the contact's time step and at any viscosity.
 //
 // With q = (v, ω) of every bead, M its masses and moments of inertia, C the films' assembled
 // resistance held over the step (its magnitudes from the gaps at the step's start, each squeeze
 // film's averaged over the gap its pair sweeps in the step, its directions at the middle of the
-// step), P every other force of the last evaluation and A = Δt M⁻¹C, α = 1 + 1/√2:
+// step), g the drag of the moving walls' films, P = G + g with G every other force of the last
+// evaluation, and A = Δt M⁻¹C, α = 1 + 1/√2:
 //
 //   (1 + αA)² q_d = (1 + α²A) q_n + Δt (½ + α²A) M⁻¹P      the drift velocity
 //   x_{n+1} = x_n + Δt v_d
-//   J = −Δt C q_d                                          the films' impulse
-//   q_{n+1} = q_n + M⁻¹ (½Δt (P_n + P_{n+1}) + J)
+//   J = Δt (g − C q_d)                                     the films' impulse
+//   q_{n+1} = q_n + M⁻¹ (½Δt (G_n + G_{n+1}) + J)
 //
 // as two solves of K = M + αΔt C by conjugate gradients, preconditioned by each bead's 3 × 3
 // blocks of K. A film is kept at both of its beads' entries in the (full) neighbour list and
@@ -51,15 +53,15 @@ const CG_BEADS: u32 = 69u;
 // step, zero where there is no film; w the ln(1/ξ) its Y functions are the pair's factors times.
 @group(0) @binding(30) var<storage, read_write> film: array<vec4<f32>>;
 // The solver's thirteen vectors; then the inverses of each bead's translational and rotational
-// blocks of K, three rows each (the first row's w is 1 where the bead has a film, `pre`); then
-// each workgroup's share of a dot product (two at a solve's start, `partials`).
+// blocks of K, three rows each (the first row's w is 1 where the bead has a film, `pre`); each
+// workgroup's share of a dot product (two at a solve's start, `partial`); the solver's scalars
+// (`scalars`: rz, its target, α, β; the iterations of this solve, 1 once it is done, the vector
+// being solved for); and each bead's film at each wall of its mask (`wall_film_at`: X11A
+// averaged over the gap it sweeps times the wall's normal at the middle of the step, ln(a/h);
+// the y and z of the wall's closest point, and 1 where it turns). The solves, their iterations,
+// those that stopped unconverged and the most one took, summed over the steps, are
+// `flags[8..12]`.
 @group(0) @binding(31) var<storage, read_write> solve: array<vec4<f32>>;
-//
-// The solver's scalars follow (`scalars`): rz, its target, α, β; the iterations of this solve,
-// 1 once it is done, the vector being solved for. Then each bead's film at each wall of its
-// mask (`wall_film_at`): X11A averaged over the gap it sweeps times the wall's normal at the
-// middle of the step, ln(a/h); the y and z of the wall's closest point, and 1 where it turns. Summed over the steps, the solves, their
-// iterations, those that stopped unconverged and the most one took are `flags[8..12]`.
 
 const VECTORS: u32 = 13u;
 

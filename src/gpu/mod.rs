@@ -6,7 +6,8 @@
 //! cell's integer coordinates and an offset within the cell. It runs on any wgpu adapter, the
 //! CPU Vulkan driver (lavapipe) included; its agreement with the CPU engine is
 //! `tests/gui/gpu.rs`. Gravity, friction, the analytic walls (turning with the stirrer, their
-//! torques summed) and the explicit lubrication films are there (docs/gpu.md).
+//! torques summed) and the lubrication films, explicit or solved implicitly by conjugate
+//! gradients on the device (`shaders/films.wgsl`), are there (docs/gpu.md).
 
 use crate::dem::contact::PairCoeffs;
 use crate::dem::lubrication::{LubricationModel, PairFactors, WallFactors};
