@@ -541,7 +541,7 @@ fn share(id: vec3<u32>, t: u32, x: vec2<f32>) {
     }
 }
 
-// A solve's start low the guess in x (its K x in kx, or computed here): r = rhs − K x,
+// A solve's start from the guess in x (its K x in kx, or computed here): r = rhs − K x,
 // z = P⁻¹ r, p = z, and the shares of rhs·P⁻¹rhs and r·z. A bead without a film has its answer
 // in x already and stays out.
 fn start(i: u32, x: u32, known: bool) -> vec2<f32> {
@@ -572,7 +572,7 @@ fn start(i: u32, x: u32, known: bool) -> vec2<f32> {
     );
 }
 
-// The first solve, K y = rhs, low y = M⁻¹ K q_n.
+// The first solve, K y = rhs, from y = M⁻¹ K q_n.
 @compute @workgroup_size(64)
 fn films_start_drift(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invocation_index) t: u32) {
     let i = bead(id);
@@ -583,7 +583,7 @@ fn films_start_drift(@builtin(global_invocation_id) id: vec3<u32>, @builtin(loca
     share(id, t, x);
 }
 
-// The second solve, K q_d = M y, low q_d = q_n, whose K q_n is known; a bead without a film
+// The second solve, K q_d = M y, from q_d = q_n, whose K q_n is known; a bead without a film
 // has q_d = y.
 @compute @workgroup_size(64)
 fn films_start_velocity(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invocation_index) t: u32) {
@@ -630,7 +630,7 @@ fn plan_iterations(go: bool) {
     solve[scalars() + 1u].y = select(1.0, 0.0, go);
 }
 
-// A solve begins: rz and its target, tol² rhs·P⁻¹rhs, low the start's shares. `x` is the
+// A solve begins: rz and its target, tol² rhs·P⁻¹rhs, from the start's shares. `x` is the
 // vector solved for, the first solve's y or the second's q_d.
 fn begin(t: u32, x: u32) {
     let s = summed(t);
@@ -739,8 +739,8 @@ fn cg_end() {
     solve[scalars() + 1u].y = 1.0;
 }
 
-// The step's velocities low the drift velocity q_d: the films' impulse J = −Δt C q_d (C q_d
-// low the second solve's residual r = M y − K q_d, no pass over the films), the drift velocity
+// The step's velocities from the drift velocity q_d: the films' impulse J = −Δt C q_d (C q_d
+// from the second solve's residual r = M y − K q_d, no pass over the films), the drift velocity
 // into the beads' velocities for the drift, the end of the step predicted for the dashpots,
 // and what the second half kick adds to q_d besides the new forces' half kick.
 @compute @workgroup_size(64)
