@@ -1395,6 +1395,16 @@ fn a_column_of_beads_sinks_through_its_films_as_on_the_cpu() {
     if !crate::adapter_or_skip("a_column_of_beads_sinks_through_its_films_as_on_the_cpu") {
         return;
     }
+    sink_a_column_onto_a_wetted_floor(None);
+}
+
+/// Four beads sinking onto a wetted plane through 1 Pa s from rest, every gap at 4% of d,
+/// stepped 20 ms on the CPU and on the device: with the films explicit at their own step
+/// (`implicit`: None; the device given the beads, the floor and the films as they are), or
+/// all solved implicitly at that many times the explicit films' step (the device given the
+/// world). Every gap on the device within 2 × 10⁻³ of the CPU's, and the bottom one within the
+/// lag of its start from rest behind the quasi-static ∫_{h}^{h₀} η XA dh = 4 m g t.
+fn sink_a_column_onto_a_wetted_floor(implicit_step: Option<f64>) {
     use beadmill::dem::lubrication::{LubricationModel, WallFactors};
     use beadmill::dem::walls::{Rotation, Wall};
     use beadmill::gpu::Walls;
@@ -1413,24 +1423,21 @@ fn a_column_of_beads_sinks_through_its_films_as_on_the_cpu() {
     let walls = vec![Wall::plane(floor, DVec3::Z)];
     let input = beads.clone();
     let m = beads.mass[0];
-    let mut cpu = world(
-        beads,
-        walls.clone(),
-        Effects {
-            gravity: Some(g),
-            lubrication: Some(film),
-            ..Default::default()
-        },
-        None,
-    );
-    let steps = (0.02 / cpu.dt).ceil() as usize;
-    for _ in 0..steps {
-        cpu.step().unwrap();
+    let effects = Effects {
+        gravity: Some(g),
+        lubrication: Some(film),
+        ..Default::default()
+    };
+    let mut cpu = world(beads, walls.clone(), effects, None);
+    if let Some(times) = implicit_step {
+        let dt = times * cpu.dt;
+        cpu = implicit(cpu, dt, 500);
     }
-    let none = beadmill::dem::contact::PairCoeffs::default();
     let gpu = Compute::new().unwrap();
-    let mut s = gpu
-        .stepper(&Input {
+    let none = beadmill::dem::contact::PairCoeffs::default();
+    let mut s = match implicit_step {
+        Some(_) => gpu.stepper(&Input::of_world(&cpu).unwrap()),
+        None => gpu.stepper(&Input {
             kn: 0.0,
             gn: 0.0,
             dt: cpu.dt,
@@ -1442,8 +1449,13 @@ fn a_column_of_beads_sinks_through_its_films_as_on_the_cpu() {
             }),
             films: Some(film),
             ..beads_of(&input)
-        })
-        .unwrap();
+        }),
+    }
+    .unwrap();
+    let steps = (0.02 / cpu.dt).ceil() as usize;
+    for _ in 0..steps {
+        cpu.step().unwrap();
+    }
     s.steps(steps).unwrap();
     let x = s.positions().unwrap();
     let gaps = |x: &[DVec3]| -> Vec<f64> {
@@ -1473,8 +1485,8 @@ fn a_column_of_beads_sinks_through_its_films_as_on_the_cpu() {
     }
     let quasi_static = 0.5 * (lo + hi);
     eprintln!(
-        "gaps after {} s ({steps} steps of {:e} s, implicit films on the CPU: {}): CPU \
-         {on_cpu:?}, device {on_gpu:?}; closed form {quasi_static:e} m",
+        "gaps after {} s ({steps} steps of {:e} s, implicit films: {}): CPU {on_cpu:?}, device \
+         {on_gpu:?}; closed form {quasi_static:e} m",
         cpu.time,
         cpu.dt,
         cpu.lubrication_implicit()
@@ -1717,84 +1729,7 @@ fn implicit_films_carry_a_column_on_a_wetted_floor_as_on_the_cpu() {
     if !crate::adapter_or_skip("implicit_films_carry_a_column_on_a_wetted_floor_as_on_the_cpu") {
         return;
     }
-    use beadmill::dem::lubrication::{LubricationModel, WallFactors};
-    use beadmill::dem::walls::Wall;
-    let floor = DVec3::new(0.1, -0.05, 0.07);
-    let g = DVec3::new(0.0, 0.0, -9.81);
-    let h0 = 0.04 * D;
-    let film = LubricationModel {
-        walls: true,
-        ..LubricationModel::with_viscosity(1.0)
-    };
-    let mut beads = Beads::default();
-    for k in 0..4 {
-        let z = A + h0 + k as f64 * (D + h0);
-        beads.push(floor + DVec3::Z * z, DVec3::ZERO, DVec3::ZERO, D, DENSITY);
-    }
-    let m = beads.mass[0];
-    let effects = Effects {
-        gravity: Some(g),
-        lubrication: Some(film),
-        ..Default::default()
-    };
-    let walls = vec![Wall::plane(floor, DVec3::Z)];
-    let explicit_dt = world(beads.clone(), walls.clone(), effects.clone(), None).dt;
-    let mut cpu = implicit(world(beads, walls, effects, None), 10.0 * explicit_dt, 500);
-    let gpu = Compute::new().unwrap();
-    let mut s = gpu.stepper(&Input::of_world(&cpu).unwrap()).unwrap();
-    let steps = (0.02 / cpu.dt).ceil() as usize;
-    for _ in 0..steps {
-        cpu.step().unwrap();
-    }
-    s.steps(steps).unwrap();
-    let x = s.positions().unwrap();
-    let gaps = |x: &[DVec3]| -> Vec<f64> {
-        (0..4)
-            .map(|k| {
-                if k == 0 {
-                    x[0].z - floor.z - A
-                } else {
-                    x[k].z - x[k - 1].z - D
-                }
-            })
-            .collect()
-    };
-    let (on_cpu, on_gpu) = (gaps(&cpu.beads.x), gaps(&x));
-    let wf = WallFactors::new(A);
-    let prim = |h: f64| wf.xa_sing * h.ln() - wf.xa_log * (h * (h / A).ln() - h);
-    let load = 4.0 * m * 9.81;
-    let (mut lo, mut hi) = (film.inner_cutoff * D, h0);
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if film.viscosity * (prim(h0) - prim(mid)) > load * cpu.time {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    let quasi_static = 0.5 * (lo + hi);
-    eprintln!(
-        "gaps after {} s ({steps} steps of {:e} s): CPU {on_cpu:?}, device {on_gpu:?}; the \
-         bottom one by the closed form {quasi_static:e} m",
-        cpu.time, cpu.dt
-    );
-    assert!(on_cpu[0] < 0.5 * h0, "the column has sunk: {on_cpu:?}");
-    for k in 0..4 {
-        assert!(
-            (on_gpu[k] - on_cpu[k]).abs() <= 2e-3 * on_cpu[k],
-            "gap {k}: device {:e} m against CPU {:e} m",
-            on_gpu[k],
-            on_cpu[k]
-        );
-    }
-    let c0 = film.viscosity * wf.xa(h0);
-    let lag = load * (4.0 * m / c0) / c0;
-    assert!(
-        on_gpu[0] >= quasi_static && on_gpu[0] - quasi_static <= lag,
-        "the bottom gap: device {:e} m against the closed form {quasi_static:e} m, allowed \
-         {lag:e} m behind it",
-        on_gpu[0]
-    );
+    sink_a_column_onto_a_wetted_floor(Some(10.0));
 }
 
 /// Two beads at `x` moving at `v`, of radius a and 10⁻⁵ kg, with a contact of stiffness `kn`
