@@ -1298,17 +1298,18 @@ fn the_gpu_films_agree_with_the_cpu_law() {
     assert!(filmed > 120, "{filmed} films within reach");
 }
 
-/// Two beads closing head-on at 0.05 m/s in a liquid, from a gap of 4% of a_i + a_j, the
-/// viscosity chosen so that the squeeze stops them at 0.5% (about 9 µm), stepped on the CPU
-/// (f64) and on the device (f32) at the explicit films' own step: both stop at the gap
-/// ∫ η X11A dh = m* u0 gives, within 1%, and the device within 10⁻³ of the CPU — f32 holds the
-/// gap to 4 cell 2⁻²³ ≈ 10⁻⁹ m, 10⁻⁴ of it. Measured: 9.0018 µm on lavapipe, 8.9990 µm on
-/// the CPU. Without the logarithmic term of X11A the device's beads close to 7.34 µm and fail.
-#[test]
-fn a_squeeze_film_stops_two_beads_at_the_cpus_gap() {
-    if !crate::adapter_or_skip("a_squeeze_film_stops_two_beads_at_the_cpus_gap") {
-        return;
-    }
+/// Two beads closing head-on, in a liquid whose squeeze film stops them at `target`.
+struct Squeeze {
+    beads: Beads,
+    film: beadmill::dem::lubrication::LubricationModel,
+    target: f64,
+    h0: f64,
+    u0: f64,
+}
+
+/// The beads of the squeeze tests: closing at u0 = 0.05 m/s from a gap h0 of 4% of a_i + a_j,
+/// 0.1 m from the origin, the viscosity chosen so that ∫ η X11A dh = m* u0 stops them at 0.5%.
+fn squeeze() -> Squeeze {
     use beadmill::dem::lubrication::{LubricationModel, PairFactors};
     let (h0, u0) = (0.04 * D, 0.05);
     let centre = DVec3::new(0.1, -0.05, 0.07);
@@ -1324,10 +1325,35 @@ fn a_squeeze_film_stops_two_beads_at_the_cpus_gap() {
     let m_eff = 0.5 * beads.mass[0];
     let target = 0.005 * D;
     let p = PairFactors::new(A, A);
-    let c = A;
-    let prim = |h: f64| p.xa_sing * c * h.ln() - p.xa_log * (h * (h / c).ln() - h);
+    let prim = |h: f64| p.xa_sing * A * h.ln() - p.xa_log * (h * (h / A).ln() - h);
     let eta = m_eff * u0 / (prim(h0) - prim(target));
-    let film = LubricationModel::with_viscosity(eta);
+    Squeeze {
+        beads,
+        film: LubricationModel::with_viscosity(eta),
+        target,
+        h0,
+        u0,
+    }
+}
+
+/// Two beads closing head-on at 0.05 m/s in a liquid, from a gap of 4% of a_i + a_j, the
+/// viscosity chosen so that the squeeze stops them at 0.5% (about 9 µm), stepped on the CPU
+/// (f64) and on the device (f32) at the explicit films' own step: both stop at the gap
+/// ∫ η X11A dh = m* u0 gives, within 1%, and the device within 10⁻³ of the CPU — f32 holds the
+/// gap to 4 cell 2⁻²³ ≈ 10⁻⁹ m, 10⁻⁴ of it. Measured: 9.0018 µm on lavapipe, 8.9990 µm on
+/// the CPU. Without the logarithmic term of X11A the device's beads close to 7.34 µm and fail.
+#[test]
+fn a_squeeze_film_stops_two_beads_at_the_cpus_gap() {
+    if !crate::adapter_or_skip("a_squeeze_film_stops_two_beads_at_the_cpus_gap") {
+        return;
+    }
+    let Squeeze {
+        beads,
+        film,
+        target,
+        u0,
+        ..
+    } = squeeze();
     let input = beads.clone();
     let mut cpu = world(
         beads,
@@ -1535,24 +1561,13 @@ fn implicit_films_stop_two_beads_at_the_cpus_gap_at_a_long_step() {
     if !crate::adapter_or_skip("implicit_films_stop_two_beads_at_the_cpus_gap_at_a_long_step") {
         return;
     }
-    use beadmill::dem::lubrication::{LubricationModel, PairFactors};
-    let (h0, u0) = (0.04 * D, 0.05);
-    let centre = DVec3::new(0.1, -0.05, 0.07);
-    let mut beads = Beads::default();
-    beads.push(centre, DVec3::X * u0, DVec3::ZERO, D, DENSITY);
-    beads.push(
-        centre + DVec3::X * (D + h0),
-        DVec3::ZERO,
-        DVec3::ZERO,
-        D,
-        DENSITY,
-    );
-    let m_eff = 0.5 * beads.mass[0];
-    let target = 0.005 * D;
-    let p = PairFactors::new(A, A);
-    let prim = |h: f64| p.xa_sing * A * h.ln() - p.xa_log * (h * (h / A).ln() - h);
-    let eta = m_eff * u0 / (prim(h0) - prim(target));
-    let film = LubricationModel::with_viscosity(eta);
+    let Squeeze {
+        beads,
+        film,
+        target,
+        h0,
+        u0,
+    } = squeeze();
     let effects = Effects {
         lubrication: Some(film),
         ..Default::default()
