@@ -1500,16 +1500,13 @@ fn sink_a_column_onto_a_wetted_floor(implicit_step: Option<f64>) {
     let wf = WallFactors::new(A);
     let prim = |h: f64| wf.xa_sing * h.ln() - wf.xa_log * (h * (h / A).ln() - h);
     let load = 4.0 * m * 9.81;
-    let (mut lo, mut hi) = (film.inner_cutoff * D, h0);
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if film.viscosity * (prim(h0) - prim(mid)) > load * cpu.time {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    let quasi_static = 0.5 * (lo + hi);
+    let quasi_static = sunk_to(
+        film.viscosity,
+        prim,
+        film.inner_cutoff * D,
+        h0,
+        load * cpu.time,
+    );
     eprintln!(
         "gaps after {} s ({steps} steps of {:e} s, implicit films: {}): CPU {on_cpu:?}, device \
          {on_gpu:?}; closed form {quasi_static:e} m",
@@ -1534,6 +1531,21 @@ fn sink_a_column_onto_a_wetted_floor(implicit_step: Option<f64>) {
          {lag:e} m behind it",
         on_gpu[0]
     );
+}
+
+/// The gap h a film of resistance η X (X's primitive `prim`, in h) has sunk to from h0 under a
+/// steady load once ∫_{h}^{h0} η X dh = `impulse` (load × time), by bisection down to h_in.
+fn sunk_to(eta: f64, prim: impl Fn(f64) -> f64, h_in: f64, h0: f64, impulse: f64) -> f64 {
+    let (mut lo, mut hi) = (h_in, h0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if eta * (prim(h0) - prim(mid)) > impulse {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
 }
 
 /// `w` with its films solved implicitly, at the step `dt` and with at most `iterations` a
@@ -1683,16 +1695,13 @@ fn implicit_films_carry_a_column_of_beads_as_on_the_cpu() {
     let p = PairFactors::new(A, A);
     let prim = |h: f64| p.xa_sing * A * h.ln() - p.xa_log * (h * (h / A).ln() - h);
     let load = 3.0 * m * 9.81;
-    let (mut lo, mut hi) = (film.inner_cutoff * D, h0);
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if film.viscosity * (prim(h0) - prim(mid)) > load * cpu.time {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    let quasi_static = 0.5 * (lo + hi);
+    let quasi_static = sunk_to(
+        film.viscosity,
+        prim,
+        film.inner_cutoff * D,
+        h0,
+        load * cpu.time,
+    );
     eprintln!(
         "gaps after {} s ({steps} steps of {:e} s, {:.1} times the explicit films' bound): CPU \
          {on_cpu:?}, device {on_gpu:?}; the bottom one by the closed form {quasi_static:e} m",
