@@ -29,8 +29,8 @@ pub struct Input<'a> {
     pub friction: Option<(f64, f64, f64)>,
     /// The walls, if any.
     pub walls: Option<Walls<'a>>,
-    /// Lubrication films, integrated explicitly (beads all alike), at the walls too where the
-    /// model says so.
+    /// Lubrication films (beads all alike), at the walls too where the model says so:
+    /// integrated explicitly unless `implicit`.
     pub films: Option<LubricationModel>,
     /// The films solved implicitly (`dem::films`, between beads and at wetted walls), to this
     /// tolerance in at most this many iterations a solve (and [`MAX_ITERATIONS`]); None:

@@ -483,10 +483,11 @@ impl Stepper {
 
     /// `k` steps as [`Stepper::steps`] takes them, each kernel in a pass of its own timed on the
     /// device (timestamp queries at the pass's start and end): the device's seconds per step
-    /// in each stage — drift, walls (the stirrer's turn and the wall contacts), neighbours (the
-    /// list's eleven kernels, which do nothing unless it is stale: a build's cost is spread over
-    /// the steps between builds), pairs (contact and films) and kick — in the order of the
-    /// step. None where the device has no timestamp queries.
+    /// in each stage — films (the implicit films' solve, where there is one), drift, walls (the
+    /// stirrer's turn and the wall contacts), neighbours (the list's eleven kernels, which do
+    /// nothing unless it is stale: a build's cost is spread over the steps between builds),
+    /// pairs (contact and explicit films) and kick — in the order of the step. None where the
+    /// device has no timestamp queries.
     pub fn profile(&mut self, k: usize) -> Result<Option<Vec<(&'static str, f64)>>, GpuError> {
         self.order = OnceLock::new();
         let c = &*self;
