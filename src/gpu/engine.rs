@@ -197,6 +197,9 @@ impl Engine for DeviceEngine {
                 ..now
             });
             self.solves = now;
+            self.stepper
+                .follow_solves()
+                .map_err(|e| Self::failed(world, e))?;
         }
         Ok(())
     }
@@ -206,7 +209,10 @@ impl Engine for DeviceEngine {
             return Ok(());
         }
         self.flush();
-        self.stepper.check().map_err(|e| Self::failed(world, e))?;
+        let s = &mut self.stepper;
+        s.check()
+            .and_then(|_| s.follow_solves())
+            .map_err(|e| Self::failed(world, e))?;
         // The sums added up on the device, a few bytes a block of beads.
         let painter = self
             .painter

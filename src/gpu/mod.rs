@@ -86,6 +86,7 @@ pub struct Compute {
 /// right-hand side and the first guess, then each solve's start, beginning, iterations (K p,
 /// α, the update, β, the direction) and end, and the step's velocities from the drift velocity.
 /// The beginnings, α and β plan the iterations' workgroups, so they bind the build plan.
+#[derive(Clone)]
 struct FilmKernels {
     build: wgpu::ComputePipeline,
     rhs: wgpu::ComputePipeline,
@@ -101,10 +102,12 @@ struct FilmKernels {
     end: wgpu::ComputePipeline,
 }
 
-/// The most iterations the device gives one solve of the implicit films (each is dispatched
-/// whether the solve needs it or not, with no workgroups once it has converged): the mill's
-/// solves take 5 to 7 at the default tolerance.
-pub const MAX_ITERATIONS: u64 = 32;
+/// The most iterations the device gives one solve of the implicit films: `ls1-small`'s take
+/// at most 9 at 1 Pa s, 28 at 10 Pa s and 94 at 100 Pa s at the default tolerance. Each
+/// iteration's dispatches are recorded whether the solve needs them or not (with no
+/// workgroups once it has converged), so a step records only a budget of them that follows
+/// the iterations the solves have taken ([`Stepper`]).
+pub const MAX_ITERATIONS: u64 = 128;
 
 /// "None" in the guards' flags.
 const NONE: u32 = u32::MAX;

@@ -229,13 +229,18 @@ impl Compute {
         };
         // Without walls neither the stirrer's turning nor the wall contacts are dispatched.
         let mut forces = vec![Kernel::Direct(self.contact.clone(), beads)];
-        let mut step = Vec::new();
-        if let Some((_, iterations)) = c.implicit {
-            step = self.film_kernels(beads, iterations.min(MAX_ITERATIONS) as usize);
-        }
-        let mut stages = vec!["films"; step.len()];
-        step.push(Kernel::Direct(self.drift.clone(), beads));
-        stages.push("drift");
+        let films = c.implicit.map(|(_, iterations)| {
+            let most = iterations.min(MAX_ITERATIONS) as usize;
+            FilmSolve {
+                kernels: self.films.clone(),
+                beads,
+                most,
+                budget: most,
+                unconverged: 0,
+            }
+        });
+        let mut step = vec![Kernel::Direct(self.drift.clone(), beads)];
+        let mut stages = vec!["drift"];
         if !walls.is_empty() {
             forces.push(Kernel::Direct(self.wall_contacts.clone(), beads));
             step.push(Kernel::Direct(self.turn.clone(), (1, 1)));
@@ -287,15 +292,17 @@ impl Compute {
             .filter(|(name, _, _)| building(name))
             .map(|(_, k, o)| Kernel::Direct(k.clone(), over(*o)))
             .collect();
-        let s = Stepper {
+        let mut s = Stepper {
             device: self.device.clone(),
             queue: self.queue.clone(),
             timestamps: self.timestamps,
             walls: walls.to_vec(),
             n,
             cell: c.cell,
-            step,
-            stages,
+            step: Vec::new(),
+            stages: Vec::new(),
+            rest: (step, stages),
+            films,
             buffers,
             bind,
             plan,
@@ -303,6 +310,7 @@ impl Compute {
             canvas: None,
             order: OnceLock::new(),
         };
+        s.assemble();
         // The list built, then the forces: evaluated here (the sums and guards of the state
         // start from them), and, for a world's step gone on from, its springs taken over before
         // and again after (the evaluation stretches them by a step's slip) and its own forces.
@@ -340,11 +348,50 @@ impl Compute {
 /// shader's CG_GRID, past the build's eleven kernels' grids and their copies).
 const CG_GRID_AT: u64 = 4 * 66;
 
-impl Compute {
+/// The implicit films of a stepper: their kernels, and how many iterations a step gives each
+/// solve. The budget starts at the most a solve may take and then follows what the solves take
+/// (twice the most seen and four more, at least eight: [`Stepper::follow_solves`]); a solve that
+/// runs out of it (counted unconverged) puts it back at the most. So a run's results are those
+/// of the whole budget unless its summary counts unconverged solves.
+struct FilmSolve {
+    kernels: FilmKernels,
+    beads: (u32, u32),
+    /// `numerics.film_max_iterations`, at most [`MAX_ITERATIONS`].
+    most: usize,
+    budget: usize,
+    /// The unconverged solves counted when the budget was last set.
+    unconverged: u32,
+}
+
+impl FilmSolve {
+    /// The budget that follows the solves: the most one may take where a solve has stopped
+    /// unconverged since the budget was set below that, else twice the `most_taken` and four
+    /// more, at least eight.
+    fn next_budget(&self, most_taken: usize, unconverged: u32) -> usize {
+        next_budget(
+            self.budget,
+            self.most,
+            self.unconverged < unconverged,
+            most_taken,
+        )
+    }
+}
+
+/// [`FilmSolve::next_budget`]: from the `budget` a solve had, the `most` it may take, whether
+/// some solve stopped unconverged since, and the most iterations a solve has taken.
+fn next_budget(budget: usize, most: usize, ran_out: bool, most_taken: usize) -> usize {
+    if ran_out && budget < most {
+        most
+    } else {
+        (2 * most_taken + 4).max(8).min(most)
+    }
+}
+
+impl FilmKernels {
     /// The implicit films' kernels of a step, each solve given `iterations`: those it does not
     /// need have no workgroups.
-    fn film_kernels(&self, beads: (u32, u32), iterations: usize) -> Vec<Kernel> {
-        let f = &self.films;
+    fn step(&self, beads: (u32, u32), iterations: usize) -> Vec<Kernel> {
+        let f = self;
         let direct = |p: &wgpu::ComputePipeline| Kernel::Direct(p.clone(), beads);
         let planned = |p: &wgpu::ComputePipeline| Kernel::Planned(p.clone(), CG_GRID_AT);
         let mut out = vec![direct(&f.build), direct(&f.rhs), direct(&f.guess)];
@@ -382,6 +429,9 @@ pub struct Stepper {
     step: Vec<Kernel>,
     /// The stage of the step each kernel belongs to, for [`Stepper::profile`].
     stages: Vec<&'static str>,
+    /// The step's kernels after the implicit films' and their stages.
+    rest: (Vec<Kernel>, Vec<&'static str>),
+    films: Option<FilmSolve>,
     /// The buffers of `shaders/contact.wgsl`, indexed by binding.
     pub(super) buffers: [wgpu::Buffer; BINDINGS],
     bind: wgpu::BindGroup,
@@ -465,7 +515,42 @@ impl Stepper {
     /// overflowed on the way.
     pub fn steps(&mut self, k: usize) -> Result<(), GpuError> {
         self.submit(k);
-        self.check()
+        self.check()?;
+        self.follow_solves()
+    }
+
+    /// The step's kernels: the implicit films' with their budget of iterations, then the rest.
+    fn assemble(&mut self) {
+        let (rest, stages) = &self.rest;
+        self.step = match &self.films {
+            Some(f) => f.kernels.step(f.beads, f.budget),
+            None => Vec::new(),
+        };
+        self.stages = vec!["films"; self.step.len()];
+        self.step.extend(rest.iter().cloned());
+        self.stages.extend(stages.iter().copied());
+    }
+
+    /// The implicit films' budget of iterations a solve, once the steps submitted are done:
+    /// twice the most the solves have taken and four more (at least eight), or the most a solve
+    /// may take where a solve has run out of the budget since it was last set (see
+    /// [`FilmSolve`]). Nothing without implicit films.
+    pub fn follow_solves(&mut self) -> Result<(), GpuError> {
+        let Some(f) = &self.films else {
+            return Ok(());
+        };
+        let s = self.film_stats()?;
+        let unconverged = s.unconverged as u32;
+        let budget = f.next_budget(s.max_iterations as usize, unconverged);
+        let changed = budget != f.budget;
+        if let Some(f) = &mut self.films {
+            f.budget = budget;
+            f.unconverged = unconverged;
+        }
+        if changed {
+            self.assemble();
+        }
+        Ok(())
     }
 
     /// `k` steps submitted as [`Stepper::steps`] takes them, without waiting for them or
@@ -832,5 +917,24 @@ impl Stepper {
         };
         readback.unmap();
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// The films' budget of iterations: twice the most taken and four more, at least eight and at
+    /// most the most a solve may take (also where that is below eight); back at the most once a
+    /// solve has run out of a smaller budget, but not for solves that stop at the most itself
+    /// (they are the scene's limit, not the budget's).
+    #[test]
+    fn the_films_budget_follows_the_solves_and_comes_back_when_one_runs_out() {
+        use super::next_budget;
+        assert_eq!(next_budget(128, 128, false, 9), 22);
+        assert_eq!(next_budget(22, 128, false, 1), 8);
+        assert_eq!(next_budget(22, 128, false, 94), 128);
+        assert_eq!(next_budget(22, 128, true, 9), 128);
+        assert_eq!(next_budget(128, 128, true, 128), 128);
+        assert_eq!(next_budget(5, 5, false, 1), 5);
+        assert_eq!(next_budget(5, 5, true, 5), 5);
     }
 }
