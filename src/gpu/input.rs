@@ -70,9 +70,15 @@ pub fn speeds(drive: &crate::dem::Drive, time: f64, dt: f64) -> Result<Vec<f64>,
     let end = drive.last_change();
     let mut out = Vec::new();
     let mut t = time;
-    while t < end {
+    // Up to the last change, and at least the first step: a world whose stirrer stands still
+    // where its drive turns it (a fill not settled, at t = 0) starts turning at that step, as
+    // `World::advance_clock` has it.
+    loop {
         t += dt;
         out.push(drive.omega_at(t));
+        if t >= end {
+            break;
+        }
         if out.len() > MAX_SPEED_STEPS {
             return Err(GpuError::Input(format!(
                 "the stirrer's speed changes for {:.3e} s, more than the {MAX_SPEED_STEPS} \

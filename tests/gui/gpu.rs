@@ -1843,11 +1843,14 @@ fn the_device_stops_at_a_bead_in_a_wall_or_a_state_that_is_not_finite() {
 }
 
 /// The stirrer's speed changing on the device as on the CPU: `ls1-small` started mid-ramp (100
-/// steps into a 1 ms ramp to 2500 rpm, 160 steps), and under a schedule stepping from 1000 to
-/// 2500 rpm at 1 ms; 300 steps later the device's stirrer stands at the CPU's angle, each step's
-/// increment rounded once to 2⁻⁶⁴ of a turn against the CPU's f64 sum of ω Δt (within 10⁻⁹
-/// rad; measured on the ramp: a table one step late is off by 2.0 × 10⁻³ rad, the speed at the
-/// start kept throughout by 0.17 rad), turning at its speed.
+/// steps into a 1 ms ramp to 2500 rpm, 160 steps), under a schedule stepping from 1000 to 2500
+/// rpm at 1 ms, and from its fill not settled, its stirrer standing still at t = 0 where the
+/// drive turns it at 2500 rpm from then on (a device that kept the speed of the start never
+/// turned it: the beads in its holes went through the disks); 300 steps later the device's
+/// stirrer stands at the CPU's angle, each step's increment rounded once to 2⁻⁶⁴ of a turn
+/// against the CPU's f64 sum of ω Δt (within 10⁻⁹ rad; measured on the ramp: a table one step
+/// late is off by 2.0 × 10⁻³ rad, the speed at the start kept throughout by 0.17 rad), turning
+/// at its speed.
 #[test]
 fn the_stirrer_speeds_up_on_the_device_as_on_the_cpu() {
     if !crate::adapter_or_skip("the_stirrer_speeds_up_on_the_device_as_on_the_cpu") {
@@ -1861,19 +1864,26 @@ fn the_stirrer_speeds_up_on_the_device_as_on_the_cpu() {
         (0.0, 1000.0 * RAD_PER_S_PER_RPM),
         (0.001, 2500.0 * RAD_PER_S_PER_RPM),
     ]);
-    for (set, drive) in [("a ramp", None), ("a schedule", Some(schedule))] {
-        let mut cpu = crate::common::build("ls1-small", &["beads.settle=0", "stirrer.ramp=0.001"])
+    for (set, ramp, drive, before) in [
+        ("a ramp", "stirrer.ramp=0.001", None, 100),
+        ("a schedule", "stirrer.ramp=0.001", Some(schedule), 100),
+        ("a fill not settled", "stirrer.ramp=0", None, 0),
+    ] {
+        let mut cpu = crate::common::build("ls1-small", &["beads.settle=0", ramp])
             .unwrap()
             .world;
         if let Some(d) = drive {
             cpu.rotation = Rotation::new(cpu.rotation.angle, d.omega_at(0.0));
             cpu.drive = d;
         }
-        for _ in 0..100 {
+        for _ in 0..before {
             cpu.step().unwrap();
         }
+        if before == 0 {
+            assert_eq!(cpu.rotation.omega, 0.0, "{set}: standing still at t = 0");
+        }
         let input = Input::of_world(&cpu).unwrap();
-        assert!(!input.speeds.is_empty(), "{set}: the speed still changes");
+        assert!(!input.speeds.is_empty(), "{set}: the speed changes");
         let mut s = gpu.stepper(&input).unwrap();
         let (at_start, _) = s.stirrer().unwrap();
         assert!((at_start - cpu.rotation.angle).abs() < 1e-9, "{set}");
