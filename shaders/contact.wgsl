@@ -144,7 +144,9 @@ struct Turning {
 @group(0) @binding(18) var<storage, read_write> ref_offsets: array<vec4<f32>>;
 // 0: the list is stale; 1: the longest row found beyond the stride (0 if none); 2: builds;
 // the guards: 3: the first bead (lowest id) whose state is not finite, 4: the first bead
-// whose centre is inside a wall and 5 that wall (0xffffffff where none)
+// whose centre is inside a wall and 5 that wall (0xffffffff where none); the implicit films'
+// solves (`films.wgsl`), summed over the steps: 8 their number, 9 their iterations, 10 those
+// that stopped unconverged, 11 the most iterations one took
 @group(0) @binding(19) var<storage, read_write> flags: array<atomic<u32>, 16>;
 @group(0) @binding(20) var<storage, read_write> walls: array<Wall>;
 // per bead and wall (bead i's at i * walls + k): the tangential stretch of its contact
@@ -392,9 +394,12 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
             history[p] = vec4<f32>(0.0);
         }
         let aij = oi.w + oj.w;
-        if (params.film.x > 0.0 && -delta < params.film.z * aij && r > 0.0 && implicit()) {
+        let in_film = params.film.x > 0.0 && -delta < params.film.z * aij && r > 0.0;
+        if (in_film) {
             films = films + 0.5;
-        } else if (params.film.x > 0.0 && -delta < params.film.z * aij && r > 0.0) {
+        }
+        // (Implicit films are the solve's, `films.wgsl`: only counted here.)
+        if (in_film && !implicit()) {
             // Evaluated with the bead of lower id as the film's first bead, so that the two
             // beads of a pair see exactly opposite forces, in whatever slots they are.
             var m: Film;
@@ -413,7 +418,6 @@ fn contact(@builtin(global_invocation_id) id: vec3<u32>) {
                     + dot(m.torque_j, wi));
             }
             energy.z = energy.z + 0.5 * power * params.dt;
-            films = films + 0.5;
         }
     }
     note_overlap(i, deepest);

@@ -184,11 +184,9 @@ impl Engine for DeviceEngine {
         let taken = s.take_sums().and_then(|sums| Ok((sums, s.counts()?)));
         let (sums, counts) = taken.map_err(|e| Self::failed(world, e))?;
         self.take(world, sums, counts);
-        if world.lubrication_implicit() {
-            let now = self
-                .stepper
-                .film_stats()
-                .map_err(|e| Self::failed(world, e))?;
+        // The device's solves into the world's, its budget of iterations following them.
+        let followed = self.stepper.follow_solves();
+        if let Some(now) = followed.map_err(|e| Self::failed(world, e))? {
             let was = self.solves;
             world.add_film_stats(&FilmStats {
                 solves: now.solves - was.solves,
@@ -197,9 +195,6 @@ impl Engine for DeviceEngine {
                 ..now
             });
             self.solves = now;
-            self.stepper
-                .follow_solves()
-                .map_err(|e| Self::failed(world, e))?;
         }
         Ok(())
     }
@@ -211,7 +206,7 @@ impl Engine for DeviceEngine {
         self.flush();
         let s = &mut self.stepper;
         s.check()
-            .and_then(|_| s.follow_solves())
+            .and_then(|_| s.follow_solves().map(|_| ()))
             .map_err(|e| Self::failed(world, e))?;
         // The sums added up on the device, a few bytes a block of beads.
         let painter = self

@@ -98,7 +98,6 @@ impl<'a> Input<'a> {
     /// beads of one size).
     pub fn of_world(w: &'a crate::dem::World) -> Result<Self, GpuError> {
         let e = &w.effects;
-        let implicit = e.lubrication.filter(|_| w.lubrication_implicit());
         let b = &w.beads;
         if b.is_empty() {
             return Err(GpuError::Input("no beads".into()));
@@ -138,7 +137,8 @@ impl<'a> Input<'a> {
                 rotation: w.rotation,
             }),
             films: e.lubrication,
-            implicit: implicit.map(|_| (w.numerics.film_tolerance, w.numerics.film_max_iterations)),
+            implicit: (e.lubrication.is_some() && w.lubrication_implicit())
+                .then_some((w.numerics.film_tolerance, w.numerics.film_max_iterations)),
             speeds: if w.walls.iter().any(|w| w.rotating) {
                 speeds(&w.drive, w.time, w.dt)?
             } else {

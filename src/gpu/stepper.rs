@@ -2,6 +2,7 @@
 //! in order, and what the host reads back (states, sums, guards, the stage profile).
 
 use super::*;
+use crate::dem::films::FilmStats;
 use std::sync::OnceLock;
 
 impl Compute {
@@ -516,7 +517,7 @@ impl Stepper {
     pub fn steps(&mut self, k: usize) -> Result<(), GpuError> {
         self.submit(k);
         self.check()?;
-        self.follow_solves()
+        self.follow_solves().map(|_| ())
     }
 
     /// The step's kernels: the implicit films' with their budget of iterations, then the rest.
@@ -534,10 +535,11 @@ impl Stepper {
     /// The implicit films' budget of iterations a solve, once the steps submitted are done:
     /// twice the most the solves have taken and four more (at least eight), or the most a solve
     /// may take where a solve has run out of the budget since it was last set (see
-    /// [`FilmSolve`]). Nothing without implicit films.
-    pub fn follow_solves(&mut self) -> Result<(), GpuError> {
+    /// [`FilmSolve`]). Returns the solves so far ([`Stepper::film_stats`]), None without
+    /// implicit films.
+    pub fn follow_solves(&mut self) -> Result<Option<FilmStats>, GpuError> {
         let Some(f) = &self.films else {
-            return Ok(());
+            return Ok(None);
         };
         let s = self.film_stats()?;
         let unconverged = s.unconverged as u32;
@@ -550,7 +552,7 @@ impl Stepper {
         if changed {
             self.assemble();
         }
-        Ok(())
+        Ok(Some(s))
     }
 
     /// `k` steps submitted as [`Stepper::steps`] takes them, without waiting for them or
@@ -708,10 +710,10 @@ impl Stepper {
     }
 
     /// The implicit films' solves so far: their number, iterations, those stopped unconverged
-    /// and the most iterations one took (the CPU's [`crate::dem::films::FilmStats`], less its times).
-    pub fn film_stats(&self) -> Result<crate::dem::films::FilmStats, GpuError> {
+    /// and the most iterations one took (the CPU's [`FilmStats`], less its times).
+    pub fn film_stats(&self) -> Result<FilmStats, GpuError> {
         let s: Vec<u32> = self.read_raw(&self.buffers[FLAGS], 16)?;
-        Ok(crate::dem::films::FilmStats {
+        Ok(FilmStats {
             solves: s[8] as u64,
             iterations: s[9] as u64,
             unconverged: s[10] as u64,

@@ -1390,6 +1390,12 @@ fn a_squeeze_film_stops_two_beads_at_the_cpus_gap() {
         v[0].x - v[1].x,
         cpu.time
     );
+    stopped_at_the_cpus_gap(closing, u0, (g_cpu, g_gpu), target);
+}
+
+/// The squeeze's end: the CPU's pair has stopped (closing below 10⁻³ of u0), within 1% of the
+/// closed form's `target` gap, and the device's gap within 10⁻³ of the CPU's.
+fn stopped_at_the_cpus_gap(closing: f64, u0: f64, (g_cpu, g_gpu): (f64, f64), target: f64) {
     assert!(
         closing.abs() < 1e-3 * u0,
         "the CPU's beads have stopped: {closing:e} m/s"
@@ -1618,18 +1624,7 @@ fn implicit_films_stop_two_beads_at_the_cpus_gap_at_a_long_step() {
     );
     assert!(dt > 2.0 * explicit_dt, "{dt:e} against {explicit_dt:e}");
     let closing = cpu.beads.v[0].x - cpu.beads.v[1].x;
-    assert!(
-        closing.abs() < 1e-3 * u0,
-        "still closing at {closing:e} m/s"
-    );
-    assert!(
-        (g_cpu - target).abs() < 0.01 * target,
-        "CPU: {g_cpu:e} against {target:e}"
-    );
-    assert!(
-        (g_gpu - g_cpu).abs() < 1e-3 * g_cpu,
-        "device {g_gpu:e} against CPU {g_cpu:e}"
-    );
+    stopped_at_the_cpus_gap(closing, u0, (g_cpu, g_gpu), target);
     assert!(
         (d_gpu - d_cpu).abs() < 1e-3 * d_cpu && d_cpu > 0.0,
         "the films took {d_gpu:e} J on the device, {d_cpu:e} J on the CPU"
